@@ -1,0 +1,57 @@
+cmake_minimum_required(VERSION 3.25)
+project(hri VERSION 0.1.0 LANGUAGES CXX)
+
+option(HRI_BUILD_TESTS "Build the Catch2 test suite" ON)
+option(HRI_BUILD_BENCHMARKS "Build the benchmarks under tests/bench" ON)
+option(HRI_BUILD_FUZZERS "Build libFuzzer targets (clang only)" OFF)
+option(HRI_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" OFF)
+option(HRI_WITH_FREENECT "Build Kinect support through libfreenect" ON)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# ASan+UBSan, as SQLite's sdevtest runs them: cmake -DCMAKE_BUILD_TYPE=Asan
+set(CMAKE_CXX_FLAGS_ASAN "-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
+    CACHE STRING "Flags for the ASan+UBSan build" FORCE)
+set(CMAKE_EXE_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "" FORCE)
+set(CMAKE_SHARED_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "" FORCE)
+set(CMAKE_CXX_FLAGS_TSAN "-O1 -g -fsanitize=thread" CACHE STRING "Flags for the TSan build" FORCE)
+set(CMAKE_EXE_LINKER_FLAGS_TSAN "-fsanitize=thread" CACHE STRING "" FORCE)
+
+add_compile_options(-Wall -Wextra)
+if(HRI_WARNINGS_AS_ERRORS)
+  add_compile_options(-Werror)
+endif()
+# GCC 12 reports false -Wrestrict positives inside libstdc++'s string concatenation at -O2
+# (GCC bug 105329); keep the warning, but never fail the build on it.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  add_compile_options(-Wno-error=restrict)
+endif()
+
+find_package(Threads REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS system)
+
+include(cmake/HriEmbed.cmake)
+
+
+add_subdirectory(storage)
+add_subdirectory(perception)
+add_subdirectory(fusion)
+# TEMP(lead): guarded until api/ lands
+if(EXISTS ${PROJECT_SOURCE_DIR}/api/CMakeLists.txt)
+  add_subdirectory(api)
+  add_subdirectory(server)
+endif()
+
+if(HRI_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,60 @@
+// The HTTP/1.1 + WebSocket API on one port (Boost.Beast stays inside api/*.cpp).
+//
+//   GET  /api/v1/health                    status, version, last seq
+//   POST /api/v1/events                    one event or an array; returns the assigned seqs
+//   GET  /api/v1/events?after=&limit=&type=&user=&from=&to=   paged
+//   GET  /api/v1/schema                    every event type with its JSON schema
+//   GET  /api/v1/projections/{name}        a reducer's state snapshot
+//   WS   /api/v1/stream?after=SEQ&type=…   catch-up then live, one event per text message
+//   GET  /…                                static files of the dashboard (web/)
+//
+// Errors are JSON: {"error":{"code":…,"message":…,"field":…}}.
+//
+// Thread-safety: start() and stop() from one thread (the server's main); the server runs its own
+// I/O threads. The EventLog and ReducerHost must outlive the ApiServer.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "storage/event_log.h"
+#include "storage/events/status.h"
+#include "storage/reducer_host.h"
+
+namespace hri {
+
+struct ApiOptions {
+  std::string bind = "127.0.0.1";     // address to listen on
+  std::uint16_t port = 8080;          // 0: an ephemeral port (see ApiServer::port())
+  int threads = 2;                    // I/O threads
+  size_t body_limit = 4 << 20;        // bytes; a larger request body gets 413
+  size_t max_batch = 10000;           // events in one POST; more gets 413
+  size_t page_limit = 10000;          // largest ?limit= on GET /events
+  size_t ws_queue_limit = 10000;      // events a stream client may fall behind before it is closed
+  std::string web_root;               // folder of static files served at / (empty: none)
+  std::string version;                // reported by /health
+};
+
+class ApiServer {
+ public:
+  ApiServer(ApiOptions options, EventLog& log, ReducerHost* host);
+  ~ApiServer();  // stop()
+  ApiServer(const ApiServer&) = delete;
+  ApiServer& operator=(const ApiServer&) = delete;
+
+  // Binds and starts the I/O threads. Fails with IoError naming the address when it cannot bind.
+  Status start();
+  // The bound port (useful with port 0).
+  std::uint16_t port() const;
+  // Stops accepting, closes streams with "server shutting down", finishes in-flight requests,
+  // joins the I/O threads. Idempotent.
+  void stop();
+
+  class Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hri

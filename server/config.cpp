@@ -1,0 +1,105 @@
+#include "server/config.h"
+
+#include <fstream>
+#include <sstream>
+
+#include <openssl/evp.h>
+
+namespace hri {
+
+namespace {
+
+template <typename T>
+Status take(const nlohmann::json& j, const char* key, T* out) {
+  auto it = j.find(key);
+  if (it == j.end()) return Status::Ok();
+  try {
+    *out = it->get<T>();
+  } catch (const nlohmann::json::exception&) {
+    return Status::InvalidArgument(std::string("config option '") + key + "' has the wrong type", std::string("/") + key);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
+  if (!j.is_object()) return Status::InvalidArgument("the configuration must be a JSON object");
+  const nlohmann::json known = c.to_json();
+  for (auto it = j.begin(); it != j.end(); ++it)
+    if (!known.contains(it.key()))
+      return Status::InvalidArgument("unknown config option '" + it.key() + "'", "/" + it.key());
+  Status s;
+  if (!(s = take(j, "db", &c.db)).ok()) return s;
+  if (!(s = take(j, "bind", &c.bind)).ok()) return s;
+  if (!(s = take(j, "port", &c.port)).ok()) return s;
+  if (!(s = take(j, "web_root", &c.web_root)).ok()) return s;
+  if (!(s = take(j, "schema_dir", &c.schema_dir)).ok()) return s;
+  if (!(s = take(j, "signing_key", &c.signing_key)).ok()) return s;
+  if (!(s = take(j, "http_threads", &c.http_threads)).ok()) return s;
+  if (!(s = take(j, "body_limit", &c.body_limit)).ok()) return s;
+  if (!(s = take(j, "max_batch", &c.max_batch)).ok()) return s;
+  if (!(s = take(j, "ws_queue_limit", &c.ws_queue_limit)).ok()) return s;
+  if (!(s = take(j, "queue_capacity", &c.queue_capacity)).ok()) return s;
+  if (!(s = take(j, "max_group_events", &c.max_group_events)).ok()) return s;
+  if (!(s = take(j, "checkpoint_every", &c.checkpoint_every)).ok()) return s;
+  if (!(s = take(j, "reducer_checkpoint_every", &c.reducer_checkpoint_every)).ok()) return s;
+  if (c.port < 0 || c.port > 65535) return Status::InvalidArgument("port must be 0..65535", "/port");
+  if (c.http_threads < 1) return Status::InvalidArgument("http_threads must be >= 1", "/http_threads");
+  for (auto [v, name] : {std::pair{c.body_limit, "body_limit"}, {c.max_batch, "max_batch"},
+                         {c.ws_queue_limit, "ws_queue_limit"}, {c.queue_capacity, "queue_capacity"},
+                         {c.max_group_events, "max_group_events"}, {c.reducer_checkpoint_every, "reducer_checkpoint_every"}})
+    if (v < 1) return Status::InvalidArgument(std::string(name) + " must be >= 1", std::string("/") + name);
+  if (c.checkpoint_every < 0) return Status::InvalidArgument("checkpoint_every must be >= 0", "/checkpoint_every");
+  if (c.db.empty()) return Status::InvalidArgument("db must name a file", "/db");
+  return c;
+}
+
+Result<Config> Config::from_file(const std::string& path, Config base) {
+  std::ifstream in(path);
+  if (!in) return Status::NotFound("cannot read config file " + path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ss.str());
+  } catch (const nlohmann::json::exception& e) {
+    return Status::InvalidArgument("config file " + path + " is not JSON: " + e.what());
+  }
+  auto c = from_json(j, std::move(base));
+  if (!c.ok()) return c.status().with_context(path);
+  return c;
+}
+
+nlohmann::json Config::to_json() const {
+  return {{"db", db},
+          {"bind", bind},
+          {"port", port},
+          {"web_root", web_root},
+          {"schema_dir", schema_dir},
+          {"signing_key", signing_key},
+          {"http_threads", http_threads},
+          {"body_limit", body_limit},
+          {"max_batch", max_batch},
+          {"ws_queue_limit", ws_queue_limit},
+          {"queue_capacity", queue_capacity},
+          {"max_group_events", max_group_events},
+          {"checkpoint_every", checkpoint_every},
+          {"reducer_checkpoint_every", reducer_checkpoint_every}};
+}
+
+std::string Config::hash() const {
+  std::string text = to_json().dump();
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int n = 0;
+  EVP_Digest(text.data(), text.size(), md, &n, EVP_sha256(), nullptr);
+  static const char* k = "0123456789abcdef";
+  std::string out;
+  for (unsigned int i = 0; i < n; ++i) {
+    out += k[md[i] >> 4];
+    out += k[md[i] & 15];
+  }
+  return out;
+}
+
+}  // namespace hri

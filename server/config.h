@@ -1,0 +1,39 @@
+// The server's configuration: every option with its documented default (README "Configuration"),
+// read from an optional JSON file and then overridden by command-line flags.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "storage/events/status.h"
+
+namespace hri {
+
+struct Config {
+  std::string db = "var/hri.db";          // the event log (SQLite)
+  std::string bind = "127.0.0.1";         // HTTP/WebSocket listen address
+  int port = 8080;                        // listen port (0: ephemeral, printed at start)
+  std::string web_root;                   // dashboard files (default: the source tree's web/)
+  std::string schema_dir;                 // extra event schemas <type>.v<N>.json (integrators)
+  std::string signing_key;                // Ed25519 key for checkpoints (default: <db>.signing-key)
+  int http_threads = 2;                   // API I/O threads
+  std::int64_t body_limit = 4 << 20;      // largest request body, bytes
+  std::int64_t max_batch = 10000;         // most events in one POST
+  std::int64_t ws_queue_limit = 10000;    // events a stream client may lag before it is closed
+  std::int64_t queue_capacity = 100000;   // events waiting for the log writer
+  std::int64_t max_group_events = 10000;  // events in one group commit
+  std::int64_t checkpoint_every = 10000;  // signed log.checkpoint every N events
+  std::int64_t reducer_checkpoint_every = 1000;  // reducer state saved every N events
+
+  // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
+  // the key.
+  static Result<Config> from_json(const nlohmann::json& j, Config base = {});
+  static Result<Config> from_file(const std::string& path, Config base = {});
+  nlohmann::json to_json() const;
+  // Hex SHA-256 of the canonical (sorted-key, compact) JSON of the effective configuration.
+  std::string hash() const;
+};
+
+}  // namespace hri

@@ -1,0 +1,101 @@
+#include "server/eval.h"
+
+#include <cstdio>
+#include <iostream>
+
+namespace hri {
+
+const std::vector<EvalTask>& eval_tasks() {
+  // Each recogniser's issue adds its task here: {name, description, data format, function}.
+  static const std::vector<EvalTask> tasks = {};
+  return tasks;
+}
+
+std::string eval_summary_line(const std::string& task, const std::vector<std::pair<std::string, std::string>>& metrics) {
+  std::string line = task + ":";
+  for (const auto& [k, v] : metrics) {
+    line += " " + k + "=";
+    line += v.find(' ') == std::string::npos ? v : "\"" + v + "\"";
+  }
+  return line;
+}
+
+static void usage(std::FILE* f) {
+  std::fprintf(f,
+               "usage: hri eval TASK [--train DIR] [--data DIR] [--json] [--seed N]\n"
+               "       hri eval list\n"
+               "--train is where templates, definitions or models are fitted; without it the task uses\n"
+               "its documented seeded split of --data. The last line is `TASK: key=value ...`.\n");
+}
+
+int run_eval_command(const std::vector<std::string>& args) {
+  if (args.empty() || args[0] == "--help" || args[0] == "-h") {
+    usage(args.empty() ? stderr : stdout);
+    return args.empty() ? 2 : 0;
+  }
+  const auto& tasks = eval_tasks();
+  if (args[0] == "list") {
+    if (tasks.empty()) std::printf("no evaluation tasks are registered in this build yet\n");
+    for (const auto& t : tasks) std::printf("%-14s %s (data: %s)\n", t.name.c_str(), t.description.c_str(), t.data_format.c_str());
+    return 0;
+  }
+  EvalArgs a;
+  a.task = args[0];
+  for (size_t i = 1; i < args.size(); ++i) {
+    const std::string& f = args[i];
+    auto value = [&](const char* name) -> std::optional<std::string> {
+      if (i + 1 >= args.size()) {
+        std::fprintf(stderr, "hri eval: %s needs a value\n", name);
+        return std::nullopt;
+      }
+      return args[++i];
+    };
+    if (f == "--json") {
+      a.json = true;
+    } else if (f == "--train") {
+      if (!(a.train = value("--train"))) return 2;
+    } else if (f == "--data") {
+      if (!(a.data = value("--data"))) return 2;
+    } else if (f == "--seed") {
+      auto v = value("--seed");
+      if (!v) return 2;
+      try {
+        a.seed = std::stoull(*v);
+      } catch (const std::exception&) {
+        std::fprintf(stderr, "hri eval: --seed takes a whole number, not '%s'\n", v->c_str());
+        return 2;
+      }
+    } else {
+      std::fprintf(stderr, "hri eval: unknown option '%s'\n", f.c_str());
+      usage(stderr);
+      return 2;
+    }
+  }
+  const EvalTask* task = nullptr;
+  for (const auto& t : tasks)
+    if (t.name == a.task) task = &t;
+  if (!task) {
+    std::string names;
+    for (const auto& t : tasks) names += (names.empty() ? "" : ", ") + t.name;
+    std::fprintf(stderr, "hri eval: unknown task '%s'; tasks in this build: %s\n", a.task.c_str(),
+                 names.empty() ? "(none yet)" : names.c_str());
+    return 2;
+  }
+  auto r = task->run(a);
+  if (!r.ok()) {
+    std::fprintf(stderr, "hri eval %s: %s\n", a.task.c_str(), r.status().to_string().c_str());
+    return 1;
+  }
+  if (a.json) {
+    nlohmann::json m = nlohmann::json::object();
+    for (const auto& [k, v] : r->metrics) m[k] = v;
+    std::cout << nlohmann::json{{"task", a.task}, {"metrics", m}, {"details", r->details}}.dump(2) << "\n";
+  } else {
+    std::cout << r->report;
+    if (!r->report.empty() && r->report.back() != '\n') std::cout << "\n";
+  }
+  std::cout << eval_summary_line(a.task, r->metrics) << std::endl;
+  return 0;
+}
+
+}  // namespace hri

@@ -1,0 +1,51 @@
+// `hri eval TASK [--train DIR] --data DIR [--json] [--seed N]`: the one entry point for every
+// evaluation (DESIGN "Evaluation convention"). Each recogniser's issue registers its task in
+// eval.cpp's table; a task prints its tables and returns its metrics, and this file prints the
+// closing line `TASK: key=value key=value …` (or, with --json, one JSON object).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "storage/events/status.h"
+
+namespace hri {
+
+struct EvalArgs {
+  std::string task;
+  std::optional<std::string> train;  // where templates/models are fitted; absent: a seeded split of data
+  std::optional<std::string> data;   // what is evaluated; absent: the task's default or simulated protocol
+  bool json = false;                 // machine-readable output
+  std::uint64_t seed = 1;            // seed of the documented split and of any simulation
+};
+
+struct EvalOutcome {
+  std::string report;                                        // tables, printed before the summary
+  std::vector<std::pair<std::string, std::string>> metrics;  // ordered key=value pairs
+  nlohmann::json details = nlohmann::json::object();         // everything, for --json and reports
+};
+
+struct EvalTask {
+  std::string name;         // e.g. "skin", "postures"
+  std::string description;  // one line for `hri eval list`
+  std::string data_format;  // which ../shared/data folder format --data takes
+  std::function<Result<EvalOutcome>(const EvalArgs&)> run;
+};
+
+// Every task in this build.
+const std::vector<EvalTask>& eval_tasks();
+
+// The summary line: "TASK: k=v k=v". Values with spaces are quoted.
+std::string eval_summary_line(const std::string& task, const std::vector<std::pair<std::string, std::string>>& metrics);
+
+// Parses argv (after "eval") and runs the task. Returns the process exit code: 0 on success,
+// 1 when the task failed, 2 for bad usage (with a message on stderr).
+int run_eval_command(const std::vector<std::string>& args);
+
+}  // namespace hri

@@ -1,0 +1,291 @@
+// The `hri` command line: serve, verify, export, eval (README "CLI").
+#include <signal.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <algorithm>
+#include <fstream>
+#include <map>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "api/api_server.h"
+#include "fusion/event_counts.h"
+#include "server/config.h"
+#include "server/eval.h"
+#include "storage/chain.h"
+#include "storage/event_log.h"
+#include "storage/events/foundation_events.h"
+#include "storage/reducer_host.h"
+
+#ifndef HRI_VERSION
+#define HRI_VERSION "0.0.0"
+#endif
+#ifndef HRI_SOURCE_DIR
+#define HRI_SOURCE_DIR "."
+#endif
+
+namespace hri {
+namespace {
+
+constexpr char kUsage[] =
+    "usage: hri COMMAND [OPTIONS]\n"
+    "\n"
+    "commands:\n"
+    "  serve   [--db PATH] [--bind ADDR] [--port N] [--config FILE] [--web-root DIR] [--schema-dir DIR]\n"
+    "          run the server (defaults: ./var/hri.db, 127.0.0.1:8080); SIGINT/SIGTERM stop it cleanly\n"
+    "  verify  --db PATH [--key PUBKEY]\n"
+    "          check the hash chain, signed checkpoints and invariants; last line 'verified N events'\n"
+    "  export  --db PATH [--from SEQ] [--to SEQ] --out FILE\n"
+    "          write a self-contained log of a seq range that 'hri verify' accepts\n"
+    "  eval    TASK [--train DIR] [--data DIR] [--json]   measure a recogniser (hri eval list)\n"
+    "  version print the version\n";
+
+std::string build_description() {
+  std::string s = "g++ " __VERSION__;
+#ifdef NDEBUG
+  s += ", release";
+#else
+  s += ", debug";
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+  s += ", asan";
+#endif
+  return s;
+}
+
+// Parses "--name value" pairs; flags listed in `bools` take no value.
+struct Flags {
+  std::map<std::string, std::string> values;
+  std::string error;
+};
+
+Flags parse_flags(const std::vector<std::string>& args, const std::vector<std::string>& known) {
+  Flags f;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (std::find(known.begin(), known.end(), a) == known.end()) {
+      f.error = "unknown option '" + a + "'";
+      return f;
+    }
+    if (i + 1 >= args.size()) {
+      f.error = a + " needs a value";
+      return f;
+    }
+    f.values[a] = args[++i];
+  }
+  return f;
+}
+
+Result<std::int64_t> to_int(const std::string& flag, const std::string& v) {
+  try {
+    size_t pos = 0;
+    long long x = std::stoll(v, &pos);
+    if (pos != v.size()) throw std::invalid_argument(v);
+    return static_cast<std::int64_t>(x);
+  } catch (const std::exception&) {
+    return Status::InvalidArgument(flag + " takes a whole number, not '" + v + "'");
+  }
+}
+
+// The builtin catalogue plus an integrator's schema folder.
+Result<Catalogue> load_catalogue(const std::string& schema_dir) {
+  Catalogue cat = Catalogue::builtin();
+  if (schema_dir.empty()) return cat;
+  Status s = cat.add_schema_dir(schema_dir);
+  if (!s.ok()) return s;
+  return cat;
+}
+
+int fail(const Status& s, const char* what) {
+  std::fprintf(stderr, "hri %s: %s\n", what, s.to_string().c_str());
+  return 1;
+}
+
+int cmd_serve(const std::vector<std::string>& args) {
+  Flags f = parse_flags(args, {"--db", "--bind", "--port", "--config", "--web-root", "--schema-dir"});
+  if (!f.error.empty()) {
+    std::fprintf(stderr, "hri serve: %s\n%s", f.error.c_str(), kUsage);
+    return 2;
+  }
+  Config cfg;
+  cfg.web_root = std::string(HRI_SOURCE_DIR) + "/web";
+  if (f.values.count("--config")) {
+    auto c = Config::from_file(f.values["--config"], cfg);
+    if (!c.ok()) return fail(c.status(), "serve");
+    cfg = *c;
+  }
+  if (f.values.count("--db")) cfg.db = f.values["--db"];
+  if (f.values.count("--bind")) cfg.bind = f.values["--bind"];
+  if (f.values.count("--web-root")) cfg.web_root = f.values["--web-root"];
+  if (f.values.count("--schema-dir")) cfg.schema_dir = f.values["--schema-dir"];
+  if (f.values.count("--port")) {
+    auto p = to_int("--port", f.values["--port"]);
+    if (!p.ok() || *p < 0 || *p > 65535) {
+      std::fprintf(stderr, "hri serve: --port takes 0..65535\n");
+      return 2;
+    }
+    cfg.port = static_cast<int>(*p);
+  }
+  auto checked = Config::from_json(cfg.to_json());
+  if (!checked.ok()) return fail(checked.status(), "serve");
+
+  auto cat = load_catalogue(cfg.schema_dir);
+  if (!cat.ok()) return fail(cat.status(), "serve");
+
+  // Signals go to sigwait below, not to whichever thread happens to run.
+  sigset_t sigs;
+  sigemptyset(&sigs);
+  sigaddset(&sigs, SIGINT);
+  sigaddset(&sigs, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  LogOptions lo;
+  lo.path = cfg.db;
+  lo.signing_key_path = cfg.signing_key;
+  lo.queue_capacity = static_cast<size_t>(cfg.queue_capacity);
+  lo.max_group_events = static_cast<size_t>(cfg.max_group_events);
+  lo.checkpoint_every = cfg.checkpoint_every;
+  lo.subscription_buffer = static_cast<size_t>(cfg.ws_queue_limit);
+  auto log = EventLog::open(lo, *cat);
+  if (!log.ok()) return fail(log.status(), "serve");
+
+  const Micros started_at = now_micros();
+  Event started;
+  started.type = kServerStarted;
+  started.source = "server";
+  started.session = "server";
+  started.occurred_at = started_at;
+  started.payload = ServerStarted{HRI_VERSION, build_description(), cfg.hash(), cfg.to_json(),
+                                  static_cast<std::int64_t>(getpid()), (*log)->signing_key_id()};
+  if (auto r = (*log)->append({started}); !r.ok()) return fail(r.status(), "serve");
+
+  ReducerHostOptions ho;
+  ho.checkpoint_every = cfg.reducer_checkpoint_every;
+  ReducerHost host(**log, ho);
+  host.add(std::make_unique<EventCounts>());
+  if (Status s = host.start(); !s.ok()) return fail(s, "serve");
+
+  ApiOptions ao;
+  ao.bind = cfg.bind;
+  ao.port = static_cast<std::uint16_t>(cfg.port);
+  ao.threads = cfg.http_threads;
+  ao.body_limit = static_cast<size_t>(cfg.body_limit);
+  ao.max_batch = static_cast<size_t>(cfg.max_batch);
+  ao.ws_queue_limit = static_cast<size_t>(cfg.ws_queue_limit);
+  ao.web_root = cfg.web_root;
+  ao.version = HRI_VERSION;
+  ApiServer api(ao, **log, &host);
+  if (Status s = api.start(); !s.ok()) {
+    host.stop();
+    return fail(s, "serve");
+  }
+  std::printf("hri %s: log %s (%lld events), signing key %s\n", HRI_VERSION, cfg.db.c_str(),
+              static_cast<long long>((*log)->last_seq()), (*log)->signing_key_id().c_str());
+  std::printf("listening on http://%s:%u\n", cfg.bind.c_str(), static_cast<unsigned>(api.port()));
+  std::fflush(stdout);
+
+  int sig = 0;
+  sigwait(&sigs, &sig);
+  const char* reason = sig == SIGINT ? "SIGINT" : "SIGTERM";
+  std::printf("hri: %s received, shutting down\n", reason);
+  std::fflush(stdout);
+
+  api.stop();
+  host.stop();
+  Event stopped;
+  stopped.type = kServerStopped;
+  stopped.source = "server";
+  stopped.session = "server";
+  stopped.occurred_at = now_micros();
+  stopped.payload = ServerStopped{reason, stopped.occurred_at - started_at};
+  if (auto r = (*log)->append({stopped}); !r.ok()) fail(r.status(), "serve");
+  (*log)->close();
+  std::printf("hri: stopped at seq %lld\n", static_cast<long long>((*log)->last_seq()));
+  return 0;
+}
+
+int cmd_verify(const std::vector<std::string>& args) {
+  Flags f = parse_flags(args, {"--db", "--key"});
+  if (!f.error.empty() || !f.values.count("--db")) {
+    std::fprintf(stderr, "hri verify: %s\nusage: hri verify --db PATH [--key PUBKEY]\n",
+                 f.error.empty() ? "--db is required" : f.error.c_str());
+    return 2;
+  }
+  VerifyOptions o;
+  o.path = f.values["--db"];
+  if (f.values.count("--key")) o.public_key = f.values["--key"];
+  o.progress = [](std::int64_t n, std::int64_t seq) {
+    std::fprintf(stderr, "verify: %lld events checked (seq %lld)\n", static_cast<long long>(n), static_cast<long long>(seq));
+  };
+  auto r = verify_log(o);
+  if (!r.ok()) return fail(r.status(), "verify");
+  const VerifyReport& rep = *r;
+  if (!rep.ok) {
+    if (rep.bad_seq > 0) std::printf("FAILED at seq %lld: %s\n", static_cast<long long>(rep.bad_seq), rep.problem.c_str());
+    else std::printf("FAILED: %s\n", rep.problem.c_str());
+    return 1;
+  }
+  std::printf("chain: seqs %lld..%lld, %lld signed checkpoints (key %s), %lld events after the last one\n",
+              static_cast<long long>(rep.first_seq), static_cast<long long>(rep.last_seq),
+              static_cast<long long>(rep.checkpoints), rep.key_id.empty() ? "-" : rep.key_id.c_str(),
+              static_cast<long long>(rep.unsigned_tail));
+  std::printf("verified %lld events\n", static_cast<long long>(rep.events));
+  return 0;
+}
+
+int cmd_export(const std::vector<std::string>& args) {
+  Flags f = parse_flags(args, {"--db", "--from", "--to", "--out"});
+  if (!f.error.empty() || !f.values.count("--db") || !f.values.count("--out")) {
+    std::fprintf(stderr, "hri export: %s\nusage: hri export --db PATH [--from SEQ] [--to SEQ] --out FILE\n",
+                 f.error.empty() ? "--db and --out are required" : f.error.c_str());
+    return 2;
+  }
+  ExportOptions o;
+  o.path = f.values["--db"];
+  o.out = f.values["--out"];
+  for (auto [flag, dst] : {std::pair{"--from", &o.from}, {"--to", &o.to}}) {
+    if (!f.values.count(flag)) continue;
+    auto v = to_int(flag, f.values[flag]);
+    if (!v.ok() || *v < 1) {
+      std::fprintf(stderr, "hri export: %s takes a seq >= 1\n", flag);
+      return 2;
+    }
+    *dst = *v;
+  }
+  o.progress = [](std::int64_t n, std::int64_t total) {
+    std::fprintf(stderr, "export: %lld / %lld events\n", static_cast<long long>(n), static_cast<long long>(total));
+  };
+  auto r = export_log(o);
+  if (!r.ok()) return fail(r.status(), "export");
+  std::printf("exported %lld events to %s\n", static_cast<long long>(*r), o.out.c_str());
+  return 0;
+}
+
+}  // namespace
+}  // namespace hri
+
+int main(int argc, char** argv) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  if (args.empty() || args[0] == "help" || args[0] == "--help" || args[0] == "-h") {
+    std::fputs(hri::kUsage, args.empty() ? stderr : stdout);
+    return args.empty() ? 2 : 0;
+  }
+  std::string cmd = args[0];
+  args.erase(args.begin());
+  if (cmd == "serve") return hri::cmd_serve(args);
+  if (cmd == "verify") return hri::cmd_verify(args);
+  if (cmd == "export") return hri::cmd_export(args);
+  if (cmd == "eval") return hri::run_eval_command(args);
+  if (cmd == "version" || cmd == "--version") {
+    std::printf("hri %s (%s)\n", HRI_VERSION, hri::build_description().c_str());
+    return 0;
+  }
+  std::fprintf(stderr, "hri: unknown command '%s'\n%s", cmd.c_str(), hri::kUsage);
+  return 2;
+}

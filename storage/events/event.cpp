@@ -1,0 +1,254 @@
+#include "storage/events/event.h"
+
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+#include <random>
+
+namespace hri {
+namespace {
+
+constexpr char kHex[] = "0123456789abcdef";
+
+std::string hex(const unsigned char* p, size_t n) {
+  std::string out(n * 2, '0');
+  for (size_t i = 0; i < n; ++i) {
+    out[2 * i] = kHex[p[i] >> 4];
+    out[2 * i + 1] = kHex[p[i] & 15];
+  }
+  return out;
+}
+
+std::string format_uuid(const std::array<unsigned char, 16>& b) {
+  std::string h = hex(b.data(), b.size());
+  return h.substr(0, 8) + "-" + h.substr(8, 4) + "-" + h.substr(12, 4) + "-" + h.substr(16, 4) +
+         "-" + h.substr(20);
+}
+
+// FNV-1a based 128-bit mix; name_uuid needs stability, not cryptographic strength.
+std::array<unsigned char, 16> mix128(std::string_view s) {
+  uint64_t h1 = 1469598103934665603ULL, h2 = 0x9e3779b97f4a7c15ULL;
+  for (unsigned char c : s) {
+    h1 = (h1 ^ c) * 1099511628211ULL;
+    h2 = (h2 ^ c) * 0x100000001b3ULL + (h1 >> 29);
+  }
+  // final avalanche (splitmix64)
+  auto fin = [](uint64_t z) {
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+  };
+  h1 = fin(h1 ^ h2);
+  h2 = fin(h2 + h1);
+  std::array<unsigned char, 16> b{};
+  for (int i = 0; i < 8; ++i) {
+    b[i] = static_cast<unsigned char>(h1 >> (56 - 8 * i));
+    b[8 + i] = static_cast<unsigned char>(h2 >> (56 - 8 * i));
+  }
+  return b;
+}
+
+template <typename T>
+Status need(const nlohmann::json& j, const char* key, T* out, bool required = true) {
+  auto it = j.find(key);
+  if (it == j.end() || it->is_null()) {
+    if (required) return Status::InvalidArgument(std::string("missing required field '") + key + "'", std::string("/") + key);
+    return Status::Ok();
+  }
+  try {
+    *out = it->get<T>();
+  } catch (const nlohmann::json::exception&) {
+    return Status::InvalidArgument(std::string("field '") + key + "' has the wrong type", std::string("/") + key);
+  }
+  return Status::Ok();
+}
+
+Status parse_common(const nlohmann::json& j, Event* e, bool stored) {
+  if (!j.is_object()) return Status::InvalidArgument("an event must be a JSON object", "");
+  Status s;
+  if (!(s = need(j, "type", &e->type)).ok()) return s;
+  if (e->type.empty()) return Status::InvalidArgument("field 'type' is empty", "/type");
+  if (!(s = need(j, "id", &e->id, stored)).ok()) return s;
+  if (!e->id.empty()) {
+    auto b = uuid_to_bytes(e->id);
+    if (!b.ok()) return b.status();
+    e->id = uuid_from_bytes(*b);  // normalise to lower case
+  }
+  std::string mode = "live";
+  if (!(s = need(j, "mode", &mode, stored)).ok()) return s;
+  auto m = parse_mode(mode);
+  if (!m) return Status::InvalidArgument("field 'mode' must be live, simulated or replay", "/mode");
+  e->mode = *m;
+  if (!(s = need(j, "schema_version", &e->schema_version, stored)).ok()) return s;
+  if (e->schema_version < 1) return Status::InvalidArgument("field 'schema_version' must be >= 1", "/schema_version");
+  if (!(s = need(j, "source", &e->source, stored)).ok()) return s;
+  if (!(s = need(j, "session", &e->session, stored)).ok()) return s;
+  std::string user;
+  if (!(s = need(j, "user_id", &user, false)).ok()) return s;
+  if (!user.empty()) e->user_id = user;
+  if (!(s = need(j, "occurred_at", &e->occurred_at)).ok()) return s;
+  if (e->occurred_at < 0) return Status::InvalidArgument("field 'occurred_at' must be >= 0 (µs since the epoch)", "/occurred_at");
+  if (!(s = need(j, "caused_by", &e->caused_by, false)).ok()) return s;
+  auto p = j.find("payload");
+  if (p == j.end()) {
+    if (stored) return Status::InvalidArgument("missing required field 'payload'", "/payload");
+    e->payload = nlohmann::json::object();
+  } else {
+    if (!p->is_object()) return Status::InvalidArgument("field 'payload' must be an object", "/payload");
+    e->payload = *p;
+  }
+  if (stored) {
+    if (!(s = need(j, "seq", &e->seq)).ok()) return s;
+    if (!(s = need(j, "recorded_at", &e->recorded_at)).ok()) return s;
+    if (!(s = need(j, "hash", &e->hash)).ok()) return s;
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+std::string_view to_string(Mode m) {
+  switch (m) {
+    case Mode::kLive: return "live";
+    case Mode::kSimulated: return "simulated";
+    case Mode::kReplay: return "replay";
+  }
+  return "live";
+}
+
+std::optional<Mode> parse_mode(std::string_view s) {
+  if (s == "live") return Mode::kLive;
+  if (s == "simulated") return Mode::kSimulated;
+  if (s == "replay") return Mode::kReplay;
+  return std::nullopt;
+}
+
+nlohmann::json to_json(const Event& e) {
+  nlohmann::json j = {{"seq", e.seq},
+                      {"id", e.id},
+                      {"mode", to_string(e.mode)},
+                      {"type", e.type},
+                      {"schema_version", e.schema_version},
+                      {"source", e.source},
+                      {"session", e.session},
+                      {"occurred_at", e.occurred_at},
+                      {"recorded_at", e.recorded_at},
+                      {"caused_by", e.caused_by},
+                      {"payload", e.payload},
+                      {"hash", e.hash}};
+  if (e.user_id) j["user_id"] = *e.user_id;
+  return j;
+}
+
+Result<Event> event_from_json(const nlohmann::json& j) {
+  Event e;
+  Status s = parse_common(j, &e, false);
+  if (!s.ok()) return s;
+  return e;
+}
+
+Result<Event> stored_event_from_json(const nlohmann::json& j) {
+  Event e;
+  Status s = parse_common(j, &e, true);
+  if (!s.ok()) return s;
+  return e;
+}
+
+std::string canonical_envelope(const Event& e, std::string_view payload_text) {
+  // Keys in sorted order; payload spliced in as stored so the hash covers the stored bytes.
+  nlohmann::json head = {{"caused_by", e.caused_by},
+                         {"id", e.id},
+                         {"mode", to_string(e.mode)},
+                         {"occurred_at", e.occurred_at},
+                         {"recorded_at", e.recorded_at},
+                         {"schema_version", e.schema_version},
+                         {"seq", e.seq},
+                         {"session", e.session},
+                         {"source", e.source},
+                         {"type", e.type},
+                         {"user_id", e.user_id ? nlohmann::json(*e.user_id) : nlohmann::json()}};
+  std::string out = head.dump();
+  out.pop_back();  // '}'
+  out += ",\"payload\":";
+  out += payload_text;
+  out += '}';
+  return out;
+}
+
+std::string new_uuid_v7() {
+  // Monotonic within this process: the random tail is a counter seeded randomly each ms, so ids
+  // from one process sort in creation order and the unique index appends at its right edge.
+  static std::mutex mu;
+  static std::mt19937_64 rng{std::random_device{}()};
+  static uint64_t last_ms = 0, counter = 0;
+  uint64_t ms, ctr, rnd;
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    ms = static_cast<uint64_t>(now_micros() / 1000);
+    if (ms <= last_ms) {
+      ms = last_ms;
+      ++counter;
+    } else {
+      last_ms = ms;
+      counter = rng() & 0x3ffffffffffULL;  // 42 bits, leaves room to count up
+    }
+    ctr = counter;
+    rnd = rng();
+  }
+  std::array<unsigned char, 16> b{};
+  for (int i = 0; i < 6; ++i) b[i] = static_cast<unsigned char>(ms >> (40 - 8 * i));
+  // 12 bits of counter in rand_a, 30 more at the top of rand_b, then 32 random bits.
+  b[6] = static_cast<unsigned char>(0x70 | ((ctr >> 38) & 0x0f));
+  b[7] = static_cast<unsigned char>(ctr >> 30);
+  b[8] = static_cast<unsigned char>(0x80 | ((ctr >> 24) & 0x3f));
+  b[9] = static_cast<unsigned char>(ctr >> 16);
+  b[10] = static_cast<unsigned char>(ctr >> 8);
+  b[11] = static_cast<unsigned char>(ctr);
+  for (int i = 0; i < 4; ++i) b[12 + i] = static_cast<unsigned char>(rnd >> (8 * i));
+  return format_uuid(b);
+}
+
+std::string name_uuid(std::string_view name) {
+  auto b = mix128(name);
+  b[6] = static_cast<unsigned char>((b[6] & 0x0f) | 0x80);  // version 8
+  b[8] = static_cast<unsigned char>((b[8] & 0x3f) | 0x80);  // RFC 4122 variant
+  return format_uuid(b);
+}
+
+Result<std::string> uuid_to_bytes(std::string_view t) {
+  if (t.size() != 36 || t[8] != '-' || t[13] != '-' || t[18] != '-' || t[23] != '-')
+    return Status::InvalidArgument("field 'id' must be a UUID (8-4-4-4-12 hex digits)", "/id");
+  std::string out;
+  out.reserve(16);
+  int nib = -1;
+  for (size_t i = 0; i < t.size(); ++i) {
+    if (i == 8 || i == 13 || i == 18 || i == 23) continue;
+    char c = t[i];
+    int v;
+    if (c >= '0' && c <= '9') v = c - '0';
+    else if (c >= 'a' && c <= 'f') v = c - 'a' + 10;
+    else if (c >= 'A' && c <= 'F') v = c - 'A' + 10;
+    else return Status::InvalidArgument("field 'id' must be a UUID (8-4-4-4-12 hex digits)", "/id");
+    if (nib < 0) nib = v;
+    else {
+      out.push_back(static_cast<char>(nib << 4 | v));
+      nib = -1;
+    }
+  }
+  return out;
+}
+
+std::string uuid_from_bytes(std::string_view bytes16) {
+  std::array<unsigned char, 16> b{};
+  for (size_t i = 0; i < 16 && i < bytes16.size(); ++i) b[i] = static_cast<unsigned char>(bytes16[i]);
+  return format_uuid(b);
+}
+
+Micros now_micros() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace hri

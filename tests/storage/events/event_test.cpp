@@ -1,0 +1,84 @@
+#include "storage/events/event.h"
+
+#include <catch2/catch.hpp>
+#include <set>
+
+using namespace hri;
+
+TEST_CASE("EventFromJsonNamesMissingAndMistypedFields", "[event]") {
+  nlohmann::json j = {{"type", "test.sample"}, {"occurred_at", 5}, {"payload", {{"n", 1}}}};
+  auto e = event_from_json(j);
+  REQUIRE(e.ok());
+  CHECK(e->mode == Mode::kLive);
+  CHECK(e->schema_version == 1);
+
+  auto bad = event_from_json({{"occurred_at", 5}});
+  CHECK(bad.status().field() == "/type");
+  bad = event_from_json({{"type", "a.b"}});
+  CHECK(bad.status().field() == "/occurred_at");
+  bad = event_from_json({{"type", "a.b"}, {"occurred_at", "soon"}});
+  CHECK(bad.status().field() == "/occurred_at");
+  CHECK_THAT(bad.status().message(), Catch::Contains("wrong type"));
+  bad = event_from_json({{"type", "a.b"}, {"occurred_at", 1}, {"mode", "dream"}});
+  CHECK(bad.status().field() == "/mode");
+  bad = event_from_json({{"type", "a.b"}, {"occurred_at", 1}, {"id", "not-a-uuid"}});
+  CHECK(bad.status().field() == "/id");
+  bad = event_from_json({{"type", "a.b"}, {"occurred_at", 1}, {"payload", {1, 2}}});
+  CHECK(bad.status().field() == "/payload");
+  bad = event_from_json(nlohmann::json::array());
+  CHECK(bad.status().code() == Status::Code::kInvalidArgument);
+}
+
+TEST_CASE("EnvelopeRoundTripsThroughJson", "[event]") {
+  Event e;
+  e.seq = 12;
+  e.id = new_uuid_v7();
+  e.mode = Mode::kSimulated;
+  e.type = "speech.utterance";
+  e.source = "asr";
+  e.session = "s";
+  e.user_id = "u1";
+  e.occurred_at = 100;
+  e.recorded_at = 200;
+  e.caused_by = {3, 4};
+  e.payload = {{"words", {"hi"}}};
+  e.hash = std::string(64, 'a');
+  auto back = stored_event_from_json(to_json(e));
+  REQUIRE(back.ok());
+  CHECK(to_json(*back) == to_json(e));
+}
+
+TEST_CASE("CanonicalEnvelopeIsStableAndCoversEveryField", "[event]") {
+  Event e;
+  e.seq = 1;
+  e.id = "01890a5d-ac96-774b-bcce-b302099a8057";
+  e.type = "t.x";
+  e.occurred_at = 7;
+  e.recorded_at = 8;
+  std::string c = canonical_envelope(e, "{\"a\":1}");
+  CHECK(c ==
+        "{\"caused_by\":[],\"id\":\"01890a5d-ac96-774b-bcce-b302099a8057\",\"mode\":\"live\",\"occurred_at\":7,"
+        "\"recorded_at\":8,\"schema_version\":1,\"seq\":1,\"session\":\"\",\"source\":\"\",\"type\":\"t.x\","
+        "\"user_id\":null,\"payload\":{\"a\":1}}");
+  Event f = e;
+  f.user_id = "u";
+  CHECK(canonical_envelope(f, "{\"a\":1}") != c);
+  f = e;
+  f.caused_by = {1};
+  CHECK(canonical_envelope(f, "{\"a\":1}") != c);
+}
+
+TEST_CASE("GeneratedIdsAreTimeOrderedUuids", "[event]") {
+  std::vector<std::string> ids;
+  for (int i = 0; i < 5000; ++i) ids.push_back(new_uuid_v7());
+  std::set<std::string> unique(ids.begin(), ids.end());
+  CHECK(unique.size() == ids.size());
+  CHECK(std::is_sorted(ids.begin(), ids.end()));
+  CHECK(ids[0][14] == '7');
+  auto b = uuid_to_bytes(ids[0]);
+  REQUIRE(b.ok());
+  CHECK(uuid_from_bytes(*b) == ids[0]);
+  CHECK(name_uuid("a/b/0") == name_uuid("a/b/0"));
+  CHECK(name_uuid("a/b/0") != name_uuid("a/b/1"));
+  CHECK(name_uuid("x")[14] == '8');
+}

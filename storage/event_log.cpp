@@ -10,7 +10,10 @@
 // not yet identified.
 #include "storage/event_log.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <condition_variable>
@@ -142,6 +145,7 @@ class EventLog::Impl {
   std::int64_t last_checkpoint_head_ = 0;  // writer thread: head_seq of the last checkpoint
   bool last_is_checkpoint_ = false;        // writer thread
   std::unordered_map<std::string, std::string> wkeys_;  // writer thread: subject -> key
+  int lock_fd_ = -1;       // flock'ed <path>.lock while open for writing
 
   mutable std::mutex head_mu_;
   std::string head_hash_;  // GUARDED_BY(head_mu_)
@@ -175,6 +179,25 @@ Status EventLog::Impl::open() {
   fs::path p(opts_.path);
   if (!opts_.read_only && p.has_parent_path()) fs::create_directories(p.parent_path(), ec);
   if (opts_.read_only && !fs::exists(p)) return Status::NotFound("no log at " + opts_.path);
+  if (!opts_.read_only) {
+    // One writer per log, across processes: two writers would fork the chain.
+    const std::string lock_path = opts_.path + ".lock";
+    lock_fd_ = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (lock_fd_ < 0) return Status::IoError("cannot create " + lock_path);
+    if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+      char pid[32] = {0};
+      ssize_t n = ::pread(lock_fd_, pid, sizeof pid - 1, 0);
+      ::close(lock_fd_);
+      lock_fd_ = -1;
+      std::string who = n > 0 ? std::string(pid, static_cast<size_t>(n)) : "unknown";
+      while (!who.empty() && who.back() == '\n') who.pop_back();
+      return Status::Unavailable("another process (pid " + who + ") has " + opts_.path + " open for writing");
+    }
+    std::string me = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(lock_fd_, 0) != 0 || ::pwrite(lock_fd_, me.data(), me.size(), 0) < 0) {
+      // The pid is only a courtesy for the message above; the lock itself is held.
+    }
+  }
   auto db = sql::Db::open(opts_.path, opts_.read_only, true);
   if (!db.ok()) return db.status();
   wdb_ = std::move(db.value());
@@ -596,8 +619,15 @@ void EventLog::Impl::close() {
     s->cv.notify_all();
     if (fn) fn();
   }
-  std::lock_guard<std::mutex> l(rmu_);
-  readers_.clear();
+  {
+    std::lock_guard<std::mutex> l(rmu_);
+    readers_.clear();
+  }
+  wdb_ = sql::Db();
+  if (lock_fd_ >= 0) {
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -901,6 +931,8 @@ Result<std::unique_ptr<EventLog>> EventLog::open(const LogOptions& options, cons
   Status s = log->impl_->open();
   if (!s.ok()) {
     log->impl_->closed_ = true;
+    if (log->impl_->lock_fd_ >= 0) ::close(log->impl_->lock_fd_);
+    log->impl_->lock_fd_ = -1;
     return s;
   }
   if (!options.read_only) log->impl_->start_writer();

@@ -71,6 +71,9 @@ Result<Config> Config::from_file(const std::string& path, Config base) {
   return c;
 }
 
+Result<Config> Config::from_json(const nlohmann::json& j) { return from_json(j, Config()); }
+Result<Config> Config::from_file(const std::string& path) { return from_file(path, Config()); }
+
 nlohmann::json Config::to_json() const {
   return {{"db", db},
           {"bind", bind},

@@ -29,8 +29,11 @@ struct Config {
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.
-  static Result<Config> from_json(const nlohmann::json& j, Config base = {});
-  static Result<Config> from_file(const std::string& path, Config base = {});
+  // `base` gives the values of options the JSON leaves out (the defaults when omitted).
+  static Result<Config> from_json(const nlohmann::json& j, Config base);
+  static Result<Config> from_json(const nlohmann::json& j);
+  static Result<Config> from_file(const std::string& path, Config base);
+  static Result<Config> from_file(const std::string& path);
   nlohmann::json to_json() const;
   // Hex SHA-256 of the canonical (sorted-key, compact) JSON of the effective configuration.
   std::string hash() const;

@@ -1,1 +1,4 @@
-# (tests added by later work)
+hri_add_tests(fusion_tests
+  SOURCES event_counts_test.cpp
+  LIBS hri_fusion)
+target_include_directories(fusion_tests PRIVATE ${PROJECT_SOURCE_DIR})

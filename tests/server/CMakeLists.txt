@@ -1,1 +1,4 @@
-# (tests added by later work)
+hri_add_tests(server_tests
+  SOURCES config_test.cpp
+  LIBS hri_server_lib)
+target_include_directories(server_tests PRIVATE ${PROJECT_SOURCE_DIR})

@@ -28,9 +28,9 @@ if(HRI_WARNINGS_AS_ERRORS)
   add_compile_options(-Werror)
 endif()
 # GCC 12 reports false -Wrestrict positives inside libstdc++'s string concatenation at -O2
-# (GCC bug 105329); keep the warning, but never fail the build on it.
+# (GCC bug 105329); silence it there.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  add_compile_options(-Wno-error=restrict)
+  add_compile_options(-Wno-restrict)
 endif()
 
 find_package(Threads REQUIRED)
@@ -45,11 +45,8 @@ include(cmake/HriEmbed.cmake)
 add_subdirectory(storage)
 add_subdirectory(perception)
 add_subdirectory(fusion)
-# TEMP(lead): guarded until api/ lands
-if(EXISTS ${PROJECT_SOURCE_DIR}/api/CMakeLists.txt)
-  add_subdirectory(api)
-  add_subdirectory(server)
-endif()
+add_subdirectory(api)
+add_subdirectory(server)
 
 if(HRI_BUILD_TESTS)
   enable_testing()

@@ -32,11 +32,13 @@ struct CommandResult {
 };
 
 namespace detail {
-inline pid_t spawn(const std::vector<std::string>& args, int out_fd) {
+// Runs `wrapper... hri args...` (the wrapper, e.g. prlimit, may be empty).
+inline pid_t spawn(const std::vector<std::string>& args, int out_fd, const std::vector<std::string>& wrapper = {}) {
   std::vector<char*> argv;
-  std::string bin = hri_binary();
-  argv.push_back(bin.data());
-  std::vector<std::string> copy = args;
+  std::vector<std::string> copy = wrapper;
+  copy.push_back(hri_binary());
+  copy.insert(copy.end(), args.begin(), args.end());
+  std::string bin = copy.front();
   for (auto& a : copy) argv.push_back(a.data());
   argv.push_back(nullptr);
   pid_t pid = fork();
@@ -84,11 +86,12 @@ inline CommandResult run_hri(const std::vector<std::string>& args,
 // `hri serve --port 0 ARGS...` in the background.
 class HriServer {
  public:
-  explicit HriServer(std::vector<std::string> args) {
+  // `wrapper` runs before the binary, e.g. {"/usr/bin/prlimit", "--fsize=N", "--"}.
+  explicit HriServer(std::vector<std::string> args, std::vector<std::string> wrapper = {}) {
     std::vector<std::string> full = {"serve", "--port", "0"};
     full.insert(full.end(), args.begin(), args.end());
     if (pipe(fds_) != 0) throw std::runtime_error("pipe failed");
-    pid_ = detail::spawn(full, fds_[1]);
+    pid_ = detail::spawn(full, fds_[1], wrapper);
     close(fds_[1]);
     auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
     const std::string marker = "listening on http://";

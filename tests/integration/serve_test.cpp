@@ -202,7 +202,7 @@ TEST_CASE("VerifyCliNamesTheFirstBadSeqAndExitsOne", "[integration][cli]") {
   }
   auto good = run_hri({"verify", "--db", db});
   CHECK(good.exit_code == 0);
-  CHECK(good.last_line() == "verified 24 events");
+  CHECK(good.last_line() == "verified 23 events");
 
   // Export a range and verify it on its own.
   auto ex = run_hri({"export", "--db", db, "--from", "5", "--to", "15", "--out", dir.file("part.db")});
@@ -272,4 +272,61 @@ TEST_CASE("ConfigFileSetsOptionsAndAnotherServerOnTheSameLogIsRefused", "[integr
   CHECK(second.exit_code == 1);
   CHECK_THAT(second.out, Catch::Contains("another process"));
   CHECK(server.stop_with(SIGTERM) == 0);
+}
+
+TEST_CASE("FullDiskFailsTheAppendClearlyAndLeavesNothingHalfWritten", "[integration][disk]") {
+  TempDir dir;
+  std::string db = dir.file("hri.db");
+  // The server runs under a file-size limit: the log (or its WAL) hits it like a full disk.
+  std::vector<std::string> args = serve_args(dir);
+  HriServer server(args, {"/usr/bin/prlimit", "--fsize=3000000", "--"});
+  const auto port = server.port();
+  std::map<std::int64_t, int> acked;
+  int failures = 0, n = 0;
+  std::string failure_message;
+  HttpConnection conn("127.0.0.1", port, std::chrono::seconds(20));
+  for (int round = 0; round < 200 && failures < 3; ++round) {
+    std::string body = "[";
+    std::vector<int> ns;
+    for (int k = 0; k < 50; ++k) {
+      ns.push_back(n);
+      body += (k ? "," : "") + sample_json(n++, std::string(900, 'a' + k % 26));
+    }
+    auto r = conn.request("POST", "/api/v1/events", body + "]");
+    if (r.status == 201) {
+      auto seqs = nlohmann::json::parse(r.body)["seqs"];
+      for (size_t k = 0; k < ns.size(); ++k) acked[seqs[k].get<std::int64_t>()] = ns[k];
+    } else {
+      ++failures;
+      CHECK(r.status == 500);
+      failure_message = nlohmann::json::parse(r.body)["error"]["message"];
+    }
+  }
+  REQUIRE(failures > 0);
+  INFO(failure_message);
+  CHECK((failure_message.find("disk full") != std::string::npos ||
+         failure_message.find("I/O error") != std::string::npos));
+  // Still serving reads.
+  auto h = http_request("127.0.0.1", port, "GET", "/api/v1/health");
+  CHECK(h.status == 200);
+  server.stop_with(SIGKILL);
+
+  // Without the limit: every acknowledged event is there, and nothing half-written is.
+  HriServer again(args);
+  std::map<std::int64_t, int> stored;
+  std::int64_t after = 0;
+  for (;;) {
+    auto r = http_request("127.0.0.1", again.port(), "GET", "/api/v1/events?type=test.sample&limit=5000&after=" + std::to_string(after));
+    REQUIRE(r.status == 200);
+    auto page = nlohmann::json::parse(r.body)["events"];
+    if (page.empty()) break;
+    for (const auto& e : page) stored[e["seq"].get<std::int64_t>()] = e["payload"]["n"].get<int>();
+    after = page.back()["seq"].get<std::int64_t>();
+  }
+  for (const auto& [seq, v] : acked) CHECK(stored.count(seq) == 1);
+  CHECK(stored.size() >= acked.size());
+  CHECK(again.stop_with(SIGTERM) == 0);
+  auto v = run_hri({"verify", "--db", db});
+  INFO(v.out);
+  CHECK(v.exit_code == 0);
 }

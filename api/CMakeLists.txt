@@ -1,0 +1,9 @@
+# hri_api: REST + WebSocket on one port. Beast/Asio stay inside api/*.cpp (only api_server.cpp
+# includes Beast; routes.cpp is plain nlohmann-json), so dependants never compile Beast.
+add_library(hri_api
+  api_server.cpp
+  routes.cpp)
+target_include_directories(hri_api PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(hri_api
+  PUBLIC hri_storage hri_fusion
+  PRIVATE Boost::system Threads::Threads)

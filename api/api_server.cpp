@@ -1,0 +1,646 @@
+// The transport of the API: listener, HTTP sessions, WebSocket stream sessions (all Beast code
+// of the server is in this file; the routes are in routes.cpp). Design: api/README.md.
+//
+// Threads: `threads` I/O threads run one io_context; every session runs on its own strand, so a
+// session's members are touched only from its strand (no locks inside a session). Two other
+// threads reach in: the storage writer (append acknowledgements, subscription notifications) and
+// the blocking-work thread (quarantine writes). They never touch a session directly: they post
+// to its strand through a Gate, which refuses once the io_context is about to be destroyed.
+#include "api/api_server.h"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/asio/thread_pool.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "api/routes.h"
+
+namespace hri {
+namespace {
+
+namespace asio = boost::asio;
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+using tcp = asio::ip::tcp;
+
+constexpr auto kIdleTimeout = std::chrono::seconds(30);    // keep-alive wait for the next request
+constexpr auto kWriteTimeout = std::chrono::seconds(30);   // sending one HTTP response
+constexpr auto kReplyTimeout = std::chrono::seconds(30);   // waiting for the storage writer
+constexpr auto kDiscardTimeout = std::chrono::seconds(5);  // reading away a refused body
+constexpr auto kCloseTimeout =
+    std::chrono::seconds(30);                         // WS close handshake (incl. a stuck write)
+constexpr auto kStopGrace = std::chrono::seconds(2);  // stop(): in-flight work may finish
+constexpr auto kStopForce = std::chrono::seconds(1);  // stop(): after sockets are closed
+constexpr auto kAcceptRetry = std::chrono::milliseconds(50);  // after EMFILE and the like
+constexpr size_t kHeaderLimit = 16 * 1024;                    // bytes of request line + headers
+constexpr size_t kDiscardLimit = 64 << 20;                    // bytes read away after a 413
+constexpr size_t kWsReadLimit = 64 * 1024;                    // largest client WS message
+constexpr size_t kDrainBatch = 256;                           // events per subscription poll
+constexpr int kDrainRounds = 4;                               // polls per drain before yielding
+constexpr size_t kCloseReasonMax = 123;                       // RFC 6455 5.5: 125 - 2 code bytes
+
+// Lets threads outside Asio post into the io_context only while it exists: holders check `open`
+// under `mu` and post while holding it; the server closes it before destroying the io_context.
+struct Gate {
+  std::mutex mu;
+  bool open = true;  // GUARDED_BY(mu)
+};
+
+class Session;
+
+// What every session shares with the server. Lives in ApiServer::Impl, longer than any session.
+struct Shared {
+  Shared(ApiOptions o, EventLog& l, ReducerHost* host, api::RunBlocking run_blocking)
+      : options(std::move(o)), log(l), router(options, l, host, std::move(run_blocking)) {}
+
+  const ApiOptions options;
+  EventLog& log;
+  const api::Router router;
+  const std::shared_ptr<Gate> gate = std::make_shared<Gate>();
+  std::atomic<bool> stopping{false};
+
+  // Live sessions, for stop(). Sessions add themselves when they start and remove themselves in
+  // their destructor.
+  std::mutex mu;
+  std::condition_variable cv;
+  std::map<const Session*, std::weak_ptr<Session>> sessions;  // GUARDED_BY(mu)
+
+  void enroll(const Session* s, std::weak_ptr<Session> w) {
+    std::lock_guard lock(mu);
+    sessions.emplace(s, std::move(w));
+  }
+  void withdraw(const Session* s) {
+    std::lock_guard lock(mu);
+    sessions.erase(s);
+    if (sessions.empty()) cv.notify_all();
+  }
+  std::vector<std::shared_ptr<Session>> snapshot() {
+    std::vector<std::shared_ptr<Session>> out;
+    std::lock_guard lock(mu);
+    for (auto& [p, w] : sessions)
+      if (auto s = w.lock()) out.push_back(std::move(s));
+    return out;
+  }
+  bool wait_empty(std::chrono::steady_clock::duration timeout) {
+    std::unique_lock lock(mu);
+    return cv.wait_for(lock, timeout, [&] { return sessions.empty(); });
+  }
+};
+
+// Posts `fn(self)` to the strand of a session held by `weak`, from any thread, if the session and
+// the io_context still exist. The shared_ptr moves into the posted handler, so a session is never
+// destroyed on the calling (writer) thread.
+template <typename S, typename Fn>
+void post_to(const std::shared_ptr<Gate>& gate, const std::weak_ptr<S>& weak, Fn&& fn) {
+  std::lock_guard lock(gate->mu);
+  if (!gate->open) return;
+  std::shared_ptr<S> self = weak.lock();
+  if (!self) return;
+  auto ex = self->executor();
+  asio::post(ex, [self = std::move(self), fn = std::forward<Fn>(fn)]() mutable { fn(*self); });
+}
+
+std::string peer_of(const tcp::socket& s) {
+  beast::error_code ec;
+  auto ep = s.remote_endpoint(ec);
+  if (ec) return "unknown";
+  return ep.address().to_string() + ":" + std::to_string(ep.port());
+}
+
+class Session {
+ public:
+  explicit Session(Shared& shared) : shared_(shared) {}
+  virtual ~Session() { shared_.withdraw(this); }
+  Session(const Session&) = delete;
+  Session& operator=(const Session&) = delete;
+  // From any thread: finish politely (false) or close the socket now (true).
+  virtual void shutdown(bool force) = 0;
+
+ protected:
+  Shared& shared_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// WebSocket stream: catch-up then live events, one text message each.
+
+class WsSession final : public Session, public std::enable_shared_from_this<WsSession> {
+ public:
+  WsSession(beast::tcp_stream&& stream, std::unique_ptr<Subscription> sub, Shared& shared)
+      : Session(shared),
+        ws_(std::move(stream)),
+        ex_(ws_.get_executor()),
+        sub_(std::move(sub)),
+        close_timer_(ex_) {}
+
+  ~WsSession() override { detach_subscription(); }
+
+  const asio::any_io_executor& executor() const { return ex_; }
+
+  // On the strand of the HTTP session that read the upgrade request (the same strand as ours).
+  void run(http::request<http::string_body> req) {
+    shared_.enroll(this, weak_from_this());
+    if (shared_.stopping.load()) return finish();
+    std::weak_ptr<WsSession> weak = weak_from_this();
+    auto gate = shared_.gate;
+    auto posted = drain_posted_;
+    // Runs on the writer thread: at most one drain is queued at a time.
+    sub_->set_notify([weak, gate, posted] {
+      if (posted->exchange(true)) return;
+      post_to(gate, weak, [](WsSession& s) { s.drain(); });
+    });
+    beast::get_lowest_layer(ws_).expires_never();  // the websocket stream keeps its own timeouts
+    ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
+    ws_.set_option(websocket::stream_base::decorator(
+        [](websocket::response_type& res) { res.set(http::field::server, "hri"); }));
+    ws_.read_message_max(kWsReadLimit);
+    req_ = std::move(req);
+    ws_.async_accept(req_, beast::bind_front_handler(&WsSession::on_accept, shared_from_this()));
+  }
+
+  void shutdown(bool force) override {
+    asio::post(ex_, [self = shared_from_this(), force] {
+      if (force)
+        self->finish();
+      else
+        self->begin_close(websocket::close_code::going_away, "server shutting down");
+    });
+  }
+
+ private:
+  void on_accept(beast::error_code ec) {
+    if (ec || closing_) return finish();
+    accepted_ = true;
+    do_read();
+    drain();
+  }
+
+  // Keeps one read outstanding so pings, pongs and close frames are processed. Client text is
+  // ignored: the stream is one-way.
+  void do_read() {
+    ws_.async_read(read_buffer_,
+                   beast::bind_front_handler(&WsSession::on_read, shared_from_this()));
+  }
+  void on_read(beast::error_code ec, size_t) {
+    if (ec) return finish();  // closed by the peer, or torn down
+    read_buffer_.consume(read_buffer_.size());
+    do_read();
+  }
+
+  // Moves ready events from the subscription to the outgoing queue. While the subscription
+  // catches up from the file, it reads only as much as the queue has room for (history goes at
+  // the client's pace); once live, everything ready is taken and a queue over ws_queue_limit
+  // means the client fell behind.
+  void drain() {
+    drain_posted_->store(false);
+    if (!accepted_ || closing_) return;
+    const size_t limit = std::max<size_t>(shared_.options.ws_queue_limit, 1);
+    for (int round = 0; round < kDrainRounds; ++round) {
+      size_t want = kDrainBatch;
+      if (sub_->catching_up())
+        want = std::min(want, queue_.size() < limit ? limit - queue_.size() : 0);
+      if (want == 0) break;  // on_write resumes
+      auto ready = sub_->poll(want);
+      if (!ready.ok()) return on_subscription_error(ready.status());
+      for (const EventPtr& e : *ready) queue_.push_back(api::dump_json(to_json(*e)));
+      if (queue_.size() > limit) {
+        return begin_close(
+            websocket::close_code::policy_error,
+            "client too slow: fell more than " + std::to_string(limit) + " events behind");
+      }
+      if (ready->size() < want) break;
+      if (round + 1 == kDrainRounds && !drain_posted_->exchange(true)) {
+        // More is ready: yield the thread to other sessions and continue later.
+        asio::post(ex_, [self = shared_from_this()] { self->drain(); });
+      }
+    }
+    do_write();
+  }
+
+  void on_subscription_error(const Status& s) {
+    if (s.code() == Status::Code::kBusy) {
+      return begin_close(websocket::close_code::policy_error,
+                         "client too slow: fell more than " +
+                             std::to_string(shared_.log.options().subscription_buffer) +
+                             " events behind");
+    }
+    if (s.code() == Status::Code::kUnavailable)
+      return begin_close(websocket::close_code::going_away, "server shutting down");
+    begin_close(websocket::close_code::internal_error, "stream failed: " + s.message());
+  }
+
+  void do_write() {
+    if (writing_ || closing_ || queue_.empty()) return;
+    writing_ = true;
+    ws_.text(true);
+    ws_.async_write(asio::buffer(queue_.front()),
+                    beast::bind_front_handler(&WsSession::on_write, shared_from_this()));
+  }
+  void on_write(beast::error_code ec, size_t) {
+    writing_ = false;
+    if (ec) return finish();
+    queue_.pop_front();
+    if (closing_) return;
+    const size_t limit = std::max<size_t>(shared_.options.ws_queue_limit, 1);
+    if (queue_.size() <= limit / 2) return drain();  // drain() writes the next one
+    do_write();
+  }
+
+  void begin_close(websocket::close_code code, std::string reason) {
+    if (closing_) return;
+    closing_ = true;
+    detach_subscription();
+    // Drop what was not sent yet; the message being written must stay alive until on_write.
+    while (queue_.size() > (writing_ ? 1u : 0u)) queue_.pop_back();
+    if (!accepted_) return finish();
+    if (reason.size() > kCloseReasonMax) reason.resize(kCloseReasonMax);
+    // A client that does not read never lets the close frame out: give up after a while.
+    close_timer_.expires_after(kCloseTimeout);
+    close_timer_.async_wait([self = shared_from_this()](beast::error_code ec) {
+      if (!ec) self->finish();
+    });
+    ws_.async_close(websocket::close_reason(code, reason),
+                    [self = shared_from_this()](beast::error_code) { self->finish(); });
+  }
+
+  // Tears the connection down; outstanding operations complete with errors and release us.
+  void finish() {
+    if (finished_) return;
+    finished_ = closing_ = true;
+    detach_subscription();
+    close_timer_.cancel();
+    beast::error_code ec;
+    beast::get_lowest_layer(ws_).socket().close(ec);
+  }
+
+  // No notification may reach this session after this, and the log forgets the subscription.
+  void detach_subscription() {
+    if (!sub_) return;
+    sub_->set_notify(nullptr);
+    sub_->close();
+    sub_.reset();
+  }
+
+  websocket::stream<beast::tcp_stream> ws_;
+  const asio::any_io_executor ex_;  // our strand
+  std::unique_ptr<Subscription> sub_;
+  const std::shared_ptr<std::atomic<bool>> drain_posted_ =
+      std::make_shared<std::atomic<bool>>(false);
+  http::request<http::string_body> req_;  // the upgrade request, alive during async_accept
+  beast::flat_buffer read_buffer_;
+  std::deque<std::string> queue_;  // outgoing messages; front() is in flight while writing_
+  asio::steady_timer close_timer_;
+  bool accepted_ = false;
+  bool writing_ = false;
+  bool closing_ = false;   // no more events are queued or sent
+  bool finished_ = false;  // the socket is closed
+};
+
+// ---------------------------------------------------------------------------------------------
+// HTTP/1.1 with keep-alive; hands WebSocket upgrades to WsSession.
+
+class HttpSession final : public Session, public std::enable_shared_from_this<HttpSession> {
+ public:
+  HttpSession(tcp::socket&& socket, Shared& shared)
+      : Session(shared),
+        peer_(peer_of(socket)),
+        stream_(std::move(socket)),
+        ex_(stream_.get_executor()),
+        deadline_(ex_) {}
+
+  const asio::any_io_executor& executor() const { return ex_; }
+
+  void run() {
+    shared_.enroll(this, weak_from_this());
+    asio::dispatch(ex_, [self = shared_from_this()] { self->do_read(); });
+  }
+
+  void shutdown(bool force) override {
+    asio::post(ex_, [self = shared_from_this(), force] {
+      self->stopping_ = true;
+      if (self->upgraded_) return;
+      // Idle (between requests) or forced: close now. Otherwise the reply in flight goes out
+      // with "Connection: close" and the session ends after it.
+      if (force || (!self->in_flight_ && !self->writing_)) self->close_now();
+    });
+  }
+
+ private:
+  void do_read() {
+    if (stopping_ || shared_.stopping.load()) return close_now();
+    parser_.emplace();
+    parser_->body_limit(shared_.options.body_limit);
+    parser_->header_limit(kHeaderLimit);
+    stream_.expires_after(kIdleTimeout);
+    http::async_read_header(stream_, buffer_, *parser_,
+                            beast::bind_front_handler(&HttpSession::on_header, shared_from_this()));
+  }
+
+  // A client that sent "Expect: 100-continue" (curl does for large bodies) waits for an interim
+  // 100 before it sends the body; an oversized body was already refused by the header parse.
+  void on_header(beast::error_code ec, size_t n) {
+    if (ec || parser_->is_done()) return on_read(ec, n);
+    if (beast::iequals(parser_->get()[http::field::expect], "100-continue")) {
+      continue_ = {http::status::continue_, parser_->get().version()};
+      return http::async_write(stream_, continue_,
+                               [self = shared_from_this()](beast::error_code ec, size_t) {
+                                 if (ec) return self->close_now();
+                                 self->read_body();
+                               });
+    }
+    read_body();
+  }
+
+  void read_body() {
+    http::async_read(stream_, buffer_, *parser_,
+                     beast::bind_front_handler(&HttpSession::on_read, shared_from_this()));
+  }
+
+  void on_read(beast::error_code ec, size_t) {
+    if (ec == http::error::end_of_stream) {
+      stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+      return;
+    }
+    if (ec == http::error::body_limit) {
+      // The body is refused before it is buffered; the rest of it is read away after the reply
+      // so the client sees the 413 rather than a reset.
+      version_ = parser_->get().version();
+      keep_alive_ = false;
+      return write_reply(
+          api::error_reply(Status::TooLarge("request body is larger than the limit of " +
+                                            std::to_string(shared_.options.body_limit) + " bytes")),
+          /*discard_rest=*/true);
+    }
+    if (ec && ec.category() == http::make_error_code(http::error::end_of_stream).category() &&
+        parser_->got_some()) {
+      version_ = 11;
+      keep_alive_ = false;
+      return write_reply(
+          api::error_reply(Status::InvalidArgument("malformed HTTP request: " + ec.message())));
+    }
+    if (ec) return close_now();  // timeout, reset, or aborted by stop()
+
+    http::request<http::string_body> req = parser_->release();
+    version_ = req.version();
+    keep_alive_ = req.keep_alive();
+    if (websocket::is_upgrade(req)) return upgrade(std::move(req));
+
+    api::Request request{std::string(req.method_string()), std::string(req.target()),
+                         std::move(req.body()), peer_};
+    in_flight_ = true;
+    const std::uint64_t id = ++request_id_;
+    deadline_.expires_after(kReplyTimeout);
+    deadline_.async_wait([self = shared_from_this(), id](beast::error_code ec) {
+      if (!ec)
+        self->on_reply(
+            id, api::error_reply(Status::Unavailable("the event log did not answer in time")));
+    });
+    std::weak_ptr<HttpSession> weak = weak_from_this();
+    auto gate = shared_.gate;
+    shared_.router.handle(std::move(request), [weak, gate, id](api::Reply reply) {
+      post_to(gate, weak, [id, reply = std::move(reply)](HttpSession& s) mutable {
+        s.on_reply(id, std::move(reply));
+      });
+    });
+  }
+
+  void upgrade(http::request<http::string_body> req) {
+    const std::string raw_target(req.target());
+    auto target = api::parse_target(raw_target);
+    if (!target.ok()) return write_reply(api::error_reply(target.status()));
+    if (!api::Router::is_stream_path(target->path))
+      return write_reply(api::error_reply(
+          Status::NotFound("no WebSocket endpoint at " + target->path + " (use /api/v1/stream)")));
+    auto options = shared_.router.stream_options(raw_target);
+    if (!options.ok()) return write_reply(api::error_reply(options.status()));
+    if (shared_.stopping.load())
+      return write_reply(api::error_reply(Status::Unavailable("server shutting down")));
+    auto sub = shared_.log.subscribe(*options);
+    if (!sub) return write_reply(api::error_reply(Status::Unavailable("the event log is closed")));
+    upgraded_ = true;
+    deadline_.cancel();
+    std::make_shared<WsSession>(std::move(stream_), std::move(sub), shared_)->run(std::move(req));
+    // This session has no operation left and ends here; the stream lives on in the WsSession.
+  }
+
+  // The router's answer, on our strand. A reply for an older request (after its deadline) is
+  // dropped.
+  void on_reply(std::uint64_t id, api::Reply reply) {
+    if (!in_flight_ || id != request_id_) return;
+    in_flight_ = false;
+    deadline_.cancel();
+    write_reply(std::move(reply));
+  }
+
+  void write_reply(api::Reply reply, bool discard_rest = false) {
+    res_ = {};
+    res_.version(version_);
+    res_.result(static_cast<unsigned>(reply.status));
+    res_.set(http::field::server, "hri");
+    res_.set(http::field::content_type, reply.content_type);
+    for (auto& [name, value] : reply.headers) res_.set(name, value);
+    res_.body() = std::move(reply.body);
+    const bool keep = keep_alive_ && !stopping_ && !shared_.stopping.load();
+    res_.keep_alive(keep);
+    res_.prepare_payload();
+    writing_ = true;
+    stream_.expires_after(kWriteTimeout);
+    http::async_write(
+        stream_, res_,
+        [self = shared_from_this(), keep, discard_rest](beast::error_code ec, size_t) {
+          self->on_write(ec, keep, discard_rest);
+        });
+  }
+
+  void on_write(beast::error_code ec, bool keep, bool discard_rest) {
+    writing_ = false;
+    res_ = {};
+    if (ec) return close_now();
+    if (discard_rest) {
+      stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+      discard_buffer_.resize(16 * 1024);
+      stream_.expires_after(kDiscardTimeout);
+      return discard();
+    }
+    if (!keep) {
+      stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+      return;
+    }
+    do_read();
+  }
+
+  void discard() {
+    if (stopping_) return close_now();
+    stream_.async_read_some(asio::buffer(discard_buffer_),
+                            [self = shared_from_this()](beast::error_code ec, size_t n) {
+                              self->discarded_ += n;
+                              if (ec || self->discarded_ > kDiscardLimit) return self->close_now();
+                              self->discard();
+                            });
+  }
+
+  void close_now() {
+    beast::error_code ec;
+    stream_.socket().close(ec);
+    deadline_.cancel();
+  }
+
+  const std::string peer_;
+  beast::tcp_stream stream_;
+  const asio::any_io_executor ex_;  // our strand
+  beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  http::response<http::string_body> res_;      // being written while writing_
+  http::response<http::empty_body> continue_;  // the interim "100 Continue"
+  asio::steady_timer deadline_;                // bounds the wait for the router's reply
+  std::vector<char> discard_buffer_;
+  size_t discarded_ = 0;
+  std::uint64_t request_id_ = 0;
+  unsigned version_ = 11;
+  bool keep_alive_ = true;
+  bool in_flight_ = false;  // a request waits for its reply
+  bool writing_ = false;
+  bool upgraded_ = false;  // the stream moved to a WsSession
+  bool stopping_ = false;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+
+class ApiServer::Impl {
+ public:
+  Impl(ApiOptions options, EventLog& log, ReducerHost* host)
+      : shared_(std::move(options), log, host,
+                [this](std::function<void()> work) { asio::post(blocking_, std::move(work)); }) {}
+  ~Impl() { stop(); }
+
+  Status start() {
+    if (started_) return Status::InvalidArgument("the API server was already started");
+    const std::string where = shared_.options.bind + ":" + std::to_string(shared_.options.port);
+    beast::error_code ec;
+    auto address = asio::ip::make_address(shared_.options.bind, ec);
+    if (ec) return Status::IoError("cannot listen on " + where + ": " + ec.message());
+    tcp::endpoint endpoint(address, shared_.options.port);
+    acceptor_->open(endpoint.protocol(), ec);
+    if (!ec) acceptor_->set_option(asio::socket_base::reuse_address(true), ec);
+    if (!ec) acceptor_->bind(endpoint, ec);
+    if (!ec) acceptor_->listen(asio::socket_base::max_listen_connections, ec);
+    if (ec) {
+      beast::error_code ignored;
+      acceptor_->close(ignored);
+      return Status::IoError("cannot listen on " + where + ": " + ec.message());
+    }
+    port_.store(acceptor_->local_endpoint(ec).port());
+    started_ = true;
+    work_.emplace(ioc_->get_executor());
+    do_accept();
+    const int n = std::max(1, shared_.options.threads);
+    for (int i = 0; i < n; ++i) threads_.emplace_back([this] { run_io(); });
+    return Status::Ok();
+  }
+
+  std::uint16_t port() const { return port_.load(); }
+
+  void stop() {
+    if (!started_ || stopped_) return;
+    stopped_ = true;
+    shared_.stopping.store(true);
+    asio::post(acceptor_->get_executor(), [this] {
+      beast::error_code ec;
+      acceptor_->close(ec);
+      accept_retry_->cancel();
+    });
+    for (auto& s : shared_.snapshot()) s->shutdown(false);
+    if (!shared_.wait_empty(kStopGrace)) {
+      for (auto& s : shared_.snapshot()) s->shutdown(true);
+      shared_.wait_empty(kStopForce);
+    }
+    work_.reset();
+    ioc_->stop();
+    for (auto& t : threads_) t.join();
+    threads_.clear();
+    blocking_.join();  // pending quarantine writes finish; their replies go nowhere now
+    {
+      std::lock_guard lock(shared_.gate->mu);
+      shared_.gate->open = false;
+    }
+    // Destroys what is left of the sessions (and their subscriptions) while the log is alive.
+    accept_retry_.reset();
+    acceptor_.reset();
+    ioc_.reset();
+  }
+
+ private:
+  void run_io() {
+    for (;;) {
+      try {
+        ioc_->run();
+        return;
+      } catch (const std::exception& e) {
+        // Handlers catch what they expect; anything else is a bug, but the server keeps serving.
+        std::fprintf(stderr, "hri api: unexpected exception on an I/O thread: %s\n", e.what());
+      }
+    }
+  }
+
+  void do_accept() {
+    acceptor_->async_accept(asio::make_strand(*ioc_),
+                            beast::bind_front_handler(&Impl::on_accept, this));
+  }
+
+  void on_accept(beast::error_code ec, tcp::socket socket) {
+    if (shared_.stopping.load() || ec == asio::error::operation_aborted) return;
+    if (ec) {
+      accept_retry_->expires_after(kAcceptRetry);
+      accept_retry_->async_wait([this](beast::error_code ec) {
+        if (!ec && !shared_.stopping.load()) do_accept();
+      });
+      return;
+    }
+    socket.set_option(tcp::no_delay(true), ec);
+    std::make_shared<HttpSession>(std::move(socket), shared_)->run();
+    do_accept();
+  }
+
+  // Order matters: members are destroyed bottom-up, and sessions withdraw from shared_.
+  Shared shared_;
+  asio::thread_pool blocking_{1};  // quarantine writes, off the I/O threads
+  std::unique_ptr<asio::io_context> ioc_ = std::make_unique<asio::io_context>();
+  std::optional<tcp::acceptor> acceptor_{std::in_place, asio::make_strand(*ioc_)};
+  std::optional<asio::steady_timer> accept_retry_{std::in_place, acceptor_->get_executor()};
+  std::optional<asio::executor_work_guard<asio::io_context::executor_type>> work_;
+  std::vector<std::thread> threads_;
+  std::atomic<std::uint16_t> port_{0};
+  bool started_ = false;
+  bool stopped_ = false;
+};
+
+ApiServer::ApiServer(ApiOptions options, EventLog& log, ReducerHost* host)
+    : impl_(std::make_unique<Impl>(std::move(options), log, host)) {}
+ApiServer::~ApiServer() = default;
+Status ApiServer::start() { return impl_->start(); }
+std::uint16_t ApiServer::port() const { return impl_->port(); }
+void ApiServer::stop() { impl_->stop(); }
+
+}  // namespace hri

@@ -1,0 +1,92 @@
+// The API's request handling without the transport. api_server.cpp speaks HTTP and WebSocket
+// with Beast and hands every request here as plain strings; a Reply comes back through a
+// callback, so routes that wait on the storage writer (POST /events) never block an I/O thread.
+// Internal to api/: nothing outside this folder includes it.
+//
+// Thread-safety: a Router is immutable after construction; handle() and stream_options() may run
+// on any number of I/O threads at once. The EventLog and ReducerHost must outlive it.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "api/api_server.h"
+#include "storage/event_log.h"
+#include "storage/events/status.h"
+#include "storage/reducer_host.h"
+
+namespace hri::api {
+
+struct Request {
+  std::string method;  // "GET", "POST", … as sent
+  std::string target;  // origin-form request target: path and optional "?query"
+  std::string body;    // the whole body (its size is already within ApiOptions::body_limit)
+  std::string peer;    // "address:port" of the client; names the quarantine source
+};
+
+struct Reply {
+  int status = 200;
+  std::string content_type = "application/json";
+  std::string body;
+  std::vector<std::pair<std::string, std::string>> headers;  // extra fields (Allow, Retry-After)
+};
+
+// Delivers the one Reply of a request. May be called on the calling I/O thread, the storage
+// writer thread or the blocking-work thread; the transport posts it back to the session's strand.
+using Respond = std::function<void(Reply)>;
+// Runs `work` on a thread that may block (quarantine writes); never on an I/O thread.
+using RunBlocking = std::function<void(std::function<void()> work)>;
+
+// A request target split and percent-decoded ("+" is a space in the query only).
+struct Target {
+  std::string path;
+  std::vector<std::pair<std::string, std::string>> query;  // in order; names may repeat
+};
+// InvalidArgument for a malformed target (not starting with "/", bad %-escape).
+Result<Target> parse_target(std::string_view target);
+
+// The HTTP status for a failed Status (InvalidArgument 400, NotFound 404, PermissionDenied 403,
+// TooLarge 413, Busy and Unavailable 503, IoError and Corruption 500, NotSupported 400).
+int http_status(const Status& s);
+// {"error":{"code":<code_name>,"message":…,"field":…}} ("field" only when the Status names one);
+// Busy adds Retry-After: 1. `status` overrides http_status(s) when non-zero (405).
+Reply error_reply(const Status& s, int status = 0);
+Reply json_reply(int status, const nlohmann::json& body);
+// JSON text that never throws: invalid UTF-8 in strings is replaced by U+FFFD.
+std::string dump_json(const nlohmann::json& j);
+
+class Router {
+ public:
+  Router(const ApiOptions& options, EventLog& log, ReducerHost* host, RunBlocking run_blocking);
+
+  // Answers one plain HTTP request (not a WebSocket upgrade). `respond` is called exactly once,
+  // before handle() returns or later from another thread. Never throws.
+  void handle(Request request, Respond respond) const;
+
+  // True for the WebSocket stream's path.
+  static bool is_stream_path(std::string_view path);
+  // The subscription a WS upgrade on `target` asks for (?after=&type=&user=), with
+  // fail_when_behind set. InvalidArgument naming "/query/<name>" for a bad parameter.
+  Result<EventLog::SubscribeOptions> stream_options(std::string_view target) const;
+
+ private:
+  void post_events(Request request, Respond respond) const;
+  Reply list_events(const Target& t) const;
+  Reply get_event(std::string_view seq_text) const;
+  Reply projection(std::string_view name) const;
+  Reply static_file(const Target& t) const;
+  // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.
+  void reject(const Request& request, const Status& status, Respond respond) const;
+
+  ApiOptions options_;
+  EventLog& log_;
+  ReducerHost* host_;  // may be null: no projections
+  RunBlocking run_blocking_;
+};
+
+}  // namespace hri::api

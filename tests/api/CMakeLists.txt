@@ -1,0 +1,6 @@
+# The API over real loopback HTTP/WebSocket (api_server_test) and its transport-free parts
+# (routes_test).
+hri_add_tests(api_tests
+  SOURCES api_server_test.cpp routes_test.cpp
+  LIBS hri_api hri_test_support)
+target_include_directories(api_tests PRIVATE ${PROJECT_SOURCE_DIR})

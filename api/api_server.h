@@ -25,15 +25,15 @@
 namespace hri {
 
 struct ApiOptions {
-  std::string bind = "127.0.0.1";     // address to listen on
-  std::uint16_t port = 8080;          // 0: an ephemeral port (see ApiServer::port())
-  int threads = 2;                    // I/O threads
-  size_t body_limit = 4 << 20;        // bytes; a larger request body gets 413
-  size_t max_batch = 10000;           // events in one POST; more gets 413
-  size_t page_limit = 10000;          // largest ?limit= on GET /events
-  size_t ws_queue_limit = 10000;      // events a stream client may fall behind before it is closed
-  std::string web_root;               // folder of static files served at / (empty: none)
-  std::string version;                // reported by /health
+  std::string bind = "127.0.0.1";  // address to listen on
+  std::uint16_t port = 8080;       // 0: an ephemeral port (see ApiServer::port())
+  int threads = 2;                 // I/O threads
+  size_t body_limit = 4 << 20;     // bytes; a larger request body gets 413
+  size_t max_batch = 10000;        // events in one POST; more gets 413
+  size_t page_limit = 10000;       // largest ?limit= on GET /events
+  size_t ws_queue_limit = 10000;   // events a stream client may fall behind before it is closed
+  std::string web_root;            // folder of static files served at / (empty: none)
+  std::string version;             // reported by /health
 };
 
 class ApiServer {

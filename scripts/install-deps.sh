@@ -15,7 +15,7 @@ packages=(
   libopencv-dev libopencv-contrib-dev opencv-data libeigen3-dev libfreenect-dev
   libpocketsphinx-dev pocketsphinx-en-us libsphinxbase-dev espeak-ng libespeak-ng-dev sox
   # tests
-  catch2 python3 curl
+  catch2 clang-format python3 curl
 )
 
 missing=()

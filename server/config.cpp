@@ -1,9 +1,9 @@
 #include "server/config.h"
 
+#include <openssl/evp.h>
+
 #include <fstream>
 #include <sstream>
-
-#include <openssl/evp.h>
 
 namespace hri {
 
@@ -16,7 +16,8 @@ Status take(const nlohmann::json& j, const char* key, T* out) {
   try {
     *out = it->get<T>();
   } catch (const nlohmann::json::exception&) {
-    return Status::InvalidArgument(std::string("config option '") + key + "' has the wrong type", std::string("/") + key);
+    return Status::InvalidArgument(std::string("config option '") + key + "' has the wrong type",
+                                   std::string("/") + key);
   }
   return Status::Ok();
 }
@@ -44,13 +45,20 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "max_group_events", &c.max_group_events)).ok()) return s;
   if (!(s = take(j, "checkpoint_every", &c.checkpoint_every)).ok()) return s;
   if (!(s = take(j, "reducer_checkpoint_every", &c.reducer_checkpoint_every)).ok()) return s;
-  if (c.port < 0 || c.port > 65535) return Status::InvalidArgument("port must be 0..65535", "/port");
-  if (c.http_threads < 1) return Status::InvalidArgument("http_threads must be >= 1", "/http_threads");
-  for (auto [v, name] : {std::pair{c.body_limit, "body_limit"}, {c.max_batch, "max_batch"},
-                         {c.ws_queue_limit, "ws_queue_limit"}, {c.queue_capacity, "queue_capacity"},
-                         {c.max_group_events, "max_group_events"}, {c.reducer_checkpoint_every, "reducer_checkpoint_every"}})
-    if (v < 1) return Status::InvalidArgument(std::string(name) + " must be >= 1", std::string("/") + name);
-  if (c.checkpoint_every < 0) return Status::InvalidArgument("checkpoint_every must be >= 0", "/checkpoint_every");
+  if (c.port < 0 || c.port > 65535)
+    return Status::InvalidArgument("port must be 0..65535", "/port");
+  if (c.http_threads < 1)
+    return Status::InvalidArgument("http_threads must be >= 1", "/http_threads");
+  for (auto [v, name] : {std::pair{c.body_limit, "body_limit"},
+                         {c.max_batch, "max_batch"},
+                         {c.ws_queue_limit, "ws_queue_limit"},
+                         {c.queue_capacity, "queue_capacity"},
+                         {c.max_group_events, "max_group_events"},
+                         {c.reducer_checkpoint_every, "reducer_checkpoint_every"}})
+    if (v < 1)
+      return Status::InvalidArgument(std::string(name) + " must be >= 1", std::string("/") + name);
+  if (c.checkpoint_every < 0)
+    return Status::InvalidArgument("checkpoint_every must be >= 0", "/checkpoint_every");
   if (c.db.empty()) return Status::InvalidArgument("db must name a file", "/db");
   return c;
 }

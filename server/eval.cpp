@@ -11,7 +11,8 @@ const std::vector<EvalTask>& eval_tasks() {
   return tasks;
 }
 
-std::string eval_summary_line(const std::string& task, const std::vector<std::pair<std::string, std::string>>& metrics) {
+std::string eval_summary_line(const std::string& task,
+                              const std::vector<std::pair<std::string, std::string>>& metrics) {
   std::string line = task + ":";
   for (const auto& [k, v] : metrics) {
     line += " " + k + "=";
@@ -21,11 +22,12 @@ std::string eval_summary_line(const std::string& task, const std::vector<std::pa
 }
 
 static void usage(std::FILE* f) {
-  std::fprintf(f,
-               "usage: hri eval TASK [--train DIR] [--data DIR] [--json] [--seed N]\n"
-               "       hri eval list\n"
-               "--train is where templates, definitions or models are fitted; without it the task uses\n"
-               "its documented seeded split of --data. The last line is `TASK: key=value ...`.\n");
+  std::fprintf(
+      f,
+      "usage: hri eval TASK [--train DIR] [--data DIR] [--json] [--seed N]\n"
+      "       hri eval list\n"
+      "--train is where templates, definitions or models are fitted; without it the task uses\n"
+      "its documented seeded split of --data. The last line is `TASK: key=value ...`.\n");
 }
 
 int run_eval_command(const std::vector<std::string>& args) {
@@ -36,7 +38,9 @@ int run_eval_command(const std::vector<std::string>& args) {
   const auto& tasks = eval_tasks();
   if (args[0] == "list") {
     if (tasks.empty()) std::printf("no evaluation tasks are registered in this build yet\n");
-    for (const auto& t : tasks) std::printf("%-14s %s (data: %s)\n", t.name.c_str(), t.description.c_str(), t.data_format.c_str());
+    for (const auto& t : tasks)
+      std::printf("%-14s %s (data: %s)\n", t.name.c_str(), t.description.c_str(),
+                  t.data_format.c_str());
     return 0;
   }
   EvalArgs a;
@@ -89,7 +93,8 @@ int run_eval_command(const std::vector<std::string>& args) {
   if (a.json) {
     nlohmann::json m = nlohmann::json::object();
     for (const auto& [k, v] : r->metrics) m[k] = v;
-    std::cout << nlohmann::json{{"task", a.task}, {"metrics", m}, {"details", r->details}}.dump(2) << "\n";
+    std::cout << nlohmann::json{{"task", a.task}, {"metrics", m}, {"details", r->details}}.dump(2)
+              << "\n";
   } else {
     std::cout << r->report;
     if (!r->report.empty() && r->report.back() != '\n') std::cout << "\n";

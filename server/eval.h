@@ -6,12 +6,11 @@
 
 #include <cstdint>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "storage/events/status.h"
 
@@ -19,10 +18,12 @@ namespace hri {
 
 struct EvalArgs {
   std::string task;
-  std::optional<std::string> train;  // where templates/models are fitted; absent: a seeded split of data
-  std::optional<std::string> data;   // what is evaluated; absent: the task's default or simulated protocol
-  bool json = false;                 // machine-readable output
-  std::uint64_t seed = 1;            // seed of the documented split and of any simulation
+  std::optional<std::string>
+      train;  // where templates/models are fitted; absent: a seeded split of data
+  std::optional<std::string>
+      data;                // what is evaluated; absent: the task's default or simulated protocol
+  bool json = false;       // machine-readable output
+  std::uint64_t seed = 1;  // seed of the documented split and of any simulation
 };
 
 struct EvalOutcome {
@@ -42,7 +43,8 @@ struct EvalTask {
 const std::vector<EvalTask>& eval_tasks();
 
 // The summary line: "TASK: k=v k=v". Values with spaces are quoted.
-std::string eval_summary_line(const std::string& task, const std::vector<std::pair<std::string, std::string>>& metrics);
+std::string eval_summary_line(const std::string& task,
+                              const std::vector<std::pair<std::string, std::string>>& metrics);
 
 // Parses argv (after "eval") and runs the task. Returns the process exit code: 0 on success,
 // 1 when the task failed, 2 for bad usage (with a message on stderr).

@@ -2,13 +2,13 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <algorithm>
 #include <fstream>
-#include <map>
 #include <iostream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -36,10 +36,13 @@ constexpr char kUsage[] =
     "usage: hri COMMAND [OPTIONS]\n"
     "\n"
     "commands:\n"
-    "  serve   [--db PATH] [--bind ADDR] [--port N] [--config FILE] [--web-root DIR] [--schema-dir DIR]\n"
-    "          run the server (defaults: ./var/hri.db, 127.0.0.1:8080); SIGINT/SIGTERM stop it cleanly\n"
+    "  serve   [--db PATH] [--bind ADDR] [--port N] [--config FILE] [--web-root DIR] [--schema-dir "
+    "DIR]\n"
+    "          run the server (defaults: ./var/hri.db, 127.0.0.1:8080); SIGINT/SIGTERM stop it "
+    "cleanly\n"
     "  verify  --db PATH [--key PUBKEY]\n"
-    "          check the hash chain, signed checkpoints and invariants; last line 'verified N events'\n"
+    "          check the hash chain, signed checkpoints and invariants; last line 'verified N "
+    "events'\n"
     "  export  --db PATH [--from SEQ] [--to SEQ] --out FILE\n"
     "          write a self-contained log of a seq range that 'hri verify' accepts\n"
     "  eval    TASK [--train DIR] [--data DIR] [--json]   measure a recogniser (hri eval list)\n"
@@ -107,7 +110,8 @@ int fail(const Status& s, const char* what) {
 }
 
 int cmd_serve(const std::vector<std::string>& args) {
-  Flags f = parse_flags(args, {"--db", "--bind", "--port", "--config", "--web-root", "--schema-dir"});
+  Flags f =
+      parse_flags(args, {"--db", "--bind", "--port", "--config", "--web-root", "--schema-dir"});
   if (!f.error.empty()) {
     std::fprintf(stderr, "hri serve: %s\n%s", f.error.c_str(), kUsage);
     return 2;
@@ -144,6 +148,8 @@ int cmd_serve(const std::vector<std::string>& args) {
   sigaddset(&sigs, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
   signal(SIGPIPE, SIG_IGN);
+  // Past a file-size limit, writes must fail with EFBIG (a clear append error), not kill us.
+  signal(SIGXFSZ, SIG_IGN);
 
   LogOptions lo;
   lo.path = cfg.db;
@@ -161,8 +167,12 @@ int cmd_serve(const std::vector<std::string>& args) {
   started.source = "server";
   started.session = "server";
   started.occurred_at = started_at;
-  started.payload = ServerStarted{HRI_VERSION, build_description(), cfg.hash(), cfg.to_json(),
-                                  static_cast<std::int64_t>(getpid()), (*log)->signing_key_id()};
+  started.payload = ServerStarted{HRI_VERSION,
+                                  build_description(),
+                                  cfg.hash(),
+                                  cfg.to_json(),
+                                  static_cast<std::int64_t>(getpid()),
+                                  (*log)->signing_key_id()};
   if (auto r = (*log)->append({started}); !r.ok()) return fail(r.status(), "serve");
 
   ReducerHostOptions ho;
@@ -221,20 +231,25 @@ int cmd_verify(const std::vector<std::string>& args) {
   o.path = f.values["--db"];
   if (f.values.count("--key")) o.public_key = f.values["--key"];
   o.progress = [](std::int64_t n, std::int64_t seq) {
-    std::fprintf(stderr, "verify: %lld events checked (seq %lld)\n", static_cast<long long>(n), static_cast<long long>(seq));
+    std::fprintf(stderr, "verify: %lld events checked (seq %lld)\n", static_cast<long long>(n),
+                 static_cast<long long>(seq));
   };
   auto r = verify_log(o);
   if (!r.ok()) return fail(r.status(), "verify");
   const VerifyReport& rep = *r;
   if (!rep.ok) {
-    if (rep.bad_seq > 0) std::printf("FAILED at seq %lld: %s\n", static_cast<long long>(rep.bad_seq), rep.problem.c_str());
-    else std::printf("FAILED: %s\n", rep.problem.c_str());
+    if (rep.bad_seq > 0)
+      std::printf("FAILED at seq %lld: %s\n", static_cast<long long>(rep.bad_seq),
+                  rep.problem.c_str());
+    else
+      std::printf("FAILED: %s\n", rep.problem.c_str());
     return 1;
   }
-  std::printf("chain: seqs %lld..%lld, %lld signed checkpoints (key %s), %lld events after the last one\n",
-              static_cast<long long>(rep.first_seq), static_cast<long long>(rep.last_seq),
-              static_cast<long long>(rep.checkpoints), rep.key_id.empty() ? "-" : rep.key_id.c_str(),
-              static_cast<long long>(rep.unsigned_tail));
+  std::printf(
+      "chain: seqs %lld..%lld, %lld signed checkpoints (key %s), %lld events after the last one\n",
+      static_cast<long long>(rep.first_seq), static_cast<long long>(rep.last_seq),
+      static_cast<long long>(rep.checkpoints), rep.key_id.empty() ? "-" : rep.key_id.c_str(),
+      static_cast<long long>(rep.unsigned_tail));
   std::printf("verified %lld events\n", static_cast<long long>(rep.events));
   return 0;
 }
@@ -242,7 +257,8 @@ int cmd_verify(const std::vector<std::string>& args) {
 int cmd_export(const std::vector<std::string>& args) {
   Flags f = parse_flags(args, {"--db", "--from", "--to", "--out"});
   if (!f.error.empty() || !f.values.count("--db") || !f.values.count("--out")) {
-    std::fprintf(stderr, "hri export: %s\nusage: hri export --db PATH [--from SEQ] [--to SEQ] --out FILE\n",
+    std::fprintf(stderr,
+                 "hri export: %s\nusage: hri export --db PATH [--from SEQ] [--to SEQ] --out FILE\n",
                  f.error.empty() ? "--db and --out are required" : f.error.c_str());
     return 2;
   }
@@ -259,7 +275,8 @@ int cmd_export(const std::vector<std::string>& args) {
     *dst = *v;
   }
   o.progress = [](std::int64_t n, std::int64_t total) {
-    std::fprintf(stderr, "export: %lld / %lld events\n", static_cast<long long>(n), static_cast<long long>(total));
+    std::fprintf(stderr, "export: %lld / %lld events\n", static_cast<long long>(n),
+                 static_cast<long long>(total));
   };
   auto r = export_log(o);
   if (!r.ok()) return fail(r.status(), "export");

@@ -15,8 +15,8 @@ namespace {
 
 struct Meta {
   std::int64_t base_seq = 0;
-  std::string base_hash;                      // raw
-  std::map<std::string, std::string> keys;   // key id -> raw public key
+  std::string base_hash;                    // raw
+  std::map<std::string, std::string> keys;  // key id -> raw public key
 };
 
 Result<Meta> read_meta(sql::Db& db, const std::string& path) {
@@ -26,10 +26,12 @@ Result<Meta> read_meta(sql::Db& db, const std::string& path) {
   if (!st.ok()) return Status::Corruption(path + " is not an hri event log: " + st.prepare_error());
   while (st.step() == SQLITE_ROW) {
     std::string k = st.col_text(0), v = st.col_text(1);
-    if (k == "chain_base_seq") m.base_seq = std::stoll(v);
+    if (k == "chain_base_seq")
+      m.base_seq = std::stoll(v);
     else if (k == "chain_base_hash") {
       auto h = crypto::from_hex(v);
-      if (!h.ok() || h->size() != 32) return Status::Corruption(path + ": chain_base_hash is not a hash");
+      if (!h.ok() || h->size() != 32)
+        return Status::Corruption(path + ": chain_base_hash is not a hash");
       m.base_hash = *h;
     } else if (k.rfind("public_key.", 0) == 0) {
       auto raw = crypto::from_hex(v);
@@ -47,7 +49,8 @@ Result<sql::Db> open_log(const std::string& path) {
   if (!v.ok()) return v.status().with_context(path);
   if (*v == 0) return Status::Corruption(path + " is not an hri event log");
   if (*v > builtin_migrations().back().version)
-    return Status::NotSupported(path + " was written by a newer hri (schema " + std::to_string(*v) + ")");
+    return Status::NotSupported(path + " was written by a newer hri (schema " + std::to_string(*v) +
+                                ")");
   return db;
 }
 
@@ -77,9 +80,12 @@ Result<VerifyReport> verify_log(const VerifyOptions& o, const Catalogue& catalog
   };
 
   {
-    sql::Stmt t(db.get(), "SELECT count(*) FROM sqlite_master WHERE type='trigger' AND name IN ('events_no_update','events_no_delete')");
+    sql::Stmt t(db.get(),
+                "SELECT count(*) FROM sqlite_master WHERE type='trigger' AND name IN "
+                "('events_no_update','events_no_delete')");
     if (t.step() != SQLITE_ROW || t.col_int(0) != 2)
-      return fail(0, "the append-only triggers on events are missing: the file was altered outside hri");
+      return fail(
+          0, "the append-only triggers on events are missing: the file was altered outside hri");
   }
 
   sql::Stmt st(db.get(),
@@ -97,7 +103,8 @@ Result<VerifyReport> verify_log(const VerifyOptions& o, const Catalogue& catalog
     Event e;
     e.seq = st.col_int(0);
     if (e.seq != expect)
-      return fail(expect, "seq " + std::to_string(expect) + " is missing (next stored seq is " + std::to_string(e.seq) + ")");
+      return fail(expect, "seq " + std::to_string(expect) + " is missing (next stored seq is " +
+                              std::to_string(e.seq) + ")");
     std::string idb = st.col_blob(1);
     if (idb.size() != 16) return fail(e.seq, "id is not 16 bytes");
     e.id = uuid_from_bytes(idb);
@@ -123,12 +130,15 @@ Result<VerifyReport> verify_log(const VerifyOptions& o, const Catalogue& catalog
     }
     std::string h = crypto::sha256(prev, canonical_envelope(e, payload));
     if (h != stored_hash)
-      return fail(e.seq, "hash mismatch: the event was altered, or an earlier one was (chain broken at seq " +
-                             std::to_string(e.seq) + ")");
+      return fail(
+          e.seq,
+          "hash mismatch: the event was altered, or an earlier one was (chain broken at seq " +
+              std::to_string(e.seq) + ")");
     if (!pj.is_object()) return fail(e.seq, "payload is not a JSON object");
     if (e.recorded_at < last_recorded) return fail(e.seq, "recorded_at goes backwards");
     for (auto c : e.caused_by)
-      if (c <= 0 || c >= e.seq) return fail(e.seq, "caused_by names seq " + std::to_string(c) + ", not an earlier event");
+      if (c <= 0 || c >= e.seq)
+        return fail(e.seq, "caused_by names seq " + std::to_string(c) + ", not an earlier event");
     if (e.type == kLogCheckpoint) {
       LogCheckpoint cp;
       try {
@@ -136,15 +146,19 @@ Result<VerifyReport> verify_log(const VerifyOptions& o, const Catalogue& catalog
       } catch (const nlohmann::json::exception& ex) {
         return fail(e.seq, std::string("log.checkpoint payload does not decode: ") + ex.what());
       }
-      if (cp.head_seq != e.seq - 1) return fail(e.seq, "checkpoint does not cover the event before it");
-      if (cp.head_hash != crypto::to_hex(prev)) return fail(e.seq, "checkpoint's head hash differs from the chain");
+      if (cp.head_seq != e.seq - 1)
+        return fail(e.seq, "checkpoint does not cover the event before it");
+      if (cp.head_hash != crypto::to_hex(prev))
+        return fail(e.seq, "checkpoint's head hash differs from the chain");
       auto k = trusted.find(cp.key_id);
       if (k == trusted.end()) {
-        return fail(e.seq, o.public_key ? "checkpoint signed by key " + cp.key_id + ", not by the trusted key " + rep.key_id
+        return fail(e.seq, o.public_key ? "checkpoint signed by key " + cp.key_id +
+                                              ", not by the trusted key " + rep.key_id
                                         : "checkpoint signed by unknown key " + cp.key_id);
       }
       auto sig = crypto::from_hex(cp.signature);
-      if (!sig.ok() || !crypto::verify_signature(k->second, checkpoint_message(cp.head_seq, cp.head_hash), *sig))
+      if (!sig.ok() ||
+          !crypto::verify_signature(k->second, checkpoint_message(cp.head_seq, cp.head_hash), *sig))
         return fail(e.seq, "checkpoint signature does not verify with key " + cp.key_id);
       ++rep.checkpoints;
       last_signed = e.seq;
@@ -161,7 +175,9 @@ Result<VerifyReport> verify_log(const VerifyOptions& o, const Catalogue& catalog
   if (rc != SQLITE_DONE) return sql::error_status(db.get(), rc, "reading " + o.path);
   rep.unsigned_tail = rep.last_seq > last_signed ? rep.last_seq - last_signed : 0;
   if (o.public_key && rep.events > 0 && rep.checkpoints == 0)
-    return fail(0, "no checkpoint signed by the trusted key: the chain alone proves nothing against someone who recomputed it");
+    return fail(0,
+                "no checkpoint signed by the trusted key: the chain alone proves nothing against "
+                "someone who recomputed it");
   rep.ok = true;
   return rep;
 }
@@ -171,7 +187,8 @@ Result<std::int64_t> export_log(const ExportOptions& o) {
   auto srcr = open_log(o.path);
   if (!srcr.ok()) return srcr.status();
   sql::Db& src = *srcr;
-  if (fs::exists(o.out)) return Status::InvalidArgument(o.out + " exists; export writes a new file");
+  if (fs::exists(o.out))
+    return Status::InvalidArgument(o.out + " exists; export writes a new file");
   auto meta = read_meta(src, o.path);
   if (!meta.ok()) return meta.status();
 
@@ -187,12 +204,14 @@ Result<std::int64_t> export_log(const ExportOptions& o) {
   std::int64_t to = o.to > 0 ? std::min(o.to, last) : last;
   if (from < first || from > to)
     return Status::InvalidArgument("range " + std::to_string(from) + ".." + std::to_string(to) +
-                                   " is outside the log's events " + std::to_string(first) + ".." + std::to_string(last));
+                                   " is outside the log's events " + std::to_string(first) + ".." +
+                                   std::to_string(last));
   std::string base_hash = meta->base_hash;
   if (from > first) {
     sql::Stmt h(src.get(), "SELECT hash FROM events WHERE seq = ?");
     h.bind(1, from - 1);
-    if (h.step() != SQLITE_ROW) return Status::Corruption("no event " + std::to_string(from - 1) + " to base the export on");
+    if (h.step() != SQLITE_ROW)
+      return Status::Corruption("no event " + std::to_string(from - 1) + " to base the export on");
     base_hash = h.col_blob(0);
   }
 
@@ -211,23 +230,30 @@ Result<std::int64_t> export_log(const ExportOptions& o) {
     m.bind(2, val);
     return m.step() == SQLITE_DONE;
   };
-  bool ok = meta_put("chain_base_seq", std::to_string(from - 1)) && meta_put("chain_base_hash", crypto::to_hex(base_hash)) &&
+  bool ok = meta_put("chain_base_seq", std::to_string(from - 1)) &&
+            meta_put("chain_base_hash", crypto::to_hex(base_hash)) &&
             meta_put("exported_from", fs::absolute(o.path).string()) &&
             meta_put("exported_range", std::to_string(from) + ".." + std::to_string(to)) &&
             meta_put("exported_at", std::to_string(now_micros()));
-  for (const auto& [id, raw] : meta->keys) ok = ok && meta_put("public_key." + id, crypto::to_hex(raw));
+  for (const auto& [id, raw] : meta->keys)
+    ok = ok && meta_put("public_key." + id, crypto::to_hex(raw));
   if (!ok) return sql::error_status(dst.get(), SQLITE_ERROR, "writing export metadata");
 
-  const char* cols = "seq, id, mode, type, schema_version, source, session, user_id, occurred_at, recorded_at, caused_by, payload, hash";
-  sql::Stmt rd(src.get(), std::string("SELECT ") + cols + " FROM events WHERE seq BETWEEN ? AND ? ORDER BY seq");
+  const char* cols =
+      "seq, id, mode, type, schema_version, source, session, user_id, occurred_at, recorded_at, "
+      "caused_by, payload, hash";
+  sql::Stmt rd(src.get(), std::string("SELECT ") + cols +
+                              " FROM events WHERE seq BETWEEN ? AND ? ORDER BY seq");
   rd.bind(1, from);
   rd.bind(2, to);
-  sql::Stmt wr(dst.get(), std::string("INSERT INTO events(") + cols + ") VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)");
+  sql::Stmt wr(dst.get(),
+               std::string("INSERT INTO events(") + cols + ") VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)");
   std::int64_t n = 0, total = to - from + 1;
   int rc;
   while ((rc = rd.step()) == SQLITE_ROW) {
     wr.reset();
-    for (int c = 0; c < 13; ++c) sqlite3_bind_value(wr.get(), c + 1, sqlite3_column_value(rd.get(), c));
+    for (int c = 0; c < 13; ++c)
+      sqlite3_bind_value(wr.get(), c + 1, sqlite3_column_value(rd.get(), c));
     int w = wr.step();
     if (w != SQLITE_DONE) return sql::error_status(dst.get(), w, "writing " + o.out);
     ++n;

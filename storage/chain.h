@@ -14,32 +14,34 @@
 namespace hri {
 
 struct VerifyOptions {
-  std::string path;                       // the SQLite log (or an export)
-  std::optional<std::string> public_key;  // trusted Ed25519 public key: PEM file path or 64 hex digits
+  std::string path;  // the SQLite log (or an export)
+  std::optional<std::string>
+      public_key;  // trusted Ed25519 public key: PEM file path or 64 hex digits
   // Called every ~100k events with (events checked, last seq) for a progress line.
   std::function<void(std::int64_t, std::int64_t)> progress;
 };
 
 struct VerifyReport {
   bool ok = false;
-  std::int64_t events = 0;            // events checked
+  std::int64_t events = 0;  // events checked
   std::int64_t first_seq = 0, last_seq = 0;
-  std::int64_t checkpoints = 0;       // signed checkpoints that verified
-  std::int64_t unsigned_tail = 0;     // events after the last verified checkpoint
-  std::int64_t bad_seq = 0;           // first failing seq (0 when ok, or a file-level failure)
-  std::string problem;                // what failed, for a person
-  std::string key_id;                 // key the checkpoints were checked with
+  std::int64_t checkpoints = 0;    // signed checkpoints that verified
+  std::int64_t unsigned_tail = 0;  // events after the last verified checkpoint
+  std::int64_t bad_seq = 0;        // first failing seq (0 when ok, or a file-level failure)
+  std::string problem;             // what failed, for a person
+  std::string key_id;              // key the checkpoints were checked with
 };
 
 // Reads the whole log once. A file-level failure (not a log, unreadable) comes back as Status;
 // a chain or invariant failure comes back in the report with ok = false.
-Result<VerifyReport> verify_log(const VerifyOptions& options, const Catalogue& catalogue = Catalogue::builtin());
+Result<VerifyReport> verify_log(const VerifyOptions& options,
+                                const Catalogue& catalogue = Catalogue::builtin());
 
 struct ExportOptions {
-  std::string path;       // source log
-  std::string out;        // destination file (must not exist)
-  std::int64_t from = 0;  // first seq (0: the first)
-  std::int64_t to = 0;    // last seq (0: the last)
+  std::string path;                                          // source log
+  std::string out;                                           // destination file (must not exist)
+  std::int64_t from = 0;                                     // first seq (0: the first)
+  std::int64_t to = 0;                                       // last seq (0: the last)
   std::function<void(std::int64_t, std::int64_t)> progress;  // (copied, total)
 };
 

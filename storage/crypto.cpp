@@ -1,16 +1,15 @@
 #include "storage/crypto.h"
 
 #include <fcntl.h>
+#include <openssl/evp.h>
+#include <openssl/pem.h>
+#include <openssl/rand.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
 #include <sstream>
-
-#include <openssl/evp.h>
-#include <openssl/pem.h>
-#include <openssl/rand.h>
 
 namespace hri::crypto {
 
@@ -134,7 +133,8 @@ Result<SigningKey> SigningKey::load_or_create(const std::string& path, bool crea
   return key;
 }
 
-SigningKey::SigningKey(SigningKey&& o) noexcept : pkey_(o.pkey_), public_key_(std::move(o.public_key_)) {
+SigningKey::SigningKey(SigningKey&& o) noexcept
+    : pkey_(o.pkey_), public_key_(std::move(o.public_key_)) {
   o.pkey_ = nullptr;
 }
 SigningKey& SigningKey::operator=(SigningKey&& o) noexcept {
@@ -155,7 +155,8 @@ std::string SigningKey::sign(std::string_view message) const {
   unsigned char sig[64];
   size_t len = sizeof sig;
   EVP_DigestSignInit(ctx, nullptr, nullptr, nullptr, static_cast<EVP_PKEY*>(pkey_));
-  EVP_DigestSign(ctx, sig, &len, reinterpret_cast<const unsigned char*>(message.data()), message.size());
+  EVP_DigestSign(ctx, sig, &len, reinterpret_cast<const unsigned char*>(message.data()),
+                 message.size());
   EVP_MD_CTX_free(ctx);
   return std::string(reinterpret_cast<char*>(sig), len);
 }
@@ -174,9 +175,9 @@ bool verify_signature(std::string_view public_key_raw, std::string_view message,
   if (!pkey) return false;
   EVP_MD_CTX* ctx = EVP_MD_CTX_new();
   bool ok = EVP_DigestVerifyInit(ctx, nullptr, nullptr, nullptr, pkey) == 1 &&
-            EVP_DigestVerify(ctx, reinterpret_cast<const unsigned char*>(signature.data()),
-                             signature.size(), reinterpret_cast<const unsigned char*>(message.data()),
-                             message.size()) == 1;
+            EVP_DigestVerify(
+                ctx, reinterpret_cast<const unsigned char*>(signature.data()), signature.size(),
+                reinterpret_cast<const unsigned char*>(message.data()), message.size()) == 1;
   EVP_MD_CTX_free(ctx);
   EVP_PKEY_free(pkey);
   return ok;
@@ -202,11 +203,13 @@ Result<std::string> load_public_key(const std::string& hex_or_path) {
       if (!ok) return Status::InvalidArgument(hex_or_path + " is not an Ed25519 public key");
       return std::string(reinterpret_cast<char*>(raw), len);
     }
-    while (!text.empty() && (text.back() == '\n' || text.back() == ' ' || text.back() == '\r')) text.pop_back();
+    while (!text.empty() && (text.back() == '\n' || text.back() == ' ' || text.back() == '\r'))
+      text.pop_back();
   }
   auto raw = from_hex(text);
   if (!raw.ok() || raw->size() != 32)
-    return Status::InvalidArgument("public key must be 64 hex digits (an Ed25519 key): " + hex_or_path);
+    return Status::InvalidArgument("public key must be 64 hex digits (an Ed25519 key): " +
+                                   hex_or_path);
   return raw;
 }
 
@@ -220,7 +223,8 @@ std::string seal(std::string_view key32, std::string_view plaintext, std::string
   EVP_EncryptInit_ex(ctx, EVP_aes_256_gcm(), nullptr,
                      reinterpret_cast<const unsigned char*>(key32.data()),
                      reinterpret_cast<const unsigned char*>(nonce.data()));
-  EVP_EncryptUpdate(ctx, nullptr, &len, reinterpret_cast<const unsigned char*>(aad.data()), static_cast<int>(aad.size()));
+  EVP_EncryptUpdate(ctx, nullptr, &len, reinterpret_cast<const unsigned char*>(aad.data()),
+                    static_cast<int>(aad.size()));
   EVP_EncryptUpdate(ctx, o + 12, &len, reinterpret_cast<const unsigned char*>(plaintext.data()),
                     static_cast<int>(plaintext.size()));
   EVP_EncryptFinal_ex(ctx, o + 12 + len, &len);
@@ -238,8 +242,10 @@ Result<std::string> open(std::string_view key32, std::string_view sealed, std::s
   const auto* s = reinterpret_cast<const unsigned char*>(sealed.data());
   EVP_DecryptInit_ex(ctx, EVP_aes_256_gcm(), nullptr,
                      reinterpret_cast<const unsigned char*>(key32.data()), s);
-  EVP_DecryptUpdate(ctx, nullptr, &len, reinterpret_cast<const unsigned char*>(aad.data()), static_cast<int>(aad.size()));
-  EVP_DecryptUpdate(ctx, reinterpret_cast<unsigned char*>(out.data()), &len, s + 12, static_cast<int>(n));
+  EVP_DecryptUpdate(ctx, nullptr, &len, reinterpret_cast<const unsigned char*>(aad.data()),
+                    static_cast<int>(aad.size()));
+  EVP_DecryptUpdate(ctx, reinterpret_cast<unsigned char*>(out.data()), &len, s + 12,
+                    static_cast<int>(n));
   EVP_CIPHER_CTX_ctrl(ctx, EVP_CTRL_GCM_SET_TAG, 16, const_cast<unsigned char*>(s + 12 + n));
   int ok = EVP_DecryptFinal_ex(ctx, reinterpret_cast<unsigned char*>(out.data()) + len, &len);
   EVP_CIPHER_CTX_free(ctx);

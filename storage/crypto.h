@@ -31,9 +31,9 @@ class SigningKey {
   SigningKey& operator=(SigningKey&&) noexcept;
   ~SigningKey();
 
-  std::string sign(std::string_view message) const;     // raw 64-byte signature
+  std::string sign(std::string_view message) const;              // raw 64-byte signature
   const std::string& public_key() const { return public_key_; }  // raw 32 bytes
-  std::string key_id() const;                           // first 16 hex of SHA-256(public key)
+  std::string key_id() const;  // first 16 hex of SHA-256(public key)
 
  private:
   SigningKey() = default;

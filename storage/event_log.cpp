@@ -38,9 +38,7 @@ constexpr char kColumns[] =
     "seq, id, mode, type, schema_version, source, session, user_id, occurred_at, recorded_at, "
     "caused_by, payload, hash";
 
-std::string subject_of(const Event& e) {
-  return e.user_id ? *e.user_id : "session:" + e.session;
-}
+std::string subject_of(const Event& e) { return e.user_id ? *e.user_id : "session:" + e.session; }
 
 bool type_matches(const std::vector<std::string>& types, const std::string& type) {
   if (types.empty()) return true;
@@ -104,10 +102,13 @@ struct Request {
 
 class EventLog::Impl {
  public:
-  Impl(EventLog* owner, const LogOptions& o, const Catalogue& c) : owner_(owner), opts_(o), cat_(c) {}
+  Impl(EventLog* owner, const LogOptions& o, const Catalogue& c)
+      : owner_(owner), opts_(o), cat_(c) {}
 
   Status open();
-  void start_writer() { writer_ = std::thread([this] { writer_loop(); }); }
+  void start_writer() {
+    writer_ = std::thread([this] { writer_loop(); });
+  }
   void close();
 
   Status enqueue(Request r, bool block);
@@ -135,17 +136,17 @@ class EventLog::Impl {
   std::thread writer_;
   std::mutex qmu_;
   std::condition_variable q_nonempty_, q_space_;
-  std::deque<Request> queue_;   // GUARDED_BY(qmu_)
-  size_t queued_events_ = 0;    // GUARDED_BY(qmu_)
-  bool stopping_ = false;       // GUARDED_BY(qmu_)
-  bool closed_ = false;         // GUARDED_BY(qmu_)
-  std::int64_t next_seq_ = 1;   // writer thread
-  std::string prev_hash_;       // writer thread: raw hash of next_seq_-1
-  Micros last_recorded_ = 0;    // writer thread
+  std::deque<Request> queue_;              // GUARDED_BY(qmu_)
+  size_t queued_events_ = 0;               // GUARDED_BY(qmu_)
+  bool stopping_ = false;                  // GUARDED_BY(qmu_)
+  bool closed_ = false;                    // GUARDED_BY(qmu_)
+  std::int64_t next_seq_ = 1;              // writer thread
+  std::string prev_hash_;                  // writer thread: raw hash of next_seq_-1
+  Micros last_recorded_ = 0;               // writer thread
   std::int64_t last_checkpoint_head_ = 0;  // writer thread: head_seq of the last checkpoint
   bool last_is_checkpoint_ = false;        // writer thread
   std::unordered_map<std::string, std::string> wkeys_;  // writer thread: subject -> key
-  int lock_fd_ = -1;       // flock'ed <path>.lock while open for writing
+  int lock_fd_ = -1;  // flock'ed <path>.lock while open for writing
 
   mutable std::mutex head_mu_;
   std::string head_hash_;  // GUARDED_BY(head_mu_)
@@ -163,14 +164,15 @@ class EventLog::Impl {
  private:
   void writer_loop();
   Status process_group(std::vector<Request>& group, std::vector<Status>* results,
-                       std::vector<std::vector<std::int64_t>>* seqs, std::vector<EventPtr>* committed,
-                       std::vector<std::string>* shredded);
+                       std::vector<std::vector<std::int64_t>>* seqs,
+                       std::vector<EventPtr>* committed, std::vector<std::string>* shredded);
   Status insert_event(Event& e, std::vector<std::int64_t>* seqs, std::vector<EventPtr>* committed,
                       std::vector<std::string>* new_keys);
   Status seal_personal(Event& e, std::string* payload_text, std::vector<std::string>* new_keys);
   Status append_checkpoint_locked(std::vector<EventPtr>* committed);
 
-  sql::Stmt ins_event_, sel_seq_by_id_, sel_key_, ins_key_, del_key_, ins_quarantine_, up_checkpoint_;
+  sql::Stmt ins_event_, sel_seq_by_id_, sel_key_, ins_key_, del_key_, ins_quarantine_,
+      up_checkpoint_;
 };
 
 Status EventLog::Impl::open() {
@@ -191,7 +193,8 @@ Status EventLog::Impl::open() {
       lock_fd_ = -1;
       std::string who = n > 0 ? std::string(pid, static_cast<size_t>(n)) : "unknown";
       while (!who.empty() && who.back() == '\n') who.pop_back();
-      return Status::Unavailable("another process (pid " + who + ") has " + opts_.path + " open for writing");
+      return Status::Unavailable("another process (pid " + who + ") has " + opts_.path +
+                                 " open for writing");
     }
     std::string me = std::to_string(::getpid()) + "\n";
     if (::ftruncate(lock_fd_, 0) != 0 || ::pwrite(lock_fd_, me.data(), me.size(), 0) < 0) {
@@ -203,8 +206,9 @@ Status EventLog::Impl::open() {
   wdb_ = std::move(db.value());
   Status s;
   if (!opts_.read_only) {
-    s = wdb_.exec("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; PRAGMA secure_delete=ON; "
-                  "PRAGMA cache_size=-16000; PRAGMA wal_autocheckpoint=4000;");
+    s = wdb_.exec(
+        "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; PRAGMA secure_delete=ON; "
+        "PRAGMA cache_size=-16000; PRAGMA wal_autocheckpoint=4000;");
     if (!s.ok()) return s.with_context(opts_.path);
     auto v = migrate(wdb_.get(), builtin_migrations(), opts_.path);
     if (!v.ok()) return v.status();
@@ -221,7 +225,9 @@ Status EventLog::Impl::open() {
   prev_hash_ = crypto::genesis_hash();
   next_seq_ = 1;
   {
-    sql::Stmt base(wdb_.get(), "SELECT key, value FROM log_meta WHERE key IN ('chain_base_seq','chain_base_hash')");
+    sql::Stmt base(
+        wdb_.get(),
+        "SELECT key, value FROM log_meta WHERE key IN ('chain_base_seq','chain_base_hash')");
     if (!base.ok()) return Status::Corruption(opts_.path + ": " + base.prepare_error());
     while (base.step() == SQLITE_ROW) {
       if (base.col_text(0) == "chain_base_seq") next_seq_ = std::stoll(base.col_text(1)) + 1;
@@ -231,14 +237,16 @@ Status EventLog::Impl::open() {
         prev_hash_ = *h;
       }
     }
-    sql::Stmt head(wdb_.get(), "SELECT seq, hash, recorded_at, type FROM events ORDER BY seq DESC LIMIT 1");
+    sql::Stmt head(wdb_.get(),
+                   "SELECT seq, hash, recorded_at, type FROM events ORDER BY seq DESC LIMIT 1");
     if (head.step() == SQLITE_ROW) {
       next_seq_ = head.col_int(0) + 1;
       prev_hash_ = head.col_blob(1);
       last_recorded_ = head.col_int(2);
       last_is_checkpoint_ = head.col_text(3) == kLogCheckpoint;
     }
-    sql::Stmt cp(wdb_.get(), "SELECT seq FROM events WHERE type = 'log.checkpoint' ORDER BY seq DESC LIMIT 1");
+    sql::Stmt cp(wdb_.get(),
+                 "SELECT seq FROM events WHERE type = 'log.checkpoint' ORDER BY seq DESC LIMIT 1");
     if (cp.step() == SQLITE_ROW) last_checkpoint_head_ = cp.col_int(0) - 1;
   }
   owner_->last_seq_.store(next_seq_ - 1, std::memory_order_release);
@@ -246,7 +254,8 @@ Status EventLog::Impl::open() {
 
   if (opts_.read_only) return Status::Ok();
 
-  std::string key_path = opts_.signing_key_path.empty() ? opts_.path + ".signing-key" : opts_.signing_key_path;
+  std::string key_path =
+      opts_.signing_key_path.empty() ? opts_.path + ".signing-key" : opts_.signing_key_path;
   auto key = crypto::SigningKey::load_or_create(key_path, opts_.create_signing_key);
   if (!key.ok()) return key.status();
   key_.emplace(std::move(key.value()));
@@ -256,24 +265,39 @@ Status EventLog::Impl::open() {
     sql::Stmt m(wdb_.get(), "INSERT OR IGNORE INTO log_meta(key, value) VALUES (?, ?)");
     m.bind(1, "public_key." + owner_->key_id_);
     m.bind(2, owner_->public_key_hex_);
-    if (m.step() != SQLITE_DONE) return sql::error_status(wdb_.get(), SQLITE_ERROR, "recording the public key");
+    if (m.step() != SQLITE_DONE)
+      return sql::error_status(wdb_.get(), SQLITE_ERROR, "recording the public key");
   }
 
   auto prep = [&](sql::Stmt& st, const char* q) -> Status {
     st = sql::Stmt(wdb_.get(), q);
-    return st.ok() ? Status::Ok() : Status::Corruption(std::string("preparing ") + q + ": " + st.prepare_error());
+    return st.ok() ? Status::Ok()
+                   : Status::Corruption(std::string("preparing ") + q + ": " + st.prepare_error());
   };
-  if (!(s = prep(ins_event_, "INSERT INTO events(seq, id, mode, type, schema_version, source, session, user_id, "
-                             "occurred_at, recorded_at, caused_by, payload, hash) VALUES "
-                             "(?,?,?,?,?,?,?,?,?,?,?,?,?) ON CONFLICT(id) DO NOTHING")).ok()) return s;
+  if (!(s = prep(
+            ins_event_,
+            "INSERT INTO events(seq, id, mode, type, schema_version, source, session, user_id, "
+            "occurred_at, recorded_at, caused_by, payload, hash) VALUES "
+            "(?,?,?,?,?,?,?,?,?,?,?,?,?) ON CONFLICT(id) DO NOTHING"))
+           .ok())
+    return s;
   if (!(s = prep(sel_seq_by_id_, "SELECT seq FROM events WHERE id = ?")).ok()) return s;
   if (!(s = prep(sel_key_, "SELECT key FROM subject_keys WHERE subject = ?")).ok()) return s;
-  if (!(s = prep(ins_key_, "INSERT INTO subject_keys(subject, key, created_at) VALUES (?, ?, ?)")).ok()) return s;
+  if (!(s = prep(ins_key_, "INSERT INTO subject_keys(subject, key, created_at) VALUES (?, ?, ?)"))
+           .ok())
+    return s;
   if (!(s = prep(del_key_, "DELETE FROM subject_keys WHERE subject = ?")).ok()) return s;
-  if (!(s = prep(ins_quarantine_, "INSERT INTO quarantine(received_at, source, reason, raw) VALUES (?,?,?,?)")).ok()) return s;
-  if (!(s = prep(up_checkpoint_, "INSERT INTO reducer_checkpoints(name, version, last_seq, state, updated_at) "
-                                 "VALUES (?,?,?,?,?) ON CONFLICT(name) DO UPDATE SET version=excluded.version, "
-                                 "last_seq=excluded.last_seq, state=excluded.state, updated_at=excluded.updated_at")).ok()) return s;
+  if (!(s = prep(ins_quarantine_,
+                 "INSERT INTO quarantine(received_at, source, reason, raw) VALUES (?,?,?,?)"))
+           .ok())
+    return s;
+  if (!(s = prep(
+            up_checkpoint_,
+            "INSERT INTO reducer_checkpoints(name, version, last_seq, state, updated_at) "
+            "VALUES (?,?,?,?,?) ON CONFLICT(name) DO UPDATE SET version=excluded.version, "
+            "last_seq=excluded.last_seq, state=excluded.state, updated_at=excluded.updated_at"))
+           .ok())
+    return s;
   return Status::Ok();
 }
 
@@ -283,7 +307,9 @@ Status EventLog::Impl::enqueue(Request r, bool block) {
   size_t n = std::max<size_t>(r.events.size(), 1);
   auto fits = [&] { return queued_events_ == 0 || queued_events_ + n <= opts_.queue_capacity; };
   if (!fits()) {
-    if (!block) return Status::Busy("the event log's queue is full (" + std::to_string(queued_events_) + " events waiting)");
+    if (!block)
+      return Status::Busy("the event log's queue is full (" + std::to_string(queued_events_) +
+                          " events waiting)");
     q_space_.wait(l, [&] { return fits() || stopping_; });
     if (stopping_) return Status::Unavailable("the event log is closing");
   }
@@ -332,15 +358,18 @@ void EventLog::Impl::writer_loop() {
           for (const auto& subj : shredded) rkeys_.erase(subj);
         }
         // Push the pages that held the keys out of the WAL (secure_delete zeroed them).
-        sqlite3_wal_checkpoint_v2(wdb_.get(), nullptr, SQLITE_CHECKPOINT_TRUNCATE, nullptr, nullptr);
+        sqlite3_wal_checkpoint_v2(wdb_.get(), nullptr, SQLITE_CHECKPOINT_TRUNCATE, nullptr,
+                                  nullptr);
       }
     }
     // Acknowledge only now: the transaction has committed (or failed as a whole).
     for (size_t i = 0; i < group.size(); ++i) {
       Status r = s.ok() ? results[i] : s;
       if (group[i].done) {
-        if (r.ok()) group[i].done(AppendResult{std::move(seqs[i])});
-        else group[i].done(r);
+        if (r.ok())
+          group[i].done(AppendResult{std::move(seqs[i])});
+        else
+          group[i].done(r);
       }
       if (group[i].done_status) group[i].done_status(r);
     }
@@ -350,7 +379,8 @@ void EventLog::Impl::writer_loop() {
 
 Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<Status>* results,
                                      std::vector<std::vector<std::int64_t>>* seqs,
-                                     std::vector<EventPtr>* committed, std::vector<std::string>* shredded) {
+                                     std::vector<EventPtr>* committed,
+                                     std::vector<std::string>* shredded) {
   const std::int64_t group_seq = next_seq_;
   const std::string group_hash = prev_hash_;
   const Micros group_recorded = last_recorded_;
@@ -406,7 +436,8 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
         st.bind(3, r.b);
         st.bind_blob(4, r.c);
         int rc = st.step();
-        (*results)[i] = rc == SQLITE_DONE ? Status::Ok() : sql::error_status(wdb_.get(), rc, "quarantining input");
+        (*results)[i] = rc == SQLITE_DONE ? Status::Ok()
+                                          : sql::error_status(wdb_.get(), rc, "quarantining input");
         break;
       }
       case Request::Kind::kSaveCheckpoint: {
@@ -418,7 +449,9 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
         st.bind(4, r.checkpoint.state.dump());
         st.bind(5, now_micros());
         int rc = st.step();
-        (*results)[i] = rc == SQLITE_DONE ? Status::Ok() : sql::error_status(wdb_.get(), rc, "saving a reducer checkpoint");
+        (*results)[i] = rc == SQLITE_DONE
+                            ? Status::Ok()
+                            : sql::error_status(wdb_.get(), rc, "saving a reducer checkpoint");
         break;
       }
       case Request::Kind::kShred: {
@@ -429,7 +462,9 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
         if (rc == SQLITE_DONE) {
           wkeys_.erase(r.a);
           shredded->push_back(r.a);
-          (*results)[i] = sqlite3_changes(wdb_.get()) ? Status::Ok() : Status::NotFound("no key for subject " + r.a);
+          (*results)[i] = sqlite3_changes(wdb_.get())
+                              ? Status::Ok()
+                              : Status::NotFound("no key for subject " + r.a);
         } else {
           (*results)[i] = sql::error_status(wdb_.get(), rc, "destroying a key");
         }
@@ -438,7 +473,8 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
       case Request::Kind::kCheckpoint: {
         const size_t before = committed->size();
         (*results)[i] = last_is_checkpoint_ ? Status::Ok() : append_checkpoint_locked(committed);
-        if ((*results)[i].ok() && committed->size() > before) (*seqs)[i].push_back(committed->back()->seq);
+        if ((*results)[i].ok() && committed->size() > before)
+          (*seqs)[i].push_back(committed->back()->seq);
         break;
       }
     }
@@ -462,7 +498,8 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
   return Status::Ok();
 }
 
-Status EventLog::Impl::seal_personal(Event& e, std::string* payload_text, std::vector<std::string>* new_keys) {
+Status EventLog::Impl::seal_personal(Event& e, std::string* payload_text,
+                                     std::vector<std::string>* new_keys) {
   const EventType* t = cat_.find(e.type, e.schema_version);
   if (!t || t->personal.empty()) {
     *payload_text = e.payload.dump();
@@ -490,7 +527,8 @@ Status EventLog::Impl::seal_personal(Event& e, std::string* payload_text, std::v
       ins_key_.bind_blob(2, key);
       ins_key_.bind(3, now_micros());
       int rc = ins_key_.step();
-      if (rc != SQLITE_DONE) return sql::error_status(wdb_.get(), rc, "creating a personal-data key");
+      if (rc != SQLITE_DONE)
+        return sql::error_status(wdb_.get(), rc, "creating a personal-data key");
       new_keys->push_back(subject);
     }
     sel_key_.reset();
@@ -508,7 +546,8 @@ Status EventLog::Impl::seal_personal(Event& e, std::string* payload_text, std::v
 }
 
 Status EventLog::Impl::insert_event(Event& e, std::vector<std::int64_t>* seqs,
-                                    std::vector<EventPtr>* committed, std::vector<std::string>* new_keys) {
+                                    std::vector<EventPtr>* committed,
+                                    std::vector<std::string>* new_keys) {
   if (e.id.empty()) e.id = new_uuid_v7();
   auto idb = uuid_to_bytes(e.id);
   if (!idb.ok()) return idb.status();
@@ -530,8 +569,10 @@ Status EventLog::Impl::insert_event(Event& e, std::vector<std::int64_t>* seqs,
   st.bind(5, static_cast<std::int64_t>(e.schema_version));
   st.bind_static(6, e.source);
   st.bind_static(7, e.session);
-  if (e.user_id) st.bind_static(8, *e.user_id);
-  else st.bind_null(8);
+  if (e.user_id)
+    st.bind_static(8, *e.user_id);
+  else
+    st.bind_null(8);
   st.bind(9, e.occurred_at);
   st.bind(10, e.recorded_at);
   st.bind_static(11, caused);
@@ -544,7 +585,8 @@ Status EventLog::Impl::insert_event(Event& e, std::vector<std::int64_t>* seqs,
     // The id is already in the log: idempotent, answer with the original seq.
     sel_seq_by_id_.reset();
     sel_seq_by_id_.bind_blob(1, *idb);
-    if (sel_seq_by_id_.step() != SQLITE_ROW) return Status::IoError("id conflict but no row for " + e.id);
+    if (sel_seq_by_id_.step() != SQLITE_ROW)
+      return Status::IoError("id conflict but no row for " + e.id);
     seqs->push_back(sel_seq_by_id_.col_int(0));
     sel_seq_by_id_.reset();
     return Status::Ok();
@@ -651,8 +693,10 @@ Result<sql::Db*> EventLog::Impl::acquire_reader() {
 
 void EventLog::Impl::release_reader(sql::Db* db) {
   std::lock_guard<std::mutex> l(rmu_);
-  if (readers_.size() < 8) readers_.emplace_back(db);
-  else delete db;
+  if (readers_.size() < 8)
+    readers_.emplace_back(db);
+  else
+    delete db;
 }
 
 Result<std::string> EventLog::Impl::subject_key(sql::Db* db, const std::string& subject) {
@@ -681,7 +725,8 @@ void EventLog::Impl::decrypt(Event* e, sql::Db* db) {
       continue;
     }
     auto sealed = crypto::from_base64(it->value("$enc", ""));
-    auto plain = sealed.ok() ? crypto::open(*key, *sealed, e->id + "/" + f) : Result<std::string>(sealed.status());
+    auto plain = sealed.ok() ? crypto::open(*key, *sealed, e->id + "/" + f)
+                             : Result<std::string>(sealed.status());
     if (!plain.ok()) {
       *it = {{"$unreadable", plain.status().message()}};
       continue;
@@ -729,8 +774,10 @@ Result<std::vector<Event>> EventLog::Impl::read(const Query& q) {
     if (!t.empty() && t.back() == '*') {
       std::string prefix = t.substr(0, t.size() - 1);
       std::string upper = prefix;
-      if (!upper.empty()) upper.back() = static_cast<char>(upper.back() + 1);
-      else upper = "\x7f";
+      if (!upper.empty())
+        upper.back() = static_cast<char>(upper.back() + 1);
+      else
+        upper = "\x7f";
       st.bind(i++, prefix);
       st.bind(i++, upper);
     } else {
@@ -765,7 +812,8 @@ Result<std::vector<Event>> EventLog::Impl::read(const Query& q) {
         e.caused_by = nlohmann::json::parse(caused).get<std::vector<std::int64_t>>();
       e.payload = nlohmann::json::parse(payload, payload + sqlite3_column_bytes(st.get(), 11));
     } catch (const nlohmann::json::exception& ex) {
-      return Status::Corruption("event " + std::to_string(e.seq) + " does not decode: " + ex.what());
+      return Status::Corruption("event " + std::to_string(e.seq) +
+                                " does not decode: " + ex.what());
     }
     e.hash = crypto::to_hex(st.col_blob(12));
     if (q.decrypt) decrypt(&e, db);
@@ -788,7 +836,8 @@ std::shared_ptr<Subscription::State> EventLog::Impl::add_subscription(const Subs
   s->last = o.after;
   s->capacity = std::max<size_t>(opts_.subscription_buffer, 1);
   std::lock_guard<std::mutex> l(smu_);
-  subs_.erase(std::remove_if(subs_.begin(), subs_.end(), [](auto& w) { return w.expired(); }), subs_.end());
+  subs_.erase(std::remove_if(subs_.begin(), subs_.end(), [](auto& w) { return w.expired(); }),
+              subs_.end());
   subs_.push_back(s);
   bool closed;
   {
@@ -870,7 +919,8 @@ Result<std::vector<EventPtr>> Subscription::next(size_t max, std::chrono::millis
     if (s.live) {
       if (s.overflowed) {
         if (s.opts.fail_when_behind)
-          return Status::Busy("subscriber fell more than " + std::to_string(s.capacity) + " events behind");
+          return Status::Busy("subscriber fell more than " + std::to_string(s.capacity) +
+                              " events behind");
         s.live = false;  // catch up from the file again
         continue;
       }
@@ -922,11 +972,14 @@ Result<std::vector<EventPtr>> Subscription::next(size_t max, std::chrono::millis
 // EventLog.
 
 EventLog::EventLog(const LogOptions& options, const Catalogue& catalogue)
-    : options_(options), catalogue_(catalogue), impl_(std::make_shared<Impl>(this, options, catalogue)) {}
+    : options_(options),
+      catalogue_(catalogue),
+      impl_(std::make_shared<Impl>(this, options, catalogue)) {}
 
 EventLog::~EventLog() { close(); }
 
-Result<std::unique_ptr<EventLog>> EventLog::open(const LogOptions& options, const Catalogue& catalogue) {
+Result<std::unique_ptr<EventLog>> EventLog::open(const LogOptions& options,
+                                                 const Catalogue& catalogue) {
   std::unique_ptr<EventLog> log(new EventLog(options, catalogue));
   Status s = log->impl_->open();
   if (!s.ok()) {
@@ -946,9 +999,13 @@ void EventLog::close() {
 static Status validate_batch(const Catalogue& cat, const std::vector<Event>& batch) {
   for (size_t i = 0; i < batch.size(); ++i) {
     Status s = cat.validate(batch[i]);
-    if (!s.ok()) return batch.size() > 1 ? s.with_context("event " + std::to_string(i), "/" + std::to_string(i)) : s;
+    if (!s.ok())
+      return batch.size() > 1
+                 ? s.with_context("event " + std::to_string(i), "/" + std::to_string(i))
+                 : s;
     if (!batch[i].id.empty() && !uuid_to_bytes(batch[i].id).ok())
-      return Status::InvalidArgument("id is not a UUID", batch.size() > 1 ? "/" + std::to_string(i) + "/id" : "/id");
+      return Status::InvalidArgument("id is not a UUID",
+                                     batch.size() > 1 ? "/" + std::to_string(i) + "/id" : "/id");
   }
   return Status::Ok();
 }
@@ -1046,7 +1103,8 @@ bool EventLog::has_key(const std::string& subject) const {
   return found;
 }
 
-Status EventLog::quarantine(const std::string& source, const std::string& reason, const std::string& raw) {
+Status EventLog::quarantine(const std::string& source, const std::string& reason,
+                            const std::string& raw) {
   if (options_.read_only) return Status::Unavailable("the log is open read-only");
   Request r;
   r.kind = Request::Kind::kQuarantine;
@@ -1056,12 +1114,15 @@ Status EventLog::quarantine(const std::string& source, const std::string& reason
   return run_sync(*impl_, std::move(r));
 }
 
-Result<std::vector<QuarantineEntry>> EventLog::read_quarantine(std::int64_t after, size_t limit) const {
+Result<std::vector<QuarantineEntry>> EventLog::read_quarantine(std::int64_t after,
+                                                               size_t limit) const {
   auto db = impl_->acquire_reader();
   if (!db.ok()) return db.status();
   std::vector<QuarantineEntry> out;
   {
-    sql::Stmt st((*db)->get(), "SELECT id, received_at, source, reason, raw FROM quarantine WHERE id > ? ORDER BY id LIMIT ?");
+    sql::Stmt st((*db)->get(),
+                 "SELECT id, received_at, source, reason, raw FROM quarantine WHERE id > ? ORDER "
+                 "BY id LIMIT ?");
     st.bind(1, after);
     st.bind(2, static_cast<std::int64_t>(limit));
     while (st.step() == SQLITE_ROW)
@@ -1079,13 +1140,15 @@ Status EventLog::save_reducer_checkpoint(const ReducerCheckpoint& cp) {
   return run_sync(*impl_, std::move(r));
 }
 
-Result<std::optional<ReducerCheckpoint>> EventLog::load_reducer_checkpoint(const std::string& name) const {
+Result<std::optional<ReducerCheckpoint>> EventLog::load_reducer_checkpoint(
+    const std::string& name) const {
   auto db = impl_->acquire_reader();
   if (!db.ok()) return db.status();
   std::optional<ReducerCheckpoint> out;
   Status err;
   {
-    sql::Stmt st((*db)->get(), "SELECT version, last_seq, state FROM reducer_checkpoints WHERE name = ?");
+    sql::Stmt st((*db)->get(),
+                 "SELECT version, last_seq, state FROM reducer_checkpoints WHERE name = ?");
     st.bind(1, name);
     if (st.step() == SQLITE_ROW) {
       ReducerCheckpoint cp;

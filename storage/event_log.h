@@ -32,38 +32,39 @@ namespace hri {
 class Subscription;
 
 struct LogOptions {
-  std::string path = "var/hri.db";     // SQLite file; its folder is created if missing
-  std::string signing_key_path;        // Ed25519 private key (PEM); default: path + ".signing-key"
-  bool create_signing_key = true;      // make the key pair if the key file is missing
-  size_t queue_capacity = 100000;      // events waiting for the writer before appends block/Busy
-  size_t max_group_events = 10000;     // events committed in one transaction at most
-  std::int64_t checkpoint_every = 10000;  // append a signed log.checkpoint every N events (0: only at close)
+  std::string path = "var/hri.db";  // SQLite file; its folder is created if missing
+  std::string signing_key_path;     // Ed25519 private key (PEM); default: path + ".signing-key"
+  bool create_signing_key = true;   // make the key pair if the key file is missing
+  size_t queue_capacity = 100000;   // events waiting for the writer before appends block/Busy
+  size_t max_group_events = 10000;  // events committed in one transaction at most
+  std::int64_t checkpoint_every =
+      10000;  // append a signed log.checkpoint every N events (0: only at close)
   size_t subscription_buffer = 10000;  // live events buffered per subscription
   bool read_only = false;              // open for reading only (verify, export source): no writer
 };
 
 // A filter over the log; every set field must match.
 struct Query {
-  std::int64_t after = 0;              // seq > after
-  std::int64_t to_seq = 0;             // seq <= to_seq (0: no bound)
-  size_t limit = 1000;                 // at most this many events
-  std::vector<std::string> types;      // any of these types (empty: all); "speech.*" matches a prefix
-  std::optional<std::string> user;     // user_id equals
-  std::optional<Micros> from;          // occurred_at >= from
-  std::optional<Micros> to;            // occurred_at < to
-  bool decrypt = true;                 // decrypt personal fields (erased subjects read as {"$erased":true})
+  std::int64_t after = 0;           // seq > after
+  std::int64_t to_seq = 0;          // seq <= to_seq (0: no bound)
+  size_t limit = 1000;              // at most this many events
+  std::vector<std::string> types;   // any of these types (empty: all); "speech.*" matches a prefix
+  std::optional<std::string> user;  // user_id equals
+  std::optional<Micros> from;       // occurred_at >= from
+  std::optional<Micros> to;         // occurred_at < to
+  bool decrypt = true;  // decrypt personal fields (erased subjects read as {"$erased":true})
 };
 
 // Who is asking: the log trusts its callers (the API checks roles), but it records derived-ness.
 struct AppendResult {
-  std::vector<std::int64_t> seqs;      // one per event, in order; a repeated id gives the original seq
+  std::vector<std::int64_t> seqs;  // one per event, in order; a repeated id gives the original seq
 };
 using AppendCallback = std::function<void(Result<AppendResult>)>;
 
 struct ReducerCheckpoint {
   std::string name;
   int version = 0;
-  std::int64_t last_seq = 0;           // last event applied to `state`
+  std::int64_t last_seq = 0;  // last event applied to `state`
   nlohmann::json state;
 };
 
@@ -72,7 +73,7 @@ struct QuarantineEntry {
   Micros received_at = 0;
   std::string source;
   std::string reason;
-  std::string raw;                     // the bytes as received
+  std::string raw;  // the bytes as received
 };
 
 class EventLog {
@@ -103,7 +104,7 @@ class EventLog {
   // Stored events after `after`, then live ones, in seq order, with no gap and no duplicate.
   struct SubscribeOptions {
     std::int64_t after = 0;
-    std::vector<std::string> types;     // as Query::types
+    std::vector<std::string> types;  // as Query::types
     std::optional<std::string> user;
     // What happens when the consumer falls `subscription_buffer` events behind live:
     // catch up from the file again (internal consumers), or fail with Busy (network clients).

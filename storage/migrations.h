@@ -13,8 +13,8 @@
 namespace hri {
 
 struct Migration {
-  int version = 0;     // NNNN of the file name
-  std::string name;    // the file name
+  int version = 0;   // NNNN of the file name
+  std::string name;  // the file name
   std::string sql;
 };
 

@@ -13,7 +13,8 @@ struct ReducerHost::Slot {
   std::int64_t last_seq = 0;  // last event applied (GUARDED_BY host mu_)
 };
 
-ReducerHost::ReducerHost(EventLog& log, ReducerHostOptions options) : log_(log), options_(options) {}
+ReducerHost::ReducerHost(EventLog& log, ReducerHostOptions options)
+    : log_(log), options_(options) {}
 
 ReducerHost::~ReducerHost() { stop(); }
 
@@ -24,7 +25,6 @@ void ReducerHost::add(std::unique_ptr<Reducer> reducer) {
   std::lock_guard<std::mutex> l(mu_);
   slots_.push_back(std::move(slot));
 }
-
 
 std::vector<std::string> ReducerHost::names() const {
   std::lock_guard<std::mutex> l(mu_);
@@ -38,7 +38,8 @@ Result<nlohmann::json> ReducerHost::snapshot(std::string_view name) const {
   for (const auto& s : slots_) {
     if (s->name == name) {
       nlohmann::json j = s->reducer->snapshot();
-      return nlohmann::json{{"name", s->name}, {"applied_seq", s->last_seq}, {"state", std::move(j)}};
+      return nlohmann::json{
+          {"name", s->name}, {"applied_seq", s->last_seq}, {"state", std::move(j)}};
     }
   }
   return Status::NotFound("no projection named '" + std::string(name) + "'");
@@ -54,7 +55,8 @@ std::vector<Event> ReducerHost::take_collected() {
   return std::exchange(collected_, {});
 }
 
-static Status restore_checkpoints(EventLog& log, std::vector<std::unique_ptr<ReducerHost::Slot>>& slots,
+static Status restore_checkpoints(EventLog& log,
+                                  std::vector<std::unique_ptr<ReducerHost::Slot>>& slots,
                                   bool resume) {
   for (auto& s : slots) {
     s->last_seq = 0;
@@ -104,7 +106,8 @@ void ReducerHost::loop() {
     auto batch = sub_->next(512, options_.idle_poll);
     if (!batch.ok()) {
       if (batch.status().code() != Status::Code::kUnavailable)
-        std::fprintf(stderr, "reducer host: subscription failed: %s\n", batch.status().to_string().c_str());
+        std::fprintf(stderr, "reducer host: subscription failed: %s\n",
+                     batch.status().to_string().c_str());
       break;
     }
     for (const auto& e : *batch) {
@@ -141,7 +144,8 @@ Status ReducerHost::run_until(std::int64_t seq) {
       if (!s.ok()) return s;
     }
     from = page->back().seq;
-    if (since_checkpoint_ >= options_.checkpoint_every && options_.append_derived) save_checkpoints();
+    if (since_checkpoint_ >= options_.checkpoint_every && options_.append_derived)
+      save_checkpoints();
   }
   return Status::Ok();
 }
@@ -174,7 +178,8 @@ Status ReducerHost::apply_one(const Event& e) {
     std::int64_t applied = e.seq;
     for (const auto& s : slots_) applied = std::min(applied, s->last_seq);
     applied_seq_ = std::max(applied_seq_, applied);
-    if (!options_.append_derived) collected_.insert(collected_.end(), derived.begin(), derived.end());
+    if (!options_.append_derived)
+      collected_.insert(collected_.end(), derived.begin(), derived.end());
   }
   applied_cv_.notify_all();
   ++since_checkpoint_;
@@ -185,7 +190,8 @@ Status ReducerHost::apply_one(const Event& e) {
       nlohmann::json raw = nlohmann::json::array();
       for (const auto& d : derived) raw.push_back(to_json(d));
       log_.quarantine("reducer-host", r.status().to_string(), raw.dump());
-      result = r.status().with_context("derived events of seq " + std::to_string(e.seq) + " quarantined");
+      result = r.status().with_context("derived events of seq " + std::to_string(e.seq) +
+                                       " quarantined");
     }
   }
   return result;
@@ -203,7 +209,8 @@ void ReducerHost::save_checkpoints() {
   for (const auto& cp : cps) {
     Status s = log_.save_reducer_checkpoint(cp);
     if (!s.ok() && s.code() != Status::Code::kUnavailable)
-      std::fprintf(stderr, "reducer host: checkpoint of %s: %s\n", cp.name.c_str(), s.to_string().c_str());
+      std::fprintf(stderr, "reducer host: checkpoint of %s: %s\n", cp.name.c_str(),
+                   s.to_string().c_str());
   }
   since_checkpoint_ = 0;
 }
@@ -233,7 +240,8 @@ void ReducerHost::maybe_tick() {
   tick.occurred_at = *wake;
   tick.payload = ClockTick{*wake, waiting};
   auto r = log_.append({tick});
-  if (r.ok()) last_tick_ = *wake;
+  if (r.ok())
+    last_tick_ = *wake;
   else if (r.status().code() != Status::Code::kUnavailable)
     std::fprintf(stderr, "reducer host: clock.tick: %s\n", r.status().to_string().c_str());
 }

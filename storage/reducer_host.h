@@ -28,9 +28,9 @@ namespace hri {
 
 struct ReducerHostOptions {
   std::int64_t checkpoint_every = 1000;  // events applied between saved checkpoints
-  bool append_derived = true;            // false: derived events are collected, not appended (replay)
-  bool emit_ticks = true;                // append clock.tick for waiting reducers
-  bool resume = true;                    // start from saved checkpoints (false: from seq 0)
+  bool append_derived = true;  // false: derived events are collected, not appended (replay)
+  bool emit_ticks = true;      // append clock.tick for waiting reducers
+  bool resume = true;          // start from saved checkpoints (false: from seq 0)
   std::chrono::milliseconds idle_poll{20};  // how often an idle host re-checks wake times
 };
 

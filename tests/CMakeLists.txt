@@ -25,3 +25,19 @@ add_subdirectory(integration)
 if(HRI_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
+
+# Formatting is checked like MRPT's check-clang-format.yml: every C++ file in the tree must be
+# unchanged by clang-format with the repository's .clang-format.
+find_program(CLANG_FORMAT clang-format)
+if(CLANG_FORMAT)
+  file(GLOB_RECURSE hri_format_files CONFIGURE_DEPENDS
+    ${PROJECT_SOURCE_DIR}/storage/*.cpp ${PROJECT_SOURCE_DIR}/storage/*.h
+    ${PROJECT_SOURCE_DIR}/perception/*.cpp ${PROJECT_SOURCE_DIR}/perception/*.h
+    ${PROJECT_SOURCE_DIR}/fusion/*.cpp ${PROJECT_SOURCE_DIR}/fusion/*.h
+    ${PROJECT_SOURCE_DIR}/api/*.cpp ${PROJECT_SOURCE_DIR}/api/*.h
+    ${PROJECT_SOURCE_DIR}/server/*.cpp ${PROJECT_SOURCE_DIR}/server/*.h
+    ${PROJECT_SOURCE_DIR}/tests/*.cpp ${PROJECT_SOURCE_DIR}/tests/*.h)
+  add_test(NAME clang_format COMMAND ${CLANG_FORMAT} --dry-run -Werror ${hri_format_files})
+else()
+  message(WARNING "clang-format not found: the formatting check is skipped")
+endif()

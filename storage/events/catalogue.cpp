@@ -22,7 +22,9 @@ bool type_matches(const std::string& t, const nlohmann::json& v) {
   if (t == "object") return v.is_object();
   if (t == "array") return v.is_array();
   if (t == "string") return v.is_string();
-  if (t == "integer") return v.is_number_integer() || (v.is_number_float() && std::floor(v.get<double>()) == v.get<double>());
+  if (t == "integer")
+    return v.is_number_integer() ||
+           (v.is_number_float() && std::floor(v.get<double>()) == v.get<double>());
   if (t == "number") return v.is_number();
   if (t == "boolean") return v.is_boolean();
   if (t == "null") return v.is_null();
@@ -32,9 +34,12 @@ bool type_matches(const std::string& t, const nlohmann::json& v) {
 std::string escape_pointer(const std::string& key) {
   std::string out;
   for (char c : key) {
-    if (c == '~') out += "~0";
-    else if (c == '/') out += "~1";
-    else out += c;
+    if (c == '~')
+      out += "~0";
+    else if (c == '/')
+      out += "~1";
+    else
+      out += c;
   }
   return out;
 }
@@ -47,7 +52,8 @@ std::string show(const nlohmann::json& v) {
 
 }  // namespace
 
-Status validate_json(const nlohmann::json& schema, const nlohmann::json& v, const std::string& where) {
+Status validate_json(const nlohmann::json& schema, const nlohmann::json& v,
+                     const std::string& where) {
   const std::string at = where.empty() ? "/" : where;
   if (schema.is_boolean()) {
     if (schema.get<bool>()) return Status::Ok();
@@ -108,7 +114,8 @@ Status validate_json(const nlohmann::json& schema, const nlohmann::json& v, cons
       for (const auto& k : *r) {
         const auto& key = k.get_ref<const std::string&>();
         if (!v.contains(key))
-          return Status::InvalidArgument("missing required field '" + key + "'", where + "/" + escape_pointer(key));
+          return Status::InvalidArgument("missing required field '" + key + "'",
+                                         where + "/" + escape_pointer(key));
       }
     }
     auto props = schema.find("properties");
@@ -179,7 +186,8 @@ Status Catalogue::add_schema(std::string_view name, int version, const nlohmann:
 Status Catalogue::add_schema_dir(const std::string& dir) {
   namespace fs = std::filesystem;
   std::error_code ec;
-  if (!fs::is_directory(dir, ec)) return Status::NotFound("schema folder " + dir + " does not exist");
+  if (!fs::is_directory(dir, ec))
+    return Status::NotFound("schema folder " + dir + " does not exist");
   std::vector<fs::path> files;
   for (const auto& entry : fs::directory_iterator(dir, ec))
     if (entry.path().extension() == ".json") files.push_back(entry.path());
@@ -257,7 +265,8 @@ Status Catalogue::upgrade(Event* e) const {
   auto ups = upgrades_.find(e->type);
   while (e->schema_version < t->version) {
     if (ups == upgrades_.end() || !ups->second.count(e->schema_version))
-      return Status::NotSupported("no upgrade for " + e->type + " from v" + std::to_string(e->schema_version));
+      return Status::NotSupported("no upgrade for " + e->type + " from v" +
+                                  std::to_string(e->schema_version));
     Status s = ups->second.at(e->schema_version)(&e->payload);
     if (!s.ok()) return s;
     ++e->schema_version;

@@ -13,11 +13,10 @@
 
 #include <functional>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "storage/events/event.h"
 #include "storage/events/status.h"
@@ -25,13 +24,13 @@
 namespace hri {
 
 struct EventType {
-  std::string name;                  // dotted type name
-  int version = 1;                   // schema version
-  nlohmann::json schema;             // the payload's JSON schema
-  bool derived = false;              // only reducers may write it
-  std::string owner;                 // issue that owns it ("Foundation")
+  std::string name;       // dotted type name
+  int version = 1;        // schema version
+  nlohmann::json schema;  // the payload's JSON schema
+  bool derived = false;   // only reducers may write it
+  std::string owner;      // issue that owns it ("Foundation")
   std::string description;
-  std::vector<std::string> personal; // top-level payload fields encrypted per person
+  std::vector<std::string> personal;  // top-level payload fields encrypted per person
 };
 
 // Converts a payload of version `from` to version `from + 1` of the same type.
@@ -62,7 +61,8 @@ class Catalogue {
   // records on read"). No-op when already latest.
   Status upgrade(Event* e) const;
 
-  // GET /api/v1/schema: {"types":[{"type","version","derived","owner","description","personal","schema"}]}
+  // GET /api/v1/schema:
+  // {"types":[{"type","version","derived","owner","description","personal","schema"}]}
   nlohmann::json describe() const;
 
  private:

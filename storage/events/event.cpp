@@ -53,13 +53,16 @@ template <typename T>
 Status need(const nlohmann::json& j, const char* key, T* out, bool required = true) {
   auto it = j.find(key);
   if (it == j.end() || it->is_null()) {
-    if (required) return Status::InvalidArgument(std::string("missing required field '") + key + "'", std::string("/") + key);
+    if (required)
+      return Status::InvalidArgument(std::string("missing required field '") + key + "'",
+                                     std::string("/") + key);
     return Status::Ok();
   }
   try {
     *out = it->get<T>();
   } catch (const nlohmann::json::exception&) {
-    return Status::InvalidArgument(std::string("field '") + key + "' has the wrong type", std::string("/") + key);
+    return Status::InvalidArgument(std::string("field '") + key + "' has the wrong type",
+                                   std::string("/") + key);
   }
   return Status::Ok();
 }
@@ -81,21 +84,25 @@ Status parse_common(const nlohmann::json& j, Event* e, bool stored) {
   if (!m) return Status::InvalidArgument("field 'mode' must be live, simulated or replay", "/mode");
   e->mode = *m;
   if (!(s = need(j, "schema_version", &e->schema_version, stored)).ok()) return s;
-  if (e->schema_version < 1) return Status::InvalidArgument("field 'schema_version' must be >= 1", "/schema_version");
+  if (e->schema_version < 1)
+    return Status::InvalidArgument("field 'schema_version' must be >= 1", "/schema_version");
   if (!(s = need(j, "source", &e->source, stored)).ok()) return s;
   if (!(s = need(j, "session", &e->session, stored)).ok()) return s;
   std::string user;
   if (!(s = need(j, "user_id", &user, false)).ok()) return s;
   if (!user.empty()) e->user_id = user;
   if (!(s = need(j, "occurred_at", &e->occurred_at)).ok()) return s;
-  if (e->occurred_at < 0) return Status::InvalidArgument("field 'occurred_at' must be >= 0 (µs since the epoch)", "/occurred_at");
+  if (e->occurred_at < 0)
+    return Status::InvalidArgument("field 'occurred_at' must be >= 0 (µs since the epoch)",
+                                   "/occurred_at");
   if (!(s = need(j, "caused_by", &e->caused_by, false)).ok()) return s;
   auto p = j.find("payload");
   if (p == j.end()) {
     if (stored) return Status::InvalidArgument("missing required field 'payload'", "/payload");
     e->payload = nlohmann::json::object();
   } else {
-    if (!p->is_object()) return Status::InvalidArgument("field 'payload' must be an object", "/payload");
+    if (!p->is_object())
+      return Status::InvalidArgument("field 'payload' must be an object", "/payload");
     e->payload = *p;
   }
   if (stored) {
@@ -110,9 +117,12 @@ Status parse_common(const nlohmann::json& j, Event* e, bool stored) {
 
 std::string_view to_string(Mode m) {
   switch (m) {
-    case Mode::kLive: return "live";
-    case Mode::kSimulated: return "simulated";
-    case Mode::kReplay: return "replay";
+    case Mode::kLive:
+      return "live";
+    case Mode::kSimulated:
+      return "simulated";
+    case Mode::kReplay:
+      return "replay";
   }
   return "live";
 }
@@ -226,11 +236,16 @@ Result<std::string> uuid_to_bytes(std::string_view t) {
     if (i == 8 || i == 13 || i == 18 || i == 23) continue;
     char c = t[i];
     int v;
-    if (c >= '0' && c <= '9') v = c - '0';
-    else if (c >= 'a' && c <= 'f') v = c - 'a' + 10;
-    else if (c >= 'A' && c <= 'F') v = c - 'A' + 10;
-    else return Status::InvalidArgument("field 'id' must be a UUID (8-4-4-4-12 hex digits)", "/id");
-    if (nib < 0) nib = v;
+    if (c >= '0' && c <= '9')
+      v = c - '0';
+    else if (c >= 'a' && c <= 'f')
+      v = c - 'a' + 10;
+    else if (c >= 'A' && c <= 'F')
+      v = c - 'A' + 10;
+    else
+      return Status::InvalidArgument("field 'id' must be a UUID (8-4-4-4-12 hex digits)", "/id");
+    if (nib < 0)
+      nib = v;
     else {
       out.push_back(static_cast<char>(nib << 4 | v));
       nib = -1;
@@ -241,7 +256,8 @@ Result<std::string> uuid_to_bytes(std::string_view t) {
 
 std::string uuid_from_bytes(std::string_view bytes16) {
   std::array<unsigned char, 16> b{};
-  for (size_t i = 0; i < 16 && i < bytes16.size(); ++i) b[i] = static_cast<unsigned char>(bytes16[i]);
+  for (size_t i = 0; i < 16 && i < bytes16.size(); ++i)
+    b[i] = static_cast<unsigned char>(bytes16[i]);
   return format_uuid(b);
 }
 

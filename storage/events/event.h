@@ -19,12 +19,11 @@
 
 #include <cstdint>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "storage/events/status.h"
 
@@ -37,19 +36,19 @@ std::string_view to_string(Mode m);
 std::optional<Mode> parse_mode(std::string_view s);
 
 struct Event {
-  std::int64_t seq = 0;                // assigned by the log
-  std::string id;                      // UUID text, lower case; empty: the log generates one
+  std::int64_t seq = 0;  // assigned by the log
+  std::string id;        // UUID text, lower case; empty: the log generates one
   Mode mode = Mode::kLive;
-  std::string type;                    // dotted type name
-  int schema_version = 1;              // payload schema version
-  std::string source;                  // producer label
-  std::string session;                 // interaction session
-  std::optional<std::string> user_id;  // person the event is about
-  Micros occurred_at = 0;              // µs, world time of the happening
-  Micros recorded_at = 0;              // µs, set by the log at append
-  std::vector<std::int64_t> caused_by; // provenance: seqs this was derived from
+  std::string type;                     // dotted type name
+  int schema_version = 1;               // payload schema version
+  std::string source;                   // producer label
+  std::string session;                  // interaction session
+  std::optional<std::string> user_id;   // person the event is about
+  Micros occurred_at = 0;               // µs, world time of the happening
+  Micros recorded_at = 0;               // µs, set by the log at append
+  std::vector<std::int64_t> caused_by;  // provenance: seqs this was derived from
   nlohmann::json payload = nlohmann::json::object();
-  std::string hash;                    // hex SHA-256 chain hash, set by the log
+  std::string hash;  // hex SHA-256 chain hash, set by the log
 };
 
 using EventPtr = std::shared_ptr<const Event>;

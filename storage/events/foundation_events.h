@@ -3,10 +3,9 @@
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "storage/events/event.h"
 
@@ -18,33 +17,33 @@ inline constexpr char kLogCheckpoint[] = "log.checkpoint";
 inline constexpr char kClockTick[] = "clock.tick";
 
 struct ServerStarted {
-  std::string version;          // hri version
-  std::string build;            // compiler and build type
-  std::string config_hash;      // hex SHA-256 of the canonical effective configuration
-  nlohmann::json config;        // the effective configuration
+  std::string version;      // hri version
+  std::string build;        // compiler and build type
+  std::string config_hash;  // hex SHA-256 of the canonical effective configuration
+  nlohmann::json config;    // the effective configuration
   std::int64_t pid = 0;
-  std::string signing_key_id;   // which key signs this run's checkpoints
+  std::string signing_key_id;  // which key signs this run's checkpoints
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ServerStarted, version, build, config_hash, config, pid,
                                    signing_key_id)
 
 struct ServerStopped {
-  std::string reason;           // "SIGTERM", "SIGINT", "shutdown"
-  std::int64_t uptime_us = 0;   // µs since server.started
+  std::string reason;          // "SIGTERM", "SIGINT", "shutdown"
+  std::int64_t uptime_us = 0;  // µs since server.started
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ServerStopped, reason, uptime_us)
 
 struct LogCheckpoint {
-  std::int64_t head_seq = 0;    // last event the signature covers
-  std::string head_hash;        // its chain hash (hex)
-  std::string signature;        // hex Ed25519 over checkpoint_message(head_seq, head_hash)
-  std::string key_id;           // first 16 hex digits of SHA-256(public key)
+  std::int64_t head_seq = 0;  // last event the signature covers
+  std::string head_hash;      // its chain hash (hex)
+  std::string signature;      // hex Ed25519 over checkpoint_message(head_seq, head_hash)
+  std::string key_id;         // first 16 hex digits of SHA-256(public key)
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(LogCheckpoint, head_seq, head_hash, signature, key_id)
 
 struct ClockTick {
-  Micros at = 0;                      // event time reached; equals occurred_at
-  std::vector<std::string> waiting;   // reducers that asked for it
+  Micros at = 0;                     // event time reached; equals occurred_at
+  std::vector<std::string> waiting;  // reducers that asked for it
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ClockTick, at, waiting)
 

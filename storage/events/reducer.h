@@ -6,11 +6,10 @@
 // snapshot() may also be called by the host under its lock to answer readers.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string_view>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "storage/events/event.h"
 #include "storage/events/status.h"

@@ -16,14 +16,14 @@ class Status {
   enum class Code {
     kOk = 0,
     kNotFound,
-    kInvalidArgument,  // bad input: malformed JSON, unknown type, schema violation
-    kCorruption,       // stored bytes that do not decode or do not verify
-    kIoError,          // SQLite or the file system failed (full disk, permissions)
-    kBusy,             // a bounded queue is full: retry later (back-pressure)
-    kPermissionDenied, // the caller may not do this (a derived type from outside)
-    kTooLarge,         // a request over a configured limit
-    kUnavailable,      // the component is closed or stopping
-    kNotSupported,     // e.g. a database written by a newer binary
+    kInvalidArgument,   // bad input: malformed JSON, unknown type, schema violation
+    kCorruption,        // stored bytes that do not decode or do not verify
+    kIoError,           // SQLite or the file system failed (full disk, permissions)
+    kBusy,              // a bounded queue is full: retry later (back-pressure)
+    kPermissionDenied,  // the caller may not do this (a derived type from outside)
+    kTooLarge,          // a request over a configured limit
+    kUnavailable,       // the component is closed or stopping
+    kNotSupported,      // e.g. a database written by a newer binary
   };
 
   Status() = default;
@@ -49,7 +49,8 @@ class Status {
   bool ok() const { return code_ == Code::kOk; }
   Code code() const { return code_; }
   const std::string& message() const { return message_; }
-  // The input field the failure is about, as a JSON pointer ("/payload/words/0/conf"); may be empty.
+  // The input field the failure is about, as a JSON pointer ("/payload/words/0/conf"); may be
+  // empty.
   const std::string& field() const { return field_; }
   // A short machine-readable name of the code ("invalid_argument"), used on the wire.
   std::string_view code_name() const;

@@ -27,13 +27,15 @@ struct CommandResult {
     size_t end = out.find_last_not_of('\n');
     if (end == std::string::npos) return "";
     size_t start = out.rfind('\n', end);
-    return out.substr(start == std::string::npos ? 0 : start + 1, end - (start == std::string::npos ? 0 : start + 1) + 1);
+    return out.substr(start == std::string::npos ? 0 : start + 1,
+                      end - (start == std::string::npos ? 0 : start + 1) + 1);
   }
 };
 
 namespace detail {
 // Runs `wrapper... hri args...` (the wrapper, e.g. prlimit, may be empty).
-inline pid_t spawn(const std::vector<std::string>& args, int out_fd, const std::vector<std::string>& wrapper = {}) {
+inline pid_t spawn(const std::vector<std::string>& args, int out_fd,
+                   const std::vector<std::string>& wrapper = {}) {
   std::vector<char*> argv;
   std::vector<std::string> copy = wrapper;
   copy.push_back(hri_binary());
@@ -73,7 +75,8 @@ inline CommandResult run_hri(const std::vector<std::string>& args,
   close(fds[1]);
   CommandResult r;
   auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline && detail::read_some(fds[0], &r.out, std::chrono::milliseconds(100))) {
+  while (std::chrono::steady_clock::now() < deadline &&
+         detail::read_some(fds[0], &r.out, std::chrono::milliseconds(100))) {
   }
   close(fds[0]);
   int status = 0;

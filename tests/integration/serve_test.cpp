@@ -20,8 +20,11 @@ using namespace hri::test;
 namespace {
 
 std::string sample_json(int n, const std::string& text = "") {
-  nlohmann::json e = {{"type", "test.sample"}, {"occurred_at", 1'700'000'000'000'000 + n}, {"source", "it"},
-                      {"session", "it"}, {"payload", {{"n", n}}}};
+  nlohmann::json e = {{"type", "test.sample"},
+                      {"occurred_at", 1'700'000'000'000'000 + n},
+                      {"source", "it"},
+                      {"session", "it"},
+                      {"payload", {{"n", n}}}};
   if (!text.empty()) e["payload"]["text"] = text;
   return e.dump();
 }
@@ -58,7 +61,8 @@ TEST_CASE("ServeRecordsItsLifeAndStopsCleanlyOnSigterm", "[integration]") {
     CHECK(health["last_seq"] == 1);  // server.started
 
     auto r = http_request("127.0.0.1", server.port(), "POST", "/api/v1/events",
-                          "[" + sample_json(1) + "," + sample_json(2) + "]", {{"Content-Type", "application/json"}});
+                          "[" + sample_json(1) + "," + sample_json(2) + "]",
+                          {{"Content-Type", "application/json"}});
     REQUIRE(r.status == 201);
     CHECK(nlohmann::json::parse(r.body)["seqs"] == nlohmann::json::array({2, 3}));
     CHECK(server.stop_with(SIGTERM) == 0);
@@ -83,7 +87,9 @@ TEST_CASE("ServeKeepsServingAfterEveryKindOfBadInput", "[integration]") {
   TempDir dir;
   HriServer server(serve_args(dir));
   const auto port = server.port();
-  auto post = [&](const std::string& body) { return http_request("127.0.0.1", port, "POST", "/api/v1/events", body); };
+  auto post = [&](const std::string& body) {
+    return http_request("127.0.0.1", port, "POST", "/api/v1/events", body);
+  };
   struct Case {
     std::string body;
     int status;
@@ -168,12 +174,14 @@ TEST_CASE("KillNineLosesNoAcknowledgedAppend", "[integration][crash]") {
     std::int64_t after = 0;
     std::map<std::int64_t, int> stored;
     for (;;) {
-      auto r = http_request("127.0.0.1", server.port(), "GET",
-                            "/api/v1/events?type=test.sample&limit=5000&after=" + std::to_string(after));
+      auto r =
+          http_request("127.0.0.1", server.port(), "GET",
+                       "/api/v1/events?type=test.sample&limit=5000&after=" + std::to_string(after));
       REQUIRE(r.status == 200);
       auto page = nlohmann::json::parse(r.body)["events"];
       if (page.empty()) break;
-      for (const auto& e : page) stored[e["seq"].get<std::int64_t>()] = e["payload"]["n"].get<int>();
+      for (const auto& e : page)
+        stored[e["seq"].get<std::int64_t>()] = e["payload"]["n"].get<int>();
       after = page.back()["seq"].get<std::int64_t>();
     }
     size_t missing = 0;
@@ -197,7 +205,8 @@ TEST_CASE("VerifyCliNamesTheFirstBadSeqAndExitsOne", "[integration][cli]") {
     HriServer server(serve_args(dir));
     std::string body = "[";
     for (int i = 0; i < 20; ++i) body += (i ? "," : "") + sample_json(i);
-    REQUIRE(http_request("127.0.0.1", server.port(), "POST", "/api/v1/events", body + "]").status == 201);
+    REQUIRE(http_request("127.0.0.1", server.port(), "POST", "/api/v1/events", body + "]").status ==
+            201);
     REQUIRE(server.stop_with(SIGINT) == 0);
   }
   auto good = run_hri({"verify", "--db", db});
@@ -205,7 +214,8 @@ TEST_CASE("VerifyCliNamesTheFirstBadSeqAndExitsOne", "[integration][cli]") {
   CHECK(good.last_line() == "verified 23 events");
 
   // Export a range and verify it on its own.
-  auto ex = run_hri({"export", "--db", db, "--from", "5", "--to", "15", "--out", dir.file("part.db")});
+  auto ex =
+      run_hri({"export", "--db", db, "--from", "5", "--to", "15", "--out", dir.file("part.db")});
   CHECK(ex.exit_code == 0);
   auto vp = run_hri({"verify", "--db", dir.file("part.db"), "--key", db + ".signing-key.pub"});
   CHECK(vp.exit_code != 0);  // the range 5..15 holds no checkpoint signed by the key
@@ -215,15 +225,19 @@ TEST_CASE("VerifyCliNamesTheFirstBadSeqAndExitsOne", "[integration][cli]") {
   CHECK(vp2.last_line() == "verified 11 events");
   auto full = run_hri({"export", "--db", db, "--out", dir.file("all.db")});
   CHECK(full.exit_code == 0);
-  CHECK(run_hri({"verify", "--db", dir.file("all.db"), "--key", db + ".signing-key.pub"}).exit_code == 0);
+  CHECK(
+      run_hri({"verify", "--db", dir.file("all.db"), "--key", db + ".signing-key.pub"}).exit_code ==
+      0);
 
   sqlite3* raw = nullptr;
   sqlite3_open(db.c_str(), &raw);
-  REQUIRE(sqlite3_exec(raw,
-                       "DROP TRIGGER events_no_update; UPDATE events SET occurred_at = occurred_at + 1 WHERE seq = 9; "
-                       "CREATE TRIGGER events_no_update BEFORE UPDATE ON events BEGIN SELECT RAISE(ABORT, "
-                       "'events are append-only: UPDATE refused'); END;",
-                       nullptr, nullptr, nullptr) == SQLITE_OK);
+  REQUIRE(sqlite3_exec(
+              raw,
+              "DROP TRIGGER events_no_update; UPDATE events SET occurred_at = occurred_at + 1 "
+              "WHERE seq = 9; "
+              "CREATE TRIGGER events_no_update BEFORE UPDATE ON events BEGIN SELECT RAISE(ABORT, "
+              "'events are append-only: UPDATE refused'); END;",
+              nullptr, nullptr, nullptr) == SQLITE_OK);
   sqlite3_close(raw);
   auto bad = run_hri({"verify", "--db", db});
   CHECK(bad.exit_code == 1);
@@ -258,11 +272,13 @@ TEST_CASE("CliRefusesBadUsageWithAMessage", "[integration][cli]") {
 TEST_CASE("ConfigFileSetsOptionsAndAnotherServerOnTheSameLogIsRefused", "[integration][cli]") {
   TempDir dir;
   std::string db = dir.file("cfg.db");
-  std::ofstream(dir.file("cfg.json")) << nlohmann::json{{"db", db}, {"checkpoint_every", 5}, {"schema_dir", schema_dir()}}.dump();
+  std::ofstream(dir.file("cfg.json"))
+      << nlohmann::json{{"db", db}, {"checkpoint_every", 5}, {"schema_dir", schema_dir()}}.dump();
   HriServer server({"--config", dir.file("cfg.json")});
   std::string body = "[";
   for (int i = 0; i < 12; ++i) body += (i ? "," : "") + sample_json(i);
-  REQUIRE(http_request("127.0.0.1", server.port(), "POST", "/api/v1/events", body + "]").status == 201);
+  REQUIRE(http_request("127.0.0.1", server.port(), "POST", "/api/v1/events", body + "]").status ==
+          201);
   auto r = http_request("127.0.0.1", server.port(), "GET", "/api/v1/events?type=log.checkpoint");
   REQUIRE(r.status == 200);
   CHECK(nlohmann::json::parse(r.body)["events"].size() >= 1);
@@ -316,7 +332,9 @@ TEST_CASE("FullDiskFailsTheAppendClearlyAndLeavesNothingHalfWritten", "[integrat
   std::map<std::int64_t, int> stored;
   std::int64_t after = 0;
   for (;;) {
-    auto r = http_request("127.0.0.1", again.port(), "GET", "/api/v1/events?type=test.sample&limit=5000&after=" + std::to_string(after));
+    auto r =
+        http_request("127.0.0.1", again.port(), "GET",
+                     "/api/v1/events?type=test.sample&limit=5000&after=" + std::to_string(after));
     REQUIRE(r.status == 200);
     auto page = nlohmann::json::parse(r.body)["events"];
     if (page.empty()) break;

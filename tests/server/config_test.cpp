@@ -50,7 +50,8 @@ TEST_CASE("ConfigFileOverridesDefaultsAndChangesTheHash", "[config]") {
 }
 
 TEST_CASE("EvalSummaryLineFollowsTheConvention", "[eval]") {
-  CHECK(eval_summary_line("skin", {{"accuracy", "0.953"}, {"n", "1200/1260"}}) == "skin: accuracy=0.953 n=1200/1260");
+  CHECK(eval_summary_line("skin", {{"accuracy", "0.953"}, {"n", "1200/1260"}}) ==
+        "skin: accuracy=0.953 n=1200/1260");
   CHECK(eval_summary_line("x", {{"split", "seeded 70/30"}}) == "x: split=\"seeded 70/30\"");
   CHECK(run_eval_command({}) == 2);
   CHECK(run_eval_command({"no-such-task"}) == 2);

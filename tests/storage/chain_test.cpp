@@ -44,7 +44,9 @@ void tamper_payload(const std::string& path, std::int64_t seq, const std::string
   REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
   std::string sql =
       "DROP TRIGGER events_no_update;"
-      "UPDATE events SET payload='" + payload + "' WHERE seq=" + std::to_string(seq) + ";"
+      "UPDATE events SET payload='" +
+      payload + "' WHERE seq=" + std::to_string(seq) +
+      ";"
       "CREATE TRIGGER events_no_update BEFORE UPDATE ON events "
       "BEGIN SELECT RAISE(ABORT, 'events are append-only: UPDATE refused'); END;";
   REQUIRE(sqlite3_exec(db, sql.c_str(), nullptr, nullptr, nullptr) == SQLITE_OK);
@@ -106,10 +108,11 @@ TEST_CASE("ChainRecomputedWithoutTheKeyFailsVerifyWithKey", "[chain]") {
   REQUIRE(forged.ok());
   std::string prev = crypto::genesis_hash();
   sqlite3_stmt* rd = nullptr;
-  sqlite3_prepare_v2(db,
-                     "SELECT seq, id, mode, type, schema_version, source, session, user_id, occurred_at, "
-                     "recorded_at, caused_by, payload FROM events ORDER BY seq",
-                     -1, &rd, nullptr);
+  sqlite3_prepare_v2(
+      db,
+      "SELECT seq, id, mode, type, schema_version, source, session, user_id, occurred_at, "
+      "recorded_at, caused_by, payload FROM events ORDER BY seq",
+      -1, &rd, nullptr);
   struct Row {
     Event e;
     std::string payload;
@@ -126,7 +129,9 @@ TEST_CASE("ChainRecomputedWithoutTheKeyFailsVerifyWithKey", "[chain]") {
     r.e.session = reinterpret_cast<const char*>(sqlite3_column_text(rd, 6));
     r.e.occurred_at = sqlite3_column_int64(rd, 8);
     r.e.recorded_at = sqlite3_column_int64(rd, 9);
-    r.e.caused_by = nlohmann::json::parse(reinterpret_cast<const char*>(sqlite3_column_text(rd, 10))).get<std::vector<std::int64_t>>();
+    r.e.caused_by =
+        nlohmann::json::parse(reinterpret_cast<const char*>(sqlite3_column_text(rd, 10)))
+            .get<std::vector<std::int64_t>>();
     r.payload = reinterpret_cast<const char*>(sqlite3_column_text(rd, 11));
     rows.push_back(r);
   }
@@ -152,8 +157,10 @@ TEST_CASE("ChainRecomputedWithoutTheKeyFailsVerifyWithKey", "[chain]") {
     sqlite3_finalize(up);
     prev = h;
   }
-  std::string meta = "DELETE FROM log_meta WHERE key LIKE 'public_key.%'; INSERT INTO log_meta VALUES ('public_key." +
-                     forged->key_id() + "', '" + crypto::to_hex(forged->public_key()) + "');";
+  std::string meta =
+      "DELETE FROM log_meta WHERE key LIKE 'public_key.%'; INSERT INTO log_meta VALUES "
+      "('public_key." +
+      forged->key_id() + "', '" + crypto::to_hex(forged->public_key()) + "');";
   REQUIRE(sqlite3_exec(db, meta.c_str(), nullptr, nullptr, nullptr) == SQLITE_OK);
   sqlite3_exec(db, "COMMIT", nullptr, nullptr, nullptr);
   sqlite3_exec(db,

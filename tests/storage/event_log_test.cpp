@@ -2,13 +2,13 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <catch2/catch.hpp>
+#include <cctype>
 #include <fstream>
+#include <future>
 #include <set>
 #include <sstream>
-#include <algorithm>
-#include <cctype>
-#include <future>
 #include <thread>
 
 #include "storage/chain.h"
@@ -361,14 +361,17 @@ TEST_CASE("FullQueueGivesBusyAndStorageFailureAppendsNothing", "[event_log][back
   REQUIRE(sqlite3_exec(other, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr) == SQLITE_OK);
 
   std::promise<Status> first_done;
-  REQUIRE(log->append_async(samples(1, 5), [&](Result<AppendResult> r) { first_done.set_value(r.status()); }).ok());
+  REQUIRE(log->append_async(samples(1, 5),
+                            [&](Result<AppendResult> r) { first_done.set_value(r.status()); })
+              .ok());
   // The writer has taken the first batch; queue more until the bound is hit.
   Status busy;
   std::vector<std::future<Status>> pending;
   for (int i = 0; i < 20 && busy.ok(); ++i) {
     auto p = std::make_shared<std::promise<Status>>();
     pending.push_back(p->get_future());
-    busy = log->append_async(samples(100 + i, 5), [p](Result<AppendResult> r) { p->set_value(r.status()); });
+    busy = log->append_async(samples(100 + i, 5),
+                             [p](Result<AppendResult> r) { p->set_value(r.status()); });
     if (!busy.ok()) pending.pop_back();
   }
   CHECK(busy.code() == Status::Code::kBusy);
@@ -461,8 +464,11 @@ TEST_CASE("SealedFieldCannotBeMovedToAnotherEvent", "[event_log][personal]") {
   c.payload = (*stored)[0].payload;
   CHECK(log->append({c}).status().field() == "/payload/name");
   // Someone with the file copies event 1's sealed name into event 2: it does not open there.
-  REQUIRE(raw_exec(path, "DROP TRIGGER events_no_update; UPDATE events SET payload = (SELECT payload FROM events "
-                         "WHERE seq = 1) WHERE seq = 2;") == SQLITE_OK);
+  REQUIRE(
+      raw_exec(
+          path,
+          "DROP TRIGGER events_no_update; UPDATE events SET payload = (SELECT payload FROM events "
+          "WHERE seq = 1) WHERE seq = 2;") == SQLITE_OK);
   auto got = log->get(2);
   REQUIRE(got.ok());
   CHECK(got->payload["name"].contains("$unreadable"));
@@ -490,7 +496,8 @@ TEST_CASE("NewerDatabaseIsRefusedWithAClearMessage", "[event_log][migrations]") 
   TempDir dir;
   std::string path = dir.file("log.db");
   { open_log(path); }
-  REQUIRE(raw_exec(path, "INSERT INTO schema_migrations VALUES (99, '0099_future.sql', 0)") == SQLITE_OK);
+  REQUIRE(raw_exec(path, "INSERT INTO schema_migrations VALUES (99, '0099_future.sql', 0)") ==
+          SQLITE_OK);
   LogOptions o;
   o.path = path;
   auto r = EventLog::open(o, test::catalogue());

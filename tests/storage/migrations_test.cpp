@@ -15,7 +15,8 @@ struct RawDb {
   ~RawDb() { sqlite3_close(db); }
   bool has_table(const std::string& name) const {
     sqlite3_stmt* st = nullptr;
-    sqlite3_prepare_v2(db, "SELECT 1 FROM sqlite_master WHERE type='table' AND name=?", -1, &st, nullptr);
+    sqlite3_prepare_v2(db, "SELECT 1 FROM sqlite_master WHERE type='table' AND name=?", -1, &st,
+                       nullptr);
     sqlite3_bind_text(st, 1, name.c_str(), -1, SQLITE_TRANSIENT);
     bool found = sqlite3_step(st) == SQLITE_ROW;
     sqlite3_finalize(st);
@@ -64,7 +65,8 @@ TEST_CASE("OlderDatabaseIsUpgradedInOrder", "[migrations]") {
 TEST_CASE("FailingMigrationLeavesTheDatabaseAsItWas", "[migrations]") {
   test::TempDir dir;
   RawDb db(dir.file("a.db"));
-  std::vector<Migration> ms = {builtin_migrations().front(), {2, "0002_bad.sql", "CREATE TABLE half(x); SELECT * FROM nowhere;"}};
+  std::vector<Migration> ms = {builtin_migrations().front(),
+                               {2, "0002_bad.sql", "CREATE TABLE half(x); SELECT * FROM nowhere;"}};
   auto v = migrate(db.db, ms, "a.db");
   REQUIRE_FALSE(v.ok());
   CHECK_THAT(v.status().message(), Catch::Contains("0002_bad.sql"));

@@ -38,14 +38,19 @@ class Summer final : public Reducer {
     if (e.payload["n"].get<std::int64_t>() % 7 == 0) wake_ = e.occurred_at + 50'000;
   }
   nlohmann::json snapshot() const override {
-    return {{"sum", sum_}, {"count", count_}, {"ticks", ticks_}, {"wake", wake_ ? nlohmann::json(*wake_) : nlohmann::json()}};
+    return {{"sum", sum_},
+            {"count", count_},
+            {"ticks", ticks_},
+            {"wake", wake_ ? nlohmann::json(*wake_) : nlohmann::json()}};
   }
   Status restore(const nlohmann::json& s) override {
     sum_ = s["sum"];
     count_ = s["count"];
     ticks_ = s["ticks"].get<std::vector<Micros>>();
-    if (s["wake"].is_null()) wake_.reset();
-    else wake_ = s["wake"].get<Micros>();
+    if (s["wake"].is_null())
+      wake_.reset();
+    else
+      wake_ = s["wake"].get<Micros>();
     return Status::Ok();
   }
   std::optional<Micros> wake_at() const override { return wake_; }

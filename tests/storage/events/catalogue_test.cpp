@@ -74,8 +74,12 @@ TEST_CASE("PersonalFieldsAreReadFromTheSchema", "[catalogue]") {
 
 TEST_CASE("OldPayloadVersionsAreUpgradedOnRead", "[catalogue]") {
   Catalogue c;
-  REQUIRE(c.add_schema("x.thing", 1, {{"type", "object"}, {"properties", {{"len_cm", {{"type", "number"}}}}}}).ok());
-  REQUIRE(c.add_schema("x.thing", 2, {{"type", "object"}, {"properties", {{"len_m", {{"type", "number"}}}}}}).ok());
+  REQUIRE(c.add_schema("x.thing", 1,
+                       {{"type", "object"}, {"properties", {{"len_cm", {{"type", "number"}}}}}})
+              .ok());
+  REQUIRE(c.add_schema("x.thing", 2,
+                       {{"type", "object"}, {"properties", {{"len_m", {{"type", "number"}}}}}})
+              .ok());
   c.add_upgrade("x.thing", 1, [](nlohmann::json* p) {
     (*p)["len_m"] = p->value("len_cm", 0.0) / 100.0;
     p->erase("len_cm");

@@ -57,8 +57,10 @@ TEST_CASE("CanonicalEnvelopeIsStableAndCoversEveryField", "[event]") {
   e.recorded_at = 8;
   std::string c = canonical_envelope(e, "{\"a\":1}");
   CHECK(c ==
-        "{\"caused_by\":[],\"id\":\"01890a5d-ac96-774b-bcce-b302099a8057\",\"mode\":\"live\",\"occurred_at\":7,"
-        "\"recorded_at\":8,\"schema_version\":1,\"seq\":1,\"session\":\"\",\"source\":\"\",\"type\":\"t.x\","
+        "{\"caused_by\":[],\"id\":\"01890a5d-ac96-774b-bcce-b302099a8057\",\"mode\":\"live\","
+        "\"occurred_at\":7,"
+        "\"recorded_at\":8,\"schema_version\":1,\"seq\":1,\"session\":\"\",\"source\":\"\","
+        "\"type\":\"t.x\","
         "\"user_id\":null,\"payload\":{\"a\":1}}");
   Event f = e;
   f.user_id = "u";

@@ -88,9 +88,7 @@ Result<VerifyReport> verify_log(const VerifyOptions& o, const Catalogue& catalog
           0, "the append-only triggers on events are missing: the file was altered outside hri");
   }
 
-  sql::Stmt st(db.get(),
-               "SELECT seq, id, mode, type, schema_version, source, session, user_id, occurred_at, "
-               "recorded_at, caused_by, payload, hash FROM events ORDER BY seq");
+  sql::Stmt st(db.get(), std::string("SELECT ") + sql::kEventColumns + " FROM events ORDER BY seq");
   if (!st.ok()) return Status::Corruption(o.path + ": " + st.prepare_error());
 
   std::string prev = meta->base_hash;
@@ -105,22 +103,10 @@ Result<VerifyReport> verify_log(const VerifyOptions& o, const Catalogue& catalog
     if (e.seq != expect)
       return fail(expect, "seq " + std::to_string(expect) + " is missing (next stored seq is " +
                               std::to_string(e.seq) + ")");
-    std::string idb = st.col_blob(1);
-    if (idb.size() != 16) return fail(e.seq, "id is not 16 bytes");
-    e.id = uuid_from_bytes(idb);
-    auto mode = parse_mode(st.col_text(2));
-    if (!mode) return fail(e.seq, "mode '" + st.col_text(2) + "' is not live, simulated or replay");
-    e.mode = *mode;
-    e.type = st.col_text(3);
-    e.schema_version = static_cast<int>(st.col_int(4));
-    e.source = st.col_text(5);
-    e.session = st.col_text(6);
-    if (!st.col_null(7)) e.user_id = st.col_text(7);
-    e.occurred_at = st.col_int(8);
-    e.recorded_at = st.col_int(9);
-    std::string caused = st.col_text(10);
-    std::string payload = st.col_text(11);
-    std::string stored_hash = st.col_blob(12);
+    if (std::string bad = sql::read_envelope(st, &e); !bad.empty()) return fail(e.seq, bad);
+    std::string caused = st.col_text(sql::kCausedByColumn);
+    std::string payload = st.col_text(sql::kPayloadColumn);
+    std::string stored_hash = st.col_blob(sql::kHashColumn);
     nlohmann::json pj;
     try {
       e.caused_by = nlohmann::json::parse(caused).get<std::vector<std::int64_t>>();
@@ -239,9 +225,7 @@ Result<std::int64_t> export_log(const ExportOptions& o) {
     ok = ok && meta_put("public_key." + id, crypto::to_hex(raw));
   if (!ok) return sql::error_status(dst.get(), SQLITE_ERROR, "writing export metadata");
 
-  const char* cols =
-      "seq, id, mode, type, schema_version, source, session, user_id, occurred_at, recorded_at, "
-      "caused_by, payload, hash";
+  const char* cols = sql::kEventColumns;
   sql::Stmt rd(src.get(), std::string("SELECT ") + cols +
                               " FROM events WHERE seq BETWEEN ? AND ? ORDER BY seq");
   rd.bind(1, from);

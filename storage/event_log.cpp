@@ -34,10 +34,6 @@ namespace hri {
 
 namespace {
 
-constexpr char kColumns[] =
-    "seq, id, mode, type, schema_version, source, session, user_id, occurred_at, recorded_at, "
-    "caused_by, payload, hash";
-
 std::string subject_of(const Event& e) { return e.user_id ? *e.user_id : "session:" + e.session; }
 
 bool type_matches(const std::vector<std::string>& types, const std::string& type) {
@@ -740,7 +736,7 @@ void EventLog::Impl::decrypt(Event* e, sql::Db* db) {
 }
 
 Result<std::vector<Event>> EventLog::Impl::read(const Query& q) {
-  std::string sql = std::string("SELECT ") + kColumns + " FROM events WHERE seq > ?";
+  std::string sql = std::string("SELECT ") + sql::kEventColumns + " FROM events WHERE seq > ?";
   if (q.to_seq > 0) sql += " AND seq <= ?";
   if (!q.types.empty()) {
     sql += " AND (";
@@ -794,17 +790,8 @@ Result<std::vector<Event>> EventLog::Impl::read(const Query& q) {
   int rc;
   while ((rc = st.step()) == SQLITE_ROW) {
     Event e;
-    e.seq = st.col_int(0);
-    e.id = uuid_from_bytes(st.col_blob(1));
-    auto mode = parse_mode(reinterpret_cast<const char*>(sqlite3_column_text(st.get(), 2)));
-    e.mode = mode.value_or(Mode::kLive);
-    e.type = st.col_text(3);
-    e.schema_version = static_cast<int>(st.col_int(4));
-    e.source = st.col_text(5);
-    e.session = st.col_text(6);
-    if (!st.col_null(7)) e.user_id = st.col_text(7);
-    e.occurred_at = st.col_int(8);
-    e.recorded_at = st.col_int(9);
+    if (std::string bad = sql::read_envelope(st, &e); !bad.empty())
+      return Status::Corruption("event " + std::to_string(e.seq) + ": " + bad);
     const char* caused = reinterpret_cast<const char*>(sqlite3_column_text(st.get(), 10));
     const char* payload = reinterpret_cast<const char*>(sqlite3_column_text(st.get(), 11));
     try {

@@ -70,6 +70,25 @@ std::string Stmt::col_blob(int i) const {
   return p ? std::string(p, sqlite3_column_bytes(s_, i)) : std::string();
 }
 
+std::string read_envelope(const Stmt& st, Event* e) {
+  e->seq = st.col_int(0);
+  const std::string id = st.col_blob(1);
+  if (id.size() != 16) return "id is not 16 bytes";
+  e->id = uuid_from_bytes(id);
+  const std::string mode_text = st.col_text(2);
+  auto mode = parse_mode(mode_text);
+  if (!mode) return "mode '" + mode_text + "' is not live, simulated or replay";
+  e->mode = *mode;
+  e->type = st.col_text(3);
+  e->schema_version = static_cast<int>(st.col_int(4));
+  e->source = st.col_text(5);
+  e->session = st.col_text(6);
+  if (!st.col_null(7)) e->user_id = st.col_text(7);
+  e->occurred_at = st.col_int(8);
+  e->recorded_at = st.col_int(9);
+  return "";
+}
+
 Status error_status(sqlite3* db, int rc, std::string_view what) {
   std::string msg = std::string(what) + ": " + (db ? sqlite3_errmsg(db) : sqlite3_errstr(rc));
   if ((rc & 0xff) == SQLITE_FULL) return Status::IoError("disk full: " + msg);

@@ -7,6 +7,7 @@
 #include <string>
 #include <string_view>
 
+#include "storage/events/event.h"
 #include "storage/events/status.h"
 
 namespace hri::sql {
@@ -67,6 +68,17 @@ class Stmt {
   sqlite3_stmt* s_ = nullptr;
   std::string err_;
 };
+
+// The events table's columns, in the order every reader selects them.
+inline constexpr char kEventColumns[] =
+    "seq, id, mode, type, schema_version, source, session, user_id, occurred_at, recorded_at, "
+    "caused_by, payload, hash";
+inline constexpr int kCausedByColumn = 10, kPayloadColumn = 11, kHashColumn = 12;
+
+// Reads the envelope columns 0-9 of a row selected with kEventColumns into *e (caused_by,
+// payload and hash are left to the caller, who decodes or hashes them). Returns what is
+// malformed (id not 16 bytes, unknown mode), or "" when the row is well formed.
+std::string read_envelope(const Stmt& st, Event* e);
 
 // Maps a failed SQLite call to an IoError naming what was attempted; SQLITE_FULL says the disk
 // is full in so many words.

@@ -47,6 +47,22 @@ std::vector<Event> read_all(const std::string& path) {
   return *r;
 }
 
+// Every test.sample in the server's log, through GET /events pages: seq -> payload n.
+std::map<std::int64_t, int> stored_samples(std::uint16_t port) {
+  std::map<std::int64_t, int> stored;
+  std::int64_t after = 0;
+  for (;;) {
+    auto r =
+        http_request("127.0.0.1", port, "GET",
+                     "/api/v1/events?type=test.sample&limit=5000&after=" + std::to_string(after));
+    REQUIRE(r.status == 200);
+    auto page = nlohmann::json::parse(r.body)["events"];
+    if (page.empty()) return stored;
+    for (const auto& e : page) stored[e["seq"].get<std::int64_t>()] = e["payload"]["n"].get<int>();
+    after = page.back()["seq"].get<std::int64_t>();
+  }
+}
+
 }  // namespace
 
 TEST_CASE("ServeRecordsItsLifeAndStopsCleanlyOnSigterm", "[integration]") {
@@ -171,19 +187,7 @@ TEST_CASE("KillNineLosesNoAcknowledgedAppend", "[integration][crash]") {
   // Restart on the same file: every acknowledged event is there with its content.
   {
     HriServer server(serve_args(dir));
-    std::int64_t after = 0;
-    std::map<std::int64_t, int> stored;
-    for (;;) {
-      auto r =
-          http_request("127.0.0.1", server.port(), "GET",
-                       "/api/v1/events?type=test.sample&limit=5000&after=" + std::to_string(after));
-      REQUIRE(r.status == 200);
-      auto page = nlohmann::json::parse(r.body)["events"];
-      if (page.empty()) break;
-      for (const auto& e : page)
-        stored[e["seq"].get<std::int64_t>()] = e["payload"]["n"].get<int>();
-      after = page.back()["seq"].get<std::int64_t>();
-    }
+    std::map<std::int64_t, int> stored = stored_samples(server.port());
     size_t missing = 0;
     for (const auto& [seq, n] : acked) {
       auto it = stored.find(seq);
@@ -329,18 +333,7 @@ TEST_CASE("FullDiskFailsTheAppendClearlyAndLeavesNothingHalfWritten", "[integrat
 
   // Without the limit: every acknowledged event is there, and nothing half-written is.
   HriServer again(args);
-  std::map<std::int64_t, int> stored;
-  std::int64_t after = 0;
-  for (;;) {
-    auto r =
-        http_request("127.0.0.1", again.port(), "GET",
-                     "/api/v1/events?type=test.sample&limit=5000&after=" + std::to_string(after));
-    REQUIRE(r.status == 200);
-    auto page = nlohmann::json::parse(r.body)["events"];
-    if (page.empty()) break;
-    for (const auto& e : page) stored[e["seq"].get<std::int64_t>()] = e["payload"]["n"].get<int>();
-    after = page.back()["seq"].get<std::int64_t>();
-  }
+  std::map<std::int64_t, int> stored = stored_samples(again.port());
   for (const auto& [seq, v] : acked) CHECK(stored.count(seq) == 1);
   CHECK(stored.size() >= acked.size());
   CHECK(again.stop_with(SIGTERM) == 0);

@@ -89,6 +89,7 @@ struct Subscription::State {
 struct Request {
   enum class Kind { kAppend, kQuarantine, kSaveCheckpoint, kShred, kCheckpoint } kind;
   std::vector<Event> events;
+  std::vector<std::string> payload_texts;  // kAppend: each payload serialised by the caller
   AppendCallback done;
   std::function<void(Status)> done_status;
   // kQuarantine: source, reason, raw; kShred: subject; kSaveCheckpoint: checkpoint.
@@ -162,11 +163,19 @@ class EventLog::Impl {
   Status process_group(std::vector<Request>& group, std::vector<Status>* results,
                        std::vector<std::vector<std::int64_t>>* seqs,
                        std::vector<EventPtr>* committed, std::vector<std::string>* shredded);
-  Status insert_event(Event& e, std::vector<std::int64_t>* seqs, std::vector<EventPtr>* committed,
-                      std::vector<std::string>* new_keys);
-  Status seal_personal(Event& e, std::string* payload_text, std::vector<std::string>* new_keys);
+  Status insert_event(Event& e, std::string payload_text, std::vector<std::int64_t>* seqs,
+                      std::vector<EventPtr>* committed, std::vector<std::string>* new_keys);
+  Status seal_personal(const Event& e, std::string* payload_text,
+                       std::vector<std::string>* new_keys);
   Status append_checkpoint_locked(std::vector<EventPtr>* committed);
 
+  // Transaction control, prepared once: the writer runs these for every group and batch.
+  sql::Stmt begin_, commit_, rollback_, savepoint_, release_, rollback_to_;
+  Status run(sql::Stmt& st, const char* what) {
+    int rc = st.step();
+    st.reset();
+    return rc == SQLITE_DONE ? Status::Ok() : sql::error_status(wdb_.get(), rc, what);
+  }
   sql::Stmt ins_event_, sel_seq_by_id_, sel_key_, ins_key_, del_key_, ins_quarantine_,
       up_checkpoint_;
 };
@@ -277,6 +286,12 @@ Status EventLog::Impl::open() {
             "(?,?,?,?,?,?,?,?,?,?,?,?,?) ON CONFLICT(id) DO NOTHING"))
            .ok())
     return s;
+  if (!(s = prep(begin_, "BEGIN IMMEDIATE")).ok()) return s;
+  if (!(s = prep(commit_, "COMMIT")).ok()) return s;
+  if (!(s = prep(rollback_, "ROLLBACK")).ok()) return s;
+  if (!(s = prep(savepoint_, "SAVEPOINT batch")).ok()) return s;
+  if (!(s = prep(release_, "RELEASE batch")).ok()) return s;
+  if (!(s = prep(rollback_to_, "ROLLBACK TO batch")).ok()) return s;
   if (!(s = prep(sel_seq_by_id_, "SELECT seq FROM events WHERE id = ?")).ok()) return s;
   if (!(s = prep(sel_key_, "SELECT key FROM subject_keys WHERE subject = ?")).ok()) return s;
   if (!(s = prep(ins_key_, "INSERT INTO subject_keys(subject, key, created_at) VALUES (?, ?, ?)"))
@@ -394,7 +409,7 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
     shredded->clear();
   };
 
-  Status s = wdb_.exec("BEGIN IMMEDIATE");
+  Status s = run(begin_, "starting a transaction");
   if (!s.ok()) return s.with_context("starting a transaction");
   for (size_t i = 0; i < group.size(); ++i) {
     Request& r = group[i];
@@ -405,14 +420,15 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
         const bool cp0 = last_is_checkpoint_;
         const size_t committed0 = committed->size();
         const size_t keys0 = new_keys.size();
-        Status rs = wdb_.exec("SAVEPOINT batch");
+        Status rs = run(savepoint_, "starting a batch");
         for (size_t k = 0; rs.ok() && k < r.events.size(); ++k)
-          rs = insert_event(r.events[k], &(*seqs)[i], committed, &new_keys);
+          rs = insert_event(r.events[k], std::move(r.payload_texts[k]), &(*seqs)[i], committed,
+                            &new_keys);
         if (rs.ok()) {
-          rs = wdb_.exec("RELEASE batch");
+          rs = run(release_, "ending a batch");
         } else {
-          wdb_.exec("ROLLBACK TO batch");
-          wdb_.exec("RELEASE batch");
+          run(rollback_to_, "rolling a batch back");
+          run(release_, "ending a batch");
           next_seq_ = seq0;
           prev_hash_ = hash0;
           last_is_checkpoint_ = cp0;
@@ -480,33 +496,29 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
       (next_seq_ - 1) - last_checkpoint_head_ >= opts_.checkpoint_every) {
     s = append_checkpoint_locked(committed);
     if (!s.ok()) {
-      wdb_.exec("ROLLBACK");
+      run(rollback_, "rolling back");
       restore();
       return s;
     }
   }
-  s = wdb_.exec("COMMIT");
+  s = run(commit_, "committing");
   if (!s.ok()) {
-    wdb_.exec("ROLLBACK");
+    run(rollback_, "rolling back");
     restore();
     return s.with_context("committing appends");
   }
   return Status::Ok();
 }
 
-Status EventLog::Impl::seal_personal(Event& e, std::string* payload_text,
+// *payload_text holds the plaintext payload's JSON; when the type has personal fields present,
+// it is replaced by the JSON with those fields sealed.
+Status EventLog::Impl::seal_personal(const Event& e, std::string* payload_text,
                                      std::vector<std::string>* new_keys) {
   const EventType* t = cat_.find(e.type, e.schema_version);
-  if (!t || t->personal.empty()) {
-    *payload_text = e.payload.dump();
-    return Status::Ok();
-  }
+  if (!t || t->personal.empty()) return Status::Ok();
   bool any = false;
   for (const auto& f : t->personal) any = any || e.payload.contains(f);
-  if (!any) {
-    *payload_text = e.payload.dump();
-    return Status::Ok();
-  }
+  if (!any) return Status::Ok();
   const std::string subject = subject_of(e);
   std::string key;
   if (auto it = wkeys_.find(subject); it != wkeys_.end()) {
@@ -541,7 +553,8 @@ Status EventLog::Impl::seal_personal(Event& e, std::string* payload_text,
   return Status::Ok();
 }
 
-Status EventLog::Impl::insert_event(Event& e, std::vector<std::int64_t>* seqs,
+Status EventLog::Impl::insert_event(Event& e, std::string payload_text,
+                                    std::vector<std::int64_t>* seqs,
                                     std::vector<EventPtr>* committed,
                                     std::vector<std::string>* new_keys) {
   if (e.id.empty()) e.id = new_uuid_v7();
@@ -550,7 +563,6 @@ Status EventLog::Impl::insert_event(Event& e, std::vector<std::int64_t>* seqs,
   e.seq = next_seq_;
   last_recorded_ = std::max(last_recorded_, now_micros());
   e.recorded_at = last_recorded_;
-  std::string payload_text;
   Status s = seal_personal(e, &payload_text, new_keys);
   if (!s.ok()) return s;
   std::string caused = caused_by_text(e.caused_by);
@@ -592,7 +604,7 @@ Status EventLog::Impl::insert_event(Event& e, std::vector<std::int64_t>* seqs,
   seqs->push_back(e.seq);
   ++next_seq_;
   last_is_checkpoint_ = e.type == kLogCheckpoint;
-  committed->push_back(std::make_shared<const Event>(e));
+  committed->push_back(std::make_shared<const Event>(std::move(e)));  // e is not read again
   return Status::Ok();
 }
 
@@ -611,7 +623,7 @@ Status EventLog::Impl::append_checkpoint_locked(std::vector<EventPtr>* committed
   cp.payload = body;
   std::vector<std::int64_t> seqs;
   std::vector<std::string> keys;
-  Status s = insert_event(cp, &seqs, committed, &keys);
+  Status s = insert_event(cp, cp.payload.dump(), &seqs, committed, &keys);
   if (s.ok()) last_checkpoint_head_ = body.head_seq;
   return s;
 }
@@ -983,28 +995,40 @@ void EventLog::close() {
   if (impl_) impl_->close();
 }
 
-static Status validate_batch(const Catalogue& cat, const std::vector<Event>& batch) {
+// Validates every event and serialises its payload, on the caller's thread (the single writer
+// thread then only hashes and inserts). Invalid UTF-8 anywhere is refused here: it could neither
+// be serialised nor hashed.
+static Status validate_batch(const Catalogue& cat, const std::vector<Event>& batch,
+                             std::vector<std::string>* payload_texts) {
+  payload_texts->clear();
+  payload_texts->reserve(batch.size());
   for (size_t i = 0; i < batch.size(); ++i) {
-    Status s = cat.validate(batch[i]);
+    const Event& e = batch[i];
+    Status s = validate_envelope_text(e);
+    if (s.ok()) s = cat.validate(e);
+    if (s.ok()) {
+      try {
+        payload_texts->push_back(e.payload.dump());
+      } catch (const nlohmann::json::exception&) {
+        s = Status::InvalidArgument("payload holds a string that is not valid UTF-8", "/payload");
+      }
+    }
     if (!s.ok())
       return batch.size() > 1
                  ? s.with_context("event " + std::to_string(i), "/" + std::to_string(i))
                  : s;
-    if (!batch[i].id.empty() && !uuid_to_bytes(batch[i].id).ok())
-      return Status::InvalidArgument("id is not a UUID",
-                                     batch.size() > 1 ? "/" + std::to_string(i) + "/id" : "/id");
   }
   return Status::Ok();
 }
 
 Result<AppendResult> EventLog::append(std::vector<Event> batch) {
   if (options_.read_only) return Status::Unavailable("the log is open read-only");
-  Status s = validate_batch(catalogue_, batch);
+  Request r;
+  Status s = validate_batch(catalogue_, batch, &r.payload_texts);
   if (!s.ok()) return s;
   if (batch.empty()) return AppendResult{};
   auto p = std::make_shared<std::promise<Result<AppendResult>>>();
   auto f = p->get_future();
-  Request r;
   r.kind = Request::Kind::kAppend;
   r.events = std::move(batch);
   r.done = [p](Result<AppendResult> res) { p->set_value(std::move(res)); };
@@ -1015,13 +1039,13 @@ Result<AppendResult> EventLog::append(std::vector<Event> batch) {
 
 Status EventLog::append_async(std::vector<Event> batch, AppendCallback done) {
   if (options_.read_only) return Status::Unavailable("the log is open read-only");
-  Status s = validate_batch(catalogue_, batch);
+  Request r;
+  Status s = validate_batch(catalogue_, batch, &r.payload_texts);
   if (!s.ok()) return s;
   if (batch.empty()) {
     done(AppendResult{});
     return Status::Ok();
   }
-  Request r;
   r.kind = Request::Kind::kAppend;
   r.events = std::move(batch);
   r.done = std::move(done);

@@ -115,6 +115,60 @@ Status parse_common(const nlohmann::json& j, Event* e, bool stored) {
 
 }  // namespace
 
+namespace {
+
+bool valid_utf8(std::string_view s) {
+  size_t i = 0;
+  while (i < s.size()) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    if (c < 0x80) {
+      ++i;
+      continue;
+    }
+    size_t len;
+    std::uint32_t cp;
+    if ((c & 0xe0) == 0xc0) {
+      len = 2;
+      cp = c & 0x1f;
+    } else if ((c & 0xf0) == 0xe0) {
+      len = 3;
+      cp = c & 0x0f;
+    } else if ((c & 0xf8) == 0xf0) {
+      len = 4;
+      cp = c & 0x07;
+    } else {
+      return false;
+    }
+    if (i + len > s.size()) return false;
+    for (size_t k = 1; k < len; ++k) {
+      const auto d = static_cast<unsigned char>(s[i + k]);
+      if ((d & 0xc0) != 0x80) return false;
+      cp = cp << 6 | (d & 0x3f);
+    }
+    const bool overlong =
+        (len == 2 && cp < 0x80) || (len == 3 && cp < 0x800) || (len == 4 && cp < 0x10000);
+    if (overlong || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) return false;
+    i += len;
+  }
+  return true;
+}
+
+}  // namespace
+
+Status validate_envelope_text(const Event& e) {
+  const std::pair<const std::string*, const char*> fields[] = {
+      {&e.type, "/type"}, {&e.source, "/source"}, {&e.session, "/session"}, {&e.id, "/id"}};
+  for (const auto& [v, field] : fields)
+    if (!valid_utf8(*v)) return Status::InvalidArgument("not valid UTF-8", field);
+  if (e.user_id && !valid_utf8(*e.user_id))
+    return Status::InvalidArgument("not valid UTF-8", "/user_id");
+  if (!e.id.empty()) {
+    auto b = uuid_to_bytes(e.id);
+    if (!b.ok()) return b.status();
+  }
+  return Status::Ok();
+}
+
 std::string_view to_string(Mode m) {
   switch (m) {
     case Mode::kLive:
@@ -165,21 +219,86 @@ Result<Event> stored_event_from_json(const nlohmann::json& j) {
   return e;
 }
 
+namespace {
+
+// Appends `v` as a JSON string, byte for byte as nlohmann's dump() writes it (ensure_ascii off:
+// only '"', '\\' and control characters are escaped, \u00xx in lower-case hex). The chain hash
+// covers these bytes, so this must never drift from what dump() produced for older records.
+void append_json_string(std::string* out, std::string_view v) {
+  out->push_back('"');
+  for (unsigned char c : v) {
+    switch (c) {
+      case '"':
+        *out += "\\\"";
+        break;
+      case '\\':
+        *out += "\\\\";
+        break;
+      case '\b':
+        *out += "\\b";
+        break;
+      case '\f':
+        *out += "\\f";
+        break;
+      case '\n':
+        *out += "\\n";
+        break;
+      case '\r':
+        *out += "\\r";
+        break;
+      case '\t':
+        *out += "\\t";
+        break;
+      default:
+        if (c < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", c);
+          *out += buf;
+        } else {
+          out->push_back(static_cast<char>(c));
+        }
+    }
+  }
+  out->push_back('"');
+}
+
+}  // namespace
+
 std::string canonical_envelope(const Event& e, std::string_view payload_text) {
   // Keys in sorted order; payload spliced in as stored so the hash covers the stored bytes.
-  nlohmann::json head = {{"caused_by", e.caused_by},
-                         {"id", e.id},
-                         {"mode", to_string(e.mode)},
-                         {"occurred_at", e.occurred_at},
-                         {"recorded_at", e.recorded_at},
-                         {"schema_version", e.schema_version},
-                         {"seq", e.seq},
-                         {"session", e.session},
-                         {"source", e.source},
-                         {"type", e.type},
-                         {"user_id", e.user_id ? nlohmann::json(*e.user_id) : nlohmann::json()}};
-  std::string out = head.dump();
-  out.pop_back();  // '}'
+  // Written by hand rather than through a nlohmann::json object: building that object (a
+  // std::map of eleven nodes) and dumping it was the largest cost of an append.
+  std::string out;
+  out.reserve(256 + payload_text.size());
+  out += "{\"caused_by\":[";
+  for (size_t i = 0; i < e.caused_by.size(); ++i) {
+    if (i) out += ',';
+    out += std::to_string(e.caused_by[i]);
+  }
+  out += "],\"id\":";
+  append_json_string(&out, e.id);
+  out += ",\"mode\":";
+  append_json_string(&out, to_string(e.mode));
+  out += ",\"occurred_at\":";
+  out += std::to_string(e.occurred_at);
+  out += ",\"recorded_at\":";
+  out += std::to_string(e.recorded_at);
+  out += ",\"schema_version\":";
+  out += std::to_string(e.schema_version);
+  out += ",\"seq\":";
+  out += std::to_string(e.seq);
+  out += ",\"session\":";
+  append_json_string(&out, e.session);
+  out += ",\"source\":";
+  append_json_string(&out, e.source);
+  out += ",\"type\":";
+  append_json_string(&out, e.type);
+  out += ",\"user_id\":";
+  if (e.user_id) {
+    append_json_string(&out, *e.user_id);
+  } else {
+    out += "null";
+  }
   out += ",\"payload\":";
   out += payload_text;
   out += '}';

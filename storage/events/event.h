@@ -65,6 +65,10 @@ Result<Event> event_from_json(const nlohmann::json& j);
 // Parses a stored event (every field present, including seq, recorded_at and hash).
 Result<Event> stored_event_from_json(const nlohmann::json& j);
 
+// Checks that the envelope's strings (id, type, source, session, user_id) are valid UTF-8 and
+// the id, when given, is a UUID: what the log needs to serialise and hash the envelope.
+Status validate_envelope_text(const Event& e);
+
 // The canonical bytes the chain hash covers: the envelope without `hash`, as compact JSON with
 // sorted keys. `payload_text` is the payload exactly as stored.
 std::string canonical_envelope(const Event& e, std::string_view payload_text);

@@ -9,3 +9,17 @@ endfunction()
 hri_add_bench(bench_append)
 hri_add_bench(bench_latency)
 hri_add_bench(bench_reduce)
+
+# API benchmarks: real HTTP/WebSocket over loopback, in-process log and server (bench_http,
+# bench_stream) or the real `hri serve` process (bench_rss).
+function(hri_add_api_bench name)
+  hri_add_bench(${name})
+  target_link_libraries(${name} PRIVATE hri_api hri_test_support)
+  target_compile_definitions(${name} PRIVATE HRI_BINARY="${PROJECT_BINARY_DIR}/server/hri")
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+endfunction()
+
+hri_add_api_bench(bench_http)
+hri_add_api_bench(bench_stream)
+hri_add_api_bench(bench_rss)
+add_dependencies(bench_rss hri)

@@ -531,3 +531,23 @@ TEST_CASE("QuarantineKeepsRejectedBytesWithTheReason", "[event_log]") {
   CHECK((*q)[0].reason == "malformed JSON at byte 9");
   CHECK((*q)[0].source == "api:127.0.0.1");
 }
+
+TEST_CASE("InvalidUtf8IsRefusedNotFatal", "[event_log]") {
+  TempDir dir;
+  auto log = open_log(dir.file("log.db"));
+  Event e = test::sample(1);
+  e.payload["text"] = std::string("caf\xc3", 4);  // a truncated two-byte sequence
+  auto r = log->append({e});
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.status().field() == "/payload");
+  Event f = test::sample(2);
+  f.session = "s\xff";
+  r = log->append({test::sample(0), f});
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.status().field() == "/1/session");
+  Event g = test::sample(3);
+  g.payload["text"] = "caf\xc3\xa9 \xe2\x82\xac \xf0\x9f\x98\x80";  // café € and an emoji are fine
+  REQUIRE(log->append({g}).ok());
+  CHECK(log->get(1)->payload["text"] == g.payload["text"]);
+  CHECK(log->last_seq() == 1);
+}

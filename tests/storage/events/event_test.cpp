@@ -84,3 +84,41 @@ TEST_CASE("GeneratedIdsAreTimeOrderedUuids", "[event]") {
   CHECK(name_uuid("a/b/0") != name_uuid("a/b/1"));
   CHECK(name_uuid("x")[14] == '8');
 }
+
+// The chain covers these bytes: the hand-written form must stay what nlohmann's dump() of the
+// same sorted object gives, for every kind of character, or old logs would stop verifying.
+TEST_CASE("CanonicalEnvelopeMatchesJsonDumpForAwkwardStrings", "[event]") {
+  const std::string awkward[] = {"plain",
+                                 "quote\" back\\slash",
+                                 "tab\t nl\n cr\r bs\b ff\f",
+                                 std::string("nul\0 unit\x1f del\x7f", 16),
+                                 "caf\xc3\xa9 \xe2\x82\xac",
+                                 "\xf0\x9f\x98\x80 /slash"};
+  for (const auto& s : awkward) {
+    Event e;
+    e.seq = 9223372036854775807LL;
+    e.id = "01890a5d-ac96-774b-bcce-b302099a8057";
+    e.type = s;
+    e.source = s;
+    e.session = s;
+    e.user_id = s;
+    e.occurred_at = -1;
+    e.recorded_at = 0;
+    e.caused_by = {1, 22, 333};
+    nlohmann::json head = {{"caused_by", e.caused_by},
+                           {"id", e.id},
+                           {"mode", "live"},
+                           {"occurred_at", e.occurred_at},
+                           {"recorded_at", 0},
+                           {"schema_version", 1},
+                           {"seq", e.seq},
+                           {"session", s},
+                           {"source", s},
+                           {"type", s},
+                           {"user_id", s}};
+    std::string expect = head.dump();
+    expect.pop_back();
+    expect += ",\"payload\":{}}";
+    CHECK(canonical_envelope(e, "{}") == expect);
+  }
+}

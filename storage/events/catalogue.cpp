@@ -4,6 +4,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <memory>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -17,19 +19,6 @@ struct EmbeddedFile {
 extern const EmbeddedFile kEmbeddedSchemas[];
 
 namespace {
-
-bool type_matches(const std::string& t, const nlohmann::json& v) {
-  if (t == "object") return v.is_object();
-  if (t == "array") return v.is_array();
-  if (t == "string") return v.is_string();
-  if (t == "integer")
-    return v.is_number_integer() ||
-           (v.is_number_float() && std::floor(v.get<double>()) == v.get<double>());
-  if (t == "number") return v.is_number();
-  if (t == "boolean") return v.is_boolean();
-  if (t == "null") return v.is_null();
-  return false;
-}
 
 std::string escape_pointer(const std::string& key) {
   std::string out;
@@ -52,88 +41,241 @@ std::string show(const nlohmann::json& v) {
 
 }  // namespace
 
-Status validate_json(const nlohmann::json& schema, const nlohmann::json& v,
-                     const std::string& where) {
-  const std::string at = where.empty() ? "/" : where;
-  if (schema.is_boolean()) {
-    if (schema.get<bool>()) return Status::Ok();
-    return Status::InvalidArgument("field is not allowed here", at);
+// A schema compiled once into plain members, so that validating an event does no map lookups
+// and builds no strings unless it fails.
+struct SchemaNode {
+  enum Type : unsigned {
+    kObject = 1,
+    kArray = 2,
+    kString = 4,
+    kInteger = 8,
+    kNumber = 16,
+    kBoolean = 32,
+    kNull = 64
+  };
+  bool reject_all = false;  // the schema `false`
+  unsigned types = 0;       // allowed types (0: any)
+  std::string type_names;   // "string or null", for messages
+  std::optional<nlohmann::json> enum_values, const_value;
+  std::optional<double> minimum, maximum, exclusive_minimum, exclusive_maximum;
+  std::optional<size_t> min_length, max_length, min_items, max_items;
+  std::unique_ptr<SchemaNode> items;
+  std::vector<std::pair<std::string, std::unique_ptr<SchemaNode>>> properties;  // sorted by name
+  std::vector<std::string> required;
+  bool forbid_extra = false;          // additionalProperties: false
+  std::unique_ptr<SchemaNode> extra;  // additionalProperties: {schema}
+};
+
+namespace {
+
+// The JSON pointer of the value being checked, as a chain of stack frames; rendered only when
+// there is something to report.
+struct Path {
+  const Path* parent = nullptr;
+  std::string_view key;  // object member, or
+  size_t index = 0;      // array element when key is empty and is_index
+  bool is_index = false;
+};
+
+std::string render(const Path* p, const std::string& root) {
+  std::vector<const Path*> chain;
+  for (; p; p = p->parent) chain.push_back(p);
+  std::string out = root;
+  for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
+    out += '/';
+    if ((*it)->is_index)
+      out += std::to_string((*it)->index);
+    else
+      out += escape_pointer(std::string((*it)->key));
   }
-  if (auto t = schema.find("type"); t != schema.end()) {
-    bool ok = false;
-    std::string names;
-    if (t->is_string()) {
-      ok = type_matches(t->get<std::string>(), v);
-      names = t->get<std::string>();
-    } else {
-      for (const auto& x : *t) {
-        ok = ok || type_matches(x.get<std::string>(), v);
-        names += (names.empty() ? "" : " or ") + x.get<std::string>();
+  return out.empty() ? "/" : out;
+}
+
+Result<std::unique_ptr<SchemaNode>> compile(const nlohmann::json& j) {
+  auto n = std::make_unique<SchemaNode>();
+  if (j.is_boolean()) {
+    n->reject_all = !j.get<bool>();
+    return n;
+  }
+  if (!j.is_object()) return Status::InvalidArgument("a schema must be an object or a boolean");
+  try {
+    auto type_bit = [](const std::string& t) -> unsigned {
+      if (t == "object") return SchemaNode::kObject;
+      if (t == "array") return SchemaNode::kArray;
+      if (t == "string") return SchemaNode::kString;
+      if (t == "integer") return SchemaNode::kInteger;
+      if (t == "number") return SchemaNode::kNumber;
+      if (t == "boolean") return SchemaNode::kBoolean;
+      if (t == "null") return SchemaNode::kNull;
+      return 0;
+    };
+    if (auto t = j.find("type"); t != j.end()) {
+      std::vector<std::string> names = t->is_string()
+                                           ? std::vector<std::string>{t->get<std::string>()}
+                                           : t->get<std::vector<std::string>>();
+      for (const auto& name : names) {
+        unsigned bit = type_bit(name);
+        if (!bit) return Status::InvalidArgument("unknown schema type '" + name + "'");
+        n->types |= bit;
+        n->type_names += (n->type_names.empty() ? "" : " or ") + name;
       }
     }
-    if (!ok) return Status::InvalidArgument("must be " + names + ", got " + show(v), at);
+    if (auto e = j.find("enum"); e != j.end()) n->enum_values = *e;
+    if (auto c = j.find("const"); c != j.end()) n->const_value = *c;
+    auto num = [&](const char* key, std::optional<double>* out) {
+      if (auto it = j.find(key); it != j.end()) *out = it->get<double>();
+    };
+    auto count = [&](const char* key, std::optional<size_t>* out) {
+      if (auto it = j.find(key); it != j.end()) *out = it->get<size_t>();
+    };
+    num("minimum", &n->minimum);
+    num("maximum", &n->maximum);
+    num("exclusiveMinimum", &n->exclusive_minimum);
+    num("exclusiveMaximum", &n->exclusive_maximum);
+    count("minLength", &n->min_length);
+    count("maxLength", &n->max_length);
+    count("minItems", &n->min_items);
+    count("maxItems", &n->max_items);
+    if (auto it = j.find("items"); it != j.end()) {
+      auto c = compile(*it);
+      if (!c.ok()) return c.status().with_context("items");
+      n->items = std::move(c.value());
+    }
+    if (auto it = j.find("properties"); it != j.end()) {
+      for (auto p = it->begin(); p != it->end(); ++p) {
+        auto c = compile(p.value());
+        if (!c.ok()) return c.status().with_context("property " + p.key());
+        n->properties.emplace_back(p.key(), std::move(c.value()));
+      }
+      std::sort(n->properties.begin(), n->properties.end(),
+                [](const auto& a, const auto& b) { return a.first < b.first; });
+    }
+    if (auto it = j.find("required"); it != j.end())
+      n->required = it->get<std::vector<std::string>>();
+    if (auto it = j.find("additionalProperties"); it != j.end()) {
+      if (it->is_boolean()) {
+        n->forbid_extra = !it->get<bool>();
+      } else {
+        auto c = compile(*it);
+        if (!c.ok()) return c.status().with_context("additionalProperties");
+        n->extra = std::move(c.value());
+      }
+    }
+  } catch (const nlohmann::json::exception& e) {
+    return Status::InvalidArgument(std::string("malformed schema: ") + e.what());
   }
-  if (auto e = schema.find("enum"); e != schema.end()) {
-    if (std::find(e->begin(), e->end(), v) == e->end())
-      return Status::InvalidArgument("must be one of " + show(*e) + ", got " + show(v), at);
+  return n;
+}
+
+bool has_type(const SchemaNode& n, const nlohmann::json& v) {
+  if (n.types == 0) return true;
+  unsigned t = 0;
+  switch (v.type()) {
+    case nlohmann::json::value_t::object:
+      t = SchemaNode::kObject;
+      break;
+    case nlohmann::json::value_t::array:
+      t = SchemaNode::kArray;
+      break;
+    case nlohmann::json::value_t::string:
+      t = SchemaNode::kString;
+      break;
+    case nlohmann::json::value_t::boolean:
+      t = SchemaNode::kBoolean;
+      break;
+    case nlohmann::json::value_t::null:
+      t = SchemaNode::kNull;
+      break;
+    case nlohmann::json::value_t::number_integer:
+    case nlohmann::json::value_t::number_unsigned:
+      t = SchemaNode::kInteger | SchemaNode::kNumber;
+      break;
+    case nlohmann::json::value_t::number_float: {
+      double d = v.get<double>();
+      t = SchemaNode::kNumber | (std::floor(d) == d ? SchemaNode::kInteger : 0u);
+      break;
+    }
+    default:
+      break;
   }
-  if (auto c = schema.find("const"); c != schema.end() && *c != v)
-    return Status::InvalidArgument("must be " + show(*c), at);
+  return (n.types & t) != 0;
+}
+
+Status check(const SchemaNode& n, const nlohmann::json& v, const Path* path,
+             const std::string& root) {
+  auto fail = [&](const std::string& msg) {
+    return Status::InvalidArgument(msg, render(path, root));
+  };
+  if (n.reject_all) return fail("field is not allowed here");
+  if (!has_type(n, v)) return fail("must be " + n.type_names + ", got " + show(v));
+  if (n.enum_values &&
+      std::find(n.enum_values->begin(), n.enum_values->end(), v) == n.enum_values->end())
+    return fail("must be one of " + show(*n.enum_values) + ", got " + show(v));
+  if (n.const_value && *n.const_value != v) return fail("must be " + show(*n.const_value));
   if (v.is_number()) {
-    double x = v.get<double>();
-    if (auto m = schema.find("minimum"); m != schema.end() && x < m->get<double>())
-      return Status::InvalidArgument("must be >= " + show(*m) + ", got " + show(v), at);
-    if (auto m = schema.find("maximum"); m != schema.end() && x > m->get<double>())
-      return Status::InvalidArgument("must be <= " + show(*m) + ", got " + show(v), at);
-    if (auto m = schema.find("exclusiveMinimum"); m != schema.end() && x <= m->get<double>())
-      return Status::InvalidArgument("must be > " + show(*m) + ", got " + show(v), at);
-    if (auto m = schema.find("exclusiveMaximum"); m != schema.end() && x >= m->get<double>())
-      return Status::InvalidArgument("must be < " + show(*m) + ", got " + show(v), at);
-  }
-  if (v.is_string()) {
-    auto n = v.get_ref<const std::string&>().size();
-    if (auto m = schema.find("minLength"); m != schema.end() && n < m->get<size_t>())
-      return Status::InvalidArgument("must have at least " + show(*m) + " characters", at);
-    if (auto m = schema.find("maxLength"); m != schema.end() && n > m->get<size_t>())
-      return Status::InvalidArgument("must have at most " + show(*m) + " characters", at);
-  }
-  if (v.is_array()) {
-    if (auto m = schema.find("minItems"); m != schema.end() && v.size() < m->get<size_t>())
-      return Status::InvalidArgument("must have at least " + show(*m) + " items", at);
-    if (auto m = schema.find("maxItems"); m != schema.end() && v.size() > m->get<size_t>())
-      return Status::InvalidArgument("must have at most " + show(*m) + " items", at);
-    if (auto items = schema.find("items"); items != schema.end()) {
+    const double x = v.get<double>();
+    if (n.minimum && x < *n.minimum)
+      return fail("must be >= " + show(*n.minimum) + ", got " + show(v));
+    if (n.maximum && x > *n.maximum)
+      return fail("must be <= " + show(*n.maximum) + ", got " + show(v));
+    if (n.exclusive_minimum && x <= *n.exclusive_minimum)
+      return fail("must be > " + show(*n.exclusive_minimum) + ", got " + show(v));
+    if (n.exclusive_maximum && x >= *n.exclusive_maximum)
+      return fail("must be < " + show(*n.exclusive_maximum) + ", got " + show(v));
+  } else if (v.is_string()) {
+    const size_t len = v.get_ref<const std::string&>().size();
+    if (n.min_length && len < *n.min_length)
+      return fail("must have at least " + std::to_string(*n.min_length) + " characters");
+    if (n.max_length && len > *n.max_length)
+      return fail("must have at most " + std::to_string(*n.max_length) + " characters");
+  } else if (v.is_array()) {
+    if (n.min_items && v.size() < *n.min_items)
+      return fail("must have at least " + std::to_string(*n.min_items) + " items");
+    if (n.max_items && v.size() > *n.max_items)
+      return fail("must have at most " + std::to_string(*n.max_items) + " items");
+    if (n.items) {
       for (size_t i = 0; i < v.size(); ++i) {
-        Status s = validate_json(*items, v[i], where + "/" + std::to_string(i));
+        Path child{path, {}, i, true};
+        Status s = check(*n.items, v[i], &child, root);
         if (!s.ok()) return s;
       }
     }
-  }
-  if (v.is_object()) {
-    if (auto r = schema.find("required"); r != schema.end()) {
-      for (const auto& k : *r) {
-        const auto& key = k.get_ref<const std::string&>();
-        if (!v.contains(key))
-          return Status::InvalidArgument("missing required field '" + key + "'",
-                                         where + "/" + escape_pointer(key));
+  } else if (v.is_object()) {
+    for (const auto& key : n.required) {
+      if (!v.contains(key)) {
+        Path child{path, key};
+        return Status::InvalidArgument("missing required field '" + key + "'",
+                                       render(&child, root));
       }
     }
-    auto props = schema.find("properties");
-    auto extra = schema.find("additionalProperties");
     for (auto it = v.begin(); it != v.end(); ++it) {
-      const std::string child = where + "/" + escape_pointer(it.key());
-      if (props != schema.end() && props->contains(it.key())) {
-        Status s = validate_json((*props)[it.key()], it.value(), child);
-        if (!s.ok()) return s;
-      } else if (extra != schema.end()) {
-        if (extra->is_boolean() && !extra->get<bool>())
-          return Status::InvalidArgument("unknown field '" + it.key() + "'", child);
-        Status s = validate_json(*extra, it.value(), child);
+      Path child{path, it.key()};
+      auto p =
+          std::lower_bound(n.properties.begin(), n.properties.end(), it.key(),
+                           [](const auto& prop, const std::string& k) { return prop.first < k; });
+      const SchemaNode* sub = nullptr;
+      if (p != n.properties.end() && p->first == it.key())
+        sub = p->second.get();
+      else if (n.forbid_extra)
+        return Status::InvalidArgument("unknown field '" + it.key() + "'", render(&child, root));
+      else
+        sub = n.extra.get();
+      if (sub) {
+        Status s = check(*sub, it.value(), &child, root);
         if (!s.ok()) return s;
       }
     }
   }
   return Status::Ok();
+}
+
+}  // namespace
+
+Status validate_json(const nlohmann::json& schema, const nlohmann::json& v,
+                     const std::string& where) {
+  auto node = compile(schema);
+  if (!node.ok()) return node.status();
+  return check(**node, v, nullptr, where);
 }
 
 const Catalogue& Catalogue::builtin() {
@@ -168,7 +310,10 @@ Status Catalogue::add_schema(std::string_view name, int version, const nlohmann:
     return Status::InvalidArgument("a payload schema must have \"type\": \"object\"");
   auto& versions = types_[std::string(name)];
   if (versions.count(version)) return Status::InvalidArgument("type version already defined");
+  auto compiled = compile(schema);
+  if (!compiled.ok()) return compiled.status();
   EventType t;
+  t.compiled = std::shared_ptr<const SchemaNode>(std::move(compiled.value()));
   t.name = name;
   t.version = version;
   t.schema = schema;
@@ -251,7 +396,7 @@ Status Catalogue::validate(const Event& e) const {
                                        std::to_string(latest_t->version) + ")",
                                    "/schema_version");
   }
-  Status s = validate_json(t->schema, e.payload, "/payload");
+  Status s = check(*t->compiled, e.payload, nullptr, "/payload");
   if (!s.ok()) return s.with_context(e.type + " v" + std::to_string(e.schema_version));
   return Status::Ok();
 }

@@ -13,6 +13,7 @@
 
 #include <functional>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
@@ -23,6 +24,8 @@
 
 namespace hri {
 
+struct SchemaNode;  // a compiled schema (catalogue.cpp)
+
 struct EventType {
   std::string name;       // dotted type name
   int version = 1;        // schema version
@@ -30,7 +33,8 @@ struct EventType {
   bool derived = false;   // only reducers may write it
   std::string owner;      // issue that owns it ("Foundation")
   std::string description;
-  std::vector<std::string> personal;  // top-level payload fields encrypted per person
+  std::vector<std::string> personal;           // top-level payload fields encrypted per person
+  std::shared_ptr<const SchemaNode> compiled;  // `schema`, compiled for validation
 };
 
 // Converts a payload of version `from` to version `from + 1` of the same type.

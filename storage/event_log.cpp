@@ -92,7 +92,7 @@ struct Request {
   std::vector<std::string> payload_texts;  // kAppend: each payload serialised by the caller
   AppendCallback done;
   std::function<void(Status)> done_status;
-  // kQuarantine: source, reason, raw; kShred: subject; kSaveCheckpoint: checkpoint.
+  // kQuarantine: source, reason, raw; kShred: subject; kSaveCheckpoint: checkpoint, state text.
   std::string a, b, c;
   ReducerCheckpoint checkpoint;
 };
@@ -458,7 +458,7 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
         st.bind(1, r.checkpoint.name);
         st.bind(2, static_cast<std::int64_t>(r.checkpoint.version));
         st.bind(3, r.checkpoint.last_seq);
-        st.bind(4, r.checkpoint.state.dump());
+        st.bind(4, r.a);
         st.bind(5, now_micros());
         int rc = st.step();
         (*results)[i] = rc == SQLITE_DONE
@@ -546,10 +546,10 @@ Status EventLog::Impl::seal_personal(const Event& e, std::string* payload_text,
   for (const auto& f : t->personal) {
     auto it = stored.find(f);
     if (it == stored.end()) continue;
-    std::string sealed = crypto::seal(key, it->dump(), e.id + "/" + f);
+    std::string sealed = crypto::seal(key, *dump_json(*it), e.id + "/" + f);
     *it = {{"$enc", crypto::to_base64(sealed)}, {"subject", subject}};
   }
-  *payload_text = stored.dump();
+  *payload_text = *dump_json(stored);  // valid: the plaintext was checked on append
   return Status::Ok();
 }
 
@@ -623,7 +623,7 @@ Status EventLog::Impl::append_checkpoint_locked(std::vector<EventPtr>* committed
   cp.payload = body;
   std::vector<std::int64_t> seqs;
   std::vector<std::string> keys;
-  Status s = insert_event(cp, cp.payload.dump(), &seqs, committed, &keys);
+  Status s = insert_event(cp, *dump_json(cp.payload), &seqs, committed, &keys);
   if (s.ok()) last_checkpoint_head_ = body.head_seq;
   return s;
 }
@@ -1007,11 +1007,11 @@ static Status validate_batch(const Catalogue& cat, const std::vector<Event>& bat
     Status s = validate_envelope_text(e);
     if (s.ok()) s = cat.validate(e);
     if (s.ok()) {
-      try {
-        payload_texts->push_back(e.payload.dump());
-      } catch (const nlohmann::json::exception&) {
+      auto text = dump_json(e.payload);
+      if (text)
+        payload_texts->push_back(std::move(*text));
+      else
         s = Status::InvalidArgument("payload holds a string that is not valid UTF-8", "/payload");
-      }
     }
     if (!s.ok())
       return batch.size() > 1
@@ -1145,9 +1145,13 @@ Result<std::vector<QuarantineEntry>> EventLog::read_quarantine(std::int64_t afte
 
 Status EventLog::save_reducer_checkpoint(const ReducerCheckpoint& cp) {
   if (options_.read_only) return Status::Unavailable("the log is open read-only");
+  auto state = dump_json(cp.state);
+  if (!state)
+    return Status::InvalidArgument("state of reducer " + cp.name + " holds invalid UTF-8");
   Request r;
   r.kind = Request::Kind::kSaveCheckpoint;
   r.checkpoint = cp;
+  r.a = std::move(*state);
   return run_sync(*impl_, std::move(r));
 }
 

@@ -189,7 +189,8 @@ Status ReducerHost::apply_one(const Event& e) {
       // A reducer produced an event the catalogue refuses: keep it, say so, go on.
       nlohmann::json raw = nlohmann::json::array();
       for (const auto& d : derived) raw.push_back(to_json(d));
-      log_.quarantine("reducer-host", r.status().to_string(), raw.dump());
+      log_.quarantine("reducer-host", r.status().to_string(),
+                      raw.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
       result = r.status().with_context("derived events of seq " + std::to_string(e.seq) +
                                        " quarantined");
     }

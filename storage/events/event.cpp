@@ -1,7 +1,9 @@
 #include "storage/events/event.h"
 
 #include <array>
+#include <charconv>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <mutex>
 #include <random>
@@ -226,7 +228,12 @@ namespace {
 // covers these bytes, so this must never drift from what dump() produced for older records.
 void append_json_string(std::string* out, std::string_view v) {
   out->push_back('"');
-  for (unsigned char c : v) {
+  size_t run = 0;  // start of the bytes not yet copied
+  for (size_t i = 0; i < v.size(); ++i) {
+    const auto c = static_cast<unsigned char>(v[i]);
+    if (c >= 0x20 && c != '"' && c != '\\') continue;
+    out->append(v.data() + run, i - run);
+    run = i + 1;
     switch (c) {
       case '"':
         *out += "\\\"";
@@ -249,20 +256,95 @@ void append_json_string(std::string* out, std::string_view v) {
       case '\t':
         *out += "\\t";
         break;
-      default:
-        if (c < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          *out += buf;
-        } else {
-          out->push_back(static_cast<char>(c));
-        }
+      default: {
+        static const char* kHexDigits = "0123456789abcdef";
+        *out += "\\u00";
+        out->push_back(kHexDigits[c >> 4]);
+        out->push_back(kHexDigits[c & 15]);
+      }
     }
   }
+  out->append(v.data() + run, v.size() - run);
   out->push_back('"');
 }
 
+bool append_json(std::string* out, const nlohmann::json& j) {
+  using T = nlohmann::json::value_t;
+  char buf[32];
+  switch (j.type()) {
+    case T::object: {
+      out->push_back('{');
+      bool first = true;
+      for (auto it = j.begin(); it != j.end(); ++it) {
+        if (!first) out->push_back(',');
+        first = false;
+        if (!valid_utf8(it.key())) return false;
+        append_json_string(out, it.key());
+        out->push_back(':');
+        if (!append_json(out, it.value())) return false;
+      }
+      out->push_back('}');
+      return true;
+    }
+    case T::array: {
+      out->push_back('[');
+      for (size_t i = 0; i < j.size(); ++i) {
+        if (i) out->push_back(',');
+        if (!append_json(out, j[i])) return false;
+      }
+      out->push_back(']');
+      return true;
+    }
+    case T::string: {
+      const auto& str = j.get_ref<const std::string&>();
+      if (!valid_utf8(str)) return false;
+      append_json_string(out, str);
+      return true;
+    }
+    case T::boolean:
+      *out += j.get<bool>() ? "true" : "false";
+      return true;
+    case T::number_integer: {
+      auto r = std::to_chars(buf, buf + sizeof buf, j.get<std::int64_t>());
+      out->append(buf, r.ptr);
+      return true;
+    }
+    case T::number_unsigned: {
+      auto r = std::to_chars(buf, buf + sizeof buf, j.get<std::uint64_t>());
+      out->append(buf, r.ptr);
+      return true;
+    }
+    case T::number_float: {
+      const double d = j.get<double>();
+      if (!std::isfinite(d)) {
+        *out += "null";  // as nlohmann writes NaN and infinities
+        return true;
+      }
+      auto r = std::to_chars(buf, buf + sizeof buf, d);
+      std::string_view text(buf, static_cast<size_t>(r.ptr - buf));
+      out->append(text);
+      // Keep a float a float when read back: "2" would parse as an integer.
+      if (text.find_first_of(".e") == std::string_view::npos) *out += ".0";
+      return true;
+    }
+    case T::null:
+    case T::discarded:
+      *out += "null";
+      return true;
+    case T::binary:
+      return false;
+  }
+  return false;
+}
+
 }  // namespace
+
+std::optional<std::string> dump_json(const nlohmann::json& j) {
+  std::string out;
+  out.reserve(128);
+  if (!append_json(&out, j)) return std::nullopt;
+  return out;
+}
 
 std::string canonical_envelope(const Event& e, std::string_view payload_text) {
   // Keys in sorted order; payload spliced in as stored so the hash covers the stored bytes.

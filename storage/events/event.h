@@ -69,6 +69,10 @@ Result<Event> stored_event_from_json(const nlohmann::json& j);
 // the id, when given, is a UUID: what the log needs to serialise and hash the envelope.
 Status validate_envelope_text(const Event& e);
 
+// Compact JSON of `j`, as nlohmann's dump() writes it (keys sorted, nothing escaped but '"',
+// '\\' and control characters), only faster; nullopt when a string is not valid UTF-8.
+std::optional<std::string> dump_json(const nlohmann::json& j);
+
 // The canonical bytes the chain hash covers: the envelope without `hash`, as compact JSON with
 // sorted keys. `payload_text` is the payload exactly as stored.
 std::string canonical_envelope(const Event& e, std::string_view payload_text);

@@ -122,3 +122,27 @@ TEST_CASE("CanonicalEnvelopeMatchesJsonDumpForAwkwardStrings", "[event]") {
     CHECK(canonical_envelope(e, "{}") == expect);
   }
 }
+
+TEST_CASE("DumpJsonWritesWhatNlohmannWrites", "[event]") {
+  const std::vector<nlohmann::json> values = {
+      nlohmann::json::object(),
+      nlohmann::json::array(),
+      {{"b", 1}, {"a", {1, 2.5, -3, true, false, nullptr}}, {"c", "x\"y\\z\n\t\x01"}},
+      {{"big", 9223372036854775807LL},
+       {"neg", -9223372036854775807LL - 1},
+       {"u", 18446744073709551615ULL}},
+      {{"f", 0.1}, {"g", 1e-7}, {"h", 123456.789}, {"i", -0.0}, {"j", 1e300}, {"k", 2.0}},
+      {{"caf\xc3\xa9", "\xe2\x82\xac\xf0\x9f\x98\x80"},
+       {"nested", {{"deep", {{"deeper", {1, {{"x", "y"}}}}}}}}},
+  };
+  for (const auto& v : values) {
+    auto mine = dump_json(v);
+    REQUIRE(mine);
+    CHECK(*mine == v.dump());
+    CHECK(nlohmann::json::parse(*mine) == v);
+  }
+  CHECK(*dump_json(std::nan("")) == "null");
+  CHECK_FALSE(dump_json({{"s", std::string("\xff")}}));
+  CHECK_FALSE(dump_json({{std::string("k\xc3"), 1}}));
+  CHECK_FALSE(dump_json({"ok", std::string("\xed\xa0\x80")}));  // a UTF-16 surrogate
+}

@@ -56,7 +56,7 @@ Result<sql::Db> open_log(const std::string& path) {
 
 }  // namespace
 
-Result<VerifyReport> verify_log(const VerifyOptions& o, const Catalogue& catalogue) {
+Result<VerifyReport> verify_log(const VerifyOptions& o) {
   auto dbr = open_log(o.path);
   if (!dbr.ok()) return dbr.status();
   sql::Db& db = *dbr;
@@ -150,7 +150,6 @@ Result<VerifyReport> verify_log(const VerifyOptions& o, const Catalogue& catalog
       last_signed = e.seq;
       if (rep.key_id.empty()) rep.key_id = cp.key_id;
     }
-    (void)catalogue;
     last_recorded = e.recorded_at;
     prev = std::move(h);
     ++rep.events;

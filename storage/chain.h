@@ -8,7 +8,6 @@
 #include <optional>
 #include <string>
 
-#include "storage/events/catalogue.h"
 #include "storage/events/status.h"
 
 namespace hri {
@@ -34,8 +33,7 @@ struct VerifyReport {
 
 // Reads the whole log once. A file-level failure (not a log, unreadable) comes back as Status;
 // a chain or invariant failure comes back in the report with ok = false.
-Result<VerifyReport> verify_log(const VerifyOptions& options,
-                                const Catalogue& catalogue = Catalogue::builtin());
+Result<VerifyReport> verify_log(const VerifyOptions& options);
 
 struct ExportOptions {
   std::string path;                                          // source log

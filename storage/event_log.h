@@ -55,7 +55,7 @@ struct Query {
   bool decrypt = true;  // decrypt personal fields (erased subjects read as {"$erased":true})
 };
 
-// Who is asking: the log trusts its callers (the API checks roles), but it records derived-ness.
+// The log trusts its callers: refusing derived types from outside is the API's job.
 struct AppendResult {
   std::vector<std::int64_t> seqs;  // one per event, in order; a repeated id gives the original seq
 };

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <mutex>
 #include <random>
 
@@ -119,9 +120,25 @@ Status parse_common(const nlohmann::json& j, Event* e, bool stored) {
 
 namespace {
 
+// Word-at-a-time tests over 8 bytes (payload text is mostly plain ASCII).
+inline std::uint64_t load8(const char* p) {
+  std::uint64_t x;
+  std::memcpy(&x, p, 8);
+  return x;
+}
+constexpr std::uint64_t kOnes = 0x0101010101010101ULL, kHighs = 0x8080808080808080ULL;
+inline std::uint64_t has_byte(std::uint64_t x, unsigned char b) {
+  std::uint64_t y = x ^ (kOnes * b);
+  return (y - kOnes) & ~y & kHighs;
+}
+
 bool valid_utf8(std::string_view s) {
   size_t i = 0;
   while (i < s.size()) {
+    if (i + 8 <= s.size() && (load8(s.data() + i) & kHighs) == 0) {
+      i += 8;
+      continue;
+    }
     const auto c = static_cast<unsigned char>(s[i]);
     if (c < 0x80) {
       ++i;
@@ -230,6 +247,13 @@ void append_json_string(std::string* out, std::string_view v) {
   out->push_back('"');
   size_t run = 0;  // start of the bytes not yet copied
   for (size_t i = 0; i < v.size(); ++i) {
+    // Skip 8 plain bytes at a time (no control character, quote or backslash among them).
+    while (i + 8 <= v.size()) {
+      const std::uint64_t x = load8(v.data() + i);
+      if (((x - kOnes * 0x20) & ~x & kHighs) | has_byte(x, '"') | has_byte(x, '\\')) break;
+      i += 8;
+    }
+    if (i >= v.size()) break;
     const auto c = static_cast<unsigned char>(v[i]);
     if (c >= 0x20 && c != '"' && c != '\\') continue;
     out->append(v.data() + run, i - run);

@@ -32,7 +32,7 @@ VerifyReport verify(const std::string& path, std::optional<std::string> key = st
   VerifyOptions o;
   o.path = path;
   o.public_key = key;
-  auto r = verify_log(o, test::catalogue());
+  auto r = verify_log(o);
   REQUIRE(r.ok());
   return *r;
 }

@@ -33,6 +33,16 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   add_compile_options(-Wno-restrict)
 endif()
 
+# Fuzzing build (scripts/fuzz.sh): every library is instrumented for libFuzzer's coverage
+# feedback and built with ASan+UBSan; the fuzz targets in tests/fuzz add the libFuzzer main.
+if(HRI_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "HRI_BUILD_FUZZERS needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 find_package(Threads REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
@@ -51,4 +61,7 @@ add_subdirectory(server)
 if(HRI_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(HRI_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
 endif()

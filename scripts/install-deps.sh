@@ -16,6 +16,8 @@ packages=(
   libpocketsphinx-dev pocketsphinx-en-us libsphinxbase-dev espeak-ng libespeak-ng-dev sox
   # tests
   catch2 clang-format python3 curl
+  # fuzzers (scripts/fuzz.sh): clang with libFuzzer
+  clang libclang-rt-dev
 )
 
 missing=()

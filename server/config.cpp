@@ -3,7 +3,11 @@
 #include <openssl/evp.h>
 
 #include <fstream>
+#include <limits>
 #include <sstream>
+#include <type_traits>
+
+#include "storage/events/event.h"
 
 namespace hri {
 
@@ -13,11 +17,16 @@ template <typename T>
 Status take(const nlohmann::json& j, const char* key, T* out) {
   auto it = j.find(key);
   if (it == j.end()) return Status::Ok();
-  try {
+  const Status wrong = Status::InvalidArgument(
+      std::string("config option '") + key + "' has the wrong type", std::string("/") + key);
+  if constexpr (std::is_integral_v<T>) {
+    auto v = json_int(*it);
+    if (!v || *v < std::numeric_limits<T>::min() || *v > std::numeric_limits<T>::max())
+      return wrong;
+    *out = static_cast<T>(*v);
+  } else {
+    if (!it->is_string()) return wrong;
     *out = it->get<T>();
-  } catch (const nlohmann::json::exception&) {
-    return Status::InvalidArgument(std::string("config option '") + key + "' has the wrong type",
-                                   std::string("/") + key);
   }
   return Status::Ok();
 }

@@ -127,11 +127,15 @@ Result<VerifyReport> verify_log(const VerifyOptions& o) {
         return fail(e.seq, "caused_by names seq " + std::to_string(c) + ", not an earlier event");
     if (e.type == kLogCheckpoint) {
       LogCheckpoint cp;
-      try {
-        cp = pj.get<LogCheckpoint>();
-      } catch (const nlohmann::json::exception& ex) {
-        return fail(e.seq, std::string("log.checkpoint payload does not decode: ") + ex.what());
-      }
+      auto head = pj.contains("head_seq") ? json_int(pj["head_seq"]) : std::nullopt;
+      if (!head || !pj.value("head_hash", nlohmann::json()).is_string() ||
+          !pj.value("signature", nlohmann::json()).is_string() ||
+          !pj.value("key_id", nlohmann::json()).is_string())
+        return fail(e.seq, "log.checkpoint payload does not decode");
+      cp.head_seq = *head;
+      cp.head_hash = pj["head_hash"];
+      cp.signature = pj["signature"];
+      cp.key_id = pj["key_id"];
       if (cp.head_seq != e.seq - 1)
         return fail(e.seq, "checkpoint does not cover the event before it");
       if (cp.head_hash != crypto::to_hex(prev))

@@ -6,8 +6,10 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <mutex>
 #include <random>
+#include <type_traits>
 
 namespace hri {
 namespace {
@@ -61,11 +63,31 @@ Status need(const nlohmann::json& j, const char* key, T* out, bool required = tr
                                      std::string("/") + key);
     return Status::Ok();
   }
-  try {
-    *out = it->get<T>();
-  } catch (const nlohmann::json::exception&) {
+  const auto wrong = [&] {
     return Status::InvalidArgument(std::string("field '") + key + "' has the wrong type",
                                    std::string("/") + key);
+  };
+  if constexpr (std::is_integral_v<T>) {
+    if (!it->is_number()) return wrong();
+    auto v = json_int(*it);
+    if (!v || *v < std::numeric_limits<T>::min() || *v > std::numeric_limits<T>::max())
+      return Status::InvalidArgument(std::string("field '") + key + "' must be an integer in range",
+                                     std::string("/") + key);
+    *out = static_cast<T>(*v);
+  } else if constexpr (std::is_same_v<T, std::vector<std::int64_t>>) {
+    if (!it->is_array()) return wrong();
+    out->clear();
+    for (const auto& x : *it) {
+      auto v = json_int(x);
+      if (!v) return wrong();
+      out->push_back(*v);
+    }
+  } else {
+    try {
+      *out = it->get<T>();
+    } catch (const nlohmann::json::exception&) {
+      return wrong();
+    }
   }
   return Status::Ok();
 }
@@ -188,6 +210,22 @@ Status validate_envelope_text(const Event& e) {
   return Status::Ok();
 }
 
+std::optional<std::int64_t> json_int(const nlohmann::json& v) {
+  if (v.is_number_integer()) {
+    if (v.is_number_unsigned() && v.get<std::uint64_t>() > static_cast<std::uint64_t>(INT64_MAX))
+      return std::nullopt;
+    return v.get<std::int64_t>();
+  }
+  if (v.is_number_float()) {
+    const double d = v.get<double>();
+    // [-2^63, 2^63): the doubles that convert to int64 without undefined behaviour.
+    if (std::floor(d) != d || d < -9223372036854775808.0 || d >= 9223372036854775808.0)
+      return std::nullopt;
+    return static_cast<std::int64_t>(d);
+  }
+  return std::nullopt;
+}
+
 std::string_view to_string(Mode m) {
   switch (m) {
     case Mode::kLive:
@@ -294,7 +332,7 @@ void append_json_string(std::string* out, std::string_view v) {
 
 bool append_json(std::string* out, const nlohmann::json& j) {
   using T = nlohmann::json::value_t;
-  char buf[32];
+  char buf[64];
   switch (j.type()) {
     case T::object: {
       out->push_back('{');
@@ -344,8 +382,10 @@ bool append_json(std::string* out, const nlohmann::json& j) {
         *out += "null";  // as nlohmann writes NaN and infinities
         return true;
       }
-      auto r = std::to_chars(buf, buf + sizeof buf, d);
-      std::string_view text(buf, static_cast<size_t>(r.ptr - buf));
+      // nlohmann's own shortest round-trip formatting (Grisu2 with its exponent rules), so the
+      // text is what dump() writes; std::to_chars picks fixed notation in other places.
+      char* end = nlohmann::detail::to_chars(buf, buf + sizeof buf, d);
+      std::string_view text(buf, static_cast<size_t>(end - buf));
       out->append(text);
       // Keep a float a float when read back: "2" would parse as an integer.
       if (text.find_first_of(".e") == std::string_view::npos) *out += ".0";

@@ -69,6 +69,10 @@ Result<Event> stored_event_from_json(const nlohmann::json& j);
 // the id, when given, is a UUID: what the log needs to serialise and hash the envelope.
 Status validate_envelope_text(const Event& e);
 
+// An integer from JSON without undefined behaviour: integers that fit in int64, and floats with
+// an integral value in range (1e3); nullopt for anything else (1e300, 2.5, "7").
+std::optional<std::int64_t> json_int(const nlohmann::json& v);
+
 // Compact JSON of `j`, as nlohmann's dump() writes it (keys sorted, nothing escaped but '"',
 // '\\' and control characters), only faster; nullopt when a string is not valid UTF-8.
 std::optional<std::string> dump_json(const nlohmann::json& j);

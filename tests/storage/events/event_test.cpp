@@ -146,3 +146,20 @@ TEST_CASE("DumpJsonWritesWhatNlohmannWrites", "[event]") {
   CHECK_FALSE(dump_json({{std::string("k\xc3"), 1}}));
   CHECK_FALSE(dump_json({"ok", std::string("\xed\xa0\x80")}));  // a UTF-16 surrogate
 }
+
+TEST_CASE("IntegersOutOfRangeAreRefusedNotUndefined", "[event]") {
+  CHECK(json_int(nlohmann::json(7)) == 7);
+  CHECK(json_int(nlohmann::json(7.0)) == 7);
+  CHECK_FALSE(json_int(nlohmann::json(7.5)));
+  CHECK_FALSE(json_int(nlohmann::json(6.66667e54)));
+  CHECK_FALSE(json_int(nlohmann::json(18446744073709551615ULL)));
+  CHECK_FALSE(json_int(nlohmann::json("7")));
+  auto bad = event_from_json({{"type", "a.b"}, {"occurred_at", 6.66667e54}});
+  CHECK(bad.status().field() == "/occurred_at");
+  bad = event_from_json({{"type", "a.b"}, {"occurred_at", 1}, {"caused_by", {1, 1e300}}});
+  CHECK(bad.status().field() == "/caused_by");
+  bad = event_from_json({{"type", "a.b"}, {"occurred_at", 1}, {"schema_version", 4294967296LL}});
+  CHECK(bad.status().field() == "/schema_version");
+  // Floats print as nlohmann prints them, exponent rules included.
+  CHECK(*dump_json(122222222222222222.2222) == nlohmann::json(122222222222222222.2222).dump());
+}

@@ -195,7 +195,7 @@ int cmd_serve(const std::vector<std::string>& args) {
     host.stop();
     return fail(s, "serve");
   }
-  std::printf("hri %s: log %s (%lld events), signing key %s\n", HRI_VERSION, cfg.db.c_str(),
+  std::printf("hri %s: log %s (last seq %lld), signing key %s\n", HRI_VERSION, cfg.db.c_str(),
               static_cast<long long>((*log)->last_seq()), (*log)->signing_key_id().c_str());
   std::printf("listening on http://%s:%u\n", cfg.bind.c_str(), static_cast<unsigned>(api.port()));
   std::fflush(stdout);

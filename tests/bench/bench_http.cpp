@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstring>
+#include <functional>
 #include <thread>
 
 #include "tests/bench/bench_util.h"
@@ -23,26 +24,15 @@ struct Args {
   int batch = 100;
 };
 
-double run_http(const Args& a) {
-  bench::Stack stack(2);
+// Runs `client(c)` — one batch per call — on a.clients threads for a.seconds; events/s.
+double events_per_second(const Args& a, const std::function<void(int)>& client) {
   std::atomic<bool> stop{false};
   std::atomic<std::int64_t> events{0};
   std::vector<std::thread> ts;
   for (int c = 0; c < a.clients; ++c) {
     ts.emplace_back([&, c] {
-      test::HttpConnection conn("127.0.0.1", stack.api->port());
-      std::int64_t n = 0;
       while (!stop) {
-        std::string body = "[";
-        for (int k = 0; k < a.batch; ++k)
-          body += (k ? "," : "") + bench::sample_body(c * 100000000LL + n++, now_micros(), 60);
-        body += "]";
-        auto r =
-            conn.request("POST", "/api/v1/events", body, {{"Content-Type", "application/json"}});
-        if (r.status != 201) {
-          std::fprintf(stderr, "POST failed: %d %s\n", r.status, r.body.c_str());
-          std::exit(1);
-        }
+        client(c);
         events += a.batch;
       }
     });
@@ -55,34 +45,40 @@ double run_http(const Args& a) {
   return static_cast<double>(events.load()) / secs;
 }
 
+double run_http(const Args& a) {
+  bench::Stack stack(2);
+  std::vector<std::unique_ptr<test::HttpConnection>> conns;
+  for (int c = 0; c < a.clients; ++c)
+    conns.push_back(std::make_unique<test::HttpConnection>("127.0.0.1", stack.api->port()));
+  std::vector<std::int64_t> next(a.clients, 0);
+  return events_per_second(a, [&](int c) {
+    std::string body = "[";
+    for (int k = 0; k < a.batch; ++k)
+      body += (k ? "," : "") + bench::sample_body(c * 100000000LL + next[c]++, now_micros(), 60);
+    body += "]";
+    auto r =
+        conns[c]->request("POST", "/api/v1/events", body, {{"Content-Type", "application/json"}});
+    if (r.status != 201) {
+      std::fprintf(stderr, "POST failed: %d %s\n", r.status, r.body.c_str());
+      std::exit(1);
+    }
+  });
+}
+
 double run_direct(const Args& a) {
   bench::Stack stack(1);
-  std::atomic<bool> stop{false};
-  std::atomic<std::int64_t> events{0};
-  std::vector<std::thread> ts;
-  for (int c = 0; c < a.clients; ++c) {
-    ts.emplace_back([&, c] {
-      std::int64_t n = 0;
-      while (!stop) {
-        std::vector<Event> batch;
-        for (int k = 0; k < a.batch; ++k) {
-          Event e = test::sample(c * 100000000LL + n++, now_micros());
-          e.source = "bench";
-          e.session = "bench";
-          e.payload["text"] = std::string(60, 'x');
-          batch.push_back(std::move(e));
-        }
-        if (!stack.log->append(std::move(batch)).ok()) std::exit(1);
-        events += a.batch;
-      }
-    });
-  }
-  auto t0 = Clock::now();
-  std::this_thread::sleep_for(std::chrono::duration<double>(a.seconds));
-  stop = true;
-  for (auto& t : ts) t.join();
-  double secs = std::chrono::duration<double>(Clock::now() - t0).count();
-  return static_cast<double>(events.load()) / secs;
+  std::vector<std::int64_t> next(a.clients, 0);
+  return events_per_second(a, [&](int c) {
+    std::vector<Event> batch;
+    for (int k = 0; k < a.batch; ++k) {
+      Event e = test::sample(c * 100000000LL + next[c]++, now_micros());
+      e.source = "bench";
+      e.session = "bench";
+      e.payload["text"] = std::string(60, 'x');
+      batch.push_back(std::move(e));
+    }
+    if (!stack.log->append(std::move(batch)).ok()) std::exit(1);
+  });
 }
 
 }  // namespace

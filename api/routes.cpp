@@ -343,12 +343,19 @@ Reply Router::list_events(const Target& t) const {
   }
   auto events = log_.read(q);
   if (!events.ok()) return error_reply(events.status());
-  nlohmann::json list = nlohmann::json::array();
-  for (const Event& e : *events) list.push_back(hri::to_json(e));
   const std::int64_t next_after = events->empty() ? q.after : events->back().seq;
-  return json_reply(
-      200,
-      {{"events", std::move(list)}, {"next_after", next_after}, {"last_seq", log_.last_seq()}});
+  // Written event by event rather than as one document: a 10000-event page would otherwise
+  // hold every event twice (read and as JSON), and the allocator keeps the peak.
+  Reply r;
+  r.body = "{\"events\":[";
+  for (size_t i = 0; i < events->size(); ++i) {
+    if (i) r.body += ',';
+    r.body += dump_json(hri::to_json((*events)[i]));
+    (*events)[i] = Event();  // free as we go
+  }
+  r.body += "],\"last_seq\":" + std::to_string(log_.last_seq()) +
+            ",\"next_after\":" + std::to_string(next_after) + "}";
+  return r;
 }
 
 Reply Router::get_event(std::string_view seq_text) const {

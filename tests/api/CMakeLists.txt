@@ -2,5 +2,5 @@
 # (routes_test).
 hri_add_tests(api_tests
   SOURCES api_server_test.cpp routes_test.cpp
-  LIBS hri_api hri_test_support)
+  LIBS hri_api hri_test_support SQLite::SQLite3)
 target_include_directories(api_tests PRIVATE ${PROJECT_SOURCE_DIR})

@@ -2,10 +2,14 @@
 // file, a server on an ephemeral port, and the loopback clients of tests/support.
 #include "api/api_server.h"
 
+#include <sqlite3.h>
+
 #include <algorithm>
+#include <atomic>
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
@@ -781,5 +785,62 @@ TEST_CASE("ClosingTheLogClosesStreams", "[api][stream]") {
   auto n = ws->read_until_close(std::chrono::seconds(10));
   REQUIRE(n.has_value());
   CHECK(ws->close_reason() == "server shutting down");
+  ts.require_healthy();
+}
+
+TEST_CASE("FullLogQueueGives503WithRetryAfterAndNothingIsLost", "[api][backpressure]") {
+  LogOptions lo;
+  lo.queue_capacity = 10;
+  lo.max_group_events = 10;
+  TestServer ts({}, lo);
+  // Another connection holds the write lock: the writer stalls (up to its 5 s busy timeout) on
+  // the one group it has taken, so at most 10 events sit in the writer and 10 in the queue.
+  sqlite3* other = nullptr;
+  REQUIRE(sqlite3_open((ts.dir().file("log.db")).c_str(), &other) == SQLITE_OK);
+  REQUIRE(sqlite3_exec(other, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr) == SQLITE_OK);
+
+  auto batch = [](int from) {
+    json b = json::array();
+    for (int i = from; i < from + 10; ++i) b.push_back(sample_json(i));
+    return b.dump();
+  };
+  std::vector<std::future<HttpResponse>> posts;
+  for (int t = 0; t < 3; ++t) {
+    posts.push_back(std::async(std::launch::async, [&, t] {
+      return test::http_request("127.0.0.1", ts.port(), "POST", "/api/v1/events", batch(t * 10));
+    }));
+  }
+  // Three batches of 10 cannot all fit: some POST is answered 503 while the writer is stalled.
+  std::vector<HttpResponse> answered(3);
+  std::vector<bool> done(3, false);
+  bool saw_busy = false;
+  for (int spin = 0; spin < 400 && !saw_busy; ++spin) {
+    for (int t = 0; t < 3; ++t) {
+      if (done[t] || posts[t].wait_for(std::chrono::milliseconds(10)) != std::future_status::ready)
+        continue;
+      answered[t] = posts[t].get();
+      done[t] = true;
+      saw_busy = saw_busy || answered[t].status == 503;
+    }
+  }
+  sqlite3_exec(other, "ROLLBACK", nullptr, nullptr, nullptr);
+  sqlite3_close(other);
+  REQUIRE(saw_busy);
+  for (int t = 0; t < 3; ++t)
+    if (!done[t]) answered[t] = posts[t].get();
+
+  size_t accepted = 0;
+  for (const auto& r : answered) {
+    if (r.status == 503) {
+      CHECK(r.header("Retry-After") == "1");
+      CHECK(json::parse(r.body)["error"]["code"] == "busy");
+    } else {
+      CHECK(r.status == 201);
+      ++accepted;
+    }
+  }
+  CHECK(accepted >= 1);
+  // Exactly the accepted batches are in the log.
+  CHECK(ts.log().last_seq() == static_cast<std::int64_t>(accepted * 10));
   ts.require_healthy();
 }

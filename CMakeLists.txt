@@ -5,7 +5,6 @@ option(HRI_BUILD_TESTS "Build the Catch2 test suite" ON)
 option(HRI_BUILD_BENCHMARKS "Build the benchmarks under tests/bench" ON)
 option(HRI_BUILD_FUZZERS "Build libFuzzer targets (clang only)" OFF)
 option(HRI_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" OFF)
-option(HRI_WITH_FREENECT "Build Kinect support through libfreenect" ON)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

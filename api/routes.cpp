@@ -169,6 +169,9 @@ int http_status(const Status& s) {
 }
 
 std::string dump_json(const nlohmann::json& j) {
+  // The log's writer (the same bytes as dump(), faster); only text with invalid UTF-8, which the
+  // log never stores, falls back to nlohmann's replacing mode.
+  if (auto text = hri::dump_json(j)) return std::move(*text);
   return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 

@@ -164,6 +164,8 @@ int http_status(const Status& s) {
       return 500;
     case Status::Code::kNotSupported:
       return 400;
+    case Status::Code::kTimeout:
+      return 504;
   }
   return 500;
 }

@@ -1,5 +1,29 @@
-# hri_perception: frame and audio sources and recognisers (later issues). For now only the sink
-# interface through which perception emits events, so it is header-only.
-add_library(hri_perception INTERFACE)
-target_include_directories(hri_perception INTERFACE ${PROJECT_SOURCE_DIR})
-target_link_libraries(hri_perception INTERFACE hri_events)
+# hri_perception: frame sources, imaging, and the recognisers that turn frames into events.
+# OpenCV, Eigen, libfreenect and espeak-ng stay PRIVATE (STYLE "What each folder owns"): the
+# headers show plain frames, the Source interface and event types. Each subfolder is one part:
+#   (top)     frames, sources, the perception pipeline and its events
+#   vision/   skin colour model, face detection and tracking
+#   sources/  kinect, fakenect, recorded folders
+#   sim/      the simulated scene: scenarios, renderer, scripted people
+file(GLOB hri_perception_sources CONFIGURE_DEPENDS
+  ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/vision/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/sources/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp)
+add_library(hri_perception STATIC ${hri_perception_sources})
+target_include_directories(hri_perception PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(hri_perception
+  PUBLIC hri_events Threads::Threads
+  PRIVATE ${OpenCV_LIBS} Eigen3::Eigen PkgConfig::ESPEAK_NG)
+target_compile_definitions(hri_perception PRIVATE
+  HRI_OPENCV_DATA_DIR="/usr/share/opencv4")
+if(HRI_WITH_FREENECT)
+  # Debian's libfreenect-dev puts the fakenect replay library (same soname) in a folder of its
+  # own; the fakenect source starts its capture child with that folder on LD_LIBRARY_PATH.
+  target_link_libraries(hri_perception PRIVATE PkgConfig::FREENECT)
+  target_compile_definitions(hri_perception PUBLIC HRI_WITH_FREENECT=1)
+  target_compile_definitions(hri_perception PRIVATE HRI_FAKENECT_DIR="${FREENECT_LIBDIR}/fakenect")
+endif()
+# Bundled scenarios and models, compiled in so an installation without the source tree works.
+hri_embed(hri_perception kEmbeddedScenarios ${CMAKE_CURRENT_SOURCE_DIR}/sim/scenarios/*.json)
+hri_embed(hri_perception kEmbeddedModels ${CMAKE_CURRENT_SOURCE_DIR}/models/*.json)

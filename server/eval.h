@@ -12,25 +12,10 @@
 #include <utility>
 #include <vector>
 
+#include "storage/events/evaluation.h"
 #include "storage/events/status.h"
 
 namespace hri {
-
-struct EvalArgs {
-  std::string task;
-  std::optional<std::string>
-      train;  // where templates/models are fitted; absent: a seeded split of data
-  std::optional<std::string>
-      data;                // what is evaluated; absent: the task's default or simulated protocol
-  bool json = false;       // machine-readable output
-  std::uint64_t seed = 1;  // seed of the documented split and of any simulation
-};
-
-struct EvalOutcome {
-  std::string report;                                        // tables, printed before the summary
-  std::vector<std::pair<std::string, std::string>> metrics;  // ordered key=value pairs
-  nlohmann::json details = nlohmann::json::object();         // everything, for --json and reports
-};
 
 struct EvalTask {
   std::string name;         // e.g. "skin", "postures"

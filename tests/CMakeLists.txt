@@ -18,6 +18,7 @@ endfunction()
 
 add_subdirectory(support)
 add_subdirectory(storage)
+add_subdirectory(perception)
 add_subdirectory(fusion)
 add_subdirectory(server)
 add_subdirectory(api)

@@ -24,6 +24,8 @@ std::string_view Status::code_name() const {
       return "unavailable";
     case Code::kNotSupported:
       return "not_supported";
+    case Code::kTimeout:
+      return "timeout";
   }
   return "unknown";
 }

@@ -24,6 +24,7 @@ class Status {
     kTooLarge,          // a request over a configured limit
     kUnavailable,       // the component is closed or stopping
     kNotSupported,      // e.g. a database written by a newer binary
+    kTimeout,           // nothing arrived in the time allowed (a stalled sensor): try again
   };
 
   Status() = default;
@@ -45,6 +46,7 @@ class Status {
   static Status TooLarge(std::string_view msg) { return {Code::kTooLarge, msg, {}}; }
   static Status Unavailable(std::string_view msg) { return {Code::kUnavailable, msg, {}}; }
   static Status NotSupported(std::string_view msg) { return {Code::kNotSupported, msg, {}}; }
+  static Status Timeout(std::string_view msg) { return {Code::kTimeout, msg, {}}; }
 
   bool ok() const { return code_ == Code::kOk; }
   Code code() const { return code_; }

@@ -1,0 +1,31 @@
+// The shape of an evaluation's input and output (DESIGN "Evaluation convention"). It sits with the
+// event vocabulary because both perception and fusion implement tasks that server/ registers for
+// `hri eval`, and neither may include server/.
+#pragma once
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace hri {
+
+struct EvalArgs {
+  std::string task;
+  std::optional<std::string>
+      train;  // where templates/models are fitted; absent: a seeded split of data
+  std::optional<std::string>
+      data;                // what is evaluated; absent: the task's default or simulated protocol
+  bool json = false;       // machine-readable output
+  std::uint64_t seed = 1;  // seed of the documented split and of any simulation
+};
+
+struct EvalOutcome {
+  std::string report;                                        // tables, printed before the summary
+  std::vector<std::pair<std::string, std::string>> metrics;  // ordered key=value pairs
+  nlohmann::json details = nlohmann::json::object();         // everything, for --json and reports
+};
+
+}  // namespace hri

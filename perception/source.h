@@ -48,6 +48,10 @@ class FrameSource {
   // their device return OK.
   virtual Status reopen() { return Status::Ok(); }
 
+  // Frames the source skipped because they were not asked for in time (a device delivers 30 fps
+  // whether or not perception keeps up). Called from the pulling thread.
+  virtual std::int64_t dropped_frames() const { return 0; }
+
   // Audio captured or synthesised since the last call, in time order.
   virtual std::vector<AudioClip> take_audio() { return {}; }
 
@@ -75,5 +79,11 @@ struct SourceOptions {
 // `kinect` with no device attached answers kUnavailable quickly.
 Result<std::unique_ptr<FrameSource>> open_source(const std::string& spec,
                                                  const SourceOptions& options = {});
+
+// open_source(), except that a device that is not there yet (kUnavailable: no Kinect plugged
+// in) is not an error: the source starts lost, next() answers kUnavailable, and each reopen()
+// tries to open it again. Other failures (bad spec, missing folder) are returned as they are.
+Result<std::unique_ptr<FrameSource>> open_source_retrying(const std::string& spec,
+                                                          const SourceOptions& options = {});
 
 }  // namespace hri

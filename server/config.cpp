@@ -54,6 +54,10 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "max_group_events", &c.max_group_events)).ok()) return s;
   if (!(s = take(j, "checkpoint_every", &c.checkpoint_every)).ok()) return s;
   if (!(s = take(j, "reducer_checkpoint_every", &c.reducer_checkpoint_every)).ok()) return s;
+  if (!(s = take(j, "source", &c.source)).ok()) return s;
+  if (!(s = take(j, "demo_db", &c.demo_db)).ok()) return s;
+  if (!(s = take(j, "stall_after_ms", &c.stall_after_ms)).ok()) return s;
+  if (!(s = take(j, "sim_seed", &c.sim_seed)).ok()) return s;
   if (c.port < 0 || c.port > 65535)
     return Status::InvalidArgument("port must be 0..65535", "/port");
   if (c.http_threads < 1)
@@ -63,12 +67,15 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
                          {c.ws_queue_limit, "ws_queue_limit"},
                          {c.queue_capacity, "queue_capacity"},
                          {c.max_group_events, "max_group_events"},
-                         {c.reducer_checkpoint_every, "reducer_checkpoint_every"}})
+                         {c.reducer_checkpoint_every, "reducer_checkpoint_every"},
+                         {c.stall_after_ms, "stall_after_ms"}})
     if (v < 1)
       return Status::InvalidArgument(std::string(name) + " must be >= 1", std::string("/") + name);
   if (c.checkpoint_every < 0)
     return Status::InvalidArgument("checkpoint_every must be >= 0", "/checkpoint_every");
   if (c.db.empty()) return Status::InvalidArgument("db must name a file", "/db");
+  if (c.source.empty())
+    return Status::InvalidArgument("source must be auto, none or a source spec", "/source");
   return c;
 }
 
@@ -105,7 +112,11 @@ nlohmann::json Config::to_json() const {
           {"queue_capacity", queue_capacity},
           {"max_group_events", max_group_events},
           {"checkpoint_every", checkpoint_every},
-          {"reducer_checkpoint_every", reducer_checkpoint_every}};
+          {"reducer_checkpoint_every", reducer_checkpoint_every},
+          {"source", source},
+          {"demo_db", demo_db},
+          {"stall_after_ms", stall_after_ms},
+          {"sim_seed", sim_seed}};
 }
 
 std::string Config::hash() const {

@@ -25,6 +25,13 @@ struct Config {
   std::int64_t max_group_events = 10000;  // events in one group commit
   std::int64_t checkpoint_every = 10000;  // signed log.checkpoint every N events
   std::int64_t reducer_checkpoint_every = 1000;  // reducer state saved every N events
+  // Perception. "auto": a Kinect when one is attached, else the bundled demo scenario into
+  // demo_db (simulated, never into the robot's own log); "none": no perception; or a source
+  // spec: kinect, fakenect:DIR, recorded:DIR, sim:SCENARIO.
+  std::string source = "auto";
+  std::string demo_db = "var/demo.db";  // the log the auto-fallback demo writes
+  std::int64_t stall_after_ms = 2000;   // no frame this long → sensor.status stalled
+  std::int64_t sim_seed = 1;            // the simulator's noise and behaviour seed
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

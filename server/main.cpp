@@ -15,8 +15,10 @@
 
 #include "api/api_server.h"
 #include "fusion/event_counts.h"
+#include "perception/pipeline.h"
 #include "server/config.h"
 #include "server/eval.h"
+#include "server/sensing.h"
 #include "storage/chain.h"
 #include "storage/event_log.h"
 #include "storage/events/foundation_events.h"
@@ -38,8 +40,9 @@ constexpr char kUsage[] =
     "commands:\n"
     "  serve   [--db PATH] [--bind ADDR] [--port N] [--config FILE] [--web-root DIR] [--schema-dir "
     "DIR]\n"
-    "          run the server (defaults: ./var/hri.db, 127.0.0.1:8080); SIGINT/SIGTERM stop it "
-    "cleanly\n"
+    "          [--source auto|none|kinect|fakenect:DIR|recorded:DIR|sim:SCENARIO]\n"
+    "          run the server (defaults: ./var/hri.db, 127.0.0.1:8080, source auto: a Kinect, or\n"
+    "          the bundled demo scenario into ./var/demo.db); SIGINT/SIGTERM stop it cleanly\n"
     "  verify  --db PATH [--key PUBKEY]\n"
     "          check the hash chain, signed checkpoints and invariants; last line 'verified N "
     "events'\n"
@@ -110,8 +113,8 @@ int fail(const Status& s, const char* what) {
 }
 
 int cmd_serve(const std::vector<std::string>& args) {
-  Flags f =
-      parse_flags(args, {"--db", "--bind", "--port", "--config", "--web-root", "--schema-dir"});
+  Flags f = parse_flags(
+      args, {"--db", "--bind", "--port", "--config", "--web-root", "--schema-dir", "--source"});
   if (!f.error.empty()) {
     std::fprintf(stderr, "hri serve: %s\n%s", f.error.c_str(), kUsage);
     return 2;
@@ -127,6 +130,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   if (f.values.count("--bind")) cfg.bind = f.values["--bind"];
   if (f.values.count("--web-root")) cfg.web_root = f.values["--web-root"];
   if (f.values.count("--schema-dir")) cfg.schema_dir = f.values["--schema-dir"];
+  if (f.values.count("--source")) cfg.source = f.values["--source"];
   if (f.values.count("--port")) {
     auto p = to_int("--port", f.values["--port"]);
     if (!p.ok() || *p < 0 || *p > 65535) {
@@ -140,6 +144,13 @@ int cmd_serve(const std::vector<std::string>& args) {
 
   auto cat = load_catalogue(cfg.schema_dir);
   if (!cat.ok()) return fail(cat.status(), "serve");
+
+  // The source decides the log: the auto fallback's demo never writes into a robot's own log.
+  SourceOptions so;
+  so.seed = static_cast<std::uint64_t>(cfg.sim_seed);
+  auto plan = plan_source(cfg.source, so);
+  if (!plan.ok()) return fail(plan.status(), "serve");
+  if (plan->demo) cfg.db = cfg.demo_db;
 
   // Signals go to sigwait below, not to whichever thread happens to run.
   sigset_t sigs;
@@ -195,6 +206,19 @@ int cmd_serve(const std::vector<std::string>& args) {
     host.stop();
     return fail(s, "serve");
   }
+  std::unique_ptr<Sensing> sensing;
+  if (plan->source) {
+    PerceptionOptions po;
+    po.session = "sensing-" + new_uuid_v7().substr(0, 8);
+    po.stall_after_s = static_cast<double>(cfg.stall_after_ms) / 1000.0;
+    sensing = std::make_unique<Sensing>(**log);
+    if (Status s = sensing->start(std::move(plan->source), po); !s.ok()) {
+      api.stop();
+      host.stop();
+      return fail(s, "serve");
+    }
+  }
+  std::printf("hri: %s\n", plan->message.c_str());
   std::printf("hri %s: log %s (last seq %lld), signing key %s\n", HRI_VERSION, cfg.db.c_str(),
               static_cast<long long>((*log)->last_seq()), (*log)->signing_key_id().c_str());
   std::printf("listening on http://%s:%u\n", cfg.bind.c_str(), static_cast<unsigned>(api.port()));
@@ -206,6 +230,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   std::printf("hri: %s received, shutting down\n", reason);
   std::fflush(stdout);
 
+  if (sensing) sensing->stop();
   api.stop();
   host.stop();
   Event stopped;

@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <stdexcept>
@@ -92,6 +93,9 @@ class HriServer {
   // `wrapper` runs before the binary, e.g. {"/usr/bin/prlimit", "--fsize=N", "--"}.
   explicit HriServer(std::vector<std::string> args, std::vector<std::string> wrapper = {}) {
     std::vector<std::string> full = {"serve", "--port", "0"};
+    // Perception off unless the test names a source: the default (auto) would play the demo.
+    if (std::find(args.begin(), args.end(), "--source") == args.end())
+      full.insert(full.end(), {"--source", "none"});
     full.insert(full.end(), args.begin(), args.end());
     if (pipe(fds_) != 0) throw std::runtime_error("pipe failed");
     pid_ = detail::spawn(full, fds_[1], wrapper);

@@ -288,7 +288,8 @@ TEST_CASE("ConfigFileSetsOptionsAndAnotherServerOnTheSameLogIsRefused", "[integr
   CHECK(nlohmann::json::parse(r.body)["events"].size() >= 1);
   auto p = http_request("127.0.0.1", server.port(), "GET", "/api/v1/projections/event_counts");
   REQUIRE(p.status == 200);
-  auto second = run_hri({"serve", "--port", "0", "--config", dir.file("cfg.json")});
+  auto second =
+      run_hri({"serve", "--port", "0", "--source", "none", "--config", dir.file("cfg.json")});
   CHECK(second.exit_code == 1);
   CHECK_THAT(second.out, Catch::Contains("another process"));
   CHECK(server.stop_with(SIGTERM) == 0);

@@ -1,0 +1,238 @@
+#include "perception/pipeline.h"
+
+#include <chrono>
+
+#include "storage/events/sensing_events.h"
+
+namespace hri {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+}  // namespace
+
+Result<std::unique_ptr<Perception>> Perception::create(std::unique_ptr<FrameSource> source,
+                                                       EventSink& sink,
+                                                       const PerceptionOptions& options) {
+  if (!source) return Status::InvalidArgument("perception needs a frame source");
+  auto faces = FaceTracker::create(options.face);
+  if (!faces.ok()) return faces.status().with_context("face tracker");
+  return std::unique_ptr<Perception>(
+      new Perception(std::move(source), std::move(*faces), sink, options));
+}
+
+Perception::Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
+                       EventSink& sink, const PerceptionOptions& options)
+    : source_(std::move(source)),
+      faces_(std::move(faces)),
+      presence_(options.presence),
+      sink_(sink),
+      options_(options),
+      source_name_(source_->name()),
+      mode_(source_->mode()) {
+  stats_.state = "created";
+}
+
+Perception::~Perception() { stop(); }
+
+void Perception::start() {
+  if (thread_.joinable() || stopped_) return;
+  {
+    std::lock_guard lock(mu_);
+    stats_.state = "running";
+  }
+  emit({status_event("started", "source " + source_name_ + " started", now_micros())});
+  thread_ = std::jthread([this](std::stop_token st) { run(st); });
+}
+
+void Perception::stop() {
+  if (stopped_) return;
+  stopped_ = true;
+  if (thread_.joinable()) {
+    thread_.request_stop();
+    thread_.join();
+  }
+  if (!finished_.load()) {
+    const Micros at = now_micros();
+    std::vector<Event> batch = presence_.leave_all(at, "source_ended");
+    batch.push_back(status_event("stopped", "perception stopped", at));
+    emit(std::move(batch));
+  }
+  std::lock_guard lock(mu_);
+  stats_.state = finished_.load() ? "ended" : "stopped";
+}
+
+void Perception::observe(const Event& e) {
+  std::lock_guard lock(mu_);
+  if (inbox_.size() < 1000) inbox_.push_back(e);
+}
+
+PerceptionStats Perception::stats() const {
+  std::lock_guard lock(mu_);
+  return stats_;
+}
+
+Event Perception::status_event(const std::string& state, const std::string& message, Micros at) {
+  SensorStatus s;
+  s.source = source_name_;
+  s.state = state;
+  s.message = message;
+  {
+    std::lock_guard lock(mu_);
+    s.frames = stats_.frames;
+    s.bad_frames = stats_.bad_frames;
+    s.fps = stats_.fps;
+  }
+  s.dropped = source_->dropped_frames();
+  s.width = width_;
+  s.height = height_;
+  Event e;
+  e.type = kSensorStatus;
+  e.occurred_at = at;
+  e.payload = s;
+  return e;
+}
+
+void Perception::emit(std::vector<Event> batch) {
+  if (batch.empty()) return;
+  for (Event& e : batch) {
+    e.source = options_.label;
+    e.session = options_.session;
+    e.mode = mode_;
+  }
+  const auto n = static_cast<std::int64_t>(batch.size());
+  const Status s = sink_.emit(std::move(batch));
+  std::lock_guard lock(mu_);
+  if (s.ok())
+    stats_.events += n;
+  else
+    ++stats_.sink_errors;
+}
+
+void Perception::run(std::stop_token stop) {
+  using std::chrono::milliseconds;
+  auto last_frame = Clock::now();
+  auto last_reopen = Clock::now();
+  auto last_error_event = Clock::now() - std::chrono::hours(1);
+  auto window_start = Clock::now();
+  std::int64_t window_frames = 0;
+  double window_face_ms = 0;
+  bool stalled = false, lost = false;
+  Micros last_frame_time = 0;
+
+  auto set_state = [&](const char* state) {
+    std::lock_guard lock(mu_);
+    stats_.state = state;
+  };
+
+  while (!stop.stop_requested()) {
+    std::deque<Event> inbox;
+    {
+      std::lock_guard lock(mu_);
+      inbox.swap(inbox_);
+    }
+    for (const Event& e : inbox) source_->observe(e);
+
+    if (lost) {
+      if (seconds_since(last_reopen) < options_.reopen_every_s) {
+        std::this_thread::sleep_for(milliseconds(50));
+        continue;
+      }
+      last_reopen = Clock::now();
+      if (!source_->reopen().ok()) continue;
+      lost = false;
+      last_frame = Clock::now();
+      set_state("running");
+      emit({status_event("recovered", "the device is back", now_micros())});
+    }
+
+    auto r = source_->next(milliseconds(100));
+    if (r.ok()) {
+      const Frame& frame = **r;
+      width_ = frame.width();
+      height_ = frame.height();
+      last_frame = Clock::now();
+      if (stalled) {
+        stalled = false;
+        set_state("running");
+        emit({status_event("recovered", "frames are arriving again", now_micros())});
+      }
+      const auto t0 = Clock::now();
+      std::vector<FaceObservation> faces = faces_->process(frame);
+      const double face_ms = seconds_since(t0) * 1e3;
+      std::vector<Event> events = presence_.update(frame, faces);
+      last_frame_time = frame.time_us;
+      emit(std::move(events));
+
+      for (AudioClip& clip : source_->take_audio()) {
+        const bool taken = static_cast<bool>(options_.on_audio);
+        if (taken) options_.on_audio(std::move(clip));
+        std::lock_guard lock(mu_);
+        ++(taken ? stats_.audio_clips : stats_.audio_dropped);
+      }
+
+      ++window_frames;
+      window_face_ms += face_ms;
+      std::lock_guard lock(mu_);
+      ++stats_.frames;
+      const double window = seconds_since(window_start);
+      if (window >= 2.0) {
+        stats_.fps = window_frames / window;
+        stats_.face_ms = window_face_ms / window_frames;
+        window_start = Clock::now();
+        window_frames = 0;
+        window_face_ms = 0;
+      }
+      continue;
+    }
+
+    const Status& s = r.status();
+    switch (s.code()) {
+      case Status::Code::kTimeout:
+        if (!stalled && seconds_since(last_frame) >= options_.stall_after_s) {
+          stalled = true;
+          set_state("stalled");
+          emit({status_event(
+              "stalled",
+              "no frame for " + std::to_string(options_.stall_after_s) + " s: " + s.message(),
+              now_micros())});
+        }
+        break;
+      case Status::Code::kNotFound: {
+        const Micros at = last_frame_time ? last_frame_time : now_micros();
+        std::vector<Event> batch = presence_.leave_all(at, "source_ended");
+        batch.push_back(status_event("ended", s.message(), now_micros()));
+        emit(std::move(batch));
+        set_state("ended");
+        finished_.store(true);
+        return;
+      }
+      case Status::Code::kUnavailable: {
+        lost = true;
+        last_reopen = Clock::now();
+        set_state("lost");
+        std::vector<Event> batch = presence_.leave_all(now_micros(), "source_lost");
+        batch.push_back(status_event("lost", s.message(), now_micros()));
+        emit(std::move(batch));
+        break;
+      }
+      default: {
+        {
+          std::lock_guard lock(mu_);
+          ++stats_.bad_frames;
+        }
+        if (seconds_since(last_error_event) >= 1.0) {
+          last_error_event = Clock::now();
+          emit({status_event("error", s.to_string(), now_micros())});
+        }
+        break;
+      }
+    }
+  }
+}
+
+}  // namespace hri

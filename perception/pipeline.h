@@ -1,0 +1,100 @@
+// The perception pipeline: one thread that pulls frames from a source, runs the recognisers on
+// them and hands their events to a sink (issue "RGB-D sensing"). server/ creates it, connects
+// the sink to the log, forwards the log events the source reacts to (robot.say) through
+// observe(), and stops it.
+//
+// The source's health is reported as sensor.status events: started, stalled (no frame for
+// stall_after_s), lost (device gone; reopened every reopen_every_s until it is back), recovered,
+// ended (a finite source played through), error (a bad frame; at most one such event a second,
+// the counters say how many), stopped. A lost sensor never stops the server: the thread keeps
+// trying and the rest of hri runs on.
+#pragma once
+
+#include <atomic>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "perception/event_sink.h"
+#include "perception/presence.h"
+#include "perception/source.h"
+#include "perception/vision/face_tracker.h"
+
+namespace hri {
+
+struct PerceptionOptions {
+  std::string session = "perception";  // session id stamped on the events
+  std::string label = "perception";    // the events' source field
+  double stall_after_s = 2.0;          // no frame this long → sensor.status stalled
+  double reopen_every_s = 1.0;         // retry period for a lost device
+  FaceTrackerOptions face;
+  PresenceOptions presence;
+  // Audio the source captured or synthesised (the simulator's speech); called on the perception
+  // thread. Unset: clips are counted and dropped (stats().audio_dropped says how many).
+  std::function<void(AudioClip)> on_audio;
+};
+
+struct PerceptionStats {
+  std::string state;               // running | stalled | lost | ended | stopped
+  std::int64_t frames = 0;         // frames processed
+  std::int64_t bad_frames = 0;     // frames the source reported as corrupt
+  std::int64_t events = 0;         // events handed to the sink
+  std::int64_t sink_errors = 0;    // batches the sink refused (a full log queue)
+  std::int64_t audio_clips = 0;    // clips handed to on_audio
+  std::int64_t audio_dropped = 0;  // clips with no on_audio to take them
+  double fps = 0;                  // frames per second over the last ~2 s
+  double face_ms = 0;              // mean face stage cost per frame over the last ~2 s
+};
+
+// Thread-safe: start/stop from the owning thread; observe() and stats() from any thread.
+class Perception {
+ public:
+  // Takes an opened source. Fails when the recognisers cannot be set up (a missing cascade).
+  // `sink` must outlive the Perception.
+  static Result<std::unique_ptr<Perception>> create(std::unique_ptr<FrameSource> source,
+                                                    EventSink& sink,
+                                                    const PerceptionOptions& options = {});
+  ~Perception();
+
+  // Starts the thread; emits sensor.status started.
+  void start();
+  // Stops and joins the thread; emits person.left for whoever is present and sensor.status
+  // stopped (unless the source had already ended). Idempotent.
+  void stop();
+
+  // Queues a log event for the source (the simulator answers robot.say).
+  void observe(const Event& e);
+  // True once a finite source has played through (the thread has ended by itself).
+  bool finished() const { return finished_.load(); }
+  PerceptionStats stats() const;
+  const std::string& source_name() const { return source_name_; }
+
+ private:
+  Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
+             EventSink& sink, const PerceptionOptions& options);
+  void run(std::stop_token stop);
+  void emit(std::vector<Event> batch);
+  Event status_event(const std::string& state, const std::string& message, Micros at);
+
+  std::unique_ptr<FrameSource> source_;  // perception thread only, after start()
+  std::unique_ptr<FaceTracker> faces_;   // perception thread only
+  PresenceTracker presence_;             // perception thread only
+  EventSink& sink_;
+  PerceptionOptions options_;
+  std::string source_name_;
+  Mode mode_;
+  std::atomic<bool> finished_{false};
+  bool stopped_ = false;  // owner thread only
+
+  mutable std::mutex mu_;
+  std::deque<Event> inbox_;     // GUARDED_BY(mu_)
+  PerceptionStats stats_;       // GUARDED_BY(mu_)
+  int width_ = 0, height_ = 0;  // perception thread only
+
+  std::jthread thread_;
+};
+
+}  // namespace hri

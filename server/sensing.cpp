@@ -1,0 +1,87 @@
+#include "server/sensing.h"
+
+#include <cstdio>
+
+#include "perception/pipeline.h"
+#include "storage/event_log.h"
+
+namespace hri {
+
+Result<SourcePlan> plan_source(const std::string& source, const SourceOptions& options) {
+  SourcePlan plan;
+  if (source == "none") {
+    plan.message = "perception off (source none)";
+    return plan;
+  }
+  if (source == "auto") {
+    auto kinect = open_source("kinect", options);
+    if (kinect.ok()) {
+      plan.spec = "kinect";
+      plan.source = std::move(*kinect);
+      plan.message = "source kinect";
+      return plan;
+    }
+    SourceOptions demo = options;
+    demo.loop = true;
+    demo.realtime = true;
+    auto sim = open_source("sim:demo", demo);
+    if (!sim.ok()) return sim.status().with_context("the bundled demo scenario");
+    plan.spec = "sim:demo";
+    plan.demo = true;
+    plan.source = std::move(*sim);
+    plan.message = "no Kinect (" + kinect.status().message() +
+                   "): playing the bundled demo scenario (sim:demo, simulated mode)";
+    return plan;
+  }
+  auto opened = open_source_retrying(source, options);
+  if (!opened.ok()) return opened.status();
+  plan.spec = source;
+  plan.source = std::move(*opened);
+  plan.message = "source " + source;
+  return plan;
+}
+
+Status LogSink::emit(std::vector<Event> batch) {
+  return log_.append_async(std::move(batch), [this](Result<AppendResult> r) {
+    if (!r.ok()) {
+      if (failed_.fetch_add(1) < 10)
+        std::fprintf(stderr, "hri: perception events not stored: %s\n",
+                     r.status().to_string().c_str());
+    }
+  });
+}
+
+Sensing::Sensing(EventLog& log) : log_(log), sink_(log) {}
+
+Sensing::~Sensing() { stop(); }
+
+Status Sensing::start(std::unique_ptr<FrameSource> source, const PerceptionOptions& options) {
+  auto p = Perception::create(std::move(source), sink_, options);
+  if (!p.ok()) return p.status();
+  perception_ = std::move(*p);
+  perception_->start();
+  forwarder_ = std::jthread([this](std::stop_token st) { forward(st); });
+  return Status::Ok();
+}
+
+void Sensing::stop() {
+  if (forwarder_.joinable()) {
+    forwarder_.request_stop();
+    forwarder_.join();
+  }
+  if (perception_) perception_->stop();
+}
+
+void Sensing::forward(std::stop_token st) {
+  EventLog::SubscribeOptions so;
+  so.after = log_.last_seq();
+  so.types = {"robot.say"};
+  auto sub = log_.subscribe(so);
+  while (!st.stop_requested()) {
+    auto r = sub->next(64, std::chrono::milliseconds(100));
+    if (!r.ok()) return;  // the log closed
+    for (const EventPtr& e : *r) perception_->observe(*e);
+  }
+}
+
+}  // namespace hri

@@ -19,7 +19,10 @@ Status take(const nlohmann::json& j, const char* key, T* out) {
   if (it == j.end()) return Status::Ok();
   const Status wrong = Status::InvalidArgument(
       std::string("config option '") + key + "' has the wrong type", std::string("/") + key);
-  if constexpr (std::is_integral_v<T>) {
+  if constexpr (std::is_same_v<T, bool>) {
+    if (!it->is_boolean()) return wrong;
+    *out = it->get<bool>();
+  } else if constexpr (std::is_integral_v<T>) {
     auto v = json_int(*it);
     if (!v || *v < std::numeric_limits<T>::min() || *v > std::numeric_limits<T>::max())
       return wrong;
@@ -58,6 +61,7 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "demo_db", &c.demo_db)).ok()) return s;
   if (!(s = take(j, "stall_after_ms", &c.stall_after_ms)).ok()) return s;
   if (!(s = take(j, "sim_seed", &c.sim_seed)).ok()) return s;
+  if (!(s = take(j, "source_realtime", &c.source_realtime)).ok()) return s;
   if (c.port < 0 || c.port > 65535)
     return Status::InvalidArgument("port must be 0..65535", "/port");
   if (c.http_threads < 1)
@@ -116,7 +120,8 @@ nlohmann::json Config::to_json() const {
           {"source", source},
           {"demo_db", demo_db},
           {"stall_after_ms", stall_after_ms},
-          {"sim_seed", sim_seed}};
+          {"sim_seed", sim_seed},
+          {"source_realtime", source_realtime}};
 }
 
 std::string Config::hash() const {

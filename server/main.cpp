@@ -148,6 +148,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   // The source decides the log: the auto fallback's demo never writes into a robot's own log.
   SourceOptions so;
   so.seed = static_cast<std::uint64_t>(cfg.sim_seed);
+  so.realtime = cfg.source_realtime;
   auto plan = plan_source(cfg.source, so);
   if (!plan.ok()) return fail(plan.status(), "serve");
   if (plan->demo) cfg.db = cfg.demo_db;

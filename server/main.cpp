@@ -15,6 +15,8 @@
 
 #include "api/api_server.h"
 #include "fusion/event_counts.h"
+#include "perception/sources/freenect_capture.h"
+#include "perception/sources/record_command.h"
 #include "server/config.h"
 #include "server/eval.h"
 #include "storage/chain.h"
@@ -46,6 +48,8 @@ constexpr char kUsage[] =
     "  export  --db PATH [--from SEQ] [--to SEQ] --out FILE\n"
     "          write a self-contained log of a seq range that 'hri verify' accepts\n"
     "  eval    TASK [--train DIR] [--data DIR] [--json]   measure a recogniser (hri eval list)\n"
+    "  record  --source SPEC --out DIR [--frames N | --seconds S] [--fast]\n"
+    "          copy frames from a source (kinect, fakenect:DIR, ...) into a recorded folder\n"
     "  version print the version\n";
 
 std::string build_description() {
@@ -299,6 +303,8 @@ int main(int argc, char** argv) {
   if (cmd == "verify") return hri::cmd_verify(args);
   if (cmd == "export") return hri::cmd_export(args);
   if (cmd == "eval") return hri::run_eval_command(args);
+  if (cmd == "record") return hri::record_command(args);
+  if (cmd == "_freenect-capture") return hri::freenect_capture_main(args);  // the sources' child
   if (cmd == "version" || cmd == "--version") {
     std::printf("hri %s (%s)\n", HRI_VERSION, hri::build_description().c_str());
     return 0;

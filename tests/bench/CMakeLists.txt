@@ -23,3 +23,12 @@ hri_add_api_bench(bench_http)
 hri_add_api_bench(bench_stream)
 hri_add_api_bench(bench_rss)
 add_dependencies(bench_rss hri)
+
+# Imaging and the fakenect path (perception/imaging.h, perception/sources): per-frame costs and a
+# 30 fps replay through the real fakenect library.
+if(HRI_WITH_FREENECT)
+  hri_add_bench(bench_imaging)
+  target_link_libraries(bench_imaging PRIVATE hri_perception)
+  target_compile_definitions(bench_imaging PRIVATE HRI_BINARY="${PROJECT_BINARY_DIR}/server/hri")
+  add_dependencies(bench_imaging hri)
+endif()

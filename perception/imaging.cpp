@@ -160,28 +160,101 @@ std::uint16_t small_median(std::uint16_t* a, int n) {
   return a[(n - 1) / 2];
 }
 
+// The median of the non-zero readings in the (clipped) window of pixel (u, v); 0 if in[i] is 0.
+std::uint16_t median_at(const std::uint16_t* in, int width, int height, int r, int u, int v) {
+  if (in[static_cast<std::size_t>(v) * width + u] == 0) return 0;
+  std::uint16_t window[25];
+  const int v0 = std::max(0, v - r), v1 = std::min(height - 1, v + r);
+  const int u0 = std::max(0, u - r), u1 = std::min(width - 1, u + r);
+  int n = 0;
+  for (int y = v0; y <= v1; ++y) {
+    const std::uint16_t* rowp = in + static_cast<std::size_t>(y) * width;
+    for (int x = u0; x <= u1; ++x)
+      if (rowp[x] != 0) window[n++] = rowp[x];
+  }
+  return small_median(window, n);
+}
+
+// Lane-wise x, y ← min(x, y), max(x, y). Separate arrays (restrict) so it vectorises.
+void minmax_lanes(std::uint16_t* __restrict x, std::uint16_t* __restrict y, int n) {
+  for (int i = 0; i < n; ++i) {
+    const std::uint16_t a = x[i], b = y[i];
+    x[i] = a < b ? a : b;
+    y[i] = a < b ? b : a;
+  }
+}
+
+// Loads one window position into `dst`, padding zeros as median_row explains.
+void load_lanes(const std::uint16_t* __restrict src, std::uint16_t* __restrict dst,
+                std::uint8_t* __restrict zeros, int n) {
+  for (int i = 0; i < n; ++i) {
+    const std::uint16_t x = src[i];
+    const std::uint8_t z = x == 0;
+    const std::uint16_t pad = (zeros[i] & 1) ? 0xffff : 0;
+    dst[i] = z ? pad : x;
+    zeros[i] = static_cast<std::uint8_t>(zeros[i] + z);
+  }
+}
+
+// The interior pixels of one row at once: the windows' values sit in K = k·k arrays (structure
+// of arrays, one lane a pixel) and forgetful selection finds the median with element-wise
+// min/max only, which the compiler vectorises. Forgetful selection (Paeth): of K values the
+// median is among any K/2 + 2 of them minus their extremes; drop the min and max of the working
+// set, bring in the next value, repeat. Zeros are ignored by padding: of a window's zeros the
+// 1st, 3rd, 5th … become 0 and the 2nd, 4th … 65535, which leaves the lower median of the
+// non-zero values exactly in the middle (z zeros: ⌈z/2⌉ below them, ⌊z/2⌋ above).
+template <int k>
+void median_row(const std::uint16_t* in, std::uint16_t* out, int width, int v) {
+  constexpr int K = k * k, r = k / 2;
+  const int n = width - 2 * r;  // lanes: u = r .. width − r − 1
+  static thread_local std::vector<std::uint16_t> buf;
+  static thread_local std::vector<std::uint8_t> zeros;
+  buf.resize(static_cast<std::size_t>(K) * n);
+  zeros.assign(n, 0);
+  std::uint16_t* a[K];
+  for (int j = 0; j < K; ++j) {
+    a[j] = buf.data() + static_cast<std::size_t>(j) * n;
+    const int dy = j / k - r, dx = j % k - r;
+    load_lanes(in + static_cast<std::size_t>(v + dy) * width + r + dx, a[j], zeros.data(), n);
+  }
+  // Working set a[lo..hi], K/2 + 2 values at first; each round moves its min to a[lo] and its max
+  // to a[hi], drops both and brings in the next value (one fewer each round). Once all K are in,
+  // a last round over the three left drops their extremes too.
+  int lo = 0, hi = K / 2 + 1, next = hi + 1;
+  for (;;) {
+    for (int j = lo + 1; j <= hi; ++j) minmax_lanes(a[lo], a[j], n);
+    for (int j = lo + 1; j < hi; ++j) minmax_lanes(a[j], a[hi], n);
+    ++lo;
+    if (next == K) {
+      --hi;
+      break;
+    }
+    std::swap(a[hi], a[next++]);  // the dropped max's slot takes the next value
+  }
+  // The last round left one value: the median.
+  const std::uint16_t* med = a[lo];
+  const std::uint16_t* centre = in + static_cast<std::size_t>(v) * width + r;
+  std::uint16_t* o = out + static_cast<std::size_t>(v) * width + r;
+  for (int i = 0; i < n; ++i) o[i] = centre[i] != 0 ? med[i] : 0;
+}
+
 }  // namespace
 
 void median_filter_depth(const std::uint16_t* in, std::uint16_t* out, int width, int height,
                          int ksize) {
   const int r = ksize / 2;
-  std::uint16_t window[25];
   for (int v = 0; v < height; ++v) {
-    const int v0 = std::max(0, v - r), v1 = std::min(height - 1, v + r);
+    const bool interior_row = v >= r && v < height - r && width > 2 * r;
+    if (interior_row) {
+      if (ksize == 3)
+        median_row<3>(in, out, width, v);
+      else
+        median_row<5>(in, out, width, v);
+    }
     for (int u = 0; u < width; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * width + u;
-      if (in[i] == 0) {
-        out[i] = 0;
-        continue;
-      }
-      const int u0 = std::max(0, u - r), u1 = std::min(width - 1, u + r);
-      int n = 0;
-      for (int y = v0; y <= v1; ++y) {
-        const std::uint16_t* rowp = in + static_cast<std::size_t>(y) * width;
-        for (int x = u0; x <= u1; ++x)
-          if (rowp[x] != 0) window[n++] = rowp[x];
-      }
-      out[i] = small_median(window, n);
+      if (interior_row && u == r) u = width - r;  // the row pass did the middle
+      if (u >= width) break;
+      out[static_cast<std::size_t>(v) * width + u] = median_at(in, width, height, r, u, v);
     }
   }
 }
@@ -192,46 +265,49 @@ std::size_t jump_edge_filter(const std::uint16_t* in, std::uint16_t* out, const 
   // θ_n > thr  ⇔  cos θ_n < cos thr  ⇔  |p|·sin φ_n < c·|p − p_n|, c = cos thr. With
   // |p|·sin φ_n = |p × p_n| / |p_n| and everything squared (both sides ≥ 0):
   //   |p × p_n|² < c² · |p − p_n|² · |p_n|².
-  // Points are z·(x̂, ŷ, 1) with x̂ = (u − cx)/fx; the common unit (mm) cancels.
+  // Points are z·(x̂, ŷ, 1) with x̂ = (u − cx)/fx; the common unit (mm) cancels. Each row is
+  // done one neighbour direction at a time over all pixels, branch-free, so it vectorises.
   const double c = std::cos(threshold_deg * M_PI / 180.0);
   const float c2 = static_cast<float>(c * c);
-  std::vector<float> xs(w), ys(h);
+  std::vector<float> xs(w), ys(h), z(w), zn(w);
+  std::vector<std::uint8_t> edge(w);
   for (int u = 0; u < w; ++u) xs[u] = static_cast<float>((u - camera.cx) / camera.fx);
   for (int v = 0; v < h; ++v) ys[v] = static_cast<float>((v - camera.cy) / camera.fy);
   std::size_t removed = 0;
   for (int v = 0; v < h; ++v) {
-    for (int u = 0; u < w; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * w + u;
-      out[i] = in[i];
-      if (in[i] == 0) continue;
-      const float z = in[i];
-      const float px = z * xs[u], py = z * ys[v], pz = z;
-      bool edge = false;
-      for (int dv = -1; dv <= 1 && !edge; ++dv) {
-        const int y = v + dv;
-        if (y < 0 || y >= h) continue;
-        for (int du = -1; du <= 1; ++du) {
-          const int x = u + du;
-          if ((du == 0 && dv == 0) || x < 0 || x >= w) continue;
-          const std::uint16_t zn_raw = in[static_cast<std::size_t>(y) * w + x];
-          if (zn_raw == 0) continue;
-          const float zn = zn_raw;
-          const float qx = zn * xs[x], qy = zn * ys[y], qz = zn;
+    const std::uint16_t* row = in + static_cast<std::size_t>(v) * w;
+    for (int u = 0; u < w; ++u) z[u] = row[u];
+    std::fill(edge.begin(), edge.end(), 0);
+    const float py_hat = ys[v];
+    for (int dv = -1; dv <= 1; ++dv) {
+      const int y = v + dv;
+      if (y < 0 || y >= h) continue;
+      const std::uint16_t* nrow = in + static_cast<std::size_t>(y) * w;
+      const float qy_hat = ys[y];
+      for (int du = -1; du <= 1; ++du) {
+        if (du == 0 && dv == 0) continue;
+        // Lanes u in [u0, u1) have their neighbour u + du inside the row.
+        const int u0 = du < 0 ? 1 : 0, u1 = du > 0 ? w - 1 : w;
+        for (int u = u0; u < u1; ++u) zn[u] = nrow[u + du];
+        for (int u = u0; u < u1; ++u) {
+          const float zp = z[u], zq = zn[u];
+          const float px = zp * xs[u], py = zp * py_hat, pz = zp;
+          const float qx = zq * xs[u + du], qy = zq * qy_hat, qz = zq;
           const float cxp = py * qz - pz * qy, cyp = pz * qx - px * qz, czp = px * qy - py * qx;
           const float cross2 = cxp * cxp + cyp * cyp + czp * czp;
           const float dx = px - qx, dy = py - qy, dz = pz - qz;
           const float diff2 = dx * dx + dy * dy + dz * dz;
           const float q2 = qx * qx + qy * qy + qz * qz;
-          if (cross2 < c2 * diff2 * q2) {
-            edge = true;
-            break;
-          }
+          // A missing neighbour has q2 = 0, so the test is false for it.
+          edge[u] |= static_cast<std::uint8_t>(cross2 < c2 * diff2 * q2);
         }
       }
-      if (edge) {
-        out[i] = 0;
-        ++removed;
-      }
+    }
+    std::uint16_t* orow = out + static_cast<std::size_t>(v) * w;
+    for (int u = 0; u < w; ++u) {
+      const bool cut = edge[u] && row[u] != 0;
+      orow[u] = cut ? 0 : row[u];
+      removed += cut;
     }
   }
   return removed;

@@ -4,12 +4,16 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
+#include <condition_variable>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "perception/sources/capture_protocol.h"
@@ -24,8 +28,8 @@ namespace {
 
 using capture::MsgType;
 
-int g_out = -1;         // the protocol fd (the original stdout)
-bool g_broken = false;  // a write failed: the parent is gone
+int g_out = -1;                     // the protocol fd (the original stdout)
+std::atomic<bool> g_broken{false};  // a write failed: the parent is gone
 
 bool write_all(const void* data, std::size_t n) {
   const char* p = static_cast<const char*>(data);
@@ -71,30 +75,81 @@ constexpr int kWidth = 640, kHeight = 480;
 // A live stream that has delivered nothing for this long is checked for a vanished device.
 constexpr double kLiveStallCheckS = 2.0;
 
+// Callback side (the libfreenect thread, which is main): the next frame message, which the
+// callbacks fill in place (header, then the latest depth and video images).
 struct Pending {
-  std::vector<std::uint8_t> depth, video;  // the latest image of each stream
+  std::vector<std::uint8_t> msg;
+  std::size_t depth_bytes = 0, video_bytes = 0;
   bool depth_fresh = false, video_fresh = false;
   capture::CaptureFrameHeader header{};
-  std::int64_t pairs_sent = 0;
   std::int64_t last_pair_us = 0;
+
+  std::size_t size() const {
+    return sizeof(capture::MsgHeader) + sizeof header + depth_bytes + video_bytes;
+  }
+  std::uint8_t* depth() { return msg.data() + sizeof(capture::MsgHeader) + sizeof header; }
+  std::uint8_t* video() { return depth() + depth_bytes; }
 };
 Pending g_pending;
+
+// One frame message between the callbacks and the writer thread, so that a callback only
+// copies its image: a callback that blocks on the pipe would stall libusb (dropped USB packets)
+// and, in fakenect, slow the replay, since fakenect does not count the callback's time in its
+// pacing. A replay waits for the writer (no frame is lost); a live stream replaces an unsent
+// frame.
+struct Mailbox {
+  std::mutex mu;
+  std::condition_variable cv;
+  std::vector<std::uint8_t> slot;  // GUARDED_BY(mu): one whole frame message
+  bool full = false;               // GUARDED_BY(mu)
+  bool closing = false;            // GUARDED_BY(mu)
+  bool replay = false;
+};
+Mailbox g_box;
 
 void maybe_send_pair() {
   Pending& p = g_pending;
   if (!p.depth_fresh || !p.video_fresh) return;
   p.depth_fresh = p.video_fresh = false;
-  const std::size_t payload = sizeof(p.header) + p.depth.size() + p.video.size();
-  if (send_header(MsgType::kFrame, payload) && write_all(&p.header, sizeof p.header) &&
-      write_all(p.depth.data(), p.depth.size()) && write_all(p.video.data(), p.video.size())) {
-    ++p.pairs_sent;
-    p.last_pair_us = realtime_us();
+  p.last_pair_us = realtime_us();
+  capture::MsgHeader h;
+  std::memcpy(h.magic, capture::kMagic, 4);
+  h.type = static_cast<std::uint32_t>(MsgType::kFrame);
+  h.payload_bytes = static_cast<std::uint32_t>(p.size() - sizeof h);
+  std::memcpy(p.msg.data(), &h, sizeof h);
+  std::memcpy(p.msg.data() + sizeof h, &p.header, sizeof p.header);
+  std::unique_lock lock(g_box.mu);
+  if (g_box.replay) g_box.cv.wait(lock, [] { return !g_box.full || g_broken; });
+  if (g_broken) return;
+  g_box.slot.swap(p.msg);  // a live stream's unsent frame comes back here and is overwritten
+  g_box.full = true;
+  lock.unlock();
+  g_box.cv.notify_all();
+  p.msg.resize(p.size());
+}
+
+void writer_main() {
+  std::vector<std::uint8_t> mine;
+  for (;;) {
+    {
+      std::unique_lock lock(g_box.mu);
+      g_box.cv.wait(lock, [] { return g_box.full || g_box.closing; });
+      if (!g_box.full) return;  // closing, and everything sent
+      mine.swap(g_box.slot);
+      g_box.full = false;
+    }
+    g_box.cv.notify_all();
+    if (!write_all(mine.data(), mine.size())) {
+      std::lock_guard lock(g_box.mu);  // so a waiting callback cannot miss g_broken
+      g_box.cv.notify_all();
+      return;
+    }
   }
 }
 
 void on_depth(freenect_device*, void* data, uint32_t stamp) {
   Pending& p = g_pending;
-  std::memcpy(p.depth.data(), data, p.depth.size());
+  std::memcpy(p.depth(), data, p.depth_bytes);
   p.header.depth_time_us = realtime_us();
   p.header.depth_stamp = stamp;
   p.depth_fresh = true;
@@ -103,7 +158,7 @@ void on_depth(freenect_device*, void* data, uint32_t stamp) {
 
 void on_video(freenect_device*, void* data, uint32_t stamp) {
   Pending& p = g_pending;
-  std::memcpy(p.video.data(), data, p.video.size());
+  std::memcpy(p.video(), data, p.video_bytes);
   p.header.video_time_us = realtime_us();
   p.header.video_stamp = stamp;
   p.video_fresh = true;
@@ -143,8 +198,9 @@ int run_capture(bool replay, bool registered, pid_t parent) {
                       "the Kinect refused 640x480 depth (11-bit or registered) + RGB video");
   }
   Pending& p = g_pending;
-  p.depth.assign(static_cast<std::size_t>(dmode.bytes), 0);
-  p.video.assign(static_cast<std::size_t>(vmode.bytes), 0);
+  p.depth_bytes = static_cast<std::size_t>(dmode.bytes);
+  p.video_bytes = static_cast<std::size_t>(vmode.bytes);
+  p.msg.assign(p.size(), 0);
   p.header.width = kWidth;
   p.header.height = kHeight;
   p.header.depth_format = static_cast<std::uint32_t>(
@@ -158,6 +214,17 @@ int run_capture(bool replay, bool registered, pid_t parent) {
   }
   const capture::CaptureHello hello{static_cast<std::uint32_t>(devices), replay ? 1u : 0u};
   if (!send_header(MsgType::kHello, sizeof hello) || !write_all(&hello, sizeof hello)) return 0;
+  g_box.replay = replay;
+  std::thread writer(writer_main);
+  // Sends what is queued, then stops the writer: the end or error message must come last.
+  auto finish_frames = [&] {
+    {
+      std::lock_guard lock(g_box.mu);
+      g_box.closing = true;
+    }
+    g_box.cv.notify_all();
+    writer.join();
+  };
 
   int rc = 0;
   p.last_pair_us = realtime_us();
@@ -167,6 +234,7 @@ int run_capture(bool replay, bool registered, pid_t parent) {
     const int r = replay ? freenect_process_events(ctx) : freenect_process_events_timeout(ctx, &tv);
     if (r < 0) {
       // fakenect returns -1 once INDEX.txt has no more lines; the real library on a USB error.
+      finish_frames();
       if (replay) {
         send_header(MsgType::kEnd, 0);
       } else {
@@ -178,12 +246,14 @@ int run_capture(bool replay, bool registered, pid_t parent) {
     }
     if (!replay && (realtime_us() - p.last_pair_us) * 1e-6 > kLiveStallCheckS) {
       if (freenect_num_devices(ctx) <= 0) {
+        finish_frames();
         rc = send_error(Status::Code::kUnavailable, "the Kinect disappeared from USB");
         break;
       }
       p.last_pair_us = realtime_us();
     }
   }
+  if (writer.joinable()) finish_frames();
   freenect_stop_depth(dev);
   freenect_stop_video(dev);
   freenect_close_device(dev);

@@ -115,45 +115,54 @@ int run(int reps, int frames) {
     clean_depth(d, colour);
   });
 
-  // End to end through the real fakenect library.
-  test::TempDir dir;
-  std::vector<test::DumpFrame> dump;
-  for (int i = 0; i < frames; ++i)
-    dump.push_back({1000.0 + i / 30.0, scene_disparity(10 + i), test::pattern_rgb(i)});
-  test::write_dump(dir.file("dump"), dump);
-  SourceOptions o;
-  o.helper_binary = HRI_BINARY;
-  const double parent0 = cpu_s(RUSAGE_SELF);
-  const auto t0 = std::chrono::steady_clock::now();
-  int got = 0;
-  std::int64_t first_us = 0, last_us = 0;
-  {
-    auto src = open_fakenect_source(dir.file("dump"), o);
-    if (!src.ok()) {
-      std::fprintf(stderr, "bench_imaging: %s\n", src.status().to_string().c_str());
-      return 1;
-    }
-    for (;;) {
-      auto f = (*src)->next(std::chrono::seconds(5));
-      if (!f.ok()) break;
-      if (got == 0) first_us = (*f)->time_us;
-      last_us = (*f)->time_us;
-      ++got;
-    }
-  }  // the child is reaped here, so RUSAGE_CHILDREN includes it
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const double parent = cpu_s(RUSAGE_SELF) - parent0;
-  const double child = cpu_s(RUSAGE_CHILDREN);
-  const double fps = got > 1 ? (got - 1) / ((last_us - first_us) * 1e-6) : 0;
-  std::printf(
-      "fakenect replay: %d/%d frames in %.2f s, %.1f fps by capture time; CPU per frame: "
-      "parent %.2f ms (reader thread: protocol, conversion, registration), child %.2f ms\n",
-      got, frames, wall, fps, 1000 * parent / std::max(got, 1), 1000 * child / std::max(got, 1));
-  std::printf(
-      "bench_imaging: fakenect_frames=%d/%d fps=%.1f parent_cpu_ms_per_frame=%.2f "
-      "child_cpu_ms_per_frame=%.2f\n",
-      got, frames, fps, 1000 * parent / std::max(got, 1), 1000 * child / std::max(got, 1));
-  return got == frames ? 0 : 1;
+  // End to end through the real fakenect library: paced at 30 fps as recorded, then with every
+  // line at the same recorded time, so fakenect never sleeps and the pipeline runs flat out.
+  int failures = 0;
+  for (const bool paced : {true, false}) {
+    test::TempDir dir;
+    std::vector<test::DumpFrame> dump;
+    for (int i = 0; i < frames; ++i)
+      dump.push_back(
+          {1000.0 + (paced ? i / 30.0 : 0.0), scene_disparity(10 + i), test::pattern_rgb(i)});
+    test::write_dump(dir.file("dump"), dump);
+    SourceOptions o;
+    o.helper_binary = HRI_BINARY;
+    const double parent0 = cpu_s(RUSAGE_SELF), child0 = cpu_s(RUSAGE_CHILDREN);
+    const auto t0 = std::chrono::steady_clock::now();
+    int got = 0;
+    std::int64_t first_us = 0, last_us = 0;
+    {
+      auto src = open_fakenect_source(dir.file("dump"), o);
+      if (!src.ok()) {
+        std::fprintf(stderr, "bench_imaging: %s\n", src.status().to_string().c_str());
+        return 1;
+      }
+      for (;;) {
+        auto f = (*src)->next(std::chrono::seconds(5));
+        if (!f.ok()) break;
+        if (got == 0) first_us = (*f)->time_us;
+        last_us = (*f)->time_us;
+        ++got;
+      }
+    }  // the child is reaped here, so RUSAGE_CHILDREN includes it
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double parent = 1000 * (cpu_s(RUSAGE_SELF) - parent0) / std::max(got, 1);
+    const double child = 1000 * (cpu_s(RUSAGE_CHILDREN) - child0) / std::max(got, 1);
+    const double fps = got > 1 ? (got - 1) / ((last_us - first_us) * 1e-6) : 0;
+    const char* kind = paced ? "paced_30fps" : "unpaced";
+    std::printf(
+        "fakenect replay (%s): %d/%d frames in %.2f s, %.1f fps by capture time; CPU per "
+        "frame: parent %.2f ms (reader thread: protocol, conversion, registration), child "
+        "%.2f ms\n",
+        kind, got, frames, wall, fps, parent, child);
+    std::printf(
+        "bench_imaging: fakenect=%s frames=%d/%d fps=%.1f parent_cpu_ms_per_frame=%.2f "
+        "child_cpu_ms_per_frame=%.2f\n",
+        kind, got, frames, fps, parent, child);
+    failures += got != frames;
+  }
+  return failures == 0 ? 0 : 1;
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // perception/imaging.h: disparity → mm, registration, clean-up, points.
 #include "perception/imaging.h"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <random>
@@ -113,6 +114,43 @@ TEST_CASE("Median filter ignores zeros and removes speckle without filling holes
   median_filter_depth(tiny.data(), o.data(), 2, 2, 3);
   CHECK(o[0] == 1000);
   CHECK(o[1] == 1000);
+}
+
+// The median filter as specified, pixel by pixel: the reference for the row-wise version.
+std::uint16_t reference_median(const std::vector<std::uint16_t>& in, int w, int h, int k, int u,
+                               int v) {
+  if (in[static_cast<std::size_t>(v) * w + u] == 0) return 0;
+  std::vector<std::uint16_t> vals;
+  for (int y = std::max(0, v - k / 2); y <= std::min(h - 1, v + k / 2); ++y)
+    for (int x = std::max(0, u - k / 2); x <= std::min(w - 1, u + k / 2); ++x)
+      if (in[static_cast<std::size_t>(y) * w + x] != 0)
+        vals.push_back(in[static_cast<std::size_t>(y) * w + x]);
+  std::sort(vals.begin(), vals.end());
+  return vals[(vals.size() - 1) / 2];
+}
+
+TEST_CASE("Median filter equals the per-pixel definition on random images", "[imaging]") {
+  std::mt19937 rng(11);
+  for (int k : {3, 5}) {
+    for (auto [w, h] : {std::pair{640, 480}, std::pair{7, 5}, std::pair{4, 3}}) {
+      std::vector<std::uint16_t> in(static_cast<std::size_t>(w) * h), out(in.size());
+      for (auto& d : in) {
+        const auto r = rng() % 100;
+        d = r < 5    ? 0
+            : r < 10 ? static_cast<std::uint16_t>(60000 + rng() % 5000)
+                     : static_cast<std::uint16_t>(500 + rng() % 3000);
+      }
+      for (int i = 0; i < 40; ++i)  // holes of a few pixels
+        for (int j = 0; j < 6 && w > 6; ++j) in[(rng() % in.size() + j) % in.size()] = 0;
+      median_filter_depth(in.data(), out.data(), w, h, k);
+      std::size_t bad = 0;
+      for (int v = 0; v < h; ++v)
+        for (int u = 0; u < w; ++u)
+          bad += out[static_cast<std::size_t>(v) * w + u] != reference_median(in, w, h, k, u, v);
+      INFO("k " << k << " size " << w << "x" << h);
+      CHECK(bad == 0);
+    }
+  }
 }
 
 // Equation 2.6 as written, in double with acos: the filter's reference.

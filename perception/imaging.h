@@ -120,10 +120,12 @@ void median_filter_depth(const std::uint16_t* in, std::uint16_t* out, int width,
 // Returns how many points it removed.
 //
 // The default threshold, 85°, is set by the Kinect's depth quantisation: one raw disparity step
-// is z² / (8·b·f) (26 mm at 3 m, 46 mm at 4 m) while neighbouring pixels are z/f apart (5.2 mm
-// at 3 m), so a flat wall facing the camera already shows θ ≈ 79° at 3 m and ≈ 81.5° at 4 m;
-// 85° keeps such walls up to about 6 m and still removes true jump edges (a hand 1 m in front of
-// a wall gives θ ≈ 89.9°). Run the median filter first: the method is sensitive to noise (2.4).
+// is z² / (8·b·f) (26 mm at 3 m, 46 mm at 4 m) while neighbouring colour pixels are z/525 apart
+// (5.7 mm at 3 m), so a flat wall facing the camera already shows θ ≈ 78° at 3 m and ≈ 81° at
+// 4 m at the image centre, more towards the sides where the rays are oblique. Measured on
+// quantised walls: 85° removes no point of a wall up to 4.9 m, and none in the middle third of
+// the image up to 6.8 m; true jump edges are far above it (a hand 1 m in front of a wall gives
+// θ ≈ 89.9°). Run the median filter first: the method is sensitive to noise (2.4).
 constexpr double kJumpEdgeThresholdDeg = 85.0;
 std::size_t jump_edge_filter(const std::uint16_t* in, std::uint16_t* out, const CameraModel& camera,
                              double threshold_deg = kJumpEdgeThresholdDeg);

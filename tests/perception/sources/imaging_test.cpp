@@ -181,6 +181,11 @@ TEST_CASE("Jump-edge filter removes mixed pixels at a jump and keeps quantised w
     for (int u = 0; u < W; ++u) d[at(u, v)] = table[976 + u / 64];  // 2.9 .. 3.2 m
   const std::size_t wall_removed = jump_edge_filter(d.data(), out.data(), cam);
   CHECK(wall_removed == 0);
+  // The same wall at 4.35 .. 4.9 m, the far end of what 85° keeps whole (imaging.h).
+  std::vector<std::uint16_t> far(W * H);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) far[at(u, v)] = table[1010 + u / 64];
+  CHECK(jump_edge_filter(far.data(), out.data(), cam) == 0);
   // A hand at 1 m in front of it, with a column of mixed pixels halfway between.
   for (int v = 200; v < 280; ++v) {
     for (int u = 300; u < 360; ++u) d[at(u, v)] = 1000;

@@ -14,7 +14,7 @@ Result<std::unique_ptr<FrameSource>> open_kinect_source(const SourceOptions& opt
 // `fakenect:DIR`: a fakenect-record dump replayed through the real fakenect library.
 Result<std::unique_ptr<FrameSource>> open_fakenect_source(const std::string& dir,
                                                           const SourceOptions& options);
-// `recorded:DIR`: a folder written by `hri record` (format in perception/README.md).
+// `recorded:DIR`: a folder written by `hri record` (format in perception/sources/README.md).
 Result<std::unique_ptr<FrameSource>> open_recorded_source(const std::string& dir,
                                                           const SourceOptions& options);
 // `sim:SCENARIO`: SCENARIO is a path to a scenario JSON file or the name of a bundled one.

@@ -15,6 +15,9 @@ target_include_directories(hri_perception PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_perception
   PUBLIC hri_events Threads::Threads
   PRIVATE ${OpenCV_LIBS} Eigen3::Eigen PkgConfig::ESPEAK_NG)
+# zlib reads the gzip-compressed depth text of the NTU dataset (vision/ntu_dataset.cpp).
+find_package(ZLIB REQUIRED)
+target_link_libraries(hri_perception PRIVATE ZLIB::ZLIB)
 target_compile_definitions(hri_perception PRIVATE
   HRI_OPENCV_DATA_DIR="/usr/share/opencv4")
 if(HRI_WITH_FREENECT)

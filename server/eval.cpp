@@ -3,11 +3,18 @@
 #include <cstdio>
 #include <iostream>
 
+#include "perception/vision/vision_eval.h"
+
 namespace hri {
 
 const std::vector<EvalTask>& eval_tasks() {
   // Each recogniser's issue adds its task here: {name, description, data format, function}.
-  static const std::vector<EvalTask> tasks = {};
+  static const std::vector<EvalTask> tasks = {
+      {"skin", "skin colour model (Lab a-b histograms): precision and recall of the decision",
+       "skin-segmentation (skin_nonskin.csv)", eval_skin},
+      {"faces", "face detection, raw cascade vs skin+depth refined: one face per frame",
+       "ntu-kinect-hand-gestures (Image/, Depth/)", eval_faces},
+  };
   return tasks;
 }
 

@@ -15,6 +15,7 @@
 
 #include "api/api_server.h"
 #include "fusion/event_counts.h"
+#include "perception/vision/vision_eval.h"
 #include "server/config.h"
 #include "server/eval.h"
 #include "storage/chain.h"
@@ -299,6 +300,7 @@ int main(int argc, char** argv) {
   if (cmd == "verify") return hri::cmd_verify(args);
   if (cmd == "export") return hri::cmd_export(args);
   if (cmd == "eval") return hri::run_eval_command(args);
+  if (cmd == "skin-model") return hri::skin_model_command(args);  // rebuilds the skin model
   if (cmd == "version" || cmd == "--version") {
     std::printf("hri %s (%s)\n", HRI_VERSION, hri::build_description().c_str());
     return 0;

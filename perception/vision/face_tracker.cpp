@@ -1,0 +1,240 @@
+#include "perception/vision/face_tracker.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <optional>
+
+#include "perception/vision/vision_internal.h"
+
+namespace hri {
+
+namespace {
+
+cv::Rect to_rect(const FaceBox& b) {
+  return {static_cast<int>(std::lround(b.x)), static_cast<int>(std::lround(b.y)),
+          static_cast<int>(std::lround(b.w)), static_cast<int>(std::lround(b.h))};
+}
+
+double overlap_small(const FaceBox& a, const FaceBox& b) {
+  const double ix = std::max(0.0, std::min(a.x + a.w, b.x + b.w) - std::max(a.x, b.x));
+  const double iy = std::max(0.0, std::min(a.y + a.h, b.y + b.h) - std::max(a.y, b.y));
+  const double small = std::min(a.w * a.h, b.w * b.h);
+  return small > 0 ? ix * iy / small : 0;
+}
+
+struct Track {
+  int id = 0;
+  FaceBox box;
+  double width_at_detection = 0;      // pixels
+  cv::Mat hist;                       // hue histogram, scaled to 0..255
+  double initial_response = 1;        // mean weighted back-projection in the box at detection
+  double anchor_u = 0, anchor_v = 0;  // (a): where the centre has been staying
+  std::int64_t anchor_time_us = 0;
+};
+
+}  // namespace
+
+struct FaceTracker::Impl {
+  FaceTrackerOptions options;
+  std::unique_ptr<FaceDetector> detector;
+  std::vector<Track> tracks;
+  int next_id = 1;
+  int width = 0, height = 0;  // of the first frame
+  std::int64_t last_detection_us = 0;
+  int frames_since_detection = 0;
+  bool detected_last = false;
+  cv::Mat hsv, mask, backproject, skin_weight;  // scratch
+
+  const SkinModel& skin() const { return detector->skin_model(); }
+
+  // HSV, validity mask and skin-weighted back-projection of `roi` (needs t.hist unless
+  // `for_hist`). Leaves them in the scratch members.
+  void prepare(const Frame& f, cv::Rect roi) {
+    cv::cvtColor(vision::bgr_mat(f)(roi), hsv, cv::COLOR_BGR2HSV);
+    cv::inRange(hsv, cv::Scalar(0, options.min_saturation, options.min_value),
+                cv::Scalar(180, 256, 256), mask);
+  }
+
+  void back_project(const Frame& f, cv::Rect roi, const Track& t) {
+    const int channels[] = {0};
+    const float hue_range[] = {0, 180};
+    const float* ranges[] = {hue_range};
+    cv::calcBackProject(&hsv, 1, channels, t.hist, backproject, ranges);
+    backproject &= mask;
+    if (options.weight_by_skin) {
+      skin_weight.create(roi.height, roi.width, CV_32F);
+      const std::size_t stride = static_cast<std::size_t>(f.width()) * 3;
+      const std::uint8_t* origin =
+          f.bgr.data() + roi.y * stride + static_cast<std::size_t>(roi.x) * 3;
+      skin().probability_map(origin, roi.width, roi.height, static_cast<int>(stride),
+                             skin_weight.ptr<float>(0));
+      const float scale = static_cast<float>(1.0 / std::max(1e-12, skin().max_probability()));
+      for (int y = 0; y < roi.height; ++y) {
+        std::uint8_t* b = backproject.ptr<std::uint8_t>(y);
+        const float* w = skin_weight.ptr<float>(y);
+        for (int x = 0; x < roi.width; ++x)
+          b[x] = static_cast<std::uint8_t>(b[x] * std::min(1.0f, w[x] * scale));
+      }
+    }
+  }
+
+  cv::Rect search_roi(const FaceBox& b) const {
+    const double m = options.search_margin;
+    cv::Rect r(static_cast<int>(b.x - m * b.w), static_cast<int>(b.y - m * b.h),
+               static_cast<int>(b.w * (1 + 2 * m)), static_cast<int>(b.h * (1 + 2 * m)));
+    return r & cv::Rect(0, 0, width, height);
+  }
+
+  Track start_track(const Frame& f, const FaceCandidate& c) {
+    Track t;
+    t.id = next_id++;
+    t.box = c.box;
+    t.width_at_detection = c.box.w;
+    // The histogram comes from the inner 80% of the box, to leave out background at its edges.
+    const cv::Rect box = to_rect(c.box) & cv::Rect(0, 0, width, height);
+    const cv::Rect inner = vision::inner_rect(box, 0.8);
+    prepare(f, inner);
+    const int channels[] = {0};
+    const int sizes[] = {options.hue_bins};
+    const float hue_range[] = {0, 180};
+    const float* ranges[] = {hue_range};
+    cv::calcHist(&hsv, 1, channels, mask, t.hist, 1, sizes, ranges);
+    cv::normalize(t.hist, t.hist, 0, 255, cv::NORM_MINMAX);
+    back_project(f, inner, t);
+    t.initial_response = std::max(1.0, cv::mean(backproject)[0]);
+    t.anchor_u = c.box.x + c.box.w / 2;
+    t.anchor_v = c.box.y + c.box.h / 2;
+    t.anchor_time_us = f.time_us;
+    return t;
+  }
+
+  FaceObservation observe(const Frame& f, const Track& t, bool detected, double response) const {
+    FaceObservation o;
+    o.track = t.id;
+    o.box = t.box;
+    o.detected = detected;
+    const cv::Rect r = to_rect(t.box) & cv::Rect(0, 0, width, height);
+    o.skin_fraction = vision::skin_fraction(skin(), f, r);
+    o.depth_m = vision::median_depth_m(f, vision::inner_rect(r, 0.5));
+    if (o.depth_m > 0)
+      o.camera_position =
+          f.camera.unproject(t.box.x + t.box.w / 2, t.box.y + t.box.h / 2, o.depth_m);
+    const double skin_term = std::min(1.0, o.skin_fraction / (2 * options.min_skin_fraction));
+    const double colour_term = detected ? 1.0 : std::min(1.0, response / t.initial_response);
+    o.confidence = std::clamp(skin_term * colour_term, 0.0, 1.0);
+    return o;
+  }
+
+  // One CAMSHIFT step; false when the track is lost.
+  bool follow(const Frame& f, Track& t, FaceObservation* out) {
+    const cv::Rect roi = search_roi(t.box);
+    if (roi.width < 4 || roi.height < 4) return false;
+    prepare(f, roi);
+    back_project(f, roi, t);
+    cv::Rect window = to_rect(t.box) - roi.tl();
+    window &= cv::Rect(0, 0, roi.width, roi.height);
+    if (window.area() <= 0) return false;
+    cv::CamShift(backproject, window,
+                 cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 10, 1));
+    if (window.area() <= 0) return false;
+    const double response =
+        cv::mean(backproject(window & cv::Rect(0, 0, roi.width, roi.height)))[0];
+    // CAMSHIFT's window follows the colour blob; keep the detection's aspect ratio around its
+    // centre so the box stays a face box.
+    const double cu = roi.x + window.x + window.width / 2.0;
+    const double cv_ = roi.y + window.y + window.height / 2.0;
+    const double w = window.width, h = w * (t.box.h / std::max(1.0, t.box.w));
+    t.box = {cu - w / 2, cv_ - h / 2, w, h};
+    // (d) size and image.
+    const double g = options.max_growth;
+    if (w > g * t.width_at_detection || w < t.width_at_detection / g) return false;
+    const cv::Rect inside = to_rect(t.box) & cv::Rect(0, 0, width, height);
+    if (inside.area() < 0.5 * t.box.w * t.box.h) return false;
+    // (a) stationary.
+    if (std::hypot(cu - t.anchor_u, cv_ - t.anchor_v) > options.stationary_px) {
+      t.anchor_u = cu;
+      t.anchor_v = cv_;
+      t.anchor_time_us = f.time_us;
+    } else if ((f.time_us - t.anchor_time_us) / 1e6 >= options.stationary_seconds) {
+      return false;
+    }
+    *out = observe(f, t, false, response);
+    // (b) skin, (c) depth.
+    if (out->skin_fraction < options.min_skin_fraction) return false;
+    const auto& d = options.detector;
+    if (out->depth_m <= 0) return !d.reject_missing_depth;
+    return out->depth_m >= d.min_depth_m && out->depth_m <= d.max_depth_m;
+  }
+
+  Result<std::vector<FaceObservation>> process(const Frame& f) {
+    if (Status s = vision::check_frame(f); !s.ok()) return s;
+    if (width == 0) {
+      width = f.width();
+      height = f.height();
+    } else if (f.width() != width || f.height() != height) {
+      return Status::InvalidArgument("face tracker: frame " + std::to_string(f.index) + " is " +
+                                     std::to_string(f.width()) + "x" + std::to_string(f.height()) +
+                                     ", earlier frames were " + std::to_string(width) + "x" +
+                                     std::to_string(height));
+    }
+    std::vector<FaceObservation> out;
+    bool lost = false;
+    std::vector<Track> kept;
+    for (auto& t : tracks) {
+      FaceObservation o;
+      if (follow(f, t, &o)) {
+        kept.push_back(std::move(t));
+        out.push_back(o);
+      } else {
+        lost = true;
+      }
+    }
+    tracks = std::move(kept);
+    ++frames_since_detection;
+    const bool due =
+        (f.time_us - last_detection_us) / 1e6 >= options.redetect_seconds ||
+        (options.redetect_frames > 0 && frames_since_detection >= options.redetect_frames);
+    detected_last = false;
+    if (tracks.empty() || lost || due) {
+      auto faces = detector->detect(f);
+      if (!faces.ok()) return faces.status();
+      detected_last = true;
+      last_detection_us = f.time_us;
+      frames_since_detection = 0;
+      for (const auto& c : *faces) {
+        bool known = false;
+        for (const auto& t : tracks) known = known || overlap_small(t.box, c.box) >= 0.3;
+        if (known) continue;
+        tracks.push_back(start_track(f, c));
+        out.push_back(observe(f, tracks.back(), true, 0));
+      }
+    }
+    return out;
+  }
+};
+
+FaceTracker::FaceTracker(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+FaceTracker::~FaceTracker() = default;
+
+Result<std::unique_ptr<FaceTracker>> FaceTracker::create(const FaceTrackerOptions& options) {
+  if (options.hue_bins < 2 || options.hue_bins > 180)
+    return Status::InvalidArgument("face tracker: hue_bins must be 2..180");
+  if (options.max_growth <= 1.0)
+    return Status::InvalidArgument("face tracker: max_growth must be > 1");
+  auto d = FaceDetector::create(options.detector);
+  if (!d.ok()) return d.status();
+  auto impl = std::make_unique<Impl>();
+  impl->options = options;
+  impl->detector = std::move(d.value());
+  return std::unique_ptr<FaceTracker>(new FaceTracker(std::move(impl)));
+}
+
+Result<std::vector<FaceObservation>> FaceTracker::process(const Frame& frame) {
+  return impl_->process(frame);
+}
+bool FaceTracker::last_frame_detected() const { return impl_->detected_last; }
+const SkinModel& FaceTracker::skin_model() const { return impl_->skin(); }
+
+}  // namespace hri

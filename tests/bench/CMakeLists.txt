@@ -23,3 +23,8 @@ hri_add_api_bench(bench_http)
 hri_add_api_bench(bench_stream)
 hri_add_api_bench(bench_rss)
 add_dependencies(bench_rss hri)
+
+# Perception benchmark: face detection and tracking on real NTU frames (skips without the data).
+hri_add_bench(bench_faces)
+target_link_libraries(bench_faces PRIVATE hri_perception ${OpenCV_LIBS})
+target_include_directories(bench_faces PRIVATE ${PROJECT_SOURCE_DIR})

@@ -92,7 +92,8 @@ struct FaceDetection {
 
 class FaceDetector {
  public:
-  // Loads the cascades and uses `skin` (nullptr: SkinModel::builtin()).
+  // Loads the cascades and uses `skin` (nullptr: SkinModel::builtin()); `*skin` must outlive
+  // the detector.
   static Result<std::unique_ptr<FaceDetector>> create(const FaceDetectorOptions& options = {},
                                                       const SkinModel* skin = nullptr);
   ~FaceDetector();

@@ -18,6 +18,7 @@
 #include "perception/pipeline.h"
 #include "perception/sources/freenect_capture.h"
 #include "perception/sources/record_command.h"
+#include "perception/vision/vision_eval.h"
 #include "server/config.h"
 #include "server/eval.h"
 #include "server/sensing.h"
@@ -331,6 +332,7 @@ int main(int argc, char** argv) {
   if (cmd == "eval") return hri::run_eval_command(args);
   if (cmd == "record") return hri::record_command(args);
   if (cmd == "_freenect-capture") return hri::freenect_capture_main(args);  // the sources' child
+  if (cmd == "skin-model") return hri::skin_model_command(args);  // rebuilds the skin model
   if (cmd == "version" || cmd == "--version") {
     std::printf("hri %s (%s)\n", HRI_VERSION, hri::build_description().c_str());
     return 0;

@@ -77,7 +77,7 @@ class FreenectSource final : public FrameSource {
   // The running capture child, or -1. Tests pause it (SIGSTOP) to make a stall.
   pid_t child_pid() const;
   // Frames a live source dropped because next() was not called fast enough.
-  std::int64_t dropped_frames() const;
+  std::int64_t dropped_frames() const override;
   // Replay frames whose depth came big-endian and was swapped (see freenect_source.cpp).
   std::int64_t byte_swapped_frames() const { return byte_swapped_frames_; }
 

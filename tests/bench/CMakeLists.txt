@@ -32,3 +32,7 @@ if(HRI_WITH_FREENECT)
   target_compile_definitions(bench_imaging PRIVATE HRI_BINARY="${PROJECT_BINARY_DIR}/server/hri")
   add_dependencies(bench_imaging hri)
 endif()
+# Perception benchmark: face detection and tracking on real NTU frames (skips without the data).
+hri_add_bench(bench_faces)
+target_link_libraries(bench_faces PRIVATE hri_perception ${OpenCV_LIBS})
+target_include_directories(bench_faces PRIVATE ${PROJECT_SOURCE_DIR})

@@ -4,3 +4,6 @@ hri_add_tests(integration_tests
   LIBS hri_storage hri_test_support SQLite::SQLite3)
 target_include_directories(integration_tests PRIVATE ${PROJECT_SOURCE_DIR})
 add_dependencies(integration_tests hri)
+if(HRI_WITH_FREENECT)
+  target_link_libraries(integration_tests PRIVATE PkgConfig::FREENECT)
+endif()

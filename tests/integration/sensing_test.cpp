@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "tests/integration/hri_process.h"
+#include "tests/perception/sources/fakenect_dump.h"
 #include "tests/support/api_client.h"
 #include "tests/test_util.h"
 
@@ -112,4 +113,22 @@ TEST_CASE("BadSourcesAreClearStartUpErrors", "[integration][sensing]") {
                "sim:" + dir.file("bad.json")});
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.out, Catch::Contains("bad.json"));
+}
+
+TEST_CASE("FakenectDumpReplaysEndToEndIntoTheLog", "[integration][sensing][fakenect]") {
+  TempDir dir;
+  std::vector<DumpFrame> frames;
+  for (int i = 0; i < 12; ++i)
+    frames.push_back({i / 30.0, stripe_disparity(600 + i), pattern_rgb(i)});
+  write_dump(dir.file("dump"), frames);
+  HriServer server({"--db", dir.file("hri.db"), "--source", "fakenect:" + dir.file("dump")});
+  REQUIRE(wait_for(server.port(), "sensor.status", "state", "ended", 60s));
+  auto statuses = events_of(server.port(), "sensor.status");
+  REQUIRE(statuses.size() == 2);
+  CHECK(statuses[0]["payload"]["state"] == "started");
+  CHECK(statuses[0]["payload"]["source"] == "fakenect:" + dir.file("dump"));
+  CHECK(statuses[1]["mode"] == "replay");
+  CHECK(statuses[1]["payload"]["frames"] == 12);
+  CHECK(statuses[1]["payload"]["width"] == 640);
+  CHECK(server.stop_with(SIGTERM) == 0);
 }

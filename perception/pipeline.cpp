@@ -162,9 +162,22 @@ void Perception::run(std::stop_token stop) {
         emit({status_event("recovered", "frames are arriving again", now_micros())});
       }
       const auto t0 = Clock::now();
-      std::vector<FaceObservation> faces = faces_->process(frame);
+      auto faces = faces_->process(frame);
       const double face_ms = seconds_since(t0) * 1e3;
-      std::vector<Event> events = presence_.update(frame, faces);
+      if (!faces.ok()) {
+        {
+          std::lock_guard lock(mu_);
+          ++stats_.bad_frames;
+        }
+        if (seconds_since(last_error_event) >= 1.0) {
+          last_error_event = Clock::now();
+          emit({status_event(
+              "error", "frame " + std::to_string(frame.index) + ": " + faces.status().to_string(),
+              now_micros())});
+        }
+        continue;
+      }
+      std::vector<Event> events = presence_.update(frame, *faces);
       last_frame_time = frame.time_us;
       emit(std::move(events));
 

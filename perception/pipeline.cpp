@@ -1,5 +1,6 @@
 #include "perception/pipeline.h"
 
+#include <algorithm>
 #include <chrono>
 
 #include "storage/events/sensing_events.h"
@@ -218,10 +219,11 @@ void Perception::run(std::stop_token stop) {
       case Status::Code::kNotFound: {
         const Micros at = last_frame_time ? last_frame_time : now_micros();
         std::vector<Event> batch = presence_.leave_all(at, "source_ended");
-        batch.push_back(status_event("ended", s.message(), now_micros()));
-        emit(std::move(batch));
+        // An unpaced simulation runs ahead of the wall clock: the end is after its last frame.
+        batch.push_back(status_event("ended", s.message(), std::max(now_micros(), at)));
         set_state("ended");
-        finished_.store(true);
+        finished_.store(true);  // before the event, so whoever sees "ended" sees finished()
+        emit(std::move(batch));
         return;
       }
       case Status::Code::kUnavailable: {

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "perception/presence_eval.h"
 #include "perception/vision/vision_eval.h"
 
 namespace hri {
@@ -14,6 +15,10 @@ const std::vector<EvalTask>& eval_tasks() {
        "skin-segmentation (skin_nonskin.csv)", eval_skin},
       {"faces", "face detection, raw cascade vs skin+depth refined: one face per frame",
        "ntu-kinect-hand-gestures (Image/, Depth/)", eval_faces},
+      {"presence",
+       "face tracking and person presence on simulated sequences against their ground truth",
+       "a folder of hri-scenario/1 files (default: the bundled presence and two_people)",
+       eval_presence},
   };
   return tasks;
 }

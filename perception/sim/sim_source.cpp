@@ -275,6 +275,7 @@ std::string SimSource::truth(std::int64_t index, std::int64_t time_us, double t,
                    renderer_.clean_depth_m(u, v) < fc.z - 0.06;
       }
     }
+    pj["head"]["face_point"] = vec3(b.head_centre + d.head_depth * b.head_forward);
     pj["face_box"] = face_box;
     pj["face_occluded"] = occluded;
     json joints;

@@ -57,7 +57,7 @@ const char* kind_name(Target::Kind k) {
   }
 }
 
-const char* colour_or_null(const std::string& s) { return s.empty() ? nullptr : s.c_str(); }
+json colour_or_null(const std::string& s) { return s.empty() ? json(nullptr) : json(s); }
 
 }  // namespace
 
@@ -147,9 +147,15 @@ void SimSource::start_utterance(const UtteranceStart& u) {
       ut.clip.samples = mix_noise(sp->samples, scenario_.speech_snr_db, scenario_.speech_noise,
                                   mix(options_.seed, mix(loop_, 0x5a7 + u.entry)), &snr);
       ut.clip.snr_db = snr;
+      ut.clean = std::move(sp->samples);
     }
   }
-  ut.end_us = ut.start_us + static_cast<std::int64_t>(std::llround(duration * 1e6));
+  // fast_speech ends on the schedule's clock, so that what follows the utterance starts as the
+  // truth shows it ending.
+  ut.end_us = options_.fast_speech || !ut.error.empty()
+                  ? time_of(loop_start_) +
+                        static_cast<std::int64_t>(std::llround(*player_->end_of(u.entry) * 1e6))
+                  : ut.start_us + static_cast<std::int64_t>(std::llround(duration * 1e6));
   utterances_.push_back(std::move(ut));
 }
 
@@ -167,6 +173,12 @@ std::vector<AudioClip> SimSource::take_audio() {
                                    }),
                     utterances_.end());
   return out;
+}
+
+std::vector<std::int16_t> SimSource::clean_speech(std::int64_t start_us) const {
+  for (const Utterance& u : utterances_)
+    if (u.start_us == start_us) return u.clean;
+  return {};
 }
 
 void SimSource::observe(const Event& event) {
@@ -338,7 +350,7 @@ std::string SimSource::truth(std::int64_t index, std::int64_t time_us, double t,
     pj["gaze"] = {{"direction", vec3(b.head_forward)}, {"target", target_json(st.gaze_target)}};
     json speech = nullptr;
     for (const Utterance& u : utterances_) {
-      if (u.person != static_cast<int>(p) || time_us < u.start_us || time_us > u.end_us) continue;
+      if (u.person != static_cast<int>(p) || time_us < u.start_us || time_us >= u.end_us) continue;
       json words = json::array();
       std::string current;
       for (const SpokenWord& w : u.words) {

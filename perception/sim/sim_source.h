@@ -43,6 +43,9 @@ class SimSource final : public FrameSource {
   bool paced() const override { return options_.realtime; }
 
   const Scenario& scenario() const { return scenario_; }
+  // The clean synthesis (before the noise) of the utterance whose clip starts at `start_us`;
+  // empty with fast_speech or when unknown. Kept for a minute after the clip is handed over.
+  std::vector<std::int16_t> clean_speech(std::int64_t start_us) const;
   std::int64_t frame_count() const { return frames_per_loop_; }
 
  private:
@@ -52,6 +55,7 @@ class SimSource final : public FrameSource {
     std::vector<SpokenWord> words;
     std::string error;  // synthesis failure, reported in the truth
     AudioClip clip;
+    std::vector<std::int16_t> clean;
     bool delivered = false;
   };
 

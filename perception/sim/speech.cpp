@@ -3,6 +3,7 @@
 #include <espeak-ng/speak_lib.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <mutex>
 #include <random>
@@ -100,15 +101,45 @@ Result<Speech> synthesize_speech(const std::string& text, const std::string& voi
   for (std::size_t i = 0; i < res.size(); ++i)
     sp.samples[i] = static_cast<std::int16_t>(std::lround(res[i] * k));
   sp.duration_s = static_cast<double>(sp.samples.size()) / kSpeechRate;
-  for (std::size_t i = 0; i < ctx.words.size(); ++i) {
-    const auto& w = ctx.words[i];
-    SpokenWord sw;
-    const std::size_t pos = w.text_pos > 0 ? static_cast<std::size_t>(w.text_pos - 1) : 0;
-    sw.word = pos < text.size() ? text.substr(pos, std::max(0, w.length)) : std::string();
-    sw.start_s = w.audio_ms / 1000.0;
-    sw.end_s = i + 1 < ctx.words.size() ? ctx.words[i + 1].audio_ms / 1000.0 : sp.duration_s;
-    sw.end_s = std::max(sw.end_s, sw.start_s);
-    sp.words.push_back(sw);
+  // Word times: espeak-ng's word events give each word's audio position (ms) and character
+  // position. It joins some short words to a neighbour ("on the"), so the text's own words are
+  // assigned to the event at or before them, and an event shared by several words is split
+  // between them in proportion to their length plus one.
+  struct Token {
+    std::size_t pos;
+    std::string text;
+  };
+  std::vector<Token> tokens;
+  for (std::size_t i = 0; i < text.size();) {
+    while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
+    const std::size_t b = i;
+    while (i < text.size() && !std::isspace(static_cast<unsigned char>(text[i]))) ++i;
+    if (i > b) tokens.push_back({b, text.substr(b, i - b)});
+  }
+  std::vector<SynthContext::Mark> marks;
+  for (const auto& m : ctx.words)
+    if (m.text_pos > 0 && static_cast<std::size_t>(m.text_pos - 1) < text.size())
+      marks.push_back(m);
+  if (marks.empty()) {
+    sp.words = estimate_words(text, sp.duration_s);
+    return sp;
+  }
+  for (std::size_t e = 0; e < marks.size(); ++e) {
+    const std::size_t from = e == 0 ? 0 : static_cast<std::size_t>(marks[e].text_pos - 1);
+    const std::size_t to =
+        e + 1 < marks.size() ? static_cast<std::size_t>(marks[e + 1].text_pos - 1) : text.size();
+    const double t0 = marks[e].audio_ms / 1000.0;
+    const double t1 = e + 1 < marks.size() ? marks[e + 1].audio_ms / 1000.0 : sp.duration_s;
+    std::vector<const Token*> mine;
+    double total = 0;
+    for (const Token& tk : tokens)
+      if (tk.pos >= from && tk.pos < to) mine.push_back(&tk), total += tk.text.size() + 1;
+    double t = t0;
+    for (const Token* tk : mine) {
+      const double len = (t1 - t0) * (tk->text.size() + 1) / total;
+      sp.words.push_back({tk->text, t, std::max(t, t + len)});
+      t += len;
+    }
   }
   return sp;
 }

@@ -1,6 +1,9 @@
 // Scripted speech for the simulator: espeak-ng synthesis (its C API, synchronous, 22050 Hz)
 // resampled to 16 kHz mono, and seeded noise mixed at a stated SNR. espeak-ng keeps global
 // state, so synthesis is serialised by a process-wide mutex; any thread may call.
+// espeak-ng 1.51 is not bit-reproducible: state carried between calls makes the same text come
+// out a few samples different each time (same words, same times to a few ms). The noise is
+// seeded; the synthesis is not.
 #pragma once
 
 #include <cstdint>

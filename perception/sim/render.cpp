@@ -166,19 +166,29 @@ bool intersect(const Prim& p, Vec3 d, double dd, Hit& h) {
   return false;
 }
 
-void bounding_sphere(const Prim& p, Vec3& c, double& r) {
+// Axis-aligned box (camera frame) around a primitive: centre and half extents.
+void bounding_box(const Prim& p, Vec3& c, Vec3& h) {
   switch (p.kind) {
     case Prim::kEllipsoid:
+    case Prim::kBox: {
       c = p.c;
-      r = std::max({p.r[0], p.r[1], p.r[2]});
+      double e[3] = {0, 0, 0};
+      for (int k = 0; k < 3; ++k) {
+        const double ax[3] = {p.ax[k].x, p.ax[k].y, p.ax[k].z};
+        for (int j = 0; j < 3; ++j) {
+          const double v = p.r[k] * ax[j];
+          e[j] += p.kind == Prim::kBox ? std::abs(v) : v * v;
+        }
+      }
+      if (p.kind == Prim::kEllipsoid)
+        for (double& v : e) v = std::sqrt(v);
+      h = {e[0], e[1], e[2]};
       break;
-    case Prim::kBox:
-      c = p.c;
-      r = std::sqrt(p.r[0] * p.r[0] + p.r[1] * p.r[1] + p.r[2] * p.r[2]);
-      break;
+    }
     default:
       c = 0.5 * (p.a + p.b);
-      r = 0.5 * norm(p.b - p.a) + p.rad;
+      h = {0.5 * std::abs(p.b.x - p.a.x) + p.rad, 0.5 * std::abs(p.b.y - p.a.y) + p.rad,
+           0.5 * std::abs(p.b.z - p.a.z) + p.rad};
   }
 }
 
@@ -308,33 +318,32 @@ struct Renderer::Impl {
   // Ray-casts one primitive into colour/z/material/person buffers.
   void draw(const Prim& p, std::uint8_t* cbuf, float* zbuf, std::uint8_t* mbuf,
             std::uint8_t* pbuf) {
-    Vec3 c;
-    double r;
-    bounding_sphere(p, c, r);
-    if (c.z + r <= kNear) return;
+    Vec3 c, hb;
+    bounding_box(p, c, hb);
+    if (c.z + hb.z <= kNear) return;
     int u0 = 0, u1 = W - 1, v0 = 0, v1 = H - 1;
-    if (c.z - r > kNear) {
+    if (c.z - hb.z > kNear) {
       double xmin = 1e9, xmax = -1e9, ymin = 1e9, ymax = -1e9;
-      for (double zz : {c.z - r, c.z + r})
-        for (double s1 : {-r, r}) {
-          xmin = std::min(xmin, (c.x + s1) / zz);
-          xmax = std::max(xmax, (c.x + s1) / zz);
-          ymin = std::min(ymin, (c.y + s1) / zz);
-          ymax = std::max(ymax, (c.y + s1) / zz);
+      for (double zz : {c.z - hb.z, c.z + hb.z})
+        for (double s1 : {-1.0, 1.0}) {
+          xmin = std::min(xmin, (c.x + s1 * hb.x) / zz);
+          xmax = std::max(xmax, (c.x + s1 * hb.x) / zz);
+          ymin = std::min(ymin, (c.y + s1 * hb.y) / zz);
+          ymax = std::max(ymax, (c.y + s1 * hb.y) / zz);
         }
       u0 = std::max(0, static_cast<int>(std::floor(xmin * cam.fx + cam.cx)));
       u1 = std::min(W - 1, static_cast<int>(std::ceil(xmax * cam.fx + cam.cx)));
       v0 = std::max(0, static_cast<int>(std::floor(ymin * cam.fy + cam.cy)));
       v1 = std::min(H - 1, static_cast<int>(std::ceil(ymax * cam.fy + cam.cy)));
     }
-    const double zfar = c.z + r;
+    const double znear = c.z - hb.z, zfar = c.z + hb.z;
     for (int v = v0; v <= v1; ++v) {
       const double y = yv[v];
       const std::size_t row = static_cast<std::size_t>(v) * W;
       for (int u = u0; u <= u1; ++u) {
         const std::size_t i = row + u;
         // Early out: the whole primitive lies behind what is already drawn here.
-        if (zbuf[i] < c.z - r) continue;
+        if (zbuf[i] < znear) continue;
         const Vec3 d{xu[u], y, 1.0};
         const double dd = dot(d, d);
         Hit h;

@@ -536,7 +536,7 @@ void ScriptPlayer::pose_person(int p) {
       st.gaze_target.point = cam;
     }
   }
-  want_yaw = std::clamp(want_yaw, -85 * kDeg, 85 * kDeg);
+  want_yaw = std::clamp(want_yaw, -90 * kDeg, 90 * kDeg);
   want_pitch = std::clamp(want_pitch, -50 * kDeg, 60 * kDeg);
   if (first_) {
     head_yaw_[p] = want_yaw;

@@ -23,3 +23,8 @@ hri_add_api_bench(bench_http)
 hri_add_api_bench(bench_stream)
 hri_add_api_bench(bench_rss)
 add_dependencies(bench_rss hri)
+
+# Simulator benchmark: render speed of the simulated scene (no storage involved).
+hri_add_bench(bench_sim)
+target_link_libraries(bench_sim PRIVATE hri_perception)
+target_include_directories(bench_sim PRIVATE ${PROJECT_SOURCE_DIR})

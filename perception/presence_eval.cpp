@@ -31,7 +31,7 @@ Vec3 vec(const json& j) {
 struct TruthPerson {
   bool seen_face = false;
   std::int64_t first_face_us = -1;    // first frame with the face in view
-  std::int64_t last_visible_us = -1;  // last frame any of them is in view
+  std::int64_t last_visible_us = -1;  // last frame their head is in the picture
   int arrivals = 0;
   bool was_present = false;
   std::optional<std::int64_t> away_since_us;
@@ -134,8 +134,16 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
       const bool present = p.value("present", false);
       if (present && !tp.was_present) ++tp.arrivals;
       tp.was_present = present;
-      if (p.value("visible", false)) tp.last_visible_us = f.time_us;
       if (!present) continue;
+      // Gone is when the head has left the picture (a shoulder may linger at the edge).
+      if (p.value("visible", false) && p.contains("head")) {
+        const Vec3 c = f.camera.to_camera(vec(p["head"]["position"]));
+        if (c.z > 0.3) {
+          const auto px = f.camera.project(c);
+          if (px[0] >= 0 && px[0] < f.width() && px[1] >= 0 && px[1] < f.height())
+            tp.last_visible_us = f.time_us;
+        }
+      }
       const bool in_view = !p["face_box"].is_null() && p["head"].value("frontal", false) &&
                            !p.value("face_occluded", false);
       if (!in_view) {
@@ -290,7 +298,7 @@ Result<EvalOutcome> eval_presence(const EvalArgs& args) {
   }
   rep << "(appeared: dt = person.appeared time - first frame with the face in view, err = its "
          "position vs the truth face point; '!' misses 0.2 s / 5 cm; left dt = person.left time "
-         "- last frame visible; seed "
+         "- last frame with the head in the picture; seed "
       << args.seed << ")\n";
   auto ratio = [](std::int64_t n, std::int64_t m) {
     return std::to_string(n) + "/" + std::to_string(m);

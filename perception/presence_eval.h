@@ -10,7 +10,7 @@
 //                  back, counted when a face within 20 px is reported within 1 s of its return
 //   appeared_ok    person.appeared within 0.2 s of the first frame the person's face is in view,
 //                  its position within 5 cm of the truth face point
-//   left_ok        person.left within 0.2 s of the last frame the person is visible
+//   left_ok        person.left within 0.2 s of the last frame the head is in the picture
 //   extra_people   person.appeared events beyond one per truth arrival
 // The last line: `presence: tracked_20px=… redetected=n/m appeared_ok=n/m left_ok=n/m …`.
 #pragma once

@@ -36,3 +36,7 @@ endif()
 hri_add_bench(bench_faces)
 target_link_libraries(bench_faces PRIVATE hri_perception ${OpenCV_LIBS})
 target_include_directories(bench_faces PRIVATE ${PROJECT_SOURCE_DIR})
+# Simulator benchmark: render speed of the simulated scene (no storage involved).
+hri_add_bench(bench_sim)
+target_link_libraries(bench_sim PRIVATE hri_perception)
+target_include_directories(bench_sim PRIVATE ${PROJECT_SOURCE_DIR})

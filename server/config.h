@@ -32,8 +32,8 @@ struct Config {
   std::string demo_db = "var/demo.db";  // the log the auto-fallback demo writes
   std::int64_t stall_after_ms = 2000;   // no frame this long → sensor.status stalled
   std::int64_t sim_seed = 1;            // the simulator's noise and behaviour seed
-  bool source_realtime = true;  // pace recordings, dumps and scenarios at their frame rate;
-                                // false: as fast as perception runs (tests, batch runs)
+  bool source_realtime = true;          // pace recordings, dumps and scenarios at their frame rate;
+                                        // false: as fast as perception runs (tests, batch runs)
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

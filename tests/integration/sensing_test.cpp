@@ -40,8 +40,8 @@ bool wait_for(std::uint16_t port, const std::string& type, const std::string& ke
 TEST_CASE("SimulatedPersonAppearsAndLeavesInTheServersLog", "[integration][sensing]") {
   TempDir dir;
   std::ofstream(dir.file("cfg.json")) << nlohmann::json{{"source_realtime", false}}.dump();
-  HriServer server({"--db", dir.file("hri.db"), "--config", dir.file("cfg.json"), "--source",
-                    "sim:presence"});
+  HriServer server(
+      {"--db", dir.file("hri.db"), "--config", dir.file("cfg.json"), "--source", "sim:presence"});
   REQUIRE(wait_for(server.port(), "sensor.status", "state", "ended", 120s));
   auto appeared = events_of(server.port(), "person.appeared");
   auto left = events_of(server.port(), "person.left");
@@ -50,7 +50,8 @@ TEST_CASE("SimulatedPersonAppearsAndLeavesInTheServersLog", "[integration][sensi
   CHECK(appeared[0]["mode"] == "simulated");
   CHECK(appeared[0]["payload"]["person_id"] == left[0]["payload"]["person_id"]);
   CHECK(left[0]["payload"]["reason"] == "not_seen");
-  CHECK(left[0]["occurred_at"].get<std::int64_t>() > appeared[0]["occurred_at"].get<std::int64_t>());
+  CHECK(left[0]["occurred_at"].get<std::int64_t>() >
+        appeared[0]["occurred_at"].get<std::int64_t>());
   auto tracked = events_of(server.port(), "face.tracked");
   CHECK(tracked.size() > 10);
   CHECK(server.stop_with(SIGTERM) == 0);

@@ -106,7 +106,15 @@ TEST_CASE("SourceHealthBecomesSensorStatusEventsAndTheStreamGoesOn", "[perceptio
   o.reopen_every_s = 0.05;
   o.session = "s1";
   // frames, a 0.5 s stall, frames, a corrupt frame, frames, unplugged and back, frames, end.
-  auto source = std::make_unique<ScriptedSource>("fff" "ttttt" "ff" "c" "ff" "l" "fff" "e");
+  auto source = std::make_unique<ScriptedSource>(
+      "fff"
+      "ttttt"
+      "ff"
+      "c"
+      "ff"
+      "l"
+      "fff"
+      "e");
   auto* src = source.get();
   auto p = Perception::create(std::move(source), sink, o);
   REQUIRE(p.ok());
@@ -114,9 +122,8 @@ TEST_CASE("SourceHealthBecomesSensorStatusEventsAndTheStreamGoesOn", "[perceptio
   REQUIRE(sink.wait_for_state("ended", 10s));
   CHECK((*p)->finished());
   (*p)->stop();
-  CHECK(sink.states() ==
-        std::vector<std::string>{"started", "stalled", "recovered", "error", "lost", "recovered",
-                                 "ended"});
+  CHECK(sink.states() == std::vector<std::string>{"started", "stalled", "recovered", "error",
+                                                  "lost", "recovered", "ended"});
   CHECK(src->reopens >= 1);
   const auto stats = (*p)->stats();
   CHECK(stats.frames == 10);

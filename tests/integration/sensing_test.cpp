@@ -133,3 +133,30 @@ TEST_CASE("FakenectDumpReplaysEndToEndIntoTheLog", "[integration][sensing][faken
   CHECK(statuses[1]["payload"]["width"] == 640);
   CHECK(server.stop_with(SIGTERM) == 0);
 }
+
+TEST_CASE("ACorruptFrameInARecordingIsReportedAndTheStreamAndServerGoOn",
+          "[integration][sensing]") {
+  TempDir dir;
+  const std::string rec = dir.file("rec");
+  auto made = run_hri({"record", "--source", "sim:presence", "--out", rec, "--frames", "20"});
+  REQUIRE(made.exit_code == 0);
+  // Frame 5's colour becomes garbage and frame 9's depth disappears.
+  std::ofstream(rec + "/color/000005.png", std::ios::trunc) << "not a png";
+  std::filesystem::remove(rec + "/depth/000009.png");
+  std::ofstream(dir.file("cfg.json")) << nlohmann::json{{"source_realtime", false}}.dump();
+  HriServer server({"--db", dir.file("hri.db"), "--config", dir.file("cfg.json"), "--source",
+                    "recorded:" + rec});
+  REQUIRE(wait_for(server.port(), "sensor.status", "state", "ended", 60s));
+  auto statuses = events_of(server.port(), "sensor.status");
+  bool named = false;
+  for (const auto& s : statuses)
+    if (s["payload"]["state"] == "error")
+      named = named ||
+              s["payload"]["message"].get<std::string>().find("000005.png") != std::string::npos;
+  CHECK(named);
+  CHECK(statuses.back()["payload"]["state"] == "ended");
+  CHECK(statuses.back()["payload"]["frames"] == 18);
+  CHECK(statuses.back()["payload"]["bad_frames"] == 2);
+  CHECK(http_request("127.0.0.1", server.port(), "GET", "/api/v1/health").status == 200);
+  CHECK(server.stop_with(SIGTERM) == 0);
+}

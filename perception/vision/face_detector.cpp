@@ -182,6 +182,52 @@ struct FaceDetector::Impl {
     return out;
   }
 
+  // Step 6: a face box for a depth head, confirmed by colour ("" when accepted).
+  std::string confirm_head(const Frame& f, const DepthHead& head, FaceCandidate& c) const {
+    const auto& o = options;
+    const double z = head.depth_m, px_per_m = f.camera.fx / z;
+    const double w = o.face_width_m * px_per_m;
+    const double cu = head.top_u, cv_ = head.top_v + o.head_face_drop_m * f.camera.fy / z;
+    c.box = {cu - w / 2, cv_ - w / 2, w, w};
+    c.votes = 0;
+    c.cascade = "depth-head";
+    c.depth_m = z;
+    c.camera_position = f.camera.unproject(cu, cv_, z);
+    const int band_mm = static_cast<int>(o.head_depth_band_m * 1000);
+    const int z_mm = static_cast<int>(z * 1000);
+    // Pixels of r at the head's depth: how many, how many skin, their summed grey level.
+    struct Tally {
+      int total = 0, at_head = 0, skin = 0;
+      double grey = 0;
+    };
+    auto tally = [&](cv::Rect r) {
+      Tally t;
+      r &= cv::Rect(0, 0, f.width(), f.height());
+      for (int y = r.y; y < r.y + r.height; ++y)
+        for (int x = r.x; x < r.x + r.width; ++x) {
+          ++t.total;
+          const int d = f.depth_at(x, y);
+          if (!d || std::abs(d - z_mm) > band_mm) continue;
+          ++t.at_head;
+          const std::uint8_t* p = f.bgr.data() + (static_cast<std::size_t>(y) * f.width() + x) * 3;
+          t.skin += skin->is_skin(p[0], p[1], p[2]);
+          t.grey += (p[0] + p[1] + p[2]) / 3.0;
+        }
+      return t;
+    };
+    const Tally face = tally(vision::inner_rect(to_rect(c.box), 0.6));
+    c.skin_fraction = face.at_head ? static_cast<double>(face.skin) / face.at_head : 0;
+    if (face.at_head == 0 || c.skin_fraction < o.head_min_face_skin) return "head-skin";
+    const double hw = 0.6 * head.width_px;
+    const Tally hair = tally(cv::Rect(static_cast<int>(cu - hw / 2), static_cast<int>(head.top_v),
+                                      std::max(1, static_cast<int>(hw)),
+                                      std::max(1, static_cast<int>(o.head_hair_m * px_per_m))));
+    if (hair.total == 0 || hair.at_head < o.head_min_hair_valid * hair.total) return "head-hair";
+    if (hair.skin > o.head_max_hair_skin * hair.at_head) return "head-hair";
+    if (hair.grey / hair.at_head >= face.grey / face.at_head) return "head-hair";
+    return "";
+  }
+
   Result<FaceDetection> detect_all(const Frame& f) {
     if (Status s = vision::check_frame(f); !s.ok()) return s;
     const auto& o = options;
@@ -249,6 +295,18 @@ struct FaceDetector::Impl {
     std::stable_sort(
         merged.begin(), merged.end(),
         [](const FaceCandidate& a, const FaceCandidate& b) { return a.votes > b.votes; });
+    // Depth heads after the cascades' faces (0 votes): the one-per-person rule below keeps a
+    // head only where no cascade face is on that person.
+    if (o.depth_heads && !f.depth_mm.empty()) {
+      DepthHeadOptions ho = o.heads;
+      ho.min_depth_m = o.min_depth_m;
+      ho.max_depth_m = o.max_depth_m;
+      for (const DepthHead& head : find_depth_heads(f, ho)) {
+        FaceCandidate c;
+        c.rejected_by = confirm_head(f, head, c);
+        (c.rejected_by.empty() ? merged : all).push_back(std::move(c));
+      }
+    }
     // One face per person.
     std::vector<FaceCandidate>& faces = out.faces;
     for (auto& m : merged) {

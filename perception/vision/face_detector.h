@@ -23,6 +23,18 @@
 //      face whose box is the vote-weighted mean (votes = the cascades' neighbour counts);
 //   5. one face per person: faces whose 3-D centres are closer than same_person_m are the same
 //      person, and only the one with the most votes is kept.
+//   6. depth heads (depth_heads = true; depth_heads.h): each head found in the depth image
+//      proposes a face box of face_width_m at the head's depth (fx * face_width_m / z wide,
+//      centred head_face_drop_m below the head's top). It becomes a face only when it is
+//      face-like in colour: of the pixels at the head's depth (within head_depth_band_m) in the
+//      box's central 60%, at least head_min_face_skin are skin (pixels nearer than the head, a
+//      hand held in front of the face, do not count); the strip of the top head_hair_m of the
+//      head (central 60% of its width) has depth readings at the head's depth on at least
+//      head_min_hair_valid of its pixels, at most head_max_hair_skin of them skin, and is darker
+//      on average than the face pixels (hair above a face; a person seen from behind has hair
+//      where the face would be and fails the skin test; a skin-coloured wall fails the hair
+//      test). A confirmed head is added only when no cascade face is on that person
+//      (same_person_m).
 // With refine = false the detector is the raw cascade: the first cascade alone on the full image,
 // no gates, no merging (the baseline that `hri eval faces` compares against).
 //
@@ -36,6 +48,7 @@
 #include <vector>
 
 #include "perception/frame.h"
+#include "perception/vision/depth_heads.h"
 #include "perception/vision/skin_model.h"
 #include "storage/events/status.h"
 
@@ -70,6 +83,16 @@ struct FaceDetectorOptions {
   double face_width_m = 0.19;   // expected box width in metres, for the size in pixels
   double size_tolerance = 1.5;  // box width within [1/t, t] x expected; <= 0: no size gate
   double same_person_m = 0.3;   // faces closer than this in 3-D are one person
+
+  // Depth heads (step 6). Thresholds chosen on subjects P1-P2 of the NTU set.
+  bool depth_heads = true;
+  DepthHeadOptions heads;
+  double head_face_drop_m = 0.13;    // face box centre below the head's top
+  double head_depth_band_m = 0.12;   // pixels within this of the head's depth are the head's
+  double head_min_face_skin = 0.4;   // skin share of the face box's head pixels, at least
+  double head_hair_m = 0.06;         // the hair strip: the head's top this many metres
+  double head_min_hair_valid = 0.3;  // share of the strip at the head's depth, at least
+  double head_max_hair_skin = 0.7;   // skin share of the strip's head pixels, at most
 };
 
 // One cascade detection, measured and gated; detect() returns the accepted, merged faces.
@@ -79,8 +102,9 @@ struct FaceCandidate {
   double skin_fraction = 0;  // share of skin pixels in the box
   double depth_m = 0;        // median depth of the box's inner half, 0 when unknown
   Vec3 camera_position;      // box centre at depth_m, camera coordinates (metres)
-  std::string rejected_by;   // empty when accepted; else "skin", "depth", "size", "person"
-  std::string cascade;       // the file of the (first) detection
+  std::string rejected_by;   // empty when accepted; else "skin", "depth", "size", "person",
+                             //   "head-skin", "head-hair" (a depth head not confirmed)
+  std::string cascade;       // the file of the (first) detection; "depth-head" for step 6
 };
 
 struct FaceDetection {

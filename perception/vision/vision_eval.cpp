@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -329,14 +330,21 @@ Result<EvalOutcome> eval_faces(const EvalArgs& args) {
   if (!cases.ok()) return cases.status();
   cv::setNumThreads(1);  // one core: the times are per frame on one core (thread CPU time)
   if (cases->empty()) return Status::NotFound("no frames under '" + *args.data + "'");
-  FaceDetectorOptions refined_opts, raw_opts;
-  raw_opts.refine = false;
-  auto refined = FaceDetector::create(refined_opts);
-  if (!refined.ok()) return refined.status();
-  auto raw = FaceDetector::create(raw_opts);
-  if (!raw.ok()) return raw.status();
+  // Detectors: 0 raw, 1 refined with the cascades as the only candidate source, 2 refined with
+  // the depth heads as a second source (the default detector).
+  constexpr int kDetectors = 3;
+  FaceDetectorOptions opts[kDetectors];
+  opts[0].refine = false;
+  opts[1].depth_heads = false;
+  std::unique_ptr<FaceDetector> detectors[kDetectors];
+  for (int d = 0; d < kDetectors; ++d) {
+    auto det = FaceDetector::create(opts[d]);
+    if (!det.ok()) return det.status();
+    detectors[d] = std::move(det.value());
+  }
   // [detector][split]: split 0 tuning, 1 held out.
-  FaceTally tally[2][2];
+  FaceTally tally[kDetectors][2];
+  std::map<std::string, int> sources;  // accepted faces of the default detector, per source
   std::map<std::string, int> rejected;
   int no_person = 0;
   nlohmann::json per_frame = nlohmann::json::array();
@@ -348,8 +356,8 @@ Result<EvalOutcome> eval_faces(const EvalArgs& args) {
     const bool tuning = std::find(kFaceTuningSubjects.begin(), kFaceTuningSubjects.end(),
                                   c.subject) != kFaceTuningSubjects.end();
     nlohmann::json fj = {{"case", c.subject + "/" + c.gesture + "/" + std::to_string(c.variation)}};
-    for (int d = 0; d < 2; ++d) {
-      FaceDetector& det = d == 0 ? **raw : **refined;
+    for (int d = 0; d < kDetectors; ++d) {
+      FaceDetector& det = *detectors[d];
       const double t0 = thread_cpu_ms();
       auto r = det.detect_all(*frame);
       const double ms = thread_cpu_ms() - t0;
@@ -362,11 +370,14 @@ Result<EvalOutcome> eval_faces(const EvalArgs& args) {
         on += ok;
         boxes.push_back({face.box.x, face.box.y, face.box.w, face.box.h, ok});
       }
-      if (d == 1)
+      if (d == kDetectors - 1) {
         for (const auto& k : r->candidates)
           if (!k.rejected_by.empty()) rejected[k.rejected_by]++;
+        for (const auto& face : r->faces)
+          sources[face.cascade == "depth-head" ? "depth-head" : "cascade"]++;
+      }
       tally[d][tuning ? 0 : 1].add(static_cast<int>(r->faces.size()), on, ms);
-      fj[d == 0 ? "raw" : "refined"] = boxes;
+      fj[d == 0 ? "raw" : d == 1 ? "cascades" : "refined"] = boxes;
     }
     per_frame.push_back(fj);
   }
@@ -375,22 +386,27 @@ Result<EvalOutcome> eval_faces(const EvalArgs& args) {
       "faces on " + *args.data + " (" + std::to_string(cases->size()) +
       " frames, one seated person each)\n"
       "raw = haarcascade_frontalface_alt2 alone (scale 1.1, 3 neighbours, 40 px, equalised grey)\n"
-      "refined = alt2 + lbp frontal in skin/depth search regions (half size, CLAHE), skin and\n"
-      "  depth [1, 4] m gates, size from depth, merged, one face per person\n"
+      "cascades = alt2 + lbp frontal in skin/depth search regions (half size; full size where\n"
+      "  the depth band's faces are small), CLAHE, skin and depth [1, 4] m gates, size from\n"
+      "  depth, merged, one face per person\n"
+      "refined = cascades + depth heads (top of a depth silhouette, confirmed by face skin and\n"
+      "  hair above it) where no cascade face is on that person; the default detector\n"
       "ms/frame = median thread CPU time of a detection (one core)\n"
       "tuning split = subjects P1, P2 (thresholds chosen there); held out = the others\n"
       "  detector / split                frames     one  several   false   missed  ms/frame\n";
-  const char* names[2] = {"raw", "refined"};
+  const char* names[kDetectors] = {"raw", "cascades", "refined"};
   const char* splits[2] = {"tuning (P1-P2)", "held out"};
-  for (int d = 0; d < 2; ++d)
+  for (int d = 0; d < kDetectors; ++d)
     for (int s = 0; s < 2; ++s)
       if (tally[d][s].frames)
         out.report += tally[d][s].row(std::string(names[d]) + " " + splits[s]);
   out.report += "refined candidates rejected:";
   for (const auto& [why, n] : rejected) out.report += " " + why + "=" + std::to_string(n);
+  out.report += "\nrefined faces by source:";
+  for (const auto& [why, n] : sources) out.report += " " + why + "=" + std::to_string(n);
   out.report += "\nframes without a person region in depth: " + std::to_string(no_person) + "\n";
   const int s = tally[1][1].frames ? 1 : 0;
-  const FaceTally& t = tally[1][s];
+  const FaceTally& t = tally[kDetectors - 1][s];
   out.metrics = {{"one", fmt("%.3f", t.rate(t.one))},
                  {"false", fmt("%.3f", t.rate(t.false_))},
                  {"missed", fmt("%.3f", t.rate(t.missed))},
@@ -398,9 +414,12 @@ Result<EvalOutcome> eval_faces(const EvalArgs& args) {
                  {"split", s ? "held_out" : "tuning"},
                  {"frames", std::to_string(t.frames)},
                  {"raw_one", fmt("%.3f", tally[0][s].rate(tally[0][s].one))},
+                 {"cascades_one", fmt("%.3f", tally[1][s].rate(tally[1][s].one))},
                  {"ms", fmt("%.1f", t.median_ms())}};
   out.details = {{"raw", {{"tuning", tally[0][0].json()}, {"held_out", tally[0][1].json()}}},
-                 {"refined", {{"tuning", tally[1][0].json()}, {"held_out", tally[1][1].json()}}},
+                 {"cascades", {{"tuning", tally[1][0].json()}, {"held_out", tally[1][1].json()}}},
+                 {"refined", {{"tuning", tally[2][0].json()}, {"held_out", tally[2][1].json()}}},
+                 {"sources", sources},
                  {"rejected", rejected},
                  {"frames", per_frame}};
   return out;

@@ -131,12 +131,22 @@ std::vector<DepthHead> find_depth_heads(const Frame& f, const DepthHeadOptions& 
         // The outline at mid-height must be the head's own on at least one side (a hand may hide
         // the other): a strip of wall between two nearer things is not a head.
         if (a - ra > gap && rb - b > gap) continue;
-        const double head_m = (b - a + 1) / cpm;
-        if (head_m < o.min_head_width_m || head_m > o.max_head_width_m) continue;
+        // Where something nearer hides one side, the head's width is only bounded: at least what
+        // is visible, at most the run including what hides it; its centre is then taken a
+        // typical head's half width (typical_head_m) in from the visible side.
+        const bool hidden_left = a - ra > gap, hidden_right = rb - b > gap;
+        const double head_m = (b - a + 1) / cpm, run_m = (rb - ra + 1) / cpm;
+        const bool occluded = hidden_left || hidden_right;
+        if (head_m > o.max_head_width_m || (occluded ? run_m : head_m) < o.min_head_width_m)
+          continue;
+        const double width_cells = std::min<double>(
+            rb - ra + 1, std::max<double>(b - a + 1, occluded ? o.typical_head_m * cpm : 0));
+        const double hc = hidden_right  ? a + (width_cells - 1) / 2.0
+                          : hidden_left ? b - (width_cells - 1) / 2.0
+                                        : (a + b) / 2.0;
         // Shoulders: the silhouette's span lower down, within a window around the head.
         const int ys = yt + static_cast<int>(o.shoulder_drop_m * fy / z + 0.5);
         if (ys >= gh) continue;  // cannot tell a head from a raised forearm
-        const double hc = (a + b) / 2.0;
         const int win = static_cast<int>(o.shoulder_window_m * cpm + 0.5);
         int sa = INT_MAX, sb = INT_MIN;
         for (int x = std::max(0, static_cast<int>(hc) - win);
@@ -147,13 +157,14 @@ std::vector<DepthHead> find_depth_heads(const Frame& f, const DepthHeadOptions& 
           }
         if (sa > sb) continue;
         const double shoulder_m = (sb - sa + 1) / cpm;
-        if (shoulder_m < o.shoulder_ratio * head_m) continue;
+        if (shoulder_m < o.shoulder_ratio * width_cells / cpm || shoulder_m < o.min_shoulder_m)
+          continue;
         DepthHead head;
         head.top_u = (hc + 0.5) * g;
         head.top_v = yt * g;
-        head.width_px = (b - a + 1) * g;
+        head.width_px = width_cells * g;
         head.depth_m = z;
-        head.width_m = head_m;
+        head.width_m = width_cells / cpm;
         head.shoulder_m = shoulder_m;
         head.slice_near_m = near;
         all.push_back({head, std::abs(z - centre)});

@@ -13,10 +13,17 @@
 // rows (head_height_m below the top, within half a head either side), the candidate is a head
 // when
 //   - its width half a head below the top (the samples of that row joined across gaps up to
-//     max_gap_m, around the top's column) is within [min_head_width_m, max_head_width_m], and
+//     max_gap_m and across anything nearer, around the top's column) is within
+//     [min_head_width_m, max_head_width_m]; where something nearer (a hand) ends that row on
+//     one side, the visible part must be at most max_head_width_m and the row including what
+//     hides it at least min_head_width_m, and the head is taken typical_head_m wide from its
+//     visible side, and
 //   - the silhouette's span shoulder_drop_m below the top (within shoulder_window_m of the
-//     head's centre) is at least shoulder_ratio times the head's width (a raised forearm or a
-//     post is not wider below).
+//     head's centre) is at least shoulder_ratio times the head's width and at least
+//     min_shoulder_m (a raised forearm or a post is not wider below), and
+//   - the outline at mid-height is the head's own on at least one side: the run of silhouette
+//     samples there may pass behind something nearer (a hand before the face) but must end in
+//     the head's own samples on one side (a strip of wall between two nearer things is no head).
 // The same head found in several slices is kept once: the one from the slice centred nearest
 // its depth (heads whose 3-D tops are within same_head_m are one).
 //
@@ -38,10 +45,12 @@ struct DepthHeadOptions {
   double head_height_m = 0.22;
   double min_head_width_m = 0.10;
   double max_head_width_m = 0.30;
+  double typical_head_m = 0.16;     // assumed width of a head whose one side is hidden
   double max_gap_m = 0.03;          // gaps (noise, a hand's shadow) joined in the head's row
   double shoulder_drop_m = 0.37;    // where the shoulders are measured, below the head's top
   double shoulder_window_m = 0.35;  // ... within this of the head's centre, either side
   double shoulder_ratio = 1.5;      // shoulder span / head width, at least
+  double min_shoulder_m = 0.26;     // shoulder span, at least (P1-P2: true heads >= 0.27 m)
   double same_head_m = 0.2;
 };
 

@@ -224,7 +224,8 @@ struct FaceDetector::Impl {
                                       std::max(1, static_cast<int>(o.head_hair_m * px_per_m))));
     if (hair.total == 0 || hair.at_head < o.head_min_hair_valid * hair.total) return "head-hair";
     if (hair.skin > o.head_max_hair_skin * hair.at_head) return "head-hair";
-    if (hair.grey / hair.at_head >= face.grey / face.at_head) return "head-hair";
+    if (o.head_hair_darker && hair.grey / hair.at_head >= face.grey / face.at_head)
+      return "head-hair";
     return "";
   }
 

@@ -30,10 +30,11 @@
 //      box's central 60%, at least head_min_face_skin are skin (pixels nearer than the head, a
 //      hand held in front of the face, do not count); the strip of the top head_hair_m of the
 //      head (central 60% of its width) has depth readings at the head's depth on at least
-//      head_min_hair_valid of its pixels, at most head_max_hair_skin of them skin, and is darker
-//      on average than the face pixels (hair above a face; a person seen from behind has hair
-//      where the face would be and fails the skin test; a skin-coloured wall fails the hair
-//      test). A confirmed head is added only when no cascade face is on that person
+//      head_min_hair_valid of its pixels and at most head_max_hair_skin of them skin (and, with
+//      head_hair_darker, is darker on average than the face pixels: on P1-P2 this lost more
+//      faces than it removed false ones, so it is off) (hair above a face; a person seen from
+//      behind has hair where the face would be and fails the skin test; a skin-coloured wall fails
+//      the hair test). A confirmed head is added only when no cascade face is on that person
 //      (same_person_m).
 // With refine = false the detector is the raw cascade: the first cascade alone on the full image,
 // no gates, no merging (the baseline that `hri eval faces` compares against).
@@ -92,7 +93,8 @@ struct FaceDetectorOptions {
   double head_min_face_skin = 0.4;   // skin share of the face box's head pixels, at least
   double head_hair_m = 0.06;         // the hair strip: the head's top this many metres
   double head_min_hair_valid = 0.3;  // share of the strip at the head's depth, at least
-  double head_max_hair_skin = 0.7;   // skin share of the strip's head pixels, at most
+  double head_max_hair_skin = 0.8;   // skin share of the strip's head pixels, at most
+  bool head_hair_darker = false;     // the strip darker than the face pixels on average
 };
 
 // One cascade detection, measured and gated; detect() returns the accepted, merged faces.

@@ -114,14 +114,6 @@ struct FaceDetector::Impl {
     return pyramid.back().second;
   }
 
-  double cascade_scale(const Cascade& c) const {
-    // A cascade whose window is larger than the smallest face at detect_scale runs at the scale
-    // where its window equals min_size_px, unless max_cascade_scale stops it (then it only finds
-    // faces of at least window / max_cascade_scale pixels).
-    const double want = static_cast<double>(c.window.width) / std::max(1, options.min_size_px);
-    return std::min(1.0, std::max(options.detect_scale, std::min(want, options.max_cascade_scale)));
-  }
-
   // The search regions: per depth band, the 8x8-pixel cells where at least 20% of the sampled
   // pixels are skin with a depth in the band, grouped into connected blobs; each blob's box grows
   // by half the band's largest face. Bands split [min_depth_m, max_depth_m] geometrically.
@@ -136,7 +128,7 @@ struct FaceDetector::Impl {
     std::vector<Search> out;
     const int w = f.width(), h = f.height();
     if (f.depth_mm.empty() || !o.reject_missing_depth) {
-      out.push_back({cv::Rect(0, 0, w, h), static_cast<double>(o.min_size_px),
+      out.push_back({cv::Rect(0, 0, w, h), static_cast<double>(o.full_res_below_px),
                      face_px_m * tol / o.min_depth_m});
       return out;
     }
@@ -163,7 +155,7 @@ struct FaceDetector::Impl {
     }
     const int need = (kCell / kStep) * (kCell / kStep) / 5;
     for (int b = 0; b < bands; ++b) {
-      const double min_px = std::max<double>(o.min_size_px, face_px_m / (edges[b + 1] * tol));
+      const double min_px = std::max<double>(o.full_res_below_px, face_px_m / (edges[b + 1] * tol));
       const double max_px = face_px_m * tol / edges[b];
       if (min_px > max_px) continue;
       cv::Mat on = count[b] >= need, labels, stats, centroids;
@@ -239,17 +231,38 @@ struct FaceDetector::Impl {
     if (!o.refine) {
       cv::equalizeHist(grey, grey);
       run_cascade(cascades.front(), grey, 1.0, cv::Rect(0, 0, f.width(), f.height()),
-                  o.raw_min_neighbours, o.min_size_px, 0, all);
+                  o.raw_min_neighbours, o.raw_min_size_px, 0, all);
       for (auto& c : all) measure(f, c);
       out.faces = all;
       return out;
     }
     for (const Search& region : search_regions(f))
-      for (auto& c : cascades) {
-        const double scale = cascade_scale(c);
-        run_cascade(c, scaled_grey(scale), scale, region.roi, o.min_neighbours, region.min_px,
-                    region.max_px, all);
-      }
+      for (auto& c : cascades)
+        run_cascade(c, scaled_grey(o.detect_scale), o.detect_scale, region.roi, o.min_neighbours,
+                    region.min_px, region.max_px, all);
+    // Far faces (narrower than full_res_below_px) at full resolution, around the depth heads
+    // only: the far bands of a room are mostly walls, and a wall is no head.
+    std::vector<DepthHead> heads;
+    if (!f.depth_mm.empty() && o.reject_missing_depth &&
+        (o.depth_heads || o.min_size_px < o.full_res_below_px)) {
+      DepthHeadOptions ho = o.heads;
+      ho.min_depth_m = o.min_depth_m;
+      ho.max_depth_m = o.max_depth_m;
+      heads = find_depth_heads(f, ho);
+    }
+    const double tol = o.size_tolerance > 0 ? o.size_tolerance : 2.0;
+    for (const DepthHead& head : heads) {
+      const double expected = f.camera.fx * o.face_width_m / head.depth_m;
+      const double lo = std::max<double>(o.min_size_px, expected / tol);
+      const double hi = std::min<double>(o.full_res_below_px, expected * tol);
+      if (lo >= hi) continue;
+      const double cv_ = head.top_v + o.head_face_drop_m * f.camera.fy / head.depth_m;
+      const cv::Rect roi(static_cast<int>(head.top_u - 1.5 * expected),
+                         static_cast<int>(cv_ - 1.5 * expected), static_cast<int>(3 * expected),
+                         static_cast<int>(3 * expected));
+      for (auto& c : cascades)
+        run_cascade(c, scaled_grey(1.0), 1.0, roi, o.min_neighbours, lo, hi, all);
+    }
     std::vector<FaceCandidate> kept;
     for (auto& c : all) {
       measure(f, c);
@@ -298,11 +311,8 @@ struct FaceDetector::Impl {
         [](const FaceCandidate& a, const FaceCandidate& b) { return a.votes > b.votes; });
     // Depth heads after the cascades' faces (0 votes): the one-per-person rule below keeps a
     // head only where no cascade face is on that person.
-    if (o.depth_heads && !f.depth_mm.empty()) {
-      DepthHeadOptions ho = o.heads;
-      ho.min_depth_m = o.min_depth_m;
-      ho.max_depth_m = o.max_depth_m;
-      for (const DepthHead& head : find_depth_heads(f, ho)) {
+    if (o.depth_heads) {
+      for (const DepthHead& head : heads) {
         FaceCandidate c;
         c.rejected_by = confirm_head(f, head, c);
         (c.rejected_by.empty() ? merged : all).push_back(std::move(c));

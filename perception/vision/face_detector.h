@@ -6,11 +6,16 @@
 //      pixel cells where >= 20% of the sampled pixels are skin with a depth in the band form
 //      blobs, and each blob's box, grown by half the largest face, is searched only for the face
 //      sizes that band allows (fx * face_width_m / z within size_tolerance, and >= min_size_px).
-//      Every configured cascade runs there on the grey image scaled by detect_scale (or more for
-//      a cascade with a larger window) and equalised by CLAHE (local contrast: a face against a
+//      Every configured cascade runs there, for faces of at least full_res_below_px, on the
+//      grey image scaled by detect_scale (a cascade finds faces of at least its window /
+//      detect_scale there). Far faces, from min_size_px (20 px: a 0.16 m face at ~4 m) up to
+//      full_res_below_px, are searched at full resolution only around the depth heads
+//      (depth_heads.h) whose depth allows them: a box 3 face widths wide around where the face
+//      would be. Both equalised by CLAHE (local contrast: a face against a
 //      bright background keeps its detail), with a low neighbour count (recall first; the gates
 //      below remove what that lets through). A frame without depth (or reject_missing_depth =
-//      false) is searched whole, for every size from min_size_px to the size at min_depth_m;
+//      false) is searched whole, for every size from full_res_below_px to the size at
+//      min_depth_m;
 //   2. each candidate is measured: skin_fraction = share of skin pixels in the box (SkinModel's
 //      decision), depth = median of the valid depth in the inner half of the box (50% of its
 //      width and height, at least 10% of those pixels valid);
@@ -69,12 +74,14 @@ struct FaceDetectorOptions {
   double scale_factor = 1.1;  // pyramid step of detectMultiScale
   int min_neighbours = 2;     // per cascade (refined); the raw detector uses raw_min_neighbours
   int raw_min_neighbours = 3;
-  int min_size_px = 40;            // smallest face, full-resolution pixels (a 0.16 m face at ~2 m)
-  double detect_scale = 0.5;       // the cascades run on the image scaled by this (refined only)
-  double max_cascade_scale = 0.5;  // cap on the scale a larger-window cascade may ask for
-  double clahe_clip = 3.0;  // CLAHE clip limit (8x8 tiles) of the refined detector's grey image
-  double band_ratio = 1.4;  // depth bands of the search regions: each this times the last
-  bool refine = true;       // false: raw first cascade, full resolution, no gates (baseline)
+  // Smallest face, full-resolution pixels: 20 = the alt2 window, a 0.16 m face at ~4 m.
+  int min_size_px = 20;
+  int raw_min_size_px = 40;    // the raw baseline's smallest face (a 0.16 m face at ~2 m)
+  double detect_scale = 0.5;   // the cascades run on the image scaled by this (refined only) ...
+  int full_res_below_px = 40;  // ... except for faces narrower than this: full resolution
+  double clahe_clip = 3.0;     // CLAHE clip limit (8x8 tiles) of the refined detector's grey image
+  double band_ratio = 1.4;     // depth bands of the search regions: each this times the last
+  bool refine = true;          // false: raw first cascade, full resolution, no gates (baseline)
 
   double min_skin_fraction = 0.2;  // share of skin pixels in the box
   double min_depth_m = 1.0;        // depth gate (thesis: 1 to 4 m)

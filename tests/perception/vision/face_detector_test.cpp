@@ -3,6 +3,7 @@
 
 #include <catch2/catch.hpp>
 #include <filesystem>
+#include <opencv2/imgproc.hpp>
 
 #include "perception/vision/ntu_dataset.h"
 #include "perception/vision/vision_eval.h"
@@ -139,4 +140,76 @@ TEST_CASE("NTU depth reader names the file and line of a malformed depth map") {
   REQUIRE(good.ok());
   CHECK(good->at(5) == 600);
   std::filesystem::remove(p);
+}
+
+namespace {
+
+// The whole scene moved back by 1/s (s < 1): under a pinhole camera its image shrinks by s about
+// the optical centre and every depth grows by 1/s. What falls outside the shrunken image is
+// empty (black, no depth reading), as a wall beyond the Kinect's range would be.
+Frame moved_back(const Frame& f, double s) {
+  Frame g = f;
+  const CameraModel& cam = f.camera;
+  const cv::Mat m = (cv::Mat_<double>(2, 3) << s, 0, (1 - s) * cam.cx, 0, s, (1 - s) * cam.cy);
+  cv::Mat src(f.height(), f.width(), CV_8UC3, const_cast<std::uint8_t*>(f.bgr.data()));
+  cv::Mat dst(g.height(), g.width(), CV_8UC3, g.bgr.data());
+  cv::warpAffine(src, dst, m, dst.size(), cv::INTER_AREA, cv::BORDER_CONSTANT, cv::Scalar());
+  cv::Mat dsrc(f.height(), f.width(), CV_16U, const_cast<std::uint16_t*>(f.depth_mm.data()));
+  cv::Mat ddst(g.height(), g.width(), CV_16U, g.depth_mm.data());
+  cv::warpAffine(dsrc, ddst, m, ddst.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
+  for (auto& d : g.depth_mm) {
+    const double z = d / s;
+    d = z > 0 && z < 8000 ? static_cast<std::uint16_t>(z) : 0;  // beyond the range: no reading
+  }
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE(
+    "Real faces moved back to 2.6-3.6 m (faces 23-32 px wide) are still found, at their depth") {
+  if (!have_ntu()) return;
+  auto d = FaceDetector::create();
+  REQUIRE(d.ok());
+  for (const auto& [s, g, v, target_m] :
+       {std::tuple{"P1", 1, 1, 3.0}, std::tuple{"P3", 2, 1, 2.6}, std::tuple{"P4", 7, 1, 3.0},
+        std::tuple{"P1", 4, 2, 3.6}}) {
+    INFO(s << "/G" << g << "/" << v << " moved to " << target_m << " m");
+    const Frame near = *ntu_frame(s, g, v);
+    auto at_near = (*d)->detect(near);
+    REQUIRE(at_near.ok());
+    REQUIRE(at_near->size() == 1);
+    const double z0 = at_near->front().depth_m;
+    const double scale = z0 / target_m;
+    const Frame far = moved_back(near, scale);
+    auto faces = (*d)->detect(far);
+    REQUIRE(faces.ok());
+    REQUIRE(faces->size() == 1);
+    const FaceCandidate& face = faces->front();
+    CHECK(face.depth_m == Approx(target_m).margin(0.25));
+    CHECK(face.box.w < 45);  // a far face: found by the full-resolution pass or the depth head
+    // Where the near face went under the same shrinking.
+    const FaceBox& b = at_near->front().box;
+    const double u = (b.x + b.w / 2 - near.camera.cx) * scale + near.camera.cx;
+    const double vv = (b.y + b.h / 2 - near.camera.cy) * scale + near.camera.cy;
+    CHECK(std::abs(face.box.x + face.box.w / 2 - u) < face.box.w / 2);
+    CHECK(std::abs(face.box.y + face.box.h / 2 - vv) < face.box.h / 2);
+    // Up to 3 m the cascades alone find it too, by the full-resolution pass around the depth
+    // head (at 3.6 m, a 27 px box, they miss this one and the depth head alone finds it); the
+    // half-size search alone (faces of 40 px and more) does not.
+    if (target_m > 3.0) continue;
+    FaceDetectorOptions cascades_only;
+    cascades_only.depth_heads = false;
+    auto by_cascade = FaceDetector::create(cascades_only);
+    REQUIRE(by_cascade.ok());
+    auto c = (*by_cascade)->detect(far);
+    REQUIRE(c.ok());
+    REQUIRE(c->size() == 1);
+    CHECK(c->front().cascade != "depth-head");
+    CHECK(c->front().box.w < 40);
+    cascades_only.min_size_px = cascades_only.full_res_below_px;
+    auto half_only = FaceDetector::create(cascades_only);
+    REQUIRE(half_only.ok());
+    CHECK((*half_only)->detect(far)->empty());
+  }
 }

@@ -7,6 +7,7 @@
 
 #include "perception/vision/ntu_dataset.h"
 #include "perception/vision/vision_eval.h"
+#include "tests/perception/vision/vision_test_util.h"
 
 using namespace hri;
 
@@ -211,5 +212,71 @@ TEST_CASE(
     auto half_only = FaceDetector::create(cascades_only);
     REQUIRE(half_only.ok());
     CHECK((*half_only)->detect(far)->empty());
+  }
+}
+
+TEST_CASE("A face covered by a raised hand is found as a depth head where the cascades miss it") {
+  if (!test::have_ntu()) return;
+  FaceDetectorOptions cascades_only;
+  cascades_only.depth_heads = false;
+  auto cascades = FaceDetector::create(cascades_only);
+  auto refined = FaceDetector::create();
+  REQUIRE(cascades.ok());
+  REQUIRE(refined.ok());
+  // Frames where a hand is held in front of the face (the hand nearer than the face).
+  for (const char* rel : {"P3/G1/4", "P3/G4/2", "P4/G8/4"}) {
+    INFO(rel);
+    const Frame f = test::ntu(rel);
+    CHECK((*cascades)->detect(f)->empty());
+    auto faces = (*refined)->detect(f);
+    REQUIRE(faces.ok());
+    REQUIRE(faces->size() == 1);
+    const FaceCandidate& face = faces->front();
+    CHECK(face.cascade == "depth-head");
+    CHECK(face_on_person(person_region(f), f, face.box.x + face.box.w / 2,
+                         face.box.y + face.box.h / 2));
+    CHECK(face.depth_m > 1.1);
+    CHECK(face.depth_m < 1.5);
+  }
+}
+
+TEST_CASE("A person seen from behind (hair where the face was) is not reported as a face") {
+  if (!test::have_ntu()) return;
+  auto d = FaceDetector::create();
+  REQUIRE(d.ok());
+  for (const char* rel : {"P1/G1/1", "P2/G3/5", "P3/G2/1", "P4/G7/1"}) {
+    INFO(rel);
+    const Frame f = test::ntu(rel);
+    REQUIRE((*d)->detect(f)->size() == 1);
+    const Frame back = test::back_of_head(f);
+    auto all = (*d)->detect_all(back);
+    REQUIRE(all.ok());
+    CHECK(all->faces.empty());
+    // The head is still there in depth; colour is what turns it down.
+    bool head_rejected = false;
+    for (const auto& c : all->candidates)
+      head_rejected = head_rejected || (c.cascade == "depth-head" && c.rejected_by == "head-skin");
+    CHECK(head_rejected);
+  }
+}
+
+TEST_CASE("Depth heads: the person's head on real frames, none on a frame without depth") {
+  if (!test::have_ntu()) return;
+  for (const char* rel : {"P1/G1/1", "P2/G5/3", "P3/G1/4", "P4/G10/3"}) {
+    INFO(rel);
+    const Frame f = test::ntu(rel);
+    const PersonRegion person = person_region(f);
+    bool on_person = false;
+    for (const DepthHead& h : find_depth_heads(f)) {
+      if (!face_on_person(person, f, h.top_u, h.top_v + 0.13 * f.camera.fy / h.depth_m)) continue;
+      on_person = true;
+      CHECK(h.width_m > 0.1);
+      CHECK(h.width_m < 0.3);
+      CHECK(h.shoulder_m > 1.5 * h.width_m);
+    }
+    CHECK(on_person);
+    Frame no_depth = f;
+    no_depth.depth_mm.clear();
+    CHECK(find_depth_heads(no_depth).empty());
   }
 }

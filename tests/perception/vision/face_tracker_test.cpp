@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "perception/vision/ntu_dataset.h"
+#include "tests/perception/vision/vision_test_util.h"
 
 using namespace hri;
 
@@ -147,4 +148,61 @@ TEST_CASE("Tracker creation reports a missing cascade file") {
   REQUIRE_FALSE(t.ok());
   CHECK(t.status().code() == Status::Code::kNotFound);
   CHECK(t.status().message().find("/nonexistent/cascade.xml") != std::string::npos);
+}
+
+TEST_CASE(
+    "With no face tracked the detector runs on every frame, so a person who appears is "
+    "reported on the first frame they are in view") {
+  if (!have_ntu()) return;
+  const Frame base = ntu_frame("P1/G1/1");
+  auto t = FaceTracker::create();
+  REQUIRE(t.ok());
+  // 20 frames (0.67 s, longer than redetect_seconds) of an empty room: the detector every frame.
+  for (int i = 0; i < 20; ++i) {
+    Frame empty = blank_frame(CameraModel{});
+    empty.index = i;
+    empty.time_us = static_cast<std::int64_t>(i) * 33'333;
+    auto obs = (*t)->process(empty);
+    REQUIRE(obs.ok());
+    CHECK(obs->empty());
+    CHECK((*t)->last_frame_detected());
+  }
+  auto obs = (*t)->process(shifted(base, 0, 20));
+  REQUIRE(obs.ok());
+  REQUIRE(obs->size() == 1);
+  CHECK(obs->front().detected);
+}
+
+TEST_CASE("After a face is lost, detection is retried on every frame until the face is back") {
+  if (!have_ntu()) return;
+  const Frame base = ntu_frame("P1/G1/1");
+  const Frame away = test::back_of_head(base);  // the same person, seen from behind
+  auto t = FaceTracker::create();
+  REQUIRE(t.ok());
+  int i = 0, track = 0;
+  for (; i < 10; ++i) {  // tracked
+    auto obs = (*t)->process(shifted(base, i, i));
+    REQUIRE(obs.ok());
+    REQUIRE(obs->size() == 1);
+    track = obs->front().track;
+  }
+  // The person steps out of view (the track is lost at once: no skin, no depth) and comes back
+  // seen from behind for 15 frames (0.5 s): the detector runs on every one of them and finds
+  // nothing.
+  for (int k = 0; k < 18; ++k, ++i) {
+    INFO("frame " << k << " after the face was lost");
+    Frame f = k < 3 ? blank_frame(CameraModel{}) : shifted(away, 10, i);
+    f.index = i;
+    f.time_us = 1'700'000'000'000'000 + static_cast<std::int64_t>(i) * 33'333;
+    auto obs = (*t)->process(f);
+    REQUIRE(obs.ok());
+    CHECK(obs->empty());
+    CHECK((*t)->last_frame_detected());
+  }
+  // Turned back: found on the first frame, as a new track.
+  auto obs = (*t)->process(shifted(base, 10, i));
+  REQUIRE(obs.ok());
+  REQUIRE(obs->size() == 1);
+  CHECK(obs->front().detected);
+  CHECK(obs->front().track != track);
 }

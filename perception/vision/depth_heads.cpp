@@ -42,6 +42,10 @@ std::vector<DepthHead> find_depth_heads(const Frame& f, const DepthHeadOptions& 
     const double far = near + o.slice_m, centre = near + o.slice_m / 2;
     const int lo = std::max(1, static_cast<int>(near * 1000)), hi = static_cast<int>(far * 1000);
     cv::inRange(d, cv::Scalar(lo), cv::Scalar(hi), in_slice);
+    // A silhouette holds at least a head and shoulders: ~0.3 x 0.3 m, half filled.
+    const double cells_per_m = fx / centre;
+    const int min_area = std::max(6, static_cast<int>(0.5 * 0.3 * 0.3 * cells_per_m * cells_per_m));
+    if (cv::countNonZero(in_slice) < min_area) continue;  // no silhouette can be in this slice
     // Whatever is in front of the slice (a hand, an arm across the neck) may hide part of a
     // silhouette without cutting it: such samples join regions but are never measured.
     cv::inRange(d, cv::Scalar(1), cv::Scalar(lo - 1), nearer);
@@ -55,11 +59,8 @@ std::vector<DepthHead> find_depth_heads(const Frame& f, const DepthHeadOptions& 
       for (int x = 0; x < gw; ++x)
         if (in[x]) area[lab[x]]++;
     }
-    // A silhouette holds at least a head and shoulders: ~0.3 x 0.3 m, half filled.
-    const double cells_per_m = fx / centre;
-    const int min_area = static_cast<int>(0.5 * 0.3 * 0.3 * cells_per_m * cells_per_m);
     for (int l = 1; l < n; ++l) {
-      if (area[l] < std::max(6, min_area)) continue;
+      if (area[l] < min_area) continue;
       const int left = stats.at<int>(l, cv::CC_STAT_LEFT);
       const int width = stats.at<int>(l, cv::CC_STAT_WIDTH);
       const int top_row = stats.at<int>(l, cv::CC_STAT_TOP);

@@ -1,4 +1,5 @@
-// bench_faces: cost of face detection (refined, and the raw alt2 cascade as the baseline) and of
+// bench_faces: cost of face detection (refined = cascades + depth heads; the cascades alone; the
+// depth heads alone; the raw alt2 cascade as the baseline) and of
 // one CAMSHIFT tracking step, on real NTU Kinect frames, on one core (OpenCV threads off; times
 // are thread CPU time, so other load on a shared machine does not inflate them much).
 #include <cstdio>
@@ -7,6 +8,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "perception/vision/depth_heads.h"
 #include "perception/vision/face_detector.h"
 #include "perception/vision/face_tracker.h"
 #include "perception/vision/ntu_dataset.h"
@@ -61,21 +63,29 @@ int main(int argc, char** argv) {
     }
     frames.push_back(std::move(f.value()));
   }
-  FaceDetectorOptions raw_options;
+  FaceDetectorOptions raw_options, cascade_options;
   raw_options.refine = false;
+  cascade_options.depth_heads = false;
   auto refined = FaceDetector::create();
   auto raw = FaceDetector::create(raw_options);
-  if (!refined.ok() || !raw.ok()) {
+  auto cascades = FaceDetector::create(cascade_options);
+  if (!refined.ok() || !raw.ok() || !cascades.ok()) {
     std::fprintf(stderr, "bench_faces: cannot create the detectors\n");
     return 1;
   }
-  std::vector<double> t_refined, t_raw, t_track;
+  std::vector<double> t_refined, t_raw, t_cascades, t_heads, t_track;
   const int reps = quick ? 1 : 3;
   for (int r = 0; r < reps; ++r)
     for (const Frame& f : frames) {  // interleaved, so both see the same machine
       double t0 = cpu_ms();
       (void)(*refined)->detect(f);
       t_refined.push_back(cpu_ms() - t0);
+      t0 = cpu_ms();
+      (void)(*cascades)->detect(f);
+      t_cascades.push_back(cpu_ms() - t0);
+      t0 = cpu_ms();
+      (void)find_depth_heads(f);
+      t_heads.push_back(cpu_ms() - t0);
       t0 = cpu_ms();
       (void)(*raw)->detect(f);
       t_raw.push_back(cpu_ms() - t0);
@@ -105,6 +115,10 @@ int main(int argc, char** argv) {
   std::printf("frames=%zu reps=%d (thread CPU time, OpenCV threads=1)\n", frames.size(), reps);
   std::printf("  %-28s median %7.2f ms  p90 %7.2f ms\n", "detect refined", med_refined,
               bench::percentile(t_refined, 90));
+  std::printf("  %-28s median %7.2f ms  p90 %7.2f ms\n", "detect cascades only",
+              bench::median(t_cascades), bench::percentile(t_cascades, 90));
+  std::printf("  %-28s median %7.2f ms  p90 %7.2f ms\n", "find_depth_heads alone",
+              bench::median(t_heads), bench::percentile(t_heads, 90));
   std::printf("  %-28s median %7.2f ms  p90 %7.2f ms\n", "detect raw alt2 (baseline)", med_raw,
               bench::percentile(t_raw, 90));
   std::printf("  %-28s median %7.2f ms  p90 %7.2f ms  (%zu steps, %d sequences)\n",

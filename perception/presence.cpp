@@ -1,6 +1,7 @@
 #include "perception/presence.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "storage/events/sensing_events.h"
@@ -82,6 +83,10 @@ std::vector<Event> PresenceTracker::update(const Frame& frame,
 
   for (const FaceObservation& f : faces) {
     const Vec3 room = frame.camera.to_room(f.camera_position);
+    // No face is at the floor or above a tall person's head: a face-like patch on furniture.
+    if (f.depth_m > 0 &&
+        (room.z < options_.min_face_height_m || room.z > options_.max_face_height_m))
+      continue;
     auto known = tracks_.find(f.track);
     Track t;
     if (known != tracks_.end() && all_.count(known->second.person_id)) {
@@ -95,7 +100,17 @@ std::vector<Event> PresenceTracker::update(const Frame& frame,
       for (const auto& [id, p] : all_) {
         const double d = norm(p.state.position - room);
         if (face_seen.count(id)) {
-          if (d < options_.same_person_m / 2) duplicate = true;
+          // Two heads cannot share a spot on the floor: a box this close (across the floor) to
+          // a face tracked in this frame is that person again, or their hand or arm.
+          const double across =
+              std::hypot(p.state.position.x - room.x, p.state.position.y - room.y);
+          // A box below a tracked face, beside it and nearer the camera is in front of that
+          // person's body: their raised hand (a beckon, a wave), not a second person.
+          const bool hand_like = across < options_.same_person_m &&
+                                 p.state.position.z - room.z > options_.hand_below_m &&
+                                 f.camera_position.z < p.state.camera_position.z - 0.1;
+          if (d < options_.same_person_m / 2 || across < options_.head_apart_m || hand_like)
+            duplicate = true;
           continue;
         }
         if (d < best) best = d, nearest = &p;
@@ -113,7 +128,8 @@ std::vector<Event> PresenceTracker::update(const Frame& frame,
       }
     }
     Person& p = all_[t.person_id];
-    const bool appeared = p.state.last_seen_us == 0;
+    const bool first = p.face_frames == 0;
+    ++p.face_frames;
     p.state.face_id = t.face_id;
     p.state.face_visible = true;
     p.state.last_seen_us = now;
@@ -127,13 +143,19 @@ std::vector<Event> PresenceTracker::update(const Frame& frame,
     p.state.height_m = median(p.heights);
     face_seen[t.person_id] = true;
 
-    if (appeared) {
-      Event e;
-      e.type = kPersonAppeared;
-      e.occurred_at = now;
-      e.payload =
+    if (first)
+      p.appeared =
           PersonAppeared{t.person_id,      t.face_id,        point(room), point(f.camera_position),
                          p.state.height_m, pixel_box(f.box), frame.index};
+    if (!p.confirmed) {
+      live[f.track] = t;
+      if (p.face_frames < options_.confirm_frames) continue;
+      // Confirmed: the person appeared when their face was first seen.
+      p.confirmed = true;
+      Event e;
+      e.type = kPersonAppeared;
+      e.occurred_at = p.state.first_seen_us;
+      e.payload = p.appeared;
       out.push_back(std::move(e));
     }
     if (t.last_emit_us < 0 || now - t.last_emit_us >= min_gap_us) {
@@ -160,6 +182,17 @@ std::vector<Event> PresenceTracker::update(const Frame& frame,
   // People without a face this frame: still there if their body is; gone after a while unseen.
   for (auto it = all_.begin(); it != all_.end();) {
     Person& p = it->second;
+    if (!p.confirmed) {
+      // A face seen too briefly to be somebody (a one-frame false detection) goes quietly, unless
+      // it keeps being seen within the confirmation window.
+      if (now - p.state.first_seen_us > options_.confirm_window_s * 1e6) {
+        ++unconfirmed_;
+        it = all_.erase(it);
+      } else {
+        ++it;
+      }
+      continue;
+    }
     if (!face_seen.count(it->first)) {
       p.state.face_visible = false;
       if (body_present(frame, p)) p.state.last_seen_us = now;
@@ -179,6 +212,7 @@ std::vector<Event> PresenceTracker::update(const Frame& frame,
 std::vector<Event> PresenceTracker::leave_all(std::int64_t at_us, const std::string& reason) {
   std::vector<Event> out;
   for (auto& [id, p] : all_) {
+    if (!p.confirmed) continue;
     Event e = left_event(p, reason);
     e.occurred_at = std::max(at_us, p.state.last_seen_us);
     out.push_back(std::move(e));

@@ -20,12 +20,24 @@
 #include "perception/frame.h"
 #include "perception/vision/face_tracker.h"
 #include "storage/events/event.h"
+#include "storage/events/sensing_events.h"
 
 namespace hri {
 
 struct PresenceOptions {
   double leave_after_s = 1.0;      // unseen (face and body) this long → person.left
   double same_person_m = 0.6;      // a new face track this close to a present person is them
+  double head_apart_m = 0.35;      // a new box nearer than this across the floor to a face
+                                   // tracked in the same frame is not a second person
+  double hand_below_m = 0.25;      // a new box this far below a tracked face, within
+                                   // same_person_m across and nearer the camera than it, is
+                                   // that person's hand (a child right in front of an adult
+                                   // is missed too: a known limit)
+  double min_face_height_m = 0.3;  // face centres outside this band above the floor are not
+  double max_face_height_m = 2.3;  //   people's (0.3 m still holds someone lying on the floor)
+  int confirm_frames = 3;          // a face seen in this many frames is a person (0.1 s at
+  double confirm_window_s = 0.5;   //   30 fps), within this long of the first sighting;
+                                   //   person.appeared is dated at the first sighting
   double face_rate_hz = 10;        // face.tracked per face, at most
   double head_top_m = 0.12;        // top of the head above the face centre (height estimate)
   double body_depth_band_m = 0.3;  // depth at the last face position within this of the face's
@@ -59,7 +71,10 @@ class PresenceTracker {
   // person.left for everyone still present (the source ended or was lost), at time `at_us`.
   std::vector<Event> leave_all(std::int64_t at_us, const std::string& reason);
 
+  // Confirmed people present after the last update.
   const std::map<std::string, PersonState>& people() const { return people_; }
+  // Faces that never became a person (seen in fewer than confirm_frames frames).
+  std::int64_t unconfirmed() const { return unconfirmed_; }
 
  private:
   struct Track {
@@ -69,6 +84,9 @@ class PresenceTracker {
   };
   struct Person {
     PersonState state;
+    int face_frames = 0;          // frames with their face seen
+    bool confirmed = false;       // seen in confirm_frames frames: person.appeared was emitted
+    PersonAppeared appeared;      // as at the first sighting, emitted on confirmation
     std::vector<double> heights;  // recent per-frame estimates, for the median
     double depth_m = 0;           // face depth at the last face sighting
   };
@@ -82,6 +100,7 @@ class PresenceTracker {
   std::map<int, Track> tracks_;                // by the tracker's local track number
   std::map<std::string, Person> all_;          // present people by person id
   std::map<std::string, PersonState> people_;  // their public view
+  std::int64_t unconfirmed_ = 0;
 };
 
 }  // namespace hri

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "perception/presence.h"
+#include "perception/sim/scenario.h"
 #include "perception/source_kinds.h"
 #include "perception/vision/face_tracker.h"
 #include "storage/events/sensing_events.h"
@@ -18,6 +19,7 @@ namespace {
 
 using nlohmann::json;
 
+constexpr double kFrontalDeg = 30;        // faces turned further are not asked for
 constexpr double kTrackPx = 20;           // a tracked face is within this of the truth's centre
 constexpr double kAwayMinS = 0.5;         // a turn-away episode lasts at least this
 constexpr double kRedetectWithinS = 1.0;  // ... and counts when the face is back this soon
@@ -144,7 +146,14 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
             tp.last_visible_us = f.time_us;
         }
       }
-      const bool in_view = !p["face_box"].is_null() && p["head"].value("frontal", false) &&
+      // A face the detector can be asked to find: wholly in the picture, unoccluded, and turned
+      // less than 30° from the camera (the frontal cascade's limit, thesis 3.2.2.2).
+      const json& fb = p["face_box"];
+      const bool whole = !fb.is_null() && fb[0].get<double>() >= 0 && fb[1].get<double>() >= 0 &&
+                         fb[0].get<double>() + fb[2].get<double>() <= f.width() &&
+                         fb[1].get<double>() + fb[3].get<double>() <= f.height();
+      const bool in_view = whole && p["head"].value("frontal", false) &&
+                           p["head"].value("to_camera_deg", 90.0) <= kFrontalDeg &&
                            !p.value("face_occluded", false);
       if (!in_view) {
         if (tp.seen_face && !tp.away_since_us) tp.away_since_us = f.time_us;
@@ -235,7 +244,7 @@ Result<EvalOutcome> eval_presence(const EvalArgs& args) {
     std::sort(specs.begin(), specs.end());
     if (specs.empty()) return Status::NotFound("no scenario files (*.json) in " + *args.data);
   } else {
-    specs = {"presence", "two_people"};
+    specs = sim::bundled_scenario_names();
   }
   EvalOutcome out;
   std::ostringstream rep;

@@ -1,11 +1,13 @@
 // `hri eval presence [--data DIR]`: face tracking and presence on simulated sequences, scored
 // against the simulator's ground truth (issue "RGB-D sensing", evaluation). Each scenario
-// (--data: every *.json in DIR; default: the bundled `presence` and `two_people`) is rendered
+// (--data: every *.json in DIR; default: every bundled scenario) is rendered
 // unpaced with the given seed and run through the real FaceTracker and PresenceTracker.
 //
 // Scores, per scenario and overall:
-//   tracked_20px   frames where a person's face is in view (truth face_box set, frontal, not
-//                  occluded) and a reported face box centre lies within 20 px of the truth's
+//   tracked_20px   frames where a person's face is in view (truth face_box set and wholly in
+//                  the picture, not occluded,
+//                  turned less than 30° from the camera: the frontal cascade's limit, thesis
+//                  3.2.2.2) and a reported face box centre lies within 20 px of the truth's
 //   redetected     episodes where the face turned away (not frontal for >= 0.5 s) and came
 //                  back, counted when a face within 20 px is reported within 1 s of its return
 //   appeared_ok    person.appeared within 0.2 s of the first frame the person's face is in view,

@@ -39,6 +39,17 @@ FaceObservation face(const Frame& f, int track, double z = 2.0, double u = 320, 
   return o;
 }
 
+// Feeds frames first..first+n-1 with the faces `make` gives; returns every event.
+template <typename Make>
+std::vector<Event> feed(PresenceTracker& p, std::int64_t first, int n, Make make) {
+  std::vector<Event> all;
+  for (std::int64_t i = first; i < first + n; ++i) {
+    Frame f = scene(i, true);
+    for (auto& e : p.update(f, make(f))) all.push_back(std::move(e));
+  }
+  return all;
+}
+
 std::vector<Event> of_type(const std::vector<Event>& v, const char* type) {
   std::vector<Event> out;
   for (const auto& e : v)
@@ -48,25 +59,43 @@ std::vector<Event> of_type(const std::vector<Event>& v, const char* type) {
 
 }  // namespace
 
-TEST_CASE("FirstFaceMakesPersonAppearedAtTheFaceInRoomCoordinates", "[perception][presence]") {
+TEST_CASE("AFaceSeenInThreeFramesIsAPersonDatedAtTheFirstAtTheFaceInRoomCoordinates",
+          "[perception][presence]") {
   PresenceTracker p(PresenceOptions{.id_seed = 7});
-  Frame f = scene(0, true);
-  f.camera.height_m = 1.2;
-  f.camera.tilt = 0.1;
-  auto out = p.update(f, {face(f, 1)});
+  std::vector<Event> out;
+  Frame first;
+  for (int i = 0; i < 3; ++i) {
+    Frame f = scene(i, true);
+    f.camera.height_m = 1.2;
+    f.camera.tilt = 0.1;
+    if (i == 0) first = f;
+    out = p.update(f, {face(f, 1, 2.0 + 0.01 * i)});
+    if (i < 2) CHECK(of_type(out, kPersonAppeared).empty());
+  }
   auto appeared = of_type(out, kPersonAppeared);
   REQUIRE(appeared.size() == 1);
-  CHECK(appeared[0].occurred_at == f.time_us);
+  CHECK(appeared[0].occurred_at == first.time_us);
   const auto a = appeared[0].payload.get<PersonAppeared>();
-  const Vec3 want = f.camera.to_room(f.camera.unproject(320, 150, 2.0));
+  const Vec3 want = first.camera.to_room(first.camera.unproject(320, 150, 2.0));
   CHECK(a.position.x == Approx(want.x));
   CHECK(a.position.y == Approx(want.y));
   CHECK(a.position.z == Approx(want.z));
   CHECK(a.height_m == Approx(want.z + 0.12));
+  CHECK(a.frame == 0);
   CHECK(a.person_id.rfind("person-", 0) == 0);
   CHECK(a.face_id.rfind("face-", 0) == 0);
   CHECK(of_type(out, kFaceTracked).size() == 1);
   CHECK(p.people().size() == 1);
+}
+
+TEST_CASE("AFaceSeenInOneFrameOnlyIsNobody", "[perception][presence]") {
+  PresenceTracker p(PresenceOptions{.id_seed = 7});
+  Frame f = scene(0, true);
+  CHECK(p.update(f, {face(f, 1)}).empty());
+  auto out = feed(p, 1, 30, [](const Frame&) { return std::vector<FaceObservation>{}; });
+  CHECK(out.empty());
+  CHECK(p.people().empty());
+  CHECK(p.unconfirmed() == 1);
 }
 
 TEST_CASE("FaceTrackedIsRateLimitedToAboutTenHertz", "[perception][presence]") {
@@ -89,7 +118,7 @@ TEST_CASE("TurnedAwayPersonStaysWhileTheBodyIsThereAndLeavesWhenItGoes", "[perce
   for (; i < 30; ++i) {
     Frame f = scene(i, true);
     auto out = p.update(f, {face(f, 1)});
-    if (i == 0) person = of_type(out, kPersonAppeared).at(0).payload["person_id"];
+    if (auto a = of_type(out, kPersonAppeared); !a.empty()) person = a[0].payload["person_id"];
   }
   // Face gone (turned away) for 3 s, body still there: no person.left.
   for (; i < 120; ++i) {
@@ -118,11 +147,10 @@ TEST_CASE("TurnedAwayPersonStaysWhileTheBodyIsThereAndLeavesWhenItGoes", "[perce
 
 TEST_CASE("NewFaceTrackNearAPresentPersonKeepsTheirPersonId", "[perception][presence]") {
   PresenceTracker p(PresenceOptions{.id_seed = 7});
-  Frame f0 = scene(0, true);
-  auto first = p.update(f0, {face(f0, 1)});
+  auto first = feed(p, 0, 3, [](const Frame& f) { return std::vector{face(f, 1)}; });
   const std::string person = of_type(first, kPersonAppeared).at(0).payload["person_id"];
   const std::string face1 = of_type(first, kPersonAppeared).at(0).payload["face_id"];
-  for (int i = 1; i < 10; ++i) p.update(scene(i, true), {});  // lost for 0.3 s
+  for (int i = 3; i < 10; ++i) p.update(scene(i, true), {});  // lost for 0.23 s
   Frame f = scene(10, true);
   auto out = p.update(f, {face(f, 2, 2.05, 330, 152)});  // re-detected, a new track
   CHECK(of_type(out, kPersonAppeared).empty());
@@ -134,17 +162,19 @@ TEST_CASE("NewFaceTrackNearAPresentPersonKeepsTheirPersonId", "[perception][pres
 
 TEST_CASE("TwoPeopleApartAreTwoPersonsAndADuplicateBoxIsNotAThird", "[perception][presence]") {
   PresenceTracker p(PresenceOptions{.id_seed = 7});
-  Frame f = scene(0, true);
-  auto out = p.update(f, {face(f, 1, 2.0, 160), face(f, 2, 2.5, 480), face(f, 3, 2.0, 165)});
+  auto out = feed(p, 0, 3, [](const Frame& f) {
+    return std::vector{face(f, 1, 2.0, 160), face(f, 2, 2.5, 480), face(f, 3, 2.0, 165)};
+  });
   CHECK(of_type(out, kPersonAppeared).size() == 2);
   CHECK(p.people().size() == 2);
 }
 
 TEST_CASE("LeaveAllEndsEveryoneWithTheReasonGiven", "[perception][presence]") {
   PresenceTracker p(PresenceOptions{.id_seed = 7});
-  Frame f = scene(0, true);
-  p.update(f, {face(f, 1, 2.0, 160), face(f, 2, 2.5, 480)});
-  auto out = p.leave_all(f.time_us + 1000, "source_ended");
+  feed(p, 0, 3, [](const Frame& f) {
+    return std::vector{face(f, 1, 2.0, 160), face(f, 2, 2.5, 480)};
+  });
+  auto out = p.leave_all(scene(3, true).time_us, "source_ended");
   REQUIRE(out.size() == 2);
   for (const auto& e : out) {
     CHECK(e.type == kPersonLeft);
@@ -156,9 +186,35 @@ TEST_CASE("LeaveAllEndsEveryoneWithTheReasonGiven", "[perception][presence]") {
 TEST_CASE("IdsAreReproducibleWithASeed", "[perception][presence]") {
   auto first_id = [](std::uint64_t seed) {
     PresenceTracker p(PresenceOptions{.id_seed = seed});
-    Frame f = scene(0, true);
-    return of_type(p.update(f, {face(f, 1)}), kPersonAppeared).at(0).payload["person_id"];
+    auto out = feed(p, 0, 3, [](const Frame& f) { return std::vector{face(f, 1)}; });
+    return of_type(out, kPersonAppeared).at(0).payload["person_id"];
   };
   CHECK(first_id(3) == first_id(3));
   CHECK(first_id(3) != first_id(4));
+}
+
+TEST_CASE("AFaceAtTheFloorIsNotAPerson", "[perception][presence]") {
+  PresenceTracker p(PresenceOptions{.id_seed = 7});
+  Frame f = scene(0, true);
+  f.camera.height_m = 1.0;
+  // Row 450 at 2 m is (450 - 239.5) · 2 / 525 ≈ 0.8 m below the camera: 0.2 m above the floor.
+  auto out = p.update(f, {face(f, 1, 2.0, 320, 450)});
+  CHECK(out.empty());
+  CHECK(p.people().empty());
+}
+
+TEST_CASE("ARaisedHandBelowATrackedFaceIsNotASecondPerson", "[perception][presence]") {
+  PresenceTracker p(PresenceOptions{.id_seed = 7});
+  feed(p, 0, 3, [](const Frame& f) { return std::vector{face(f, 1, 2.5, 320, 120)}; });
+  // A beckoning hand 0.3 m nearer, ~0.3 m lower and ~0.25 m aside: the same person's hand.
+  auto out = feed(p, 3, 3, [](const Frame& f) {
+    return std::vector{face(f, 1, 2.5, 320, 120), face(f, 2, 2.2, 380, 190)};
+  });
+  CHECK(of_type(out, kPersonAppeared).empty());
+  CHECK(p.people().size() == 1);
+  // The same box at the face's depth and a metre aside is somebody else.
+  out = feed(p, 6, 3, [](const Frame& f) {
+    return std::vector{face(f, 1, 2.5, 320, 120), face(f, 3, 2.5, 560, 190)};
+  });
+  CHECK(of_type(out, kPersonAppeared).size() == 1);
 }

@@ -104,6 +104,7 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
     std::int64_t at_us;
   };
   std::vector<Left> lefts;
+  std::map<std::int64_t, std::map<std::string, Vec3>> recent_points;  // frame → truth face points
   double face_ms_total = 0;
 
   for (;;) {
@@ -131,6 +132,11 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
       return false;
     };
 
+    auto& points = recent_points[f.index];
+    for (const json& p : truth["people"])
+      if (p.value("present", false) && p.contains("head"))
+        points[p["id"].get<std::string>()] = truth_face_point(p, f.camera);
+    while (recent_points.size() > 60) recent_points.erase(recent_points.begin());
     for (const json& p : truth["people"]) {
       TruthPerson& tp = truth_people[p["id"].get<std::string>()];
       const bool present = p.value("present", false);
@@ -190,11 +196,13 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
         Appeared ap;
         ap.person_id = a.person_id;
         ap.at_us = e.occurred_at;
+        // Against the truth of the frame it was measured in (confirmation comes frames later).
         double best = 1e9;
-        for (const json& p : truth["people"]) {
-          if (!p.value("present", false) || !p.contains("head")) continue;
-          const double d = norm(truth_face_point(p, f.camera) - pos);
-          if (d < best) best = d, ap.truth_id = p["id"];
+        const auto at = recent_points.find(a.frame);
+        for (const auto& [id, point] :
+             at != recent_points.end() ? at->second : std::map<std::string, Vec3>{}) {
+          const double d = norm(point - pos);
+          if (d < best) best = d, ap.truth_id = id;
         }
         ap.err_cm = best * 100;
         our_to_truth[a.person_id] = ap.truth_id;

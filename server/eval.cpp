@@ -17,8 +17,7 @@ const std::vector<EvalTask>& eval_tasks() {
        "ntu-kinect-hand-gestures (Image/, Depth/)", eval_faces},
       {"presence",
        "face tracking and person presence on simulated sequences against their ground truth",
-       "a folder of hri-scenario/1 files (default: every bundled scenario)",
-       eval_presence},
+       "a folder of hri-scenario/1 files (default: every bundled scenario)", eval_presence},
   };
   return tasks;
 }

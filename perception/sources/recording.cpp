@@ -143,6 +143,16 @@ Status RecordingWriter::add(const Frame& frame) {
     }
     if (!ok) return Status::IoError("cannot write " + path);
   }
+  if (!frame.truth_json.empty()) {
+    // The simulator's ground truth, beside the frame, for evaluations of recorded scenes.
+    const fs::path truth_dir = fs::path(dir_) / "truth";
+    std::error_code ec;
+    fs::create_directories(truth_dir, ec);
+    const std::string path = (truth_dir / (std::string(name, 6) + ".json")).string();
+    std::ofstream out(path, std::ios::trunc);
+    out << frame.truth_json << "\n";
+    if (!out) return Status::IoError("cannot write " + path);
+  }
   const int w =
       std::fprintf(index_, "%lld,%lld,%s,%s,%s,%s,%s,%s,%s\n", static_cast<long long>(frames_),
                    static_cast<long long>(frame.time_us), color_rel.c_str(), depth_rel.c_str(),
@@ -286,6 +296,19 @@ Result<FramePtr> RecordedSource::load(const Entry& e, std::int64_t pass) const {
     } else {
       frame->bgr.assign(m.data, m.data + n * 3);
     }
+  }
+  // Ground truth, when the recording was made from a simulation: truth/NNNNNN.json beside the
+  // colour file's name.
+  const fs::path truth =
+      fs::path(dir_) / "truth" / fs::path(e.color).filename().replace_extension(".json");
+  std::error_code ec;
+  if (fs::is_regular_file(truth, ec)) {
+    std::ifstream in(truth);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    frame->truth_json = ss.str();
+    while (!frame->truth_json.empty() && frame->truth_json.back() == '\n')
+      frame->truth_json.pop_back();
   }
   return FramePtr(std::move(frame));
 }

@@ -14,7 +14,10 @@
 //   DIR/color/NNNNNN.png   8-bit, 3 channels, camera size (BGR in memory, standard PNG on disk)
 //   DIR/depth/NNNNNN.png   16-bit, 1 channel, camera size, millimetres along z, 0 = no reading
 //
-// Frames' truth_json is not recorded. The writer appends an index line only after both images
+//   DIR/truth/NNNNNN.json  optional: the frame's truth_json (recordings of simulated scenes), one
+//                          JSON object, read back into Frame::truth_json
+//
+// The writer appends an index line only after both images
 // are on disk, so a recording cut short (crash, SIGKILL) is a valid shorter recording.
 //
 // Threads: each object is used by one thread at a time.

@@ -111,6 +111,27 @@ TEST_CASE("Frames written by RecordingWriter replay byte-identical", "[recorded]
   CHECK(end.status().code() == Status::Code::kNotFound);
 }
 
+TEST_CASE("A simulated frame's ground truth is recorded beside it and read back", "[recorded]") {
+  TempDir tmp;
+  const std::string dir = tmp.file("rec");
+  auto w = RecordingWriter::open(dir, "sim:test");
+  REQUIRE(w.ok());
+  Frame with = random_frame(0, 1'700'000'000'000'000, 1);
+  with.truth_json = R"({"format":"hri-sim-truth/1","frame":0,"people":[]})";
+  REQUIRE((*w)->add(with).ok());
+  REQUIRE((*w)->add(random_frame(1, 1'700'000'000'033'333, 2)).ok());
+  REQUIRE((*w)->close().ok());
+  CHECK(fs::exists(dir + "/truth/000000.json"));
+  CHECK_FALSE(fs::exists(dir + "/truth/000001.json"));
+  auto src = open_ok(dir);
+  auto a = src->next(1s);
+  REQUIRE(a.ok());
+  CHECK((*a)->truth_json == with.truth_json);
+  auto b = src->next(1s);
+  REQUIRE(b.ok());
+  CHECK((*b)->truth_json.empty());
+}
+
 TEST_CASE("The writer refuses to overwrite a recording and checks frame sizes", "[recorded]") {
   TempDir tmp;
   const std::string dir = write_frames(tmp, 1);

@@ -3,14 +3,11 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "storage/events/embedded_file.h"
 #include "storage/sqlite_util.h"
 
 namespace hri {
 
-struct EmbeddedFile {
-  const char* name;
-  const char* text;
-};
 extern const EmbeddedFile kEmbeddedMigrations[];
 
 const std::vector<Migration>& builtin_migrations() {

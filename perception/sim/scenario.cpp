@@ -8,11 +8,10 @@
 #include <set>
 #include <sstream>
 
+#include "storage/events/embedded_file.h"
+#include "storage/events/event.h"
+
 namespace hri {
-struct EmbeddedFile {
-  const char* name;
-  const char* text;
-};
 extern const EmbeddedFile kEmbeddedScenarios[];
 }  // namespace hri
 
@@ -42,19 +41,6 @@ std::string type_name(const json& j) {
   return "an object";
 }
 
-std::string escape_pointer_token(const std::string& key) {
-  std::string out;
-  for (char c : key) {
-    if (c == '~')
-      out += "~0";
-    else if (c == '/')
-      out += "~1";
-    else
-      out += c;
-  }
-  return out;
-}
-
 // Reads one JSON object, remembering which keys were used so that unknown (misspelt) fields are
 // reported instead of ignored.
 class ObjectReader {
@@ -64,9 +50,7 @@ class ObjectReader {
       fail(pointer_.empty() ? "/" : pointer_, "expected an object, got " + type_name(j));
   }
   const std::string& pointer() const { return pointer_; }
-  std::string at(const std::string& key) const {
-    return pointer_ + "/" + escape_pointer_token(key);
-  }
+  std::string at(const std::string& key) const { return pointer_ + "/" + json_pointer_token(key); }
   bool has(const std::string& key) const { return j_.contains(key); }
   const json* get(const std::string& key) {
     auto it = j_.find(key);
@@ -367,7 +351,7 @@ void parse_objects(const json& v, const std::string& p, Scenario& s) {
 void parse_places(const json& v, const std::string& p, Scenario& s) {
   if (!v.is_object()) fail(p, "expected an object of name → {x, y, yaw_deg}, got " + type_name(v));
   for (auto it = v.begin(); it != v.end(); ++it) {
-    ObjectReader r(it.value(), p + "/" + escape_pointer_token(it.key()));
+    ObjectReader r(it.value(), p + "/" + json_pointer_token(it.key()));
     Place pl;
     pl.name = it.key();
     pl.x = r.need_number("x");

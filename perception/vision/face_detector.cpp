@@ -11,6 +11,9 @@
 
 namespace hri {
 
+using vision::overlap_small;
+using vision::to_rect;
+
 #ifndef HRI_OPENCV_DATA_DIR
 #define HRI_OPENCV_DATA_DIR "/usr/share/opencv4"
 #endif
@@ -27,19 +30,6 @@ struct Cascade {
   cv::CascadeClassifier classifier;
   cv::Size window;  // the cascade's training window, pixels
 };
-
-cv::Rect to_rect(const FaceBox& b) {
-  return {static_cast<int>(std::lround(b.x)), static_cast<int>(std::lround(b.y)),
-          static_cast<int>(std::lround(b.w)), static_cast<int>(std::lround(b.h))};
-}
-
-// Intersection over the smaller box.
-double overlap_small(const FaceBox& a, const FaceBox& b) {
-  const double ix = std::max(0.0, std::min(a.x + a.w, b.x + b.w) - std::max(a.x, b.x));
-  const double iy = std::max(0.0, std::min(a.y + a.h, b.y + b.h) - std::max(a.y, b.y));
-  const double small = std::min(a.w * a.h, b.w * b.h);
-  return small > 0 ? ix * iy / small : 0;
-}
 
 }  // namespace
 

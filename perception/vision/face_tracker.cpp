@@ -10,19 +10,10 @@
 
 namespace hri {
 
+using vision::overlap_small;
+using vision::to_rect;
+
 namespace {
-
-cv::Rect to_rect(const FaceBox& b) {
-  return {static_cast<int>(std::lround(b.x)), static_cast<int>(std::lround(b.y)),
-          static_cast<int>(std::lround(b.w)), static_cast<int>(std::lround(b.h))};
-}
-
-double overlap_small(const FaceBox& a, const FaceBox& b) {
-  const double ix = std::max(0.0, std::min(a.x + a.w, b.x + b.w) - std::max(a.x, b.x));
-  const double iy = std::max(0.0, std::min(a.y + a.h, b.y + b.h) - std::max(a.y, b.y));
-  const double small = std::min(a.w * a.h, b.w * b.h);
-  return small > 0 ? ix * iy / small : 0;
-}
 
 struct Track {
   int id = 0;

@@ -11,12 +11,10 @@
 #include <optional>
 #include <sstream>
 
+#include "storage/events/embedded_file.h"
+
 namespace hri {
 
-struct EmbeddedFile {
-  const char* name;
-  const char* text;
-};
 extern const EmbeddedFile kEmbeddedModels[];
 
 namespace {

@@ -3,10 +3,13 @@
 // Any thread; the functions only read their arguments.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <opencv2/core.hpp>
 #include <string>
 
 #include "perception/frame.h"
+#include "perception/vision/face_detector.h"
 #include "perception/vision/skin_model.h"
 #include "storage/events/status.h"
 
@@ -26,6 +29,19 @@ inline Status check_frame(const Frame& f) {
                                    std::to_string(f.depth_mm.size()) + " values, expected " +
                                    std::to_string(n));
   return Status::Ok();
+}
+
+inline cv::Rect to_rect(const FaceBox& b) {
+  return {static_cast<int>(std::lround(b.x)), static_cast<int>(std::lround(b.y)),
+          static_cast<int>(std::lround(b.w)), static_cast<int>(std::lround(b.h))};
+}
+
+// Intersection over the smaller box.
+inline double overlap_small(const FaceBox& a, const FaceBox& b) {
+  const double ix = std::max(0.0, std::min(a.x + a.w, b.x + b.w) - std::max(a.x, b.x));
+  const double iy = std::max(0.0, std::min(a.y + a.h, b.y + b.h) - std::max(a.y, b.y));
+  const double small = std::min(a.w * a.h, b.w * b.h);
+  return small > 0 ? ix * iy / small : 0;
 }
 
 // Views without copying (read-only by convention: the Frame is immutable).

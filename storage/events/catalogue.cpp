@@ -9,29 +9,14 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "storage/events/embedded_file.h"
+
 namespace hri {
 
-// Defined in the generated embedded_schemas.cpp: {file name, contents}, null-terminated.
-struct EmbeddedFile {
-  const char* name;
-  const char* text;
-};
+// Defined in the generated kEmbeddedSchemas_embedded.cpp.
 extern const EmbeddedFile kEmbeddedSchemas[];
 
 namespace {
-
-std::string escape_pointer(const std::string& key) {
-  std::string out;
-  for (char c : key) {
-    if (c == '~')
-      out += "~0";
-    else if (c == '/')
-      out += "~1";
-    else
-      out += c;
-  }
-  return out;
-}
 
 std::string show(const nlohmann::json& v) {
   std::string s = v.dump();
@@ -86,7 +71,7 @@ std::string render(const Path* p, const std::string& root) {
     if ((*it)->is_index)
       out += std::to_string((*it)->index);
     else
-      out += escape_pointer(std::string((*it)->key));
+      out += json_pointer_token(std::string((*it)->key));
   }
   return out.empty() ? "/" : out;
 }

@@ -73,6 +73,10 @@ Status validate_envelope_text(const Event& e);
 // an integral value in range (1e3); nullopt for anything else (1e300, 2.5, "7").
 std::optional<std::int64_t> json_int(const nlohmann::json& v);
 
+// `key` as one reference token of a JSON pointer (RFC 6901: '~' → "~0", '/' → "~1"), for the
+// `field` of a Status that names where in a document the problem is.
+std::string json_pointer_token(std::string_view key);
+
 // Compact JSON of `j`, as nlohmann's dump() writes it (keys sorted, nothing escaped but '"',
 // '\\' and control characters), only faster; nullopt when a string is not valid UTF-8.
 std::optional<std::string> dump_json(const nlohmann::json& j);

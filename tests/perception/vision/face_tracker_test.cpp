@@ -12,22 +12,9 @@ using namespace hri;
 
 namespace {
 
-const std::string kNtu = HRI_SOURCE_DIR "/../shared/data/ntu-kinect-hand-gestures";
+using test::have_ntu;
 
-bool have_ntu() {
-  if (std::filesystem::exists(kNtu + "/Image")) return true;
-  WARN("skipped: " << kNtu << " is absent (../shared/data not installed)");
-  return false;
-}
-
-Frame ntu_frame(const std::string& rel) {
-  NtuCase c;
-  c.image_path = kNtu + "/Image/" + rel + ".jpg";
-  c.depth_path = kNtu + "/Depth/" + rel + ".txt.gz";
-  auto f = load_ntu_frame(c);
-  REQUIRE(f.ok());
-  return std::move(f.value());
-}
+Frame ntu_frame(const std::string& rel) { return test::ntu(rel); }
 
 // The frame moved dx pixels right (colour and depth), at frame index i of a 30 fps sequence.
 Frame shifted(const Frame& f, int dx, int i) {

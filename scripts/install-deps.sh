@@ -12,7 +12,7 @@ packages=(
   # api/server: Boost.Beast/Asio 1.74
   libboost1.74-dev libboost-system1.74-dev
   # perception
-  libopencv-dev libopencv-contrib-dev opencv-data libeigen3-dev libfreenect-dev
+  libopencv-dev libopencv-contrib-dev opencv-data libeigen3-dev libfreenect-dev zlib1g-dev
   libpocketsphinx-dev pocketsphinx-en-us libsphinxbase-dev espeak-ng libespeak-ng-dev sox
   # tests
   catch2 clang-format python3 curl

@@ -1,6 +1,6 @@
 // The HTTP/1.1 + WebSocket API on one port (Boost.Beast stays inside api/*.cpp).
 //
-//   GET  /api/v1/health                    status, version, last seq
+//   GET  /api/v1/health                    status, version, last seq, sensor state
 //   POST /api/v1/events                    one event or an array; returns the assigned seqs
 //   GET  /api/v1/events?after=&limit=&type=&user=&from=&to=   paged
 //   GET  /api/v1/schema                    every event type with its JSON schema
@@ -15,7 +15,9 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "storage/event_log.h"
@@ -34,6 +36,9 @@ struct ApiOptions {
   size_t ws_queue_limit = 10000;   // events a stream client may fall behind before it is closed
   std::string web_root;            // folder of static files served at / (empty: none)
   std::string version;             // reported by /health
+  // More fields for /health (the perception source's state); called on an I/O thread, so it
+  // must be thread-safe and quick. Unset: none.
+  std::function<nlohmann::json()> health_extra;
 };
 
 class ApiServer {

@@ -207,8 +207,10 @@ void Router::handle(Request request, Respond respond) const {
     const bool get = request.method == "GET";
     if (path == "/api/v1/health") {
       if (!get) return respond(method_not_allowed(request, path, "GET"));
-      return respond(json_reply(
-          200, {{"status", "ok"}, {"version", options_.version}, {"last_seq", log_.last_seq()}}));
+      nlohmann::json health = {
+          {"status", "ok"}, {"version", options_.version}, {"last_seq", log_.last_seq()}};
+      if (options_.health_extra) health.update(options_.health_extra());
+      return respond(json_reply(200, health));
     }
     if (path == "/api/v1/events") {
       if (request.method == "POST") return post_events(std::move(request), std::move(respond));

@@ -198,6 +198,19 @@ int cmd_serve(const std::vector<std::string>& args) {
   host.add(std::make_unique<EventCounts>());
   if (Status s = host.start(); !s.ok()) return fail(s, "serve");
 
+  // Perception first, so the API's health report can read its state from the start.
+  std::unique_ptr<Sensing> sensing;
+  if (plan->source) {
+    PerceptionOptions po;
+    po.session = "sensing-" + new_uuid_v7().substr(0, 8);
+    po.stall_after_s = static_cast<double>(cfg.stall_after_ms) / 1000.0;
+    sensing = std::make_unique<Sensing>(**log);
+    if (Status s = sensing->start(std::move(plan->source), po); !s.ok()) {
+      host.stop();
+      return fail(s, "serve");
+    }
+  }
+
   ApiOptions ao;
   ao.bind = cfg.bind;
   ao.port = static_cast<std::uint16_t>(cfg.port);
@@ -207,22 +220,16 @@ int cmd_serve(const std::vector<std::string>& args) {
   ao.ws_queue_limit = static_cast<size_t>(cfg.ws_queue_limit);
   ao.web_root = cfg.web_root;
   ao.version = HRI_VERSION;
+  Sensing* sensing_ptr = sensing.get();
+  ao.health_extra = [sensing_ptr]() -> nlohmann::json {
+    if (!sensing_ptr) return {{"sensor", nullptr}};
+    return {{"sensor", sensing_ptr->status_json()}};
+  };
   ApiServer api(ao, **log, &host);
   if (Status s = api.start(); !s.ok()) {
+    if (sensing) sensing->stop();
     host.stop();
     return fail(s, "serve");
-  }
-  std::unique_ptr<Sensing> sensing;
-  if (plan->source) {
-    PerceptionOptions po;
-    po.session = "sensing-" + new_uuid_v7().substr(0, 8);
-    po.stall_after_s = static_cast<double>(cfg.stall_after_ms) / 1000.0;
-    sensing = std::make_unique<Sensing>(**log);
-    if (Status s = sensing->start(std::move(plan->source), po); !s.ok()) {
-      api.stop();
-      host.stop();
-      return fail(s, "serve");
-    }
   }
   std::printf("hri: %s\n", plan->message.c_str());
   std::printf("hri %s: log %s (last seq %lld), signing key %s\n", HRI_VERSION, cfg.db.c_str(),

@@ -72,6 +72,19 @@ void Sensing::stop() {
   if (perception_) perception_->stop();
 }
 
+nlohmann::json Sensing::status_json() const {
+  if (!perception_) return nullptr;
+  const PerceptionStats st = perception_->stats();
+  return {{"source", perception_->source_name()},
+          {"state", st.state},
+          {"frames", st.frames},
+          {"fps", st.fps},
+          {"bad_frames", st.bad_frames},
+          {"events", st.events},
+          {"dropped_events", st.sink_errors + sink_.failed()},
+          {"face_ms", st.face_ms}};
+}
+
 void Sensing::forward(std::stop_token st) {
   EventLog::SubscribeOptions so;
   so.after = log_.last_seq();

@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
 
@@ -56,6 +57,9 @@ class Sensing {
   // Stops perception (its last events are queued to the log) and the forwarder. Idempotent.
   void stop();
   Perception* perception() { return perception_.get(); }
+  // The source and its state for GET /api/v1/health: {source, state, frames, fps, bad_frames,
+  // dropped_events, face_ms}. Any thread, once start() has returned.
+  nlohmann::json status_json() const;
 
  private:
   void forward(std::stop_token st);

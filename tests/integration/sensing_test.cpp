@@ -71,6 +71,11 @@ TEST_CASE("WithoutAKinectTheDemoPlaysIntoItsOwnLog", "[integration][sensing]") {
   auto started = events_of(server.port(), "sensor.status");
   CHECK(started[0]["payload"]["source"] == "sim:demo");
   CHECK(started[0]["mode"] == "simulated");
+  auto health = http_request("127.0.0.1", server.port(), "GET", "/api/v1/health");
+  REQUIRE(health.status == 200);
+  auto sensor = nlohmann::json::parse(health.body)["sensor"];
+  CHECK(sensor["source"] == "sim:demo");
+  CHECK(sensor["state"] == "running");
   CHECK(server.stop_with(SIGTERM) == 0);
   CHECK(std::filesystem::exists(dir.file("demo.db")));
   CHECK_FALSE(std::filesystem::exists(dir.file("robot.db")));
@@ -91,7 +96,8 @@ TEST_CASE("AnAbsentKinectIsALostSensorAndTheServerRunsOn", "[integration][sensin
   auto lost = events_of(server.port(), "sensor.status");
   CHECK_THAT(lost.back()["payload"]["message"].get<std::string>(), Catch::Contains("Kinect"));
   auto health = http_request("127.0.0.1", server.port(), "GET", "/api/v1/health");
-  CHECK(health.status == 200);
+  REQUIRE(health.status == 200);
+  CHECK(nlohmann::json::parse(health.body)["sensor"]["state"] == "lost");
   CHECK(server.stop_with(SIGTERM) == 0);
 }
 

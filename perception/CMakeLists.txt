@@ -8,6 +8,7 @@
 file(GLOB hri_perception_sources CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/vision/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/hands/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sources/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp)
 add_library(hri_perception STATIC ${hri_perception_sources})

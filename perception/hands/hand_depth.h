@@ -23,14 +23,10 @@
 #pragma once
 
 #include "perception/frame.h"
+#include "storage/events/sensing_events.h"  // PixelBox
 #include "storage/events/status.h"
 
 namespace hri {
-
-// A pixel box: top-left corner and size, pixels.
-struct PixelBox {
-  double x = 0, y = 0, w = 0, h = 0;
-};
 
 struct HandDepthOptions {
   // T of 4.1, metres: the band behind d_min taken as the hand. The thesis gives no value; 0.08 m

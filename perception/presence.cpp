@@ -137,7 +137,6 @@ std::vector<Event> PresenceTracker::update(const Frame& frame,
     p.state.position = room;
     p.state.camera_position = f.camera_position;
     p.state.box = f.box;
-    p.depth_m = f.depth_m;
     p.heights.push_back(room.z + options_.head_top_m);
     if (p.heights.size() > kHeightWindow) p.heights.erase(p.heights.begin());
     p.state.height_m = median(p.heights);
@@ -198,14 +197,19 @@ std::vector<Event> PresenceTracker::update(const Frame& frame,
       if (body_present(frame, p)) p.state.last_seen_us = now;
       if (now - p.state.last_seen_us >= options_.leave_after_s * 1e6) {
         out.push_back(left_event(p, "not_seen"));
-        people_.erase(it->first);
         it = all_.erase(it);
         continue;
       }
     }
-    people_[it->first] = p.state;
     ++it;
   }
+  return out;
+}
+
+std::map<std::string, PersonState> PresenceTracker::people() const {
+  std::map<std::string, PersonState> out;
+  for (const auto& [id, p] : all_)
+    if (p.confirmed) out[id] = p.state;
   return out;
 }
 
@@ -219,7 +223,6 @@ std::vector<Event> PresenceTracker::leave_all(std::int64_t at_us, const std::str
   }
   all_.clear();
   tracks_.clear();
-  people_.clear();
   return out;
 }
 

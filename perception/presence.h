@@ -71,8 +71,9 @@ class PresenceTracker {
   // person.left for everyone still present (the source ended or was lost), at time `at_us`.
   std::vector<Event> leave_all(std::int64_t at_us, const std::string& reason);
 
-  // Confirmed people present after the last update.
-  const std::map<std::string, PersonState>& people() const { return people_; }
+  // Confirmed people present after the last update, by person id (built on each call: for
+  // tests and evaluations, not the per-frame path).
+  std::map<std::string, PersonState> people() const;
   // Faces that never became a person (seen in fewer than confirm_frames frames).
   std::int64_t unconfirmed() const { return unconfirmed_; }
 
@@ -88,7 +89,6 @@ class PresenceTracker {
     bool confirmed = false;       // seen in confirm_frames frames: person.appeared was emitted
     PersonAppeared appeared;      // as at the first sighting, emitted on confirmation
     std::vector<double> heights;  // recent per-frame estimates, for the median
-    double depth_m = 0;           // face depth at the last face sighting
   };
 
   std::string new_id(const char* prefix);
@@ -97,9 +97,8 @@ class PresenceTracker {
 
   PresenceOptions options_;
   std::mt19937_64 rng_;
-  std::map<int, Track> tracks_;                // by the tracker's local track number
-  std::map<std::string, Person> all_;          // present people by person id
-  std::map<std::string, PersonState> people_;  // their public view
+  std::map<int, Track> tracks_;        // by the tracker's local track number
+  std::map<std::string, Person> all_;  // present people by person id
   std::int64_t unconfirmed_ = 0;
 };
 

@@ -31,7 +31,6 @@ Vec3 vec(const json& j) {
 }
 
 struct TruthPerson {
-  bool seen_face = false;
   std::int64_t first_face_us = -1;    // first frame with the face in view
   std::int64_t last_visible_us = -1;  // last frame their head is in the picture
   int arrivals = 0;
@@ -41,7 +40,7 @@ struct TruthPerson {
 };
 
 struct Appeared {
-  std::string person_id, truth_id;
+  std::string truth_id;
   std::int64_t at_us = 0;
   double dt_s = 0, err_cm = 0;
   bool first = false;  // the first appearance of that truth person (the one scored)
@@ -49,7 +48,6 @@ struct Appeared {
 };
 
 struct ScenarioScore {
-  std::string name;
   std::int64_t frames = 0, face_frames = 0, tracked = 0;
   int episodes = 0, redetected = 0;
   std::vector<double> redetect_s;
@@ -73,14 +71,9 @@ std::string fmt(double v, int digits = 3) {
   return b;
 }
 
-// The point the face tracker measures: the face's surface, in front of the head centre.
-Vec3 truth_face_point(const json& person, const CameraModel& cam) {
-  const json& head = person["head"];
-  if (head.contains("face_point")) return vec(head["face_point"]);
-  const Vec3 centre = vec(head["position"]);
-  Vec3 to_cam = cam.centre() - centre;
-  return centre + (0.09 / norm(to_cam)) * to_cam;
-}
+// The point the face tracker measures: the face's surface in front of the head centre (the
+// simulator's truth gives it).
+Vec3 truth_face_point(const json& person) { return vec(person["head"]["face_point"]); }
 
 Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args) {
   SourceOptions so;
@@ -96,7 +89,6 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
   PresenceTracker presence(po);
 
   ScenarioScore sc;
-  sc.name = spec;
   std::map<std::string, TruthPerson> truth_people;
   std::map<std::string, std::string> our_to_truth;  // person id → truth person id
   struct Left {
@@ -135,7 +127,7 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
     auto& points = recent_points[f.index];
     for (const json& p : truth["people"])
       if (p.value("present", false) && p.contains("head"))
-        points[p["id"].get<std::string>()] = truth_face_point(p, f.camera);
+        points[p["id"].get<std::string>()] = truth_face_point(p);
     while (recent_points.size() > 60) recent_points.erase(recent_points.begin());
     for (const json& p : truth["people"]) {
       TruthPerson& tp = truth_people[p["id"].get<std::string>()];
@@ -162,14 +154,13 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
                            p["head"].value("to_camera_deg", 90.0) <= kFrontalDeg &&
                            !p.value("face_occluded", false);
       if (!in_view) {
-        if (tp.seen_face && !tp.away_since_us) tp.away_since_us = f.time_us;
+        if (tp.first_face_us >= 0 && !tp.away_since_us) tp.away_since_us = f.time_us;
         continue;
       }
       const bool tracked = near_face(p["face_box"]);
       ++sc.face_frames;
       if (tracked) ++sc.tracked;
-      if (!tp.seen_face) tp.first_face_us = f.time_us;
-      tp.seen_face = true;
+      if (tp.first_face_us < 0) tp.first_face_us = f.time_us;
       if (tp.away_since_us) {
         if ((f.time_us - *tp.away_since_us) / 1e6 >= kAwayMinS) {
           tp.back_at_us = f.time_us;
@@ -194,7 +185,6 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
         const auto a = e.payload.get<PersonAppeared>();
         const Vec3 pos{a.position.x, a.position.y, a.position.z};
         Appeared ap;
-        ap.person_id = a.person_id;
         ap.at_us = e.occurred_at;
         // Against the truth of the frame it was measured in (confirmation comes frames later).
         double best = 1e9;

@@ -85,10 +85,11 @@ TEST_CASE("AnAbsentKinectIsALostSensorAndTheServerRunsOn", "[integration][sensin
   TempDir dir;
   HriServer server({"--db", dir.file("hri.db"), "--source", "kinect"});
   if (!wait_for(server.port(), "sensor.status", "state", "lost", 20s)) {
-    const auto statuses = events_of(server.port(), "sensor.status");
-    if (!statuses.empty() && statuses[0]["payload"]["frames"].get<int>() >= 0 &&
-        server.output().find("source kinect") != std::string::npos) {
-      WARN("a Kinect seems to be attached: the no-device path cannot be tested here");
+    // Only frames from a real device excuse the missing "lost".
+    auto health = http_request("127.0.0.1", server.port(), "GET", "/api/v1/health");
+    REQUIRE(health.status == 200);
+    if (nlohmann::json::parse(health.body)["sensor"]["frames"].get<std::int64_t>() > 0) {
+      WARN("a Kinect is attached and delivering frames: the no-device path cannot be tested");
       return;
     }
     FAIL("no sensor.status lost for an absent Kinect");

@@ -15,6 +15,7 @@
 
 #include "api/api_server.h"
 #include "fusion/event_counts.h"
+#include "fusion/hand_profiles.h"
 #include "perception/pipeline.h"
 #include "perception/sources/freenect_capture.h"
 #include "perception/sources/record_command.h"
@@ -196,6 +197,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   ho.checkpoint_every = cfg.reducer_checkpoint_every;
   ReducerHost host(**log, ho);
   host.add(std::make_unique<EventCounts>());
+  host.add(std::make_unique<HandProfiles>());
   if (Status s = host.start(); !s.ok()) return fail(s, "serve");
 
   // Perception first, so the API's health report can read its state from the start.

@@ -2,7 +2,8 @@
 # includes Beast; routes.cpp is plain nlohmann-json), so dependants never compile Beast.
 add_library(hri_api
   api_server.cpp
-  routes.cpp)
+  routes.cpp
+  teaching_routes.cpp)
 target_include_directories(hri_api PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_api
   PUBLIC hri_storage hri_fusion

@@ -25,6 +25,10 @@
 #include "storage/reducer_host.h"
 
 namespace hri {
+class HandTeacher;
+}
+
+namespace hri {
 
 struct ApiOptions {
   std::string bind = "127.0.0.1";  // address to listen on
@@ -39,6 +43,9 @@ struct ApiOptions {
   // More fields for /health (the perception source's state); called on an I/O thread, so it
   // must be thread-safe and quick. Unset: none.
   std::function<nlohmann::json()> health_extra;
+  // Turns demonstrations into posture templates and gesture definitions for the teaching routes
+  // (api/teaching.h). Unset: those POSTs answer 503.
+  std::shared_ptr<HandTeacher> teacher;
 };
 
 class ApiServer {

@@ -77,17 +77,6 @@ Status add_types(std::string_view name, std::string_view v, std::vector<std::str
   }
 }
 
-bool starts_with(std::string_view s, std::string_view p) { return s.substr(0, p.size()) == p; }
-
-Reply method_not_allowed(const Request& r, std::string_view path, std::string_view allowed) {
-  Reply reply =
-      error_reply(Status::NotSupported("method " + r.method + " is not allowed on " +
-                                       std::string(path) + "; allowed: " + std::string(allowed)),
-                  405);
-  reply.headers.emplace_back("Allow", std::string(allowed));
-  return reply;
-}
-
 std::string content_type_for(const std::filesystem::path& p) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(),
@@ -192,6 +181,17 @@ Reply error_reply(const Status& s, int status) {
   return r;
 }
 
+bool starts_with(std::string_view s, std::string_view p) { return s.substr(0, p.size()) == p; }
+
+Reply method_not_allowed(const Request& r, std::string_view path, std::string_view allowed) {
+  Reply reply =
+      error_reply(Status::NotSupported("method " + r.method + " is not allowed on " +
+                                       std::string(path) + "; allowed: " + std::string(allowed)),
+                  405);
+  reply.headers.emplace_back("Allow", std::string(allowed));
+  return reply;
+}
+
 Router::Router(const ApiOptions& options, EventLog& log, ReducerHost* host,
                RunBlocking run_blocking)
     : options_(options), log_(log), host_(host), run_blocking_(std::move(run_blocking)) {}
@@ -237,6 +237,8 @@ void Router::handle(Request request, Respond respond) const {
       return respond(
           projection(std::string_view(path).substr(std::strlen("/api/v1/projections/"))));
     }
+    if (starts_with(path, "/api/v1/users/"))
+      return users(std::move(request), *target, std::move(respond));
     if (is_stream_path(path)) {
       if (!get) return respond(method_not_allowed(request, path, "GET"));
       return respond(error_reply(Status::InvalidArgument(

@@ -57,6 +57,9 @@ int http_status(const Status& s);
 // Busy adds Retry-After: 1. `status` overrides http_status(s) when non-zero (405).
 Reply error_reply(const Status& s, int status = 0);
 Reply json_reply(int status, const nlohmann::json& body);
+// 405 naming the allowed methods, with an Allow header.
+Reply method_not_allowed(const Request& r, std::string_view path, std::string_view allowed);
+bool starts_with(std::string_view s, std::string_view prefix);
 // JSON text that never throws: invalid UTF-8 in strings is replaced by U+FFFD.
 std::string dump_json(const nlohmann::json& j);
 
@@ -80,6 +83,8 @@ class Router {
   Reply get_event(std::string_view seq_text) const;
   Reply projection(std::string_view name) const;
   Reply static_file(const Target& t) const;
+  // /api/v1/users/{id}/postures and /gestures (teaching_routes.cpp).
+  void users(Request request, const Target& t, Respond respond) const;
   // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.
   void reject(const Request& request, const Status& status, Respond respond) const;
 

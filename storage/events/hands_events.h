@@ -37,13 +37,13 @@ struct HandTracked {
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(HandTracked, person_id, hand, tracked, position,
                                                 camera_position, u, v, confidence, frame)
 
-struct GestureCandidate {
+struct MotionCandidateScore {
   std::string name;
   std::string owner;  // "" = a generic definition, else the user id whose definition it is
   double prs = 0;     // 6.6: finished transitions / all states
   double error = 0;   // 4.13
 };
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(GestureCandidate, name, owner, prs, error)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(MotionCandidateScore, name, owner, prs, error)
 
 struct GestureMotion {
   std::string person_id;
@@ -52,26 +52,27 @@ struct GestureMotion {
   std::string owner;  // whose definition matched ("" generic)
   double prs = 0;
   double error = 0;
-  Micros start_at = 0, end_at = 0;           // the gesture's first and last positions
-  std::vector<GestureCandidate> candidates;  // every recogniser that moved, best first
+  Micros start_at = 0, end_at = 0;               // the gesture's first and last positions
+  std::vector<MotionCandidateScore> candidates;  // every recogniser that moved, best first
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(GestureMotion, person_id, hand, name, owner, prs,
                                                 error, start_at, end_at, candidates)
 
-struct PostureScore {
+struct PostureTemplateScore {
   std::string name, variant, owner;
   double score = 0;  // 4.24 bilateral RMS chamfer distance, pixels of the 96x128 image
   double prs = 0;    // 6.5: min score / this score
 };
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PostureScore, name, variant, owner, score, prs)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PostureTemplateScore, name, variant, owner, score,
+                                                prs)
 
 struct GesturePosture {
   std::string person_id;
   std::string hand;
-  std::string name, variant, owner;  // the best template and whose it is
-  int stable_frames = 0;             // consecutive frames with this result
-  Point3 position;                   // the hand, room metres
-  std::vector<PostureScore> scores;  // best first (at most the 5 best)
+  std::string name, variant, owner;          // the best template and whose it is
+  int stable_frames = 0;                     // consecutive frames with this result
+  Point3 position;                           // the hand, room metres
+  std::vector<PostureTemplateScore> scores;  // best first (at most the 5 best)
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(GesturePosture, person_id, hand, name, variant,
                                                 owner, stable_frames, position, scores)

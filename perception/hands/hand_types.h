@@ -27,6 +27,9 @@ struct HandState {
   double confidence = 0;      // 0..1
 };
 
+// Camera coordinates to the gesture frame.
+inline Vec3 camera_to_gesture_frame(Vec3 c) { return {c.x, -c.y, -c.z}; }
+
 // A point of a hand trajectory in the gesture frame.
 struct TimedPosition {
   std::int64_t time_us = 0;

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "perception/hands/hands_eval.h"
 #include "perception/presence_eval.h"
 #include "perception/vision/vision_eval.h"
 
@@ -18,6 +19,8 @@ const std::vector<EvalTask>& eval_tasks() {
       {"presence",
        "face tracking and person presence on simulated sequences against their ground truth",
        "a folder of hri-scenario/1 files (default: every bundled scenario)", eval_presence},
+      {"hands", "two-hand particle-filter tracking on simulated sequences against their truth",
+       "a folder of hri-scenario/1 files (default: bundled hands_* and gestures)", eval_hands},
   };
   return tasks;
 }

@@ -563,6 +563,8 @@ class ScriptParser {
         {"pick_up", ActionKind::kPickUp},
         {"put_down", ActionKind::kPutDown},
         {"hold_posture", ActionKind::kHoldPosture},
+        {"cross_hands", ActionKind::kCrossHands},
+        {"hand_behind_body", ActionKind::kHandBehindBody},
         {"say", ActionKind::kSay},
         {"leave", ActionKind::kLeave},
         {"wait_for", ActionKind::kWait}};
@@ -625,6 +627,13 @@ class ScriptParser {
       case ActionKind::kHoldPosture:
         hand(r, a);
         a.posture = posture(r.need("posture"), r.at("posture"));
+        break;
+      case ActionKind::kCrossHands:  // both hands: no "hand"; duration_s = the crossing motion
+        a.size_scale = r.number("size_scale", 1, 0.2, 3);
+        a.repeats = static_cast<int>(r.number("repeats", 0, 0, 20));
+        break;
+      case ActionKind::kHandBehindBody:  // duration_s = the time the hand stays behind
+        hand(r, a);
         break;
       case ActionKind::kSay:
         a.text = r.need_string("text");
@@ -759,6 +768,10 @@ std::string to_string(ActionKind k) {
       return "put_down";
     case ActionKind::kHoldPosture:
       return "hold_posture";
+    case ActionKind::kCrossHands:
+      return "cross_hands";
+    case ActionKind::kHandBehindBody:
+      return "hand_behind_body";
     case ActionKind::kSay:
       return "say";
     case ActionKind::kLeave:

@@ -116,6 +116,8 @@ enum class ActionKind {
   kPickUp,
   kPutDown,
   kHoldPosture,
+  kCrossHands,      // both hands in front of the chest move across each other and back
+  kHandBehindBody,  // one hand goes behind the torso (out of view) and comes back
   kSay,
   kLeave,
   kWait,  // a wait_for entry: {"on": {"robot_say_matches": RE}, "do": [...], "timeout_s": T}
@@ -164,7 +166,7 @@ struct Action {
   Side hand = Side::kRight;
   Posture posture = Posture::kOpenPalm;  // hold_posture
   double size_scale = 1.0;               // gestures: nominal size multiplier (before imperfection)
-  int repeats = 0;                       // gestures: cycles (0 = the kind's default)
+  int repeats = 0;                       // gestures, cross_hands: cycles (0 = the kind's default)
   std::string text;                      // say
   // kWait
   std::string pattern;  // ECMAScript regular expression, searched in robot.say text

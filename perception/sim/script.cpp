@@ -17,6 +17,9 @@ const Vec3 kUp{0, 0, 1};
 // Phase lengths, seconds (README "Actions").
 constexpr double kGestureLift = 0.6, kGesturePause = 0.3;
 constexpr double kPointLift = 0.7, kPostureLift = 0.5, kHeadTurn = 0.4, kFinalTurn = 0.5;
+// cross_hands: one crossing there and back per cycle; hand_behind_body: the move behind the
+// torso (and back) and the default time behind it.
+constexpr double kCrossCycle = 2.4, kBehindMove = 0.8, kBehindHold = 2.0;
 
 std::uint64_t splitmix(std::uint64_t x) {
   x += 0x9e3779b97f4a7c15ull;
@@ -50,13 +53,16 @@ bool is_arm_action(ActionKind k) {
     case ActionKind::kPickUp:
     case ActionKind::kPutDown:
     case ActionKind::kHoldPosture:
+    case ActionKind::kCrossHands:
+    case ActionKind::kHandBehindBody:
       return true;
     default:
       return false;
   }
 }
 bool is_gesture(ActionKind k) {
-  return is_arm_action(k) && k != ActionKind::kPointAt && k != ActionKind::kHoldPosture;
+  return is_arm_action(k) && k != ActionKind::kPointAt && k != ActionKind::kHoldPosture &&
+         k != ActionKind::kCrossHands && k != ActionKind::kHandBehindBody;
 }
 bool is_locomotion(ActionKind k) {
   return k == ActionKind::kWalkTo || k == ActionKind::kStand || k == ActionKind::kLeave;
@@ -207,6 +213,12 @@ double ScriptPlayer::duration_of(int i) const {
       return 2 * kPointLift + (a.duration_s > 0 ? a.duration_s : 2.0);
     case ActionKind::kHoldPosture:
       return 2 * kPostureLift + (a.duration_s > 0 ? a.duration_s : 2.0);
+    case ActionKind::kCrossHands:
+      return 2 * (kGestureLift + kGesturePause) +
+             (a.duration_s > 0 ? a.duration_s
+                               : (a.repeats ? a.repeats : 2) * kCrossCycle / d.speed);
+    case ActionKind::kHandBehindBody:
+      return 2 * kBehindMove + (a.duration_s > 0 ? a.duration_s : kBehindHold);
     case ActionKind::kSay:
       return estimated_speech_s(a.text, s_.speech_rate_wpm);
     default:
@@ -500,10 +512,13 @@ void ScriptPlayer::pose_person(int p) {
       head_start = *sc.start;
     }
     if (is_arm_action(a.kind) && t < end) {
-      const int side = side_index(a.hand);
-      if (*sc.start >= arm_start[side]) {
-        arm_entry[side] = i;
-        arm_start[side] = *sc.start;
+      for (int side = 0; side < 2; ++side) {
+        // cross_hands drives both hands; every other arm action the one it names.
+        if (a.kind != ActionKind::kCrossHands && side != side_index(a.hand)) continue;
+        if (*sc.start >= arm_start[side]) {
+          arm_entry[side] = i;
+          arm_start[side] = *sc.start;
+        }
       }
     }
   }
@@ -645,6 +660,28 @@ void ScriptPlayer::pose_person(int p) {
             post = Posture::kFist;
             break;
           }
+          case ActionKind::kCrossHands: {
+            // In front of the chest, fingers up, palms forward; each hand from its own side
+            // (0.16 m from the body's mid line) to the other side and back, once per cycle.
+            // The right hand passes 0.08 m in front of the left and 0.04 m higher, so the
+            // hands overlap in the image without going through each other.
+            const Vec3 c = root + (d.shoulder_height - 0.14) * kUp + 0.30 * F;
+            const double x = 0.5 - 0.5 * std::cos(2 * kPi * (reps ? reps : 2) * u);
+            const double front = side == 1 ? 0.05 : -0.03, high = side == 1 ? 0.02 : -0.02;
+            h = c + (0.16 * std::min(1.5, sz) * (1 - 2 * x)) * out + front * F + high * kUp;
+            pole = normalized(0.7 * out - 0.7 * kUp);
+            break;
+          }
+          case ActionKind::kHandBehindBody: {
+            // Behind the lower back near the mid line, hidden by the torso from the front.
+            h = root + (d.hip_height + 0.13 * d.scale) * kUp - (d.torso_depth + 0.09) * F +
+                (0.05 * d.scale) * out;
+            axis = -1.0 * kUp;
+            normal = -1.0 * F;
+            post = Posture::kRelaxed;
+            pole = normalized(out - 0.6 * F);
+            break;
+          }
           default: {  // hold_posture
             h = S + 0.32 * F + 0.02 * kUp - 0.06 * out;
             post = a.posture;
@@ -725,8 +762,11 @@ void ScriptPlayer::pose_person(int p) {
         else
           pose = target;
       } else {
-        const double pause = a.kind == ActionKind::kHoldPosture ? 0.0 : kGesturePause;
+        const bool held =
+            a.kind == ActionKind::kHoldPosture || a.kind == ActionKind::kHandBehindBody;
+        const double pause = held ? 0.0 : kGesturePause;
         if (a.kind == ActionKind::kHoldPosture) lift = kPostureLift;
+        if (a.kind == ActionKind::kHandBehindBody) lift = kBehindMove;
         const double motion = std::max(1e-6, total - 2 * (lift + pause));
         const double u = std::clamp((tau - lift - pause) / motion, 0.0, 1.0);
         if (tau < lift) {
@@ -737,7 +777,7 @@ void ScriptPlayer::pose_person(int p) {
           ph = "lower";
         } else {
           pose = gesture_target(u);
-          ph = a.kind == ActionKind::kHoldPosture ? "hold" : (u <= 0 || u >= 1) ? "pause" : "move";
+          ph = held ? "hold" : (u <= 0 || u >= 1) ? "pause" : "move";
         }
       }
       for (ActiveAction& aa : st.actions)

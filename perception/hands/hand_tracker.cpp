@@ -1,0 +1,583 @@
+#include "perception/hands/hand_tracker.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "perception/vision/skin_model.h"
+
+namespace hri {
+
+namespace hand_pf {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double depth_cue(double d_new_m, double d_old_m, double d_min_m, double a1, double a2,
+                 double scale_m) {
+  if (d_new_m <= 0) return 0;
+  const double x = (d_new_m - d_old_m) / scale_m;
+  return a1 * std::exp(-x * x) + a2 * d_min_m / d_new_m;
+}
+
+double shared_area(double d, double r) {
+  if (r <= 0) return 0;
+  d = std::abs(d);
+  if (d >= 2 * r) return 0;
+  return 0.5 * kPi * r * r - d / 2 * std::sqrt(std::max(0.0, r * r - d * d / 4)) -
+         r * r * std::asin(d / (2 * r));
+}
+
+double repulsion_factor(double d, double r) {
+  if (r <= 0) return 1;
+  return 1 - shared_area(d, r) / (kPi * r * r);
+}
+
+std::vector<double> combine_cues(const std::vector<double>& colour,
+                                 const std::vector<double>& motion,
+                                 const std::vector<double>& depth, double k1, double k2, double k3,
+                                 double colour_zero) {
+  const std::size_t n = colour.size();
+  auto total = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x;
+    return s;
+  };
+  const double sc = total(colour), sm = total(motion), sd = total(depth);
+  std::vector<double> w(n, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (colour[i] < colour_zero || colour[i] <= 0) continue;
+    double v = 0;
+    if (sc > 0) v += k1 * colour[i] / sc;
+    if (sm > 0) v += k2 * motion[i] / sm;
+    if (sd > 0) v += k3 * depth[i] / sd;
+    w[i] = v;
+  }
+  return w;
+}
+
+double effective_particles(const std::vector<double>& weights) {
+  double s = 0, s2 = 0;
+  for (double w : weights) s += w;
+  if (s <= 0) return 0;
+  for (double w : weights) s2 += (w / s) * (w / s);
+  return 1 / s2;
+}
+
+std::vector<int> systematic_resample(const std::vector<double>& weights, int n, double u0) {
+  std::vector<int> out;
+  out.reserve(n);
+  double s = 0;
+  for (double w : weights) s += w;
+  if (weights.empty() || n <= 0) return out;
+  if (s <= 0) {  // nothing to prefer: keep an even selection
+    for (int i = 0; i < n; ++i) out.push_back(static_cast<int>(i * weights.size() / n));
+    return out;
+  }
+  double c = weights[0] / s;
+  std::size_t j = 0;
+  for (int i = 0; i < n; ++i) {
+    const double u = u0 + static_cast<double>(i) / n;
+    while (u > c && j + 1 < weights.size()) c += weights[++j] / s;
+    out.push_back(static_cast<int>(j));
+  }
+  return out;
+}
+
+}  // namespace hand_pf
+
+namespace {
+
+struct Particle {
+  Vec3 p;                         // camera coordinates, metres
+  double u = 0, v = 0;            // its pixel (after prediction)
+  double flow_u = 0, flow_v = 0;  // px/frame taken from 4.8
+};
+
+struct Filter {
+  std::vector<Particle> ps;
+  std::vector<double> w;  // normalised weights of the last frame
+  bool initialised = false;
+  bool holding = false;  // the hand was tracked in the last frame
+  Vec3 estimate;
+  Vec3 still_anchor;
+  int still_count = 0;
+};
+
+// The face region that the colour cue ignores, in pixels (x0, y0, x1, y1), or empty.
+struct Box {
+  double x0 = 0, y0 = 0, x1 = -1, y1 = -1;
+  bool contains(double x, double y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
+};
+
+}  // namespace
+
+struct HandTracker::Impl {
+  HandTrackerOptions o;
+  std::uint64_t seed = 0;
+  SkinModel skin;
+  std::mt19937_64 rng;
+  std::array<Filter, 2> f;
+  cv::Mat prev_grey;
+  int width = 0, height = 0;
+  Stats stats;
+
+  Impl(HandTrackerOptions options, std::uint64_t s, SkinModel model)
+      : o(options), seed(s), skin(std::move(model)), rng(s) {}
+
+  double gauss() { return std::normal_distribution<double>(0.0, 1.0)(rng); }
+  double uniform() { return std::uniform_real_distribution<double>(0.0, 1.0)(rng); }
+
+  static bool valid_depth(const Frame& fr) { return !fr.depth_mm.empty(); }
+
+  // Depth reading (metres) at a pixel, the nearest non-zero one in a 3x3 window, or 0.
+  static double depth_at(const Frame& fr, int u, int v) {
+    if (fr.depth_mm.empty()) return 0;
+    const int w = fr.width(), h = fr.height();
+    if (u < 0 || v < 0 || u >= w || v >= h) return 0;
+    const std::uint16_t c = fr.depth_at(u, v);
+    if (c) return c / 1000.0;
+    for (int dv = -1; dv <= 1; ++dv)
+      for (int du = -1; du <= 1; ++du) {
+        const int x = u + du, y = v + dv;
+        if (x < 0 || y < 0 || x >= w || y >= h) continue;
+        if (const std::uint16_t d = fr.depth_at(x, y)) return d / 1000.0;
+      }
+    return 0;
+  }
+
+  double colour_cue(const Frame& fr, const Box& face, int u, int v) const {
+    const int w = fr.width(), h = fr.height(), r = o.colour_window_px;
+    double sum = 0;
+    int n = 0;
+    for (int y = std::max(0, v - r); y <= std::min(h - 1, v + r); ++y)
+      for (int x = std::max(0, u - r); x <= std::min(w - 1, u + r); ++x) {
+        ++n;
+        if (face.contains(x, y)) continue;
+        const std::uint8_t* px = &fr.bgr[(static_cast<std::size_t>(y) * w + x) * 3];
+        sum += skin.probability(px[0], px[1], px[2]);
+      }
+    if (n == 0) return 0;
+    return std::min(1.0, sum / n / skin.max_probability());
+  }
+
+  // Head depth and pixel for the region, from the input or the face box's depth.
+  struct Head {
+    bool known = false;  // a face box or a head position was given
+    double u = 0, v = 0, z = 0;
+    Vec3 camera;
+    bool has_camera = false;
+  };
+  Head head_of(const Frame& fr, const HandTrackerInput& in) const {
+    Head hd;
+    if (in.head_camera_m && in.head_camera_m->z > 0.2) {
+      hd.known = hd.has_camera = true;
+      hd.camera = *in.head_camera_m;
+      const auto px = fr.camera.project(hd.camera);
+      hd.u = px[0], hd.v = px[1], hd.z = hd.camera.z;
+    }
+    if (in.face) {
+      hd.known = true;
+      hd.u = in.face->x + in.face->w / 2;
+      hd.v = in.face->y + in.face->h / 2;
+      if (!hd.has_camera) {
+        // Median of the face box's depth readings.
+        std::vector<double> ds;
+        const int x0 = std::max(0, static_cast<int>(in.face->x));
+        const int y0 = std::max(0, static_cast<int>(in.face->y));
+        const int x1 = std::min(fr.width() - 1, static_cast<int>(in.face->x + in.face->w));
+        const int y1 = std::min(fr.height() - 1, static_cast<int>(in.face->y + in.face->h));
+        if (!fr.depth_mm.empty())
+          for (int y = y0; y <= y1; y += 2)
+            for (int x = x0; x <= x1; x += 2)
+              if (const std::uint16_t d = fr.depth_at(x, y)) ds.push_back(d / 1000.0);
+        if (!ds.empty()) {
+          std::nth_element(ds.begin(), ds.begin() + ds.size() / 2, ds.end());
+          hd.z = ds[ds.size() / 2];
+          hd.camera = fr.camera.unproject(hd.u, hd.v, hd.z);
+          hd.has_camera = true;
+        }
+      }
+    }
+    if (hd.z <= 0) hd.z = o.default_head_depth_m;
+    return hd;
+  }
+
+  // Scatters filter `side` over the person's region on its own side of the face.
+  void scatter(int side, const Frame& fr, const Head& hd) {
+    Filter& fl = f[side];
+    const CameraModel& cam = fr.camera;
+    const int w = fr.width(), h = fr.height();
+    double u0, u1, v0, v1, z0, z1;
+    // The person's left hand (side 0) appears on the image's right (larger u).
+    const double dir = side == 0 ? 1 : -1;
+    if (hd.known) {
+      const double ppm = cam.fx / hd.z;  // pixels per metre at the head's depth
+      const double a = hd.u - dir * o.region_cross_m * ppm, b = hd.u + dir * o.region_side_m * ppm;
+      u0 = std::min(a, b), u1 = std::max(a, b);
+      v0 = hd.v - o.region_up_m * cam.fy / hd.z;
+      v1 = hd.v + o.region_down_m * cam.fy / hd.z;
+      z0 = std::max(0.3, hd.z - o.region_front_m);
+      z1 = hd.z + o.region_back_m;
+    } else {
+      u0 = side == 0 ? w / 2.0 : 0, u1 = side == 0 ? w - 1.0 : w / 2.0;
+      v0 = 0, v1 = h - 1.0;
+      z0 = 0.5, z1 = 4.0;
+    }
+    u0 = std::clamp(u0, 0.0, w - 1.0), u1 = std::clamp(u1, 0.0, w - 1.0);
+    v0 = std::clamp(v0, 0.0, h - 1.0), v1 = std::clamp(v1, 0.0, h - 1.0);
+    if (u1 <= u0) u1 = std::min(w - 1.0, u0 + 1);
+    if (v1 <= v0) v1 = std::min(h - 1.0, v0 + 1);
+    fl.ps.assign(o.particles, Particle{});
+    for (Particle& p : fl.ps) {
+      const double u = u0 + uniform() * (u1 - u0), v = v0 + uniform() * (v1 - v0);
+      double z = depth_at(fr, static_cast<int>(u), static_cast<int>(v));
+      if (z > 0) z += o.palm_depth_m;
+      if (z < z0 || z > z1) z = z0 + uniform() * (z1 - z0);
+      p.p = cam.unproject(u, v, z);
+      p.u = u, p.v = v;
+    }
+    fl.w.assign(o.particles, 1.0 / o.particles);
+    fl.initialised = true;
+    fl.holding = false;
+    fl.still_count = 0;
+  }
+
+  Result<std::array<HandState, 2>> update(const Frame& fr, const HandTrackerInput& in);
+};
+
+HandTracker::HandTracker(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+HandTracker::~HandTracker() = default;
+
+Result<std::unique_ptr<HandTracker>> HandTracker::create(HandTrackerOptions o, std::uint64_t seed) {
+  auto bad = [](const std::string& what) {
+    return Status::InvalidArgument("hand tracker option " + what);
+  };
+  if (o.particles < 10 || o.particles > 100000) return bad("particles must be in 10..100000");
+  if (!(o.sigma_m > 0)) return bad("sigma_m must be > 0");
+  if (o.colour_window_px < 0 || o.colour_window_px > 20)
+    return bad("colour_window_px must be in 0..20");
+  for (auto [name, v] : {std::pair{"colour_zero", o.colour_zero},
+                         {"colour_lost", o.colour_lost},
+                         {"min_neff_fraction", o.min_neff_fraction},
+                         {"neff_full_fraction", o.neff_full_fraction},
+                         {"min_confidence", o.min_confidence},
+                         {"depth_pull", o.depth_pull}})
+    if (!(v >= 0 && v <= 1)) return bad(std::string(name) + " must be in [0, 1]");
+  if (o.k1 < 0 || o.k2 < 0 || o.k3 < 0 || o.k1 + o.k2 + o.k3 <= 0)
+    return bad("k1, k2, k3 must be >= 0 and not all 0");
+  if (o.a1 < 0 || o.a2 < 0) return bad("a1, a2 must be >= 0");
+  if (!(o.depth_scale_m > 0)) return bad("depth_scale_m must be > 0");
+  if (o.repulsion_radius_m < 0) return bad("repulsion_radius_m must be >= 0");
+  if (o.max_features < 1 || !(o.feature_quality > 0 && o.feature_quality < 1))
+    return bad("max_features must be >= 1 and feature_quality in (0, 1)");
+  if (o.lk_window_px < 3 || o.lk_levels < 0) return bad("lk_window_px >= 3, lk_levels >= 0");
+  if (!(o.colour_full > 0) || !(o.neff_full_fraction > 0))
+    return bad("colour_full and neff_full_fraction must be > 0");
+  if (o.still_frames < 1) return bad("still_frames must be >= 1");
+  auto model = SkinModel::builtin();
+  if (!model.ok()) return model.status();
+  return std::unique_ptr<HandTracker>(
+      new HandTracker(std::make_unique<Impl>(o, seed, std::move(model).value())));
+}
+
+void HandTracker::reset() {
+  const HandTrackerOptions o = impl_->o;
+  const std::uint64_t seed = impl_->seed;
+  SkinModel skin = impl_->skin;
+  impl_ = std::make_unique<Impl>(o, seed, std::move(skin));
+}
+
+HandTracker::Stats HandTracker::stats() const { return impl_->stats; }
+
+Result<std::array<HandState, 2>> HandTracker::update(const Frame& frame,
+                                                     const HandTrackerInput& input) {
+  return impl_->update(frame, input);
+}
+
+Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
+                                                           const HandTrackerInput& in) {
+  const int W = fr.width(), H = fr.height();
+  if (W <= 0 || H <= 0)
+    return Status::InvalidArgument("hand tracker: frame size " + std::to_string(W) + "x" +
+                                   std::to_string(H) + " is not positive");
+  const std::size_t n_px = static_cast<std::size_t>(W) * H;
+  if (fr.bgr.size() != n_px * 3)
+    return Status::InvalidArgument("hand tracker: frame " + std::to_string(fr.index) + " has " +
+                                   std::to_string(fr.bgr.size()) + " colour bytes, expected " +
+                                   std::to_string(n_px * 3) + " for " + std::to_string(W) + "x" +
+                                   std::to_string(H));
+  if (!fr.depth_mm.empty() && fr.depth_mm.size() != n_px)
+    return Status::InvalidArgument("hand tracker: frame " + std::to_string(fr.index) + " has " +
+                                   std::to_string(fr.depth_mm.size()) +
+                                   " depth values, expected 0 or " + std::to_string(n_px));
+  if (W != width || H != height) {  // new stream geometry: start over
+    width = W, height = H;
+    prev_grey.release();
+    for (Filter& fl : f) fl = Filter{};
+  }
+  ++stats.frames;
+  const CameraModel& cam = fr.camera;
+  const Head hd = head_of(fr, in);
+
+  std::array<HandState, 2> out;
+  out[0].side = HandSide::kLeft;
+  out[1].side = HandSide::kRight;
+
+  // Face region excluded from the colour cue.
+  Box face;
+  if (in.face && in.face->w > 0 && in.face->h > 0) {
+    face.x0 = in.face->x - o.face_margin * in.face->w;
+    face.x1 = in.face->x + in.face->w * (1 + o.face_margin);
+    face.y0 = in.face->y - o.face_margin * in.face->h;
+    face.y1 = in.face->y + in.face->h * (1 + o.neck_extension);
+  }
+
+  for (int s = 0; s < 2; ++s)
+    if (!f[s].initialised) scatter(s, fr, hd);
+
+  // Grey frame for the motion cue.
+  const cv::Mat bgr(H, W, CV_8UC3, const_cast<std::uint8_t*>(fr.bgr.data()));
+  cv::Mat grey;
+  cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+
+  // 4.8: features in the previous frame inside the particles' bounding box, followed by LK.
+  std::vector<cv::Point2f> feat_prev, feat_next;
+  if (!prev_grey.empty()) {
+    double u0 = W, v0 = H, u1 = 0, v1 = 0;
+    for (const Filter& fl : f)
+      for (const Particle& p : fl.ps) {
+        u0 = std::min(u0, p.u), u1 = std::max(u1, p.u);
+        v0 = std::min(v0, p.v), v1 = std::max(v1, p.v);
+      }
+    const int m = o.roi_margin_px;
+    const int x0 = std::clamp(static_cast<int>(u0) - m, 0, W - 1);
+    const int y0 = std::clamp(static_cast<int>(v0) - m, 0, H - 1);
+    const int x1 = std::clamp(static_cast<int>(u1) + m, 0, W - 1);
+    const int y1 = std::clamp(static_cast<int>(v1) + m, 0, H - 1);
+    if (x1 - x0 >= 16 && y1 - y0 >= 16) {
+      const cv::Rect roi(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+      cv::Mat a = prev_grey(roi), b = grey(roi);
+      cv::goodFeaturesToTrack(a, feat_prev, o.max_features, o.feature_quality,
+                              o.feature_min_distance_px, cv::noArray(), 3, false);
+      if (!feat_prev.empty()) {
+        std::vector<unsigned char> ok;
+        std::vector<float> err;
+        cv::calcOpticalFlowPyrLK(a, b, feat_prev, feat_next, ok, err,
+                                 cv::Size(o.lk_window_px, o.lk_window_px), o.lk_levels);
+        std::size_t k = 0;
+        for (std::size_t i = 0; i < feat_prev.size(); ++i)
+          if (ok[i]) {
+            feat_prev[k] =
+                feat_prev[i] + cv::Point2f(static_cast<float>(x0), static_cast<float>(y0));
+            feat_next[k] =
+                feat_next[i] + cv::Point2f(static_cast<float>(x0), static_cast<float>(y0));
+            ++k;
+          }
+        feat_prev.resize(k);
+        feat_next.resize(k);
+      }
+    }
+  }
+  prev_grey = grey;
+
+  // 4.8: each particle takes the flow of its nearest feature within T.
+  double max_speed = 0;
+  const double t2 = o.motion_radius_px * o.motion_radius_px;
+  for (Filter& fl : f)
+    for (Particle& p : fl.ps) {
+      p.flow_u = p.flow_v = 0;
+      double best = t2;
+      for (std::size_t j = 0; j < feat_prev.size(); ++j) {
+        const double du = feat_prev[j].x - p.u, dv = feat_prev[j].y - p.v;
+        const double d2 = du * du + dv * dv;
+        if (d2 < best) {
+          best = d2;
+          p.flow_u = feat_next[j].x - feat_prev[j].x;
+          p.flow_v = feat_next[j].y - feat_prev[j].y;
+        }
+      }
+      max_speed = std::max(max_speed, std::hypot(p.flow_u, p.flow_v));
+    }
+  const bool motion = max_speed >= o.min_motion_px;
+  if (!motion) ++stats.no_motion_frames;
+
+  const bool have_depth = valid_depth(fr);
+  int depth_hits_total = 0;
+  std::array<std::vector<double>, 2> raw_colour, weights;
+  std::array<std::vector<double>, 2> d_new_of;
+  std::array<bool, 2> moved{};
+
+  for (int s = 0; s < 2; ++s) {
+    Filter& fl = f[s];
+    const int n = static_cast<int>(fl.ps.size());
+    // Predict: drift by the flow and diffuse, unless there is no motion and the hand is held.
+    const bool move = motion || !fl.holding;
+    moved[s] = move;
+    std::vector<double> z_old(n);
+    for (int i = 0; i < n; ++i) {
+      Particle& p = fl.ps[i];
+      if (move) {
+        if (motion && (p.flow_u != 0 || p.flow_v != 0)) {
+          const double u = p.u + p.flow_u, v = p.v + p.flow_v;
+          p.p = cam.unproject(u, v, p.p.z);
+        }
+        z_old[i] = p.p.z;
+        p.p = p.p + o.sigma_m * Vec3{gauss(), gauss(), gauss()};
+        p.p.z = std::max(0.3, p.p.z);
+      } else {
+        z_old[i] = p.p.z;
+      }
+      const auto px = cam.project(p.p);
+      p.u = px[0], p.v = px[1];
+    }
+    // Weight.
+    std::vector<double> colour(n, 0.0), mot(n, 0.0), depth(n, 0.0), d_new(n, 0.0);
+    double d_min = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < n; ++i) {
+      const Particle& p = fl.ps[i];
+      const int u = static_cast<int>(std::lround(p.u)), v = static_cast<int>(std::lround(p.v));
+      if (u < 0 || v < 0 || u >= W || v >= H) continue;  // outside the picture: weight 0
+      colour[i] = colour_cue(fr, face, u, v);
+      mot[i] = std::hypot(p.flow_u, p.flow_v);
+      const double d = depth_at(fr, u, v);
+      if (d > 0) {
+        d_new[i] = d + o.palm_depth_m;
+        d_min = std::min(d_min, d_new[i]);
+        ++depth_hits_total;
+      }
+    }
+    for (int i = 0; i < n; ++i)
+      if (d_new[i] > 0)
+        depth[i] = hand_pf::depth_cue(d_new[i], z_old[i], d_min, o.a1, o.a2, o.depth_scale_m);
+    std::vector<double> w =
+        hand_pf::combine_cues(colour, mot, depth, o.k1, o.k2, o.k3, o.colour_zero);
+    if (hd.has_camera)
+      for (int i = 0; i < n; ++i) {
+        const Vec3 q = fl.ps[i].p;
+        if (norm(q - hd.camera) > o.reach_m || q.z > hd.camera.z + o.behind_head_m) w[i] = 0;
+      }
+    raw_colour[s] = std::move(colour);
+    weights[s] = std::move(w);
+    d_new_of[s] = std::move(d_new);
+  }
+
+  // 4.11: repulsion between the filters, against the other's weights before repulsion.
+  if (o.repulsion_radius_m > 0) {
+    std::array<std::vector<double>, 2> repelled = weights;
+    for (int s = 0; s < 2; ++s) {
+      const Filter& other = f[1 - s];
+      const std::vector<double>& ow = weights[1 - s];
+      double osum = 0;
+      for (double x : ow) osum += x;
+      if (osum <= 0) continue;
+      const double r = o.repulsion_radius_m;
+      for (std::size_t i = 0; i < f[s].ps.size(); ++i) {
+        if (weights[s][i] <= 0) continue;
+        double shared = 0;
+        for (std::size_t j = 0; j < other.ps.size(); ++j) {
+          if (ow[j] <= 0) continue;
+          const double d = norm(f[s].ps[i].p - other.ps[j].p);
+          if (d < 2 * r) shared += ow[j] / osum * hand_pf::shared_area(d, r);
+        }
+        repelled[s][i] = weights[s][i] * (1 - shared / (hand_pf::kPi * r * r));
+      }
+    }
+    weights = repelled;
+  }
+
+  for (int s = 0; s < 2; ++s) {
+    Filter& fl = f[s];
+    const int n = static_cast<int>(fl.ps.size());
+    std::vector<double>& w = weights[s];
+    const std::vector<double>& colour = raw_colour[s];
+    double wsum = 0, max_colour = 0, support = 0;
+    for (int i = 0; i < n; ++i) {
+      wsum += w[i];
+      max_colour = std::max(max_colour, colour[i]);
+    }
+    const double neff = hand_pf::effective_particles(w);
+    stats.last_neff[s] = neff;
+    HandState& hs = out[s];
+    bool lost = false;
+    if (wsum <= 0 || max_colour < o.colour_lost) {
+      ++stats.resamples_low_colour;
+      lost = true;
+    } else if (fl.holding && neff < o.min_neff_fraction * n) {
+      ++stats.resamples_low_neff;
+      lost = true;
+    }
+    if (!lost) {
+      for (int i = 0; i < n; ++i) {
+        w[i] /= wsum;
+        support += w[i] * colour[i];
+      }
+      // Estimate: mean shift from the heaviest particle.
+      int best = static_cast<int>(std::max_element(w.begin(), w.end()) - w.begin());
+      Vec3 e = fl.ps[best].p;
+      for (int it = 0; it < 3; ++it) {
+        Vec3 acc;
+        double ws = 0;
+        for (int i = 0; i < n; ++i)
+          if (w[i] > 0 && norm(fl.ps[i].p - e) <= o.estimate_radius_m) {
+            acc = acc + w[i] * fl.ps[i].p;
+            ws += w[i];
+          }
+        if (ws > 0) e = (1 / ws) * acc;
+      }
+      const double cs = std::min(1.0, support / o.colour_full);
+      const double ns = std::min(1.0, neff / (o.neff_full_fraction * n));
+      hs.confidence = std::sqrt(cs * ns);
+      hs.camera_m = e;
+      hs.room_m = cam.to_room(e);
+      const auto px = cam.project(e);
+      hs.u_px = px[0], hs.v_px = px[1];
+      hs.depth_m =
+          depth_at(fr, static_cast<int>(std::lround(px[0])), static_cast<int>(std::lround(px[1])));
+      hs.tracked = have_depth && hs.depth_m > 0 && hs.confidence >= o.min_confidence &&
+                   std::abs(hs.depth_m + o.palm_depth_m - e.z) < 0.15;
+      // Stuck on something static?
+      if (norm(e - fl.still_anchor) <= o.still_radius_m) {
+        if (++fl.still_count >= o.still_frames) {
+          ++stats.resamples_still;
+          lost = true;
+        }
+      } else {
+        fl.still_anchor = e;
+        fl.still_count = 0;
+      }
+      fl.estimate = e;
+    }
+    if (lost) {
+      scatter(s, fr, hd);
+      hs.tracked = false;
+      hs.confidence = 0;
+      continue;
+    }
+    fl.holding = hs.tracked;
+    // Follow the surface: pull z towards the reading.
+    for (int i = 0; i < n; ++i)
+      if (d_new_of[s][i] > 0) {
+        Particle& p = fl.ps[i];
+        const double z = p.p.z + o.depth_pull * (d_new_of[s][i] - p.p.z);
+        p.p = cam.unproject(p.u, p.v, z);
+      }
+    fl.w = w;
+    if (moved[s]) {  // resample; particles kept in a no-motion frame are only re-weighted
+      const double u0 = uniform() / n;
+      const std::vector<int> idx = hand_pf::systematic_resample(w, n, u0);
+      std::vector<Particle> next(n);
+      for (int i = 0; i < n; ++i) next[i] = fl.ps[idx[i]];
+      fl.ps = std::move(next);
+      fl.w.assign(n, 1.0 / n);
+    }
+  }
+  (void)depth_hits_total;
+  return out;
+}
+
+}  // namespace hri

@@ -1,0 +1,184 @@
+// The two-hand 3D particle-filter tracker of thesis 4.2.2: one HandTracker per person holds two
+// particle filters (the person's left and right hand) over 3D hand positions in camera
+// coordinates (metres), weighted by colour, motion and depth cues and kept apart by a repulsive
+// force.
+//
+// Per frame, for each filter:
+//   predict  Lucas-Kanade motion (4.3-4.8): easy-to-track features (cv::goodFeaturesToTrack with
+//            the min-eigenvalue criterion, quality = a fraction of the largest) are found in the
+//            previous grey frame inside the region the particles cover and followed into the
+//            current one (cv::calcOpticalFlowPyrLK). Each particle takes the flow of the nearest
+//            feature within motion_radius_px (4.8), drifts by it (at its own depth) and then
+//            diffuses by the Gaussian random walk (sigma_m in x, y and z). When the largest
+//            particle velocity is below min_motion_px, there is no motion: the particles of a
+//            filter that holds its hand stay where they are (no drift, no diffusion) and are
+//            re-weighted without resampling (so the cloud keeps its spread). A filter that is
+//            still searching diffuses and resamples every frame, or it could never converge.
+//   weight   colour W_c: mean skin probability (SkinModel, the bundled model; face and hands
+//            share it) over a (2 colour_window_px + 1)^2 window at the particle's pixel, divided
+//            by the model's largest probability (0..1); pixels in the caller's face box
+//            (enlarged, and extended down over the neck) count as 0, so the face cannot capture
+//            a hand. Motion W_m: the particle's flow magnitude, px/frame. Depth W_d (4.9):
+//              a1 exp(-((d_new - z_old) / depth_scale_m)^2) + a2 d_min / d_new
+//            with d_new the depth reading at the particle's pixel plus palm_depth_m (the palm
+//            centre lies behind the skin the camera sees), z_old the particle's z before this
+//            frame's diffusion (its predecessor's depth, drifted) and d_min the smallest d_new
+//            among the filter's particles. The thesis writes the exponent in raw metres, which
+//            is ~1 for any plausible jump; depth_scale_m = 0.05 m makes a 5 cm jump cost e^-1.
+//            Particles without a depth reading get W_d = 0. After each frame a particle's z is
+//            pulled to d_new (depth_pull), so the filter follows the surface.
+//   combine  4.10: W = 0 where W_c < colour_zero (no skin), else k1 W_c + k2 W_m + k3 W_d with
+//            each cue normalised to sum 1 over the filter's particles first (a cue that is 0
+//            everywhere contributes nothing); colour weighted highest. With the person's head
+//            known, a particle further than reach_m from it, or more than behind_head_m behind
+//            it, gets W = 0 (a hand is within arm's reach of its own head; not in the thesis).
+//   repel    4.11: each particle's weight is multiplied by 1 - E[R] / (pi r^2), E[R] the
+//            shared area R(d) of 4.11 with the other filter's particles, averaged with their
+//            weights (d the 3D distance, r = repulsion_radius_m). The thesis's R(d) is half the
+//            area of the lens two radius-r discs share at distance d: R(0) = pi r^2 / 2 (so the
+//            weight at most halves) and R(2r) = 0.
+//   resample systematic resampling; or scatter afresh (re-initialise) when the largest raw W_c
+//            is below colour_lost (no particle on skin), when N_eff = 1 / sum(w^2) is below
+//            min_neff_fraction * N while the filter holds its hand, or when the estimate has
+//            stayed within still_radius_m for still_frames frames (stuck on something static).
+//            Scattering spreads the particles over the person's region on the filter's own
+//            side of the face (the person's left hand is on the image's right), with z from
+//            the depth reading at each particle's pixel, or over the filter's half of the image
+//            when no face is given.
+//   estimate mean shift from the heaviest particle (radius estimate_radius_m, 3 rounds);
+//            confidence = sqrt(colour support * N_eff support), colour support = the weighted
+//            mean raw W_c / colour_full, N_eff support = N_eff / (neff_full_fraction N), each
+//            clipped to 1; tracked = confidence >= min_confidence and a depth reading near the
+//            estimate. A frame without depth readings gives tracked = false for both hands.
+//
+// Deterministic: all randomness comes from one std::mt19937_64 seeded at create() (reset() goes
+// back to the seed's state).
+//
+// Thread: one thread calls a HandTracker (not thread-safe); distinct trackers are independent.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "perception/frame.h"
+#include "perception/hands/hand_types.h"
+#include "storage/events/sensing_events.h"  // PixelBox
+#include "storage/events/status.h"
+
+namespace hri {
+
+struct HandTrackerOptions {
+  int particles = 300;    // per hand; the thesis gives no number
+  double sigma_m = 0.03;  // random walk sigma, each of x, y, z, metres per frame
+  // Colour (3.2.1). The thesis gives no values for these.
+  int colour_window_px = 3;   // window half-size at a particle's pixel
+  double colour_zero = 0.05;  // W_c below this counts as "W_c = 0" in 4.10
+  double colour_lost = 0.15;  // largest raw W_c below this: scatter (thesis: "under a threshold")
+  double face_margin = 0.15;  // the face box grows by this fraction on each side...
+  double neck_extension = 0.45;  // ...and by this fraction of its height downwards
+  // Motion (4.8). T and the no-motion threshold are not given in the thesis.
+  int max_features = 150;         // goodFeaturesToTrack maxCorners
+  double feature_quality = 0.01;  // min eigenvalue as a fraction of the largest
+  double feature_min_distance_px = 4;
+  double motion_radius_px = 10;  // T of 4.8
+  double min_motion_px = 1.0;    // largest particle velocity below this: no motion this frame
+  int lk_window_px = 15;         // calcOpticalFlowPyrLK window (square) and pyramid levels
+  int lk_levels = 2;
+  int roi_margin_px = 24;  // features are sought in the particles' bounding box grown by this
+  // Depth (4.9).
+  double a1 = 0.5, a2 = 0.5;    // weights of the continuity and nearness terms
+  double depth_scale_m = 0.05;  // scale of the continuity exponent (see above)
+  double palm_depth_m = 0.015;  // palm centre behind the visible skin surface
+  double depth_pull = 0.5;      // fraction of (d_new - z) applied to a particle's z per frame
+  // Combination (4.10): colour highest.
+  double k1 = 0.6, k2 = 0.15, k3 = 0.25;
+  // Person gate (ours): W = 0 beyond reach_m from the head or behind_head_m behind it.
+  double reach_m = 1.0, behind_head_m = 0.4;
+  // Repulsion (4.11).
+  double repulsion_radius_m = 0.05;  // r: about half a hand's width
+  // Re-initialisation.
+  double min_neff_fraction = 0.01;  // N_eff below this * N while holding the hand: scatter
+  int still_frames = 120;           // 4 s at 30 fps within still_radius_m: scatter
+  double still_radius_m = 0.02;
+  // Scatter region when a face is given, in metres at the head's depth: from the face centre
+  // out to region_side_m on the filter's side (and region_cross_m onto the other side), from
+  // region_up_m above to region_down_m below it, and z within [head - region_front_m,
+  // head + region_back_m].
+  double region_side_m = 0.9, region_cross_m = 0.15, region_up_m = 0.3, region_down_m = 1.0;
+  double region_front_m = 0.8, region_back_m = 0.3;
+  double default_head_depth_m = 2.0;  // when neither depth nor head_camera_m gives it
+  // Estimate and confidence.
+  double estimate_radius_m = 0.08;
+  double colour_full = 0.4;          // weighted mean raw W_c giving full colour support
+  double neff_full_fraction = 0.05;  // N_eff / N giving full N_eff support
+  double min_confidence = 0.35;
+};
+
+// What the pipeline knows about the person this frame.
+struct HandTrackerInput {
+  std::optional<PixelBox> face;       // face box: excluded from the colour cue, splits left/right
+  std::optional<Vec3> head_camera_m;  // head centre in camera coordinates, metres, if known
+};
+
+class HandTracker {
+ public:
+  // InvalidArgument when an option is out of range (particles < 10, sigma <= 0, k's negative or
+  // all zero, thresholds outside [0, 1], ...), naming it. Fails with the skin model's status if
+  // the bundled model cannot be read.
+  static Result<std::unique_ptr<HandTracker>> create(HandTrackerOptions options,
+                                                     std::uint64_t seed);
+  ~HandTracker();
+  HandTracker(const HandTracker&) = delete;
+  HandTracker& operator=(const HandTracker&) = delete;
+
+  // [0] = left, [1] = right. InvalidArgument when the frame's size is not positive, its colour is
+  // not width*height*3 bytes, or its depth is neither empty nor width*height values. An empty or
+  // all-zero depth map gives tracked = false, never a crash. A frame of another size than the
+  // previous one restarts the filters.
+  Result<std::array<HandState, 2>> update(const Frame& frame, const HandTrackerInput& input);
+  // Forgets everything (particles, previous frame, counters) and re-seeds.
+  void reset();
+
+  struct Stats {
+    int resamples_low_colour = 0;  // scatters because no particle was on skin
+    int resamples_low_neff = 0;    // scatters because N_eff was too small
+    int resamples_still = 0;       // scatters because the estimate sat still too long
+    int frames = 0;                // frames processed since create/reset
+    int no_motion_frames = 0;      // frames with no motion (particles kept)
+    double last_neff[2] = {0, 0};  // N_eff of each filter in the last frame
+  };
+  Stats stats() const;
+
+  struct Impl;
+
+ private:
+  explicit HandTracker(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// The pieces of the weight, exposed for tests (thesis equations as written; see above).
+namespace hand_pf {
+// 4.9 with d's in metres: a1 exp(-((d_new - d_old) / scale)^2) + a2 d_min / d_new; 0 when
+// d_new <= 0 (no reading).
+double depth_cue(double d_new_m, double d_old_m, double d_min_m, double a1, double a2,
+                 double scale_m);
+// 4.11: the shared area R of two particles' cover discs of radius r at distance d (0 beyond 2r).
+double shared_area(double d, double r);
+// The repulsion factor 1 - R / (pi r^2) of 4.11.
+double repulsion_factor(double d, double r);
+// 4.10: W = 0 where colour[i] < colour_zero, else k1 c + k2 m + k3 d with each cue normalised to
+// sum 1 over i first. Sizes must match.
+std::vector<double> combine_cues(const std::vector<double>& colour,
+                                 const std::vector<double>& motion,
+                                 const std::vector<double>& depth, double k1, double k2, double k3,
+                                 double colour_zero);
+// N_eff = 1 / sum(w^2) of weights normalised to sum 1 (0 when all are 0).
+double effective_particles(const std::vector<double>& weights);
+// Systematic resampling: `n` indices drawn with one offset u0 in [0, 1/n).
+std::vector<int> systematic_resample(const std::vector<double>& weights, int n, double u0);
+}  // namespace hand_pf
+
+}  // namespace hri

@@ -1,0 +1,238 @@
+#include "perception/hands/hands_eval.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "perception/hands/hand_tracker.h"
+#include "perception/sim/scenario.h"
+#include "perception/source_kinds.h"
+
+namespace hri {
+namespace {
+
+using nlohmann::json;
+
+constexpr double kLossCm = 10;       // a tracked hand further than this is lost
+constexpr double kSwapMarginCm = 5;  // nearer the other hand by this much: swapped
+constexpr double kVisibleDepthM = 0.06;
+constexpr int kWarmupFrames = 15;
+
+Vec3 vec(const json& j) { return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()}; }
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const std::size_t k = std::min(v.size() - 1, static_cast<std::size_t>(q * (v.size() - 1) + 0.5));
+  return v[k];
+}
+
+std::string fmt(double v, int digits = 2) {
+  if (std::isnan(v)) return "-";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.*f", digits, v);
+  return b;
+}
+
+// Is the truth palm centre (room metres) seen: in the picture, with a depth reading near its own
+// depth (not hidden behind the body or the other hand)?
+bool hand_visible(const Frame& f, Vec3 room) {
+  const Vec3 c = f.camera.to_camera(room);
+  if (c.z < 0.3) return false;
+  const auto px = f.camera.project(c);
+  const int u = static_cast<int>(std::lround(px[0])), v = static_cast<int>(std::lround(px[1]));
+  if (u < 0 || v < 0 || u >= f.width() || v >= f.height() || f.depth_mm.empty()) return false;
+  for (int y = std::max(0, v - 2); y <= std::min(f.height() - 1, v + 2); ++y)
+    for (int x = std::max(0, u - 2); x <= std::min(f.width() - 1, u + 2); ++x) {
+      const std::uint16_t d = f.depth_at(x, y);
+      if (d && std::abs(d / 1000.0 - c.z) < kVisibleDepthM) return true;
+    }
+  return false;
+}
+
+struct HandScore {
+  std::vector<double> err_cm;
+  std::int64_t visible = 0, tracked = 0, swapped = 0;
+  int losses = 0, unrecovered = 0;
+  std::vector<double> recovery;
+  bool ok = false;      // currently within kLossCm
+  bool was_ok = false;  // has been within kLossCm at some point
+  int lost_for = -1;    // frames since the current loss began, -1 when none
+};
+
+struct ScenarioScore {
+  std::string name;
+  std::int64_t frames = 0;
+  HandScore hand[2];
+  double ms = 0;
+  HandTracker::Stats stats;
+};
+
+Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args) {
+  SourceOptions so;
+  so.realtime = false;
+  so.fast_speech = true;
+  so.seed = args.seed;
+  auto source = open_sim_source(spec, so);
+  if (!source.ok()) return source.status();
+  auto tracker = HandTracker::create(HandTrackerOptions{}, args.seed);
+  if (!tracker.ok()) return tracker.status();
+  ScenarioScore sc;
+  sc.name = std::filesystem::path(spec).stem().string();
+  double ms_total = 0;
+  for (;;) {
+    auto r = (*source)->next(std::chrono::milliseconds(1000));
+    if (!r.ok()) {
+      if (r.status().code() == Status::Code::kNotFound) break;
+      return r.status().with_context(spec);
+    }
+    const Frame& f = **r;
+    const json truth = json::parse(f.truth_json);
+    const json* person = nullptr;
+    for (const json& p : truth["people"])
+      if (p.value("present", false) && p.contains("hands")) {
+        person = &p;
+        break;
+      }
+    HandTrackerInput in;
+    if (person) {
+      const json& fb = (*person)["face_box"];
+      if (!fb.is_null())
+        in.face = PixelBox{fb[0].get<double>(), fb[1].get<double>(), fb[2].get<double>(),
+                           fb[3].get<double>()};
+      in.head_camera_m = f.camera.to_camera(vec((*person)["head"]["position"]));
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    auto hands = (*tracker)->update(f, in);
+    ms_total +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (!hands.ok()) return hands.status().with_context(spec);
+    ++sc.frames;
+    if (!person || f.index < kWarmupFrames) continue;
+    const Vec3 truth_pos[2] = {vec((*person)["hands"]["left"]["position"]),
+                               vec((*person)["hands"]["right"]["position"])};
+    for (int s = 0; s < 2; ++s) {
+      HandScore& h = sc.hand[s];
+      if (!hand_visible(f, truth_pos[s])) continue;
+      ++h.visible;
+      const HandState& e = (*hands)[s];
+      double err = INFINITY;
+      if (e.tracked) {
+        ++h.tracked;
+        err = norm(e.room_m - truth_pos[s]) * 100;
+        h.err_cm.push_back(err);
+        const double other = norm(e.room_m - truth_pos[1 - s]) * 100;
+        if (other + kSwapMarginCm < err) ++h.swapped;
+      }
+      const bool ok = err <= kLossCm;
+      if (h.lost_for >= 0) ++h.lost_for;
+      if (ok) {
+        if (h.lost_for >= 0) h.recovery.push_back(h.lost_for);
+        h.lost_for = -1;
+        h.was_ok = true;
+      } else if (h.ok) {  // a loss starts where a hand within 10 cm stops being so
+        ++h.losses;
+        h.lost_for = 0;
+      }
+      h.ok = ok;
+    }
+  }
+  for (HandScore& h : sc.hand)
+    if (h.lost_for >= 0) ++h.unrecovered;
+  sc.ms = sc.frames ? ms_total / sc.frames : 0;
+  sc.stats = (*tracker)->stats();
+  return sc;
+}
+
+}  // namespace
+
+Result<EvalOutcome> eval_hands(const EvalArgs& args) {
+  if (args.train)
+    return Status::InvalidArgument(
+        "eval hands fits nothing: --train is not used (the tracker's parameters were chosen on "
+        "seed 1 of the bundled scenarios; report on other seeds)");
+  std::vector<std::string> specs;
+  if (args.data) {
+    std::error_code ec;
+    for (const auto& entry : std::filesystem::directory_iterator(*args.data, ec))
+      if (entry.path().extension() == ".json") specs.push_back(entry.path().string());
+    if (ec) return Status::NotFound("cannot read scenario folder " + *args.data);
+    std::sort(specs.begin(), specs.end());
+    if (specs.empty()) return Status::NotFound("no scenario files (*.json) in " + *args.data);
+  } else {
+    for (const std::string& n : sim::bundled_scenario_names())
+      if (n.rfind("hands_", 0) == 0 || n == "gestures") specs.push_back(n);
+  }
+  EvalOutcome out;
+  std::ostringstream rep;
+  rep << "scenario              hand   visible  tracked  err_cm  p90_cm  losses  recov  unrec  "
+         "swapped   ms/frame  scatters(colour/neff/still)\n";
+  std::vector<double> all_err;
+  std::int64_t visible = 0, tracked = 0, swapped = 0;
+  int losses = 0, unrecovered = 0;
+  std::vector<double> recovery;
+  json per = json::array();
+  std::vector<double> ms;
+  for (const std::string& spec : specs) {
+    auto r = run_scenario(spec, args);
+    if (!r.ok()) return r.status();
+    const ScenarioScore& sc = *r;
+    ms.push_back(sc.ms);
+    for (int s = 0; s < 2; ++s) {
+      const HandScore& h = sc.hand[s];
+      double rec = 0;
+      for (double x : h.recovery) rec += x;
+      rec = h.recovery.empty() ? NAN : rec / h.recovery.size();
+      char line[512];
+      std::snprintf(
+          line, sizeof line,
+          "%-21s %-5s  %7lld  %7s  %6s  %6s  %6d  %5s  %5d  %7lld   %8.2f  %d/%d/%d\n",
+          sc.name.c_str(), s == 0 ? "left" : "right", static_cast<long long>(h.visible),
+          fmt(h.visible ? static_cast<double>(h.tracked) / h.visible : NAN, 3).c_str(),
+          fmt(percentile(h.err_cm, 0.5), 1).c_str(), fmt(percentile(h.err_cm, 0.9), 1).c_str(),
+          h.losses, fmt(rec, 1).c_str(), h.unrecovered, static_cast<long long>(h.swapped), sc.ms,
+          sc.stats.resamples_low_colour, sc.stats.resamples_low_neff, sc.stats.resamples_still);
+      rep << line;
+      all_err.insert(all_err.end(), h.err_cm.begin(), h.err_cm.end());
+      visible += h.visible;
+      tracked += h.tracked;
+      swapped += h.swapped;
+      losses += h.losses;
+      unrecovered += h.unrecovered;
+      recovery.insert(recovery.end(), h.recovery.begin(), h.recovery.end());
+      per.push_back({{"scenario", spec},
+                     {"hand", s == 0 ? "left" : "right"},
+                     {"visible_frames", h.visible},
+                     {"tracked_frames", h.tracked},
+                     {"error_cm_median", percentile(h.err_cm, 0.5)},
+                     {"error_cm_p90", percentile(h.err_cm, 0.9)},
+                     {"losses", h.losses},
+                     {"unrecovered", h.unrecovered},
+                     {"recovery_frames_mean", rec},
+                     {"swapped_frames", h.swapped},
+                     {"ms_per_frame", sc.ms}});
+    }
+  }
+  double rec = 0;
+  for (double x : recovery) rec += x;
+  rec = recovery.empty() ? NAN : rec / recovery.size();
+  rep << "(face box and head position from the truth, not the face tracker; a hand is scored "
+         "where it is visible; loss = untracked or > 10 cm; seed "
+      << args.seed << ")\n";
+  out.metrics = {{"error_cm", fmt(percentile(all_err, 0.5), 1)},
+                 {"p90_cm", fmt(percentile(all_err, 0.9), 1)},
+                 {"tracked", fmt(visible ? static_cast<double>(tracked) / visible : NAN, 3)},
+                 {"losses", std::to_string(losses)},
+                 {"recovery_frames", fmt(rec, 1)},
+                 {"unrecovered", std::to_string(unrecovered)},
+                 {"swapped", std::to_string(swapped) + "/" + std::to_string(visible)},
+                 {"ms_per_frame", fmt(percentile(ms, 0.5), 2)}};
+  out.details = {{"per_hand", per}, {"seed", args.seed}};
+  out.report = rep.str();
+  return out;
+}
+
+}  // namespace hri

@@ -102,7 +102,8 @@ struct Filter {
   std::vector<Particle> ps;
   std::vector<double> w;  // normalised weights of the last frame
   bool initialised = false;
-  bool holding = false;  // the hand was tracked in the last frame
+  bool holding = false;   // the hand was tracked in the last frame
+  double confidence = 0;  // its confidence in the last frame
   Vec3 estimate;
   Vec3 still_anchor;
   int still_count = 0;
@@ -244,6 +245,7 @@ struct HandTracker::Impl {
     fl.w.assign(o.particles, 1.0 / o.particles);
     fl.initialised = true;
     fl.holding = false;
+    fl.confidence = 0;
     fl.still_count = 0;
   }
 
@@ -445,6 +447,9 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
       colour[i] = colour_cue(fr, face, u, v);
       mot[i] = std::hypot(p.flow_u, p.flow_v);
       const double d = depth_at(fr, u, v);
+      // Something nearer than the hypothesis covers its pixel: the colour there is the
+      // occluder's, not this hand's (keeps a hand passing behind the other from swapping).
+      if (d > 0 && d + o.palm_depth_m < p.p.z - o.occlusion_m) colour[i] = 0;
       if (d > 0) {
         d_new[i] = d + o.palm_depth_m;
         d_min = std::min(d_min, d_new[i]);
@@ -466,25 +471,23 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
     d_new_of[s] = std::move(d_new);
   }
 
-  // 4.11: repulsion between the filters, against the other's weights before repulsion.
+  // 4.11: repulsion. Each pair of particles of different filters multiplies the weight by
+  // 1 - R/(pi r^2); a filter is repelled only by a filter that held its hand at least as surely
+  // in the last frame (so a filter that lost its hand cannot push the other off it).
   if (o.repulsion_radius_m > 0) {
     std::array<std::vector<double>, 2> repelled = weights;
+    const double r = o.repulsion_radius_m;
     for (int s = 0; s < 2; ++s) {
       const Filter& other = f[1 - s];
-      const std::vector<double>& ow = weights[1 - s];
-      double osum = 0;
-      for (double x : ow) osum += x;
-      if (osum <= 0) continue;
-      const double r = o.repulsion_radius_m;
+      if (other.confidence < f[s].confidence || !other.holding) continue;
       for (std::size_t i = 0; i < f[s].ps.size(); ++i) {
         if (weights[s][i] <= 0) continue;
-        double shared = 0;
-        for (std::size_t j = 0; j < other.ps.size(); ++j) {
-          if (ow[j] <= 0) continue;
+        double factor = 1;
+        for (std::size_t j = 0; j < other.ps.size() && factor > 1e-6; ++j) {
           const double d = norm(f[s].ps[i].p - other.ps[j].p);
-          if (d < 2 * r) shared += ow[j] / osum * hand_pf::shared_area(d, r);
+          if (d < 2 * r) factor *= hand_pf::repulsion_factor(d, r);
         }
-        repelled[s][i] = weights[s][i] * (1 - shared / (hand_pf::kPi * r * r));
+        repelled[s][i] = weights[s][i] * factor;
       }
     }
     weights = repelled;
@@ -556,9 +559,11 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
       scatter(s, fr, hd);
       hs.tracked = false;
       hs.confidence = 0;
+      fl.confidence = 0;
       continue;
     }
     fl.holding = hs.tracked;
+    fl.confidence = hs.confidence;
     // Follow the surface: pull z towards the reading.
     for (int i = 0; i < n; ++i)
       if (d_new_of[s][i] > 0) {

@@ -93,6 +93,9 @@ struct HandTrackerOptions {
   double depth_scale_m = 0.05;  // scale of the continuity exponent (see above)
   double palm_depth_m = 0.015;  // palm centre behind the visible skin surface
   double depth_pull = 0.5;      // fraction of (d_new - z) applied to a particle's z per frame
+  // A particle whose pixel reads a surface more than this in front of its own z is occluded:
+  // its W_c counts 0 (ours; the hand in front must not capture the hand behind it).
+  double occlusion_m = 0.06;
   // Combination (4.10): colour highest.
   double k1 = 0.6, k2 = 0.15, k3 = 0.25;
   // Person gate (ours): W = 0 beyond reach_m from the head or behind_head_m behind it.

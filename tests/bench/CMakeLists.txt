@@ -40,3 +40,7 @@ target_include_directories(bench_faces PRIVATE ${PROJECT_SOURCE_DIR})
 hri_add_bench(bench_sim)
 target_link_libraries(bench_sim PRIVATE hri_perception)
 target_include_directories(bench_sim PRIVATE ${PROJECT_SOURCE_DIR})
+# Hand tracker benchmark: the two-hand particle filter on simulated VGA frames.
+hri_add_bench(bench_hands)
+target_link_libraries(bench_hands PRIVATE hri_perception ${OpenCV_LIBS})
+target_include_directories(bench_hands PRIVATE ${PROJECT_SOURCE_DIR})

@@ -32,11 +32,15 @@
 //            everywhere contributes nothing); colour weighted highest. With the person's head
 //            known, a particle further than reach_m from it, or more than behind_head_m behind
 //            it, gets W = 0 (a hand is within arm's reach of its own head; not in the thesis).
-//   repel    4.11: each particle's weight is multiplied by 1 - E[R] / (pi r^2), E[R] the
-//            shared area R(d) of 4.11 with the other filter's particles, averaged with their
-//            weights (d the 3D distance, r = repulsion_radius_m). The thesis's R(d) is half the
-//            area of the lens two radius-r discs share at distance d: R(0) = pi r^2 / 2 (so the
-//            weight at most halves) and R(2r) = 0.
+//   repel    4.11: each pair of particles of different filters at 3D distance d multiplies the
+//            weight by 1 - R(d) / (pi r^2) (r = repulsion_radius_m), so a particle inside the
+//            other filter's cloud keeps almost nothing. The thesis's R(d) is half the area of
+//            the lens two radius-r discs share at distance d: R(0) = pi r^2 / 2 (one pair at
+//            most halves a weight) and R(2r) = 0. Ours: a filter is repelled only by a filter
+//            that held its hand in the last frame with at least its confidence, so a filter
+//            that lost its hand cannot push the other off it.
+//            Particles whose pixel shows a surface more than occlusion_m in front of their z
+//            are occluded: their W_c counts 0 (ours).
 //   resample systematic resampling; or scatter afresh (re-initialise) when the largest raw W_c
 //            is below colour_lost (no particle on skin), when N_eff = 1 / sum(w^2) is below
 //            min_neff_fraction * N while the filter holds its hand, or when the estimate has

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "perception/hands/motion_eval.h"
 #include "perception/presence_eval.h"
 #include "perception/vision/vision_eval.h"
 
@@ -18,6 +19,8 @@ const std::vector<EvalTask>& eval_tasks() {
       {"presence",
        "face tracking and person presence on simulated sequences against their ground truth",
        "a folder of hri-scenario/1 files (default: every bundled scenario)", eval_presence},
+      {"motion", "FSM motion gestures (4.3): recall and false positives on real skeletons",
+       "msr-action3d-skeleton or utkinect-action3d-joints", eval_motion},
   };
   return tasks;
 }

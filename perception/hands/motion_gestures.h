@@ -105,7 +105,7 @@ const std::vector<GestureDefinition>& builtin_gesture_definitions();
 struct MotionOptions {
   double pause_s = 0.2;          // a pause lasts at least this long, seconds
   double pause_radius_m = 0.03;  // ... with every position this close to their mean
-  double t_thr_s = 0.8;          // T_thr: no transition for this long ends the gesture
+  double t_thr_s = 1.0;          // T_thr: no transition for this long ends the gesture
   double max_gap_s = 0.5;        // untracked for longer ends the gesture (and forgets the pause)
 };
 

@@ -1,0 +1,76 @@
+// `hri eval motion [--train DIR] --data DIR [--seed N]` and the simulated check of the generic
+// motion gestures (thesis 4.3.1). Any thread; each call owns everything it uses.
+//
+// Data: the format is detected from the folder: MSR Action3D (aAA_sSS_eEE_skeleton3D.txt, one
+// action per file) or UTKinect-Action3D (joints_sSS_eEE.txt + actionLabel.txt, continuous takes).
+// The hand: the hand joint whose smoothed path is longer over the sequence (MSR) or over the
+// labelled range (UTKinect) is the performing hand (a recogniser of that side; its positions in
+// the gesture frame, (x, y, -z)). In UTKinect's spotting both hands' recognisers run over the
+// whole take.
+// Mapping: MSR a01 high arm wave, a02 horizontal arm wave, a11 two hand wave -> wave_hand;
+// a20 pick up & throw -> pick_up; a07 draw x -> draw_x, a08 draw tick -> draw_tick, a09 draw
+// circle -> draw_circle; every other action is a negative. UTKinect waveHands -> wave_hand,
+// pickUp -> pick_up; the other labelled actions are negatives.
+// Fitting: definitions are learnt (learn_gesture_definition, one variant per demonstration) from
+// the fit subjects with owner "dataset:fit" and the recogniser runs with set_person(that owner),
+// so they override the generic wave_hand and pick_up (which stay the simulator's). With --train
+// the fit subjects are all of --train (same format); without it the split is by subject: subject
+// s fits when (s + seed) is even (seed 1: odd subjects fit, even subjects are tested).
+// Scoring: MSR, per test sequence the reported gesture with the smallest error (or none) is the
+// decision; recall per mapped gesture = sequences decided as their label / sequences of it;
+// false_positives = negative sequences with any report / negative sequences. UTKinect: a
+// detection counts for a label if its [start, end] overlaps the labelled range; recall = mapped
+// ranges with a detection of their gesture; false_positives = negative ranges overlapped by a
+// detection that overlaps no mapped range / negative ranges. Last line
+// `motion: accuracy=<mean recall over mapped gestures> false_positives=<share> ...`. The same
+// figures with the generic definitions only are printed too (generic_accuracy,
+// generic_false_positives, over the gestures the generic set has).
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "perception/hands/motion_gestures.h"
+#include "storage/events/evaluation.h"
+#include "storage/events/status.h"
+
+namespace hri {
+
+Result<EvalOutcome> eval_motion(const EvalArgs& args);
+
+// A scripted gesture of the simulation and a hand's positions per frame.
+struct TruthGesture {
+  std::string name;  // the recogniser's name (wave_hand, draw_triangle, come_here, ...)
+  HandSide hand = HandSide::kRight;
+  std::int64_t start_us = 0, end_us = 0;  // the whole action, raise to lower
+  bool scored = true;  // false: cut off by the end of the scenario; neither counted as performed
+                       // nor are its reports false
+};
+struct HandTrack {
+  std::vector<TimedPosition> left, right;  // gesture frame
+};
+
+struct SimMotionScore {
+  int gestures = 0;       // scripted gestures
+  int recognised = 0;     // of them, with a report of their name and hand overlapping them
+  int false_reports = 0;  // reports overlapping no scripted gesture of their name and hand
+  std::map<std::string, std::pair<int, int>> per_gesture;  // name -> (recognised, performed)
+  std::vector<std::string> wrong;                          // what the false reports were
+  double rate() const { return gestures ? static_cast<double>(recognised) / gestures : 0; }
+  void add(const SimMotionScore& o);
+};
+
+// Runs both hands' recognisers (generic definitions unless `defs` is given) over the track and
+// scores them against the scripted gestures.
+SimMotionScore score_motion_track(const HandTrack& track, const std::vector<TruthGesture>& truth,
+                                  const std::vector<GestureDefinition>& defs,
+                                  const MotionOptions& options = {});
+
+// The scenario's people's hand positions posed by the script player (no rendering; camera from
+// the scenario) with the given seed, and its scripted gestures (first person only).
+Result<std::pair<HandTrack, std::vector<TruthGesture>>> simulated_hand_track(
+    const std::string& scenario, std::uint64_t seed);
+
+}  // namespace hri

@@ -134,9 +134,20 @@ struct Fitted {
   std::vector<std::string> notes;
 };
 
+// Skeletons at 15-30 fps move the hand up to 0.3 m between frames in a fast wave, and the same
+// gesture differs between people by more than the generic cells allow: the learnt states are
+// coarser than learn_gesture_definition's defaults (chosen on the fit split, see the report).
+LearnOptions skeleton_learn_options() {
+  LearnOptions l;
+  l.floor_m = 0.12;
+  l.spacing_m = 0.2;
+  l.rest_radius_m = 0.06;
+  return l;
+}
+
 void learn_into(Fitted& f, const std::string& name, const std::vector<TimedPosition>& demo,
                 const std::string& owner, const std::string& what) {
-  auto d = learn_gesture_definition({demo}, name, owner);
+  auto d = learn_gesture_definition({demo}, name, owner, skeleton_learn_options());
   if (!d.ok()) {
     f.notes.push_back(what + ": " + d.status().message());
     return;
@@ -178,7 +189,7 @@ Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
   for (const auto& [a, n] : msr_map()) mapped.insert(n);
   for (const auto& d : builtin_gesture_definitions())
     if (mapped.count(d.name)) generic_names.insert(d.name);
-  Tally learnt, generic;
+  Tally learnt, generic, fit_tally;
   auto score = [&](Tally& t, const SkeletonSequence& s, const std::string& person) {
     const auto l = hand_track(s, kMsrLeftHand), r = hand_track(s, kMsrRightHand);
     const HandSide side = performing_hand(l, r);
@@ -198,6 +209,7 @@ Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
       if (decided == truth) ++t.hit[truth];
     }
   };
+  for (const auto& s : fit) score(fit_tally, s, owner);
   for (const auto& s : test) {
     score(learnt, s, owner);
     auto it = msr_map().find(s.action);
@@ -211,7 +223,11 @@ Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
   for (const auto& s : f.notes) rep += "    not learnt: " + s + "\n";
   for (const auto& [n, c] : f.learnt)
     rep += "  learnt " + n + ": " + std::to_string(c) + " variants (owner " + owner + ")\n";
-  rep += "learnt definitions (override generic wave_hand/pick_up):\n" + tally_table(learnt, mapped);
+  rep += "fit split, resubstitution (what the options were chosen on): accuracy " +
+         fmt("%.3f", fit_tally.accuracy(mapped)) + " false_positives " +
+         fmt("%.3f", fit_tally.fp()) + "\n";
+  rep += "test split, learnt definitions (override generic wave_hand/pick_up):\n" +
+         tally_table(learnt, mapped);
   rep += "generic definitions only (wave_hand, pick_up sequences; every negative):\n" +
          tally_table(generic, generic_names);
   out.report = rep;
@@ -450,7 +466,7 @@ Result<EvalOutcome> eval_motion(const EvalArgs& args) {
   for (const auto& e : fs::directory_iterator(*args.data, ec))
     msr |= e.path().filename().string().ends_with("_skeleton3D.txt");
   MotionOptions o;
-  o.pause_radius_m = 0.04;  // skeleton joints jitter more than the simulator's truth
+  o.pause_radius_m = 0.06;  // skeleton joints jitter 1-3 cm a frame at rest (sim truth: none)
   if (msr) return eval_msr(args, o);
   if (ut) return eval_ut(args, o);
   return Status::InvalidArgument("motion: '" + *args.data +

@@ -116,7 +116,11 @@ Result<SkeletonSequence> read_utkinect_joints(const std::string& path) {
                                 ": expected a frame number and 60 coordinates");
     if (!any_nonzero(f)) continue;
     const auto n = static_cast<std::int64_t>(fnum);
-    if (!s.frame.empty() && n <= s.frame.back())
+    if (!s.frame.empty() && n == s.frame.back()) {  // the file repeats some frame numbers
+      ++s.repeated_frames;
+      continue;
+    }
+    if (!s.frame.empty() && n < s.frame.back())
       return Status::Corruption(s.file + " line " + std::to_string(line_no) +
                                 ": frame numbers go backwards");
     s.frame.push_back(n);
@@ -187,7 +191,10 @@ Result<std::vector<UtTake>> read_utkinect_folder(const std::string& dir,
     }
     out.push_back({std::move(s.value()), it->second});
   }
-  if (out.empty()) return Status::NotFound("no labelled joints_sSS_eEE.txt in '" + dir + "'");
+  if (out.empty())
+    return Status::NotFound(
+        "no labelled, readable joints_sSS_eEE.txt in '" + dir + "'" +
+        (skipped && !skipped->empty() ? " (first skipped: " + skipped->front() + ")" : ""));
   return out;
 }
 

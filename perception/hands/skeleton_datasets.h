@@ -36,6 +36,7 @@ struct SkeletonSequence {
   std::vector<std::int64_t> time_us;  // per frame, from 0 (MSR: index / 15 s; UT: frame / 30 s)
   std::vector<std::int64_t> frame;    // per frame: MSR index, UTKinect frame number
   std::vector<std::array<Vec3, kSkeletonJoints>> joints;  // dataset frame: x, y up, z away
+  int repeated_frames = 0;  // UTKinect: lines repeating the previous frame number (first kept)
 };
 
 // The gesture frame (hand_types.h) of a skeleton point: (x, y, -z).

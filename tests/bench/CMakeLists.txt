@@ -40,3 +40,7 @@ target_include_directories(bench_faces PRIVATE ${PROJECT_SOURCE_DIR})
 hri_add_bench(bench_sim)
 target_link_libraries(bench_sim PRIVATE hri_perception)
 target_include_directories(bench_sim PRIVATE ${PROJECT_SOURCE_DIR})
+# Motion gesture benchmark: microseconds per push into the FSM recogniser (no data needed).
+hri_add_bench(bench_motion)
+target_link_libraries(bench_motion PRIVATE hri_perception)
+target_include_directories(bench_motion PRIVATE ${PROJECT_SOURCE_DIR})

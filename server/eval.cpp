@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "perception/hands/hands_eval.h"
+#include "perception/hands/motion_eval.h"
 #include "perception/presence_eval.h"
 #include "perception/vision/vision_eval.h"
 
@@ -21,6 +22,8 @@ const std::vector<EvalTask>& eval_tasks() {
        "a folder of hri-scenario/1 files (default: every bundled scenario)", eval_presence},
       {"hands", "two-hand particle-filter tracking on simulated sequences against their truth",
        "a folder of hri-scenario/1 files (default: bundled hands_* and gestures)", eval_hands},
+      {"motion", "FSM motion gestures (4.3): recall and false positives on real skeletons",
+       "msr-action3d-skeleton or utkinect-action3d-joints", eval_motion},
   };
   return tasks;
 }

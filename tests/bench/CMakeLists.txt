@@ -44,3 +44,7 @@ target_include_directories(bench_sim PRIVATE ${PROJECT_SOURCE_DIR})
 hri_add_bench(bench_hands)
 target_link_libraries(bench_hands PRIVATE hri_perception ${OpenCV_LIBS})
 target_include_directories(bench_hands PRIVATE ${PROJECT_SOURCE_DIR})
+# Motion gesture benchmark: microseconds per push into the FSM recogniser (no data needed).
+hri_add_bench(bench_motion)
+target_link_libraries(bench_motion PRIVATE hri_perception)
+target_include_directories(bench_motion PRIVATE ${PROJECT_SOURCE_DIR})

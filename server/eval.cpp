@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "perception/hands/posture_eval.h"
 #include "perception/presence_eval.h"
 #include "perception/vision/vision_eval.h"
 
@@ -18,6 +19,8 @@ const std::vector<EvalTask>& eval_tasks() {
       {"presence",
        "face tracking and person presence on simulated sequences against their ground truth",
        "a folder of hri-scenario/1 files (default: every bundled scenario)", eval_presence},
+      {"postures", "static hand postures by chamfer matching (thesis 4.4): confusion, accuracy",
+       "ntu-kinect-hand-gestures (Image/, Depth/) or sign-language-digits (0..9/)", eval_postures},
   };
   return tasks;
 }

@@ -264,7 +264,7 @@ PostureShapeResult shape_of_region(cv::Mat mask, const cv::Mat& depth, const Pos
   const PrincipalAxes ax = axes_of(pts);
   r.shape.angle_deg = ax.angle_deg;
   double rot = 0;  // cv::getRotationMatrix2D angle: positive turns counter-clockwise on screen
-  if (o.rectify) {
+  if (o.rectify && ax.elongation() >= o.rectify_min_elongation) {
     if (std::abs(ax.angle_deg) <= 45) {
       r.shape.vertical = false;
       rot = ax.angle_deg;

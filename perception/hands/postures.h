@@ -92,9 +92,11 @@ Status generic_posture_templates_status();
 struct PostureOptions {
   // Segmentation band around the hand's depth d_h, metres (Δd1, Δd2 of 4.4.1). d_h is the hand's
   // nearest surface (the depth detector's d_min) or the palm (the tracker): 5 cm in front covers
-  // fingers pointing at the camera, 12 cm behind a palm turned sideways and the curled fingers.
+  // fingers pointing at the camera. Δd2 = 8 cm and window_m were chosen on NTU subjects P1-P2
+  // (leave-one-subject-out accuracy, Δd2 in 0.05..0.16, window 0.28..0.40); deeper bands take in
+  // more forearm.
   double depth_front_m = 0.05;
-  double depth_behind_m = 0.12;
+  double depth_behind_m = 0.08;
   double window_m = 0.34;       // side of the search window at the hand's depth, metres
   double seed_radius_m = 0.03;  // how far from the hand pixel an in-band pixel is looked for
   int morph_px = 1;             // erode + dilate with a (2k+1)^2 square
@@ -104,9 +106,13 @@ struct PostureOptions {
   double elongation_ratio = 3.0;
   int em_max_iterations = 60;
   double em_tolerance_px = 0.05;
-  int em_max_points = 3000;  // EM fits on a regular subsample of at most this many pixels
-  bool rectify = true;       // false: keep the orientation as seen
-  int stable_frames = 4;     // consecutive equal results before stable
+  int em_max_points = 800;  // EM fits on a regular subsample of at most this many pixels
+  bool rectify = true;      // false: keep the orientation as seen
+  // Below this λ1/λ2 the hand's axis is too ill-defined to rectify by (a spread hand is nearly
+  // round: its first axis flips between horizontal and vertical from frame to frame), so the
+  // shape is kept as seen.
+  double rectify_min_elongation = 1.0;
+  int stable_frames = 4;  // consecutive equal results before stable
 };
 
 struct HandObservation {

@@ -101,8 +101,10 @@ struct PostureOptions {
   double seed_radius_m = 0.03;  // how far from the hand pixel an in-band pixel is looked for
   int morph_px = 1;             // erode + dilate with a (2k+1)^2 square
   int min_pixels = 60;          // smaller regions: no hand
-  // PCA elongation: λ1/λ2 at or above this means the forearm is in the region. An open hand is
-  // about 1.2-2.5, a hand with 10+ cm of forearm 3 and more.
+  // PCA elongation: λ1/λ2 at or above this means the forearm is in the region. λ1/λ2 is the
+  // square of a shape's length/width ratio: a spread hand ~1.5-2.5, a hand with 10+ cm of forearm
+  // 3 and more (a hand with the fingers together can reach 3-4 too; EM then splits fingers from
+  // palm). On NTU P1-P2, 2.0-4.0 gave 0.64-0.66 leave-one-subject-out, never removing 0.60.
   double elongation_ratio = 3.0;
   int em_max_iterations = 60;
   double em_tolerance_px = 0.05;

@@ -15,6 +15,7 @@
 
 #include "api/api_server.h"
 #include "fusion/event_counts.h"
+#include "perception/hands/posture_eval.h"
 #include "perception/pipeline.h"
 #include "perception/sources/freenect_capture.h"
 #include "perception/sources/record_command.h"
@@ -340,6 +341,7 @@ int main(int argc, char** argv) {
   if (cmd == "record") return hri::record_command(args);
   if (cmd == "_freenect-capture") return hri::freenect_capture_main(args);  // the sources' child
   if (cmd == "skin-model") return hri::skin_model_command(args);  // rebuilds the skin model
+  if (cmd == "posture-templates") return hri::posture_templates_command(args);  // generic set
   if (cmd == "version" || cmd == "--version") {
     std::printf("hri %s (%s)\n", HRI_VERSION, hri::build_description().c_str());
     return 0;

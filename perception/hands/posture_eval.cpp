@@ -1,9 +1,12 @@
 #include "perception/hands/posture_eval.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -12,6 +15,7 @@
 
 #include "perception/hands/hand_depth.h"
 #include "perception/hands/postures.h"
+#include "perception/sim/sim_source.h"
 #include "perception/vision/ntu_dataset.h"
 #include "perception/vision/skin_model.h"
 
@@ -214,13 +218,193 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+// ---- Simulated holds ----
+
+struct SimPerson {
+  double height_m = 1.75;
+  const char* build = "average";
+  const char* skin = "medium";
+  double x = 1.6, y = 0;
+};
+
+struct SimHold {
+  std::string name, variant;
+  bool left = false;
+};
+
+const std::vector<SimHold>& sim_holds() {
+  static const std::vector<SimHold> h = [] {
+    std::vector<SimHold> v;
+    for (const std::string& n : kGenericPostureNames)
+      v.push_back({n, n == "stop" ? "a" : "", false});
+    v.push_back({"stop", "b", true});  // the same flat hand, the left one: the mirror image
+    return v;
+  }();
+  return h;
+}
+
+std::string sim_scenario_json(const SimPerson& p, double hold_s) {
+  nlohmann::json script = nlohmann::json::array();
+  for (const SimHold& h : sim_holds()) {
+    nlohmann::json e = {{"id", h.name + (h.variant.empty() ? "" : "_" + h.variant)},
+                        {"action", "hold_posture"},
+                        {"posture", h.name},
+                        {"duration_s", hold_s},
+                        {"hand", h.left ? "left" : "right"}};
+    if (script.empty())
+      e["t"] = 0.5;
+    else
+      e["delay_s"] = 0.5;
+    script.push_back(e);
+  }
+  const double dur = 0.5 + static_cast<double>(sim_holds().size()) * (hold_s + 1.5) + 0.5;
+  nlohmann::json j = {{"format", "hri-scenario/1"},
+                      {"name", "postures"},
+                      {"duration_s", dur},
+                      {"start_time_us", 1700000000000000},
+                      {"people",
+                       {{{"id", "p"},
+                         {"height_m", p.height_m},
+                         {"build", p.build},
+                         {"skin", p.skin},
+                         {"start", {{"x", p.x}, {"y", p.y}, {"facing_deg", 180}}}}}},
+                      {"script", script}};
+  return j.dump();
+}
+
+struct SimHoldFrame {
+  std::string name, variant;
+  int hold_index = 0;  // frame within the hold
+  FramePtr frame;
+  HandObservation hand;
+};
+
+// Every frame of every hold phase, with the hand's pixel and depth from the truth (palm centre
+// projected; its depth reading, or its z when the pixel has none).
+Result<std::vector<SimHoldFrame>> render_sim_holds(const SimPerson& p, std::uint64_t seed,
+                                                   double hold_s) {
+  SourceOptions so;
+  so.realtime = false;
+  so.fast_speech = true;
+  so.seed = seed;
+  const std::string path =
+      (fs::temp_directory_path() /
+       ("hri-postures-" + std::to_string(::getpid()) + "-" + std::to_string(seed) + ".json"))
+          .string();
+  {
+    std::ofstream f(path);
+    f << sim_scenario_json(p, hold_s);
+  }
+  auto src = sim::open_sim(path, so);
+  std::error_code ec;
+  fs::remove(path, ec);
+  if (!src.ok()) return src.status();
+  std::vector<SimHoldFrame> out;
+  std::map<std::string, int> seen;
+  for (;;) {
+    Result<FramePtr> fr = (*src)->next(std::chrono::milliseconds(1000));
+    if (!fr.ok()) {
+      if (fr.status().code() == Status::Code::kNotFound) break;
+      return fr.status();
+    }
+    const nlohmann::json t = nlohmann::json::parse((*fr)->truth_json);
+    const nlohmann::json& person = t["people"][0];
+    for (const nlohmann::json& a : person["actions"]) {
+      if (a.value("phase", "") != "hold" || !a.contains("id")) continue;
+      const std::string id = a["id"];
+      for (const SimHold& h : sim_holds()) {
+        if (id != h.name + (h.variant.empty() ? "" : "_" + h.variant)) continue;
+        const nlohmann::json& pos = person["hands"][h.left ? "left" : "right"]["position"];
+        const Vec3 room{pos[0].get<double>(), pos[1].get<double>(), pos[2].get<double>()};
+        const Vec3 c = (*fr)->camera.to_camera(room);
+        if (c.z <= 0) continue;
+        const auto px = (*fr)->camera.project(c);
+        const int u = static_cast<int>(std::lround(px[0])),
+                  v = static_cast<int>(std::lround(px[1]));
+        if (u < 0 || v < 0 || u >= (*fr)->width() || v >= (*fr)->height()) continue;
+        const std::uint16_t d = (*fr)->depth_at(u, v);
+        out.push_back({h.name, h.variant, seen[id]++, *fr, {px[0], px[1], d ? d / 1000.0 : c.z}});
+      }
+    }
+  }
+  return out;
+}
+
+const SimPerson kTemplatePerson{1.75, "average", "medium", 1.6, 0};
+constexpr std::uint64_t kTemplateSeed = 1;
+constexpr double kTemplateHold = 1.5;
+
+// The people and seeds of the simulated evaluation: none is the template person.
+const std::vector<std::pair<SimPerson, std::uint64_t>>& sim_test_people() {
+  static const std::vector<std::pair<SimPerson, std::uint64_t>> v = {
+      {{1.62, "slim", "light", 1.4, 0.1}, 11},
+      {{1.90, "broad", "dark", 1.9, -0.15}, 12},
+      {{1.70, "average", "medium_dark", 1.7, 0.2}, 13},
+  };
+  return v;
+}
+
+Result<EvalOutcome> eval_postures_sim(const EvalArgs& args, const PostureOptions& o) {
+  std::vector<PostureTemplate> templates = generic_posture_templates();
+  if (templates.empty()) return generic_posture_templates_status();
+  PostureRecognizer rec(o);
+  Status st = rec.set_templates(templates);
+  if (!st.ok()) return st;
+  Tally t;
+  for (const std::string& n : kGenericPostureNames) t.classes.push_back(n);
+  int stable_ok = 0, stable_total = 0;
+  for (const auto& [person, seed] : sim_test_people()) {
+    Result<std::vector<SimHoldFrame>> frames =
+        render_sim_holds(person, seed + 1000 * (args.seed - 1), 2.0);
+    if (!frames.ok()) return frames.status();
+    for (const SimHoldFrame& f : *frames) {
+      if (f.hold_index == 0) rec.reset();
+      const auto t0 = Clock::now();
+      Result<PostureResult> r = rec.recognize(*f.frame, f.hand);
+      t.ms.push_back(ms_since(t0));
+      if (!r.ok()) return r.status();
+      const std::string said = r->hand_found ? r->name : "none";
+      ++t.confusion[f.name][said];
+      ++t.total;
+      t.correct += said == f.name;
+      if (r->stable) {
+        ++stable_total;
+        stable_ok += said == f.name;
+      }
+    }
+  }
+  EvalOutcome out;
+  const double acc = t.total ? static_cast<double>(t.correct) / t.total : 0.0;
+  char b[256];
+  std::snprintf(b, sizeof b,
+                "dataset: simulated holds (3 people and seeds not used for the templates)\n"
+                "stable results: %d, of which correct %d\n",
+                stable_total, stable_ok);
+  out.report = b + confusion_table(t);
+  auto f = [&](const char* fmt, double v) {
+    std::snprintf(b, sizeof b, fmt, v);
+    return std::string(b);
+  };
+  out.metrics = {{"accuracy", f("%.4f", acc)},
+                 {"error", f("%.4f", 1 - acc)},
+                 {"ms_per_frame", f("%.2f", median(t.ms))},
+                 {"frames", std::to_string(t.total)},
+                 {"templates", std::to_string(templates.size())}};
+  out.details = {{"dataset", "sim"}, {"accuracy", acc}, {"confusion", t.confusion}};
+  return out;
+}
+
 }  // namespace
 
 Result<EvalOutcome> eval_postures(const EvalArgs& args) {
-  if (!args.data)
-    return Status::InvalidArgument(
-        "postures: --data DIR is required (ntu-kinect-hand-gestures or sign-language-digits)");
   const PostureOptions o;
+  if (!args.data) {
+    if (args.train)
+      return Status::InvalidArgument(
+          "postures: the simulated protocol uses the generic templates; "
+          "--train needs --data");
+    return eval_postures_sim(args, o);
+  }
   const std::string& data = *args.data;
   std::error_code ec;
   const bool ntu = fs::is_directory(fs::path(data) / "Image", ec);
@@ -320,6 +504,68 @@ Result<EvalOutcome> eval_postures(const EvalArgs& args) {
                  {"hand_found", found},
                  {"confusion", t.confusion}};
   return out;
+}
+
+}  // namespace hri
+
+namespace hri {
+
+int posture_templates_command(const std::vector<std::string>& args) {
+  std::string out_path;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--out" && i + 1 < args.size()) {
+      out_path = args[++i];
+    } else {
+      std::fprintf(stderr, "usage: hri posture-templates --out FILE\n");
+      return 2;
+    }
+  }
+  if (out_path.empty()) {
+    std::fprintf(stderr, "usage: hri posture-templates --out FILE\n");
+    return 2;
+  }
+  Result<std::vector<SimHoldFrame>> frames =
+      render_sim_holds(kTemplatePerson, kTemplateSeed, kTemplateHold);
+  if (!frames.ok()) {
+    std::fprintf(stderr, "hri posture-templates: %s\n", frames.status().message().c_str());
+    return 1;
+  }
+  // Per hold: the shapes of frames 10, 20, 30 of the hold; the medoid is the template.
+  std::vector<PostureTemplate> out;
+  for (const SimHold& h : sim_holds()) {
+    std::vector<std::vector<std::uint8_t>> shapes;
+    for (const SimHoldFrame& f : *frames) {
+      if (f.name != h.name || f.variant != h.variant || f.hold_index % 10 != 0 || f.hold_index == 0)
+        continue;
+      Result<PostureShapeResult> s = extract_posture_shape(*f.frame, f.hand);
+      if (s.ok() && s->found) shapes.push_back(s->shape.edges);
+    }
+    Result<PostureTemplate> m = medoid_posture_template(shapes, h.name, h.variant, kGenericOwner);
+    if (!m.ok()) {
+      std::fprintf(stderr, "hri posture-templates: %s\n", m.status().message().c_str());
+      return 1;
+    }
+    out.push_back(*m);
+  }
+  const nlohmann::json prov = {
+      {"made_by", "hri posture-templates"},
+      {"source", "simulator (perception/sim), hold_posture of every generic posture"},
+      {"person",
+       {{"height_m", kTemplatePerson.height_m},
+        {"build", kTemplatePerson.build},
+        {"skin", kTemplatePerson.skin},
+        {"x", kTemplatePerson.x}}},
+      {"seed", kTemplateSeed},
+      {"frames", "medoid of hold frames 10, 20, 30 (30 fps)"},
+      {"stop_b", "the left hand"}};
+  std::ofstream f(out_path);
+  f << posture_templates_to_json(out, prov);
+  if (!f) {
+    std::fprintf(stderr, "hri posture-templates: cannot write '%s'\n", out_path.c_str());
+    return 1;
+  }
+  std::printf("wrote %zu templates to %s\n", out.size(), out_path.c_str());
+  return 0;
 }
 
 }  // namespace hri

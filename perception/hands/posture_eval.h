@@ -16,6 +16,13 @@
 //   figure is NOT one on unseen people. With --train DIR: templates from all of DIR, test all of
 //   --data.
 //
+// Without --data: the simulated protocol. The generic templates (the embedded
+//   postures_generic.json) against every frame of the hold phase of each generic posture, held
+//   2 s by three simulated people (heights 1.62 / 1.90 / 1.70 m, slim / broad / average, light /
+//   dark / medium_dark skin, 1.4-1.9 m from the camera, seeds 11-13) none of whom is the template
+//   person; the hand pixel and depth come from the truth's palm centre. Reports error = 1 -
+//   accuracy per frame and how many stable results were right.
+//
 // Output: the confusion matrix (rows = truth, columns = recognised), per-class recall, and the
 // last line `postures: accuracy=… ms_per_frame=… frames=… templates=…`. ms_per_frame is the
 // median time of segmentation + shape + matching per test frame (file decoding excluded).
@@ -23,11 +30,20 @@
 // Any thread; each call owns what it uses.
 #pragma once
 
+#include <string>
+#include <vector>
+
 #include "storage/events/evaluation.h"
 #include "storage/events/status.h"
 
 namespace hri {
 
 Result<EvalOutcome> eval_postures(const EvalArgs& args);
+
+// `hri posture-templates --out FILE`: renders the template person (1.75 m, average build, medium
+// skin, 1.6 m from the camera, seed 1) holding every generic posture for 1.5 s (stop twice: b is
+// the left hand), takes the shapes of hold frames 10, 20 and 30 and writes each posture's medoid
+// as perception/models/postures_generic.json. Returns the exit code.
+int posture_templates_command(const std::vector<std::string>& args);
 
 }  // namespace hri

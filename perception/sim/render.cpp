@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <random>
 
 #include "perception/sim/body.h"
@@ -561,6 +562,68 @@ struct Renderer::Impl {
     auto finger = [&](Vec3 from, Vec3 dir, double len) {
       prims.push_back(capsule(from, from + len * dir, fr, ps.skin, m, id));
     };
+    // The generic static postures (thesis 4.4): which fingers are extended, how spread, the thumb.
+    struct Fingers {
+      bool ext[4];    // little, ring, middle, index (index nearest the thumb, +side)
+      double spread;  // radians between neighbouring fingers
+      int thumb;      // 0 folded, 1 alongside the fingers, 2 spread out, 3 up from a fist
+      bool fist;      // curled palm (thicker)
+    };
+    std::optional<Fingers> fs;
+    switch (h.posture) {
+      case Posture::kOne:
+        fs = Fingers{{false, false, false, true}, 0.0, 0, true};
+        break;
+      case Posture::kTwo:
+        fs = Fingers{{false, false, true, true}, 0.0, 0, true};
+        break;
+      case Posture::kThree:
+        fs = Fingers{{false, true, true, true}, 0.12, 0, true};
+        break;
+      case Posture::kFour:
+        fs = Fingers{{true, true, true, true}, 0.10, 0, false};
+        break;
+      case Posture::kFive:
+        fs = Fingers{{true, true, true, true}, 0.04, 2, false};
+        break;
+      case Posture::kOpenHand:
+        fs = Fingers{{true, true, true, true}, 0.26, 2, false};
+        break;
+      case Posture::kStop:
+      case Posture::kTurnLeft:
+      case Posture::kTurnRight:
+        fs = Fingers{{true, true, true, true}, 0.0, 1, false};
+        break;
+      case Posture::kVictory:
+        fs = Fingers{{false, false, true, true}, 0.32, 0, true};
+        break;
+      case Posture::kThumbsUp:
+        fs = Fingers{{false, false, false, false}, 0.0, 3, true};
+        break;
+      default:
+        break;
+    }
+    if (fs) {
+      if (fs->fist)
+        prims.push_back(
+            ellipsoid(h.centre, side, a, n, {0.042 * s, 0.045 * s, 0.030 * s}, ps.skin, m, id));
+      else
+        prims.push_back(
+            ellipsoid(h.centre, side, a, n, {0.042 * s, 0.048 * s, 0.017 * s}, ps.skin, m, id));
+      for (int k = 0; k < 4; ++k) {
+        if (!fs->ext[k]) continue;
+        const double off = (k - 1.5) * 0.018 * s;
+        const double ang = (k - 1.5) * fs->spread;
+        const double len = (k == 1 || k == 2 ? 0.075 : 0.065) * s;
+        finger(h.centre + 0.04 * s * a + off * side, std::cos(ang) * a + std::sin(ang) * side, len);
+      }
+      if (fs->thumb == 1)
+        finger(h.centre - 0.01 * s * a + 0.04 * s * side, normalized(a + 0.25 * side), 0.05 * s);
+      if (fs->thumb == 2)
+        finger(h.centre - 0.01 * s * a + 0.035 * s * side, normalized(a + 1.2 * side), 0.05 * s);
+      if (fs->thumb == 3) finger(h.centre + 0.02 * s * a + 0.025 * s * side, a, 0.055 * s);
+      return;
+    }
     switch (h.posture) {
       case Posture::kFist:
       case Posture::kPointing:

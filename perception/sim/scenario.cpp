@@ -457,7 +457,17 @@ Target target(const json& v, const std::string& p, const Scenario& s, bool allow
 Posture posture(const json& v, const std::string& p) {
   return enum_value<Posture>(v, p,
                              {{"open_palm", Posture::kOpenPalm},
-                              {"stop", Posture::kOpenPalm},
+                              {"stop", Posture::kStop},
+                              {"one", Posture::kOne},
+                              {"two", Posture::kTwo},
+                              {"three", Posture::kThree},
+                              {"four", Posture::kFour},
+                              {"five", Posture::kFive},
+                              {"thumbs_up", Posture::kThumbsUp},
+                              {"turn_left", Posture::kTurnLeft},
+                              {"turn_right", Posture::kTurnRight},
+                              {"victory", Posture::kVictory},
+                              {"open_hand", Posture::kOpenHand},
                               {"fist", Posture::kFist},
                               {"pointing", Posture::kPointing},
                               {"pointing_finger", Posture::kPointing},
@@ -731,6 +741,28 @@ std::string to_string(Posture p) {
       return "pointing";
     case Posture::kV:
       return "v";
+    case Posture::kOne:
+      return "one";
+    case Posture::kTwo:
+      return "two";
+    case Posture::kThree:
+      return "three";
+    case Posture::kFour:
+      return "four";
+    case Posture::kFive:
+      return "five";
+    case Posture::kThumbsUp:
+      return "thumbs_up";
+    case Posture::kTurnLeft:
+      return "turn_left";
+    case Posture::kTurnRight:
+      return "turn_right";
+    case Posture::kStop:
+      return "stop";
+    case Posture::kVictory:
+      return "victory";
+    case Posture::kOpenHand:
+      return "open_hand";
   }
   return "?";
 }

@@ -86,7 +86,26 @@ struct Place {
 
 enum class Build { kSlim, kAverage, kBroad };
 enum class Side { kLeft, kRight };
-enum class Posture { kRelaxed, kOpenPalm, kFist, kPointing, kV };
+// Hand postures. The first five are the gesture postures; the rest are the generic static
+// postures of thesis 4.4 (perception/hands/postures.h), named as there.
+enum class Posture {
+  kRelaxed,
+  kOpenPalm,
+  kFist,
+  kPointing,
+  kV,
+  kOne,
+  kTwo,
+  kThree,
+  kFour,
+  kFive,
+  kThumbsUp,
+  kTurnLeft,
+  kTurnRight,
+  kStop,
+  kVictory,
+  kOpenHand
+};
 std::string to_string(Posture p);
 
 struct PersonSpec {

@@ -86,6 +86,13 @@ double finger_length(Posture p, const BodyDims& d, const Imperfection& im) {
       return im.hand_behind_fingertip_m;
     case Posture::kFist:
       return 0.045 * d.scale;
+    case Posture::kThumbsUp:  // the thumb's tip above the fist
+      return 0.075 * d.scale;
+    case Posture::kOne:
+    case Posture::kTwo:
+    case Posture::kThree:
+    case Posture::kVictory:
+      return 0.04 * d.scale + 0.075 * d.scale;  // index/middle from the knuckles
     default:
       return 0.085 * d.scale;
   }
@@ -648,6 +655,10 @@ void ScriptPlayer::pose_person(int p) {
           default: {  // hold_posture
             h = S + 0.32 * F + 0.02 * kUp - 0.06 * out;
             post = a.posture;
+            // turn_left / turn_right: the flat hand held level, fingers towards the person's
+            // left / right (thesis Figure 4-5 c).
+            if (post == Posture::kTurnLeft) axis = L;
+            if (post == Posture::kTurnRight) axis = -1.0 * L;
             break;
           }
         }

@@ -40,3 +40,7 @@ target_include_directories(bench_faces PRIVATE ${PROJECT_SOURCE_DIR})
 hri_add_bench(bench_sim)
 target_link_libraries(bench_sim PRIVATE hri_perception)
 target_include_directories(bench_sim PRIVATE ${PROJECT_SOURCE_DIR})
+# Posture benchmark: one hand posture (segment, rectify, match 20 templates) on real NTU frames.
+hri_add_bench(bench_postures)
+target_link_libraries(bench_postures PRIVATE hri_perception ${OpenCV_LIBS})
+target_include_directories(bench_postures PRIVATE ${PROJECT_SOURCE_DIR})

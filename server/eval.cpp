@@ -5,6 +5,7 @@
 
 #include "perception/hands/hands_eval.h"
 #include "perception/hands/motion_eval.h"
+#include "perception/hands/posture_eval.h"
 #include "perception/presence_eval.h"
 #include "perception/vision/vision_eval.h"
 
@@ -24,6 +25,8 @@ const std::vector<EvalTask>& eval_tasks() {
        "a folder of hri-scenario/1 files (default: bundled hands_* and gestures)", eval_hands},
       {"motion", "FSM motion gestures (4.3): recall and false positives on real skeletons",
        "msr-action3d-skeleton or utkinect-action3d-joints", eval_motion},
+      {"postures", "static hand postures by chamfer matching (thesis 4.4): confusion, accuracy",
+       "ntu-kinect-hand-gestures (Image/, Depth/) or sign-language-digits (0..9/)", eval_postures},
   };
   return tasks;
 }

@@ -22,15 +22,23 @@ Result<std::unique_ptr<Perception>> Perception::create(std::unique_ptr<FrameSour
   if (!source) return Status::InvalidArgument("perception needs a frame source");
   auto faces = FaceTracker::create(options.face);
   if (!faces.ok()) return faces.status().with_context("face tracker");
+  std::unique_ptr<HandsStage> hands;
+  if (options.hands.enabled) {
+    auto h = HandsStage::create(options.hands);
+    if (!h.ok()) return h.status().with_context("hands");
+    hands = std::move(*h);
+  }
   return std::unique_ptr<Perception>(
-      new Perception(std::move(source), std::move(*faces), sink, options));
+      new Perception(std::move(source), std::move(*faces), std::move(hands), sink, options));
 }
 
 Perception::Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
-                       EventSink& sink, const PerceptionOptions& options)
+                       std::unique_ptr<HandsStage> hands, EventSink& sink,
+                       const PerceptionOptions& options)
     : source_(std::move(source)),
       faces_(std::move(faces)),
       presence_(options.presence),
+      hands_(std::move(hands)),
       sink_(sink),
       options_(options),
       source_name_(source_->name()),
@@ -59,7 +67,8 @@ void Perception::stop() {
   }
   if (!finished_.load()) {
     const Micros at = now_micros();
-    std::vector<Event> batch = presence_.leave_all(at, "source_ended");
+    std::vector<Event> batch = hands_ ? hands_->flush(at) : std::vector<Event>();
+    for (Event& e : presence_.leave_all(at, "source_ended")) batch.push_back(std::move(e));
     batch.push_back(status_event("stopped", "perception stopped", at));
     emit(std::move(batch));
   }
@@ -121,7 +130,7 @@ void Perception::run(std::stop_token stop) {
   auto last_error_event = Clock::now() - std::chrono::hours(1);
   auto window_start = Clock::now();
   std::int64_t window_frames = 0;
-  double window_face_ms = 0;
+  double window_face_ms = 0, window_hands_ms = 0;
   bool stalled = false, lost = false;
   Micros last_frame_time = 0;
 
@@ -179,6 +188,12 @@ void Perception::run(std::stop_token stop) {
         continue;
       }
       std::vector<Event> events = presence_.update(frame, *faces);
+      double hands_ms = 0;
+      if (hands_) {
+        const auto t1 = Clock::now();
+        for (Event& e : hands_->process(*r, presence_.people())) events.push_back(std::move(e));
+        hands_ms = seconds_since(t1) * 1e3;
+      }
       last_frame_time = frame.time_us;
       emit(std::move(events));
 
@@ -191,15 +206,18 @@ void Perception::run(std::stop_token stop) {
 
       ++window_frames;
       window_face_ms += face_ms;
+      window_hands_ms += hands_ms;
       std::lock_guard lock(mu_);
       ++stats_.frames;
       const double window = seconds_since(window_start);
       if (window >= 2.0) {
         stats_.fps = window_frames / window;
         stats_.face_ms = window_face_ms / window_frames;
+        stats_.hands_ms = window_hands_ms / window_frames;
         window_start = Clock::now();
         window_frames = 0;
         window_face_ms = 0;
+        window_hands_ms = 0;
       }
       continue;
     }
@@ -218,7 +236,8 @@ void Perception::run(std::stop_token stop) {
         break;
       case Status::Code::kNotFound: {
         const Micros at = last_frame_time ? last_frame_time : now_micros();
-        std::vector<Event> batch = presence_.leave_all(at, "source_ended");
+        std::vector<Event> batch = hands_ ? hands_->flush(at) : std::vector<Event>();
+        for (Event& e : presence_.leave_all(at, "source_ended")) batch.push_back(std::move(e));
         // An unpaced simulation runs ahead of the wall clock: the end is after its last frame.
         batch.push_back(status_event("ended", s.message(), std::max(now_micros(), at)));
         set_state("ended");
@@ -230,7 +249,9 @@ void Perception::run(std::stop_token stop) {
         lost = true;
         last_reopen = Clock::now();
         set_state("lost");
-        std::vector<Event> batch = presence_.leave_all(now_micros(), "source_lost");
+        std::vector<Event> batch = hands_ ? hands_->flush(now_micros()) : std::vector<Event>();
+        for (Event& e : presence_.leave_all(now_micros(), "source_lost"))
+          batch.push_back(std::move(e));
         batch.push_back(status_event("lost", s.message(), now_micros()));
         emit(std::move(batch));
         break;

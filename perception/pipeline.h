@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "perception/event_sink.h"
+#include "perception/hands/hands_stage.h"
 #include "perception/presence.h"
 #include "perception/source.h"
 #include "perception/vision/face_tracker.h"
@@ -32,6 +33,7 @@ struct PerceptionOptions {
   double reopen_every_s = 1.0;         // retry period for a lost device
   FaceTrackerOptions face;
   PresenceOptions presence;
+  HandsOptions hands;  // hands.enabled = false: no hand tracking or gestures
   // Audio the source captured or synthesised (the simulator's speech); called on the perception
   // thread. Unset: clips are counted and dropped (stats().audio_dropped says how many).
   std::function<void(AudioClip)> on_audio;
@@ -47,6 +49,7 @@ struct PerceptionStats {
   std::int64_t audio_dropped = 0;  // clips with no on_audio to take them
   double fps = 0;                  // frames per second over the last ~2 s
   double face_ms = 0;              // mean face stage cost per frame over the last ~2 s
+  double hands_ms = 0;             // mean hands stage cost per frame over the last ~2 s
 };
 
 // Thread-safe: start/stop from the owning thread; observe() and stats() from any thread.
@@ -71,10 +74,13 @@ class Perception {
   bool finished() const { return finished_.load(); }
   PerceptionStats stats() const;
   const std::string& source_name() const { return source_name_; }
+  // The hands stage, for the sets it matches against and live teaching captures (its set_* and
+  // capture() are thread-safe). Null when hands are disabled.
+  HandsStage* hands() { return hands_.get(); }
 
  private:
   Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
-             EventSink& sink, const PerceptionOptions& options);
+             std::unique_ptr<HandsStage> hands, EventSink& sink, const PerceptionOptions& options);
   void run(std::stop_token stop);
   void emit(std::vector<Event> batch);
   Event status_event(const std::string& state, const std::string& message, Micros at);
@@ -82,6 +88,7 @@ class Perception {
   std::unique_ptr<FrameSource> source_;  // perception thread only, after start()
   std::unique_ptr<FaceTracker> faces_;   // perception thread only
   PresenceTracker presence_;             // perception thread only
+  std::unique_ptr<HandsStage> hands_;    // process() on the perception thread only
   EventSink& sink_;
   PerceptionOptions options_;
   std::string source_name_;

@@ -1,0 +1,387 @@
+#include "perception/hands/hands_stage.h"
+
+#include <algorithm>
+#include <chrono>
+#include <limits>
+
+#include "storage/events/hands_events.h"
+
+namespace hri {
+namespace {
+
+constexpr std::int64_t kNever = std::numeric_limits<std::int64_t>::min() / 2;
+
+Point3 point(const Vec3& v) { return {v.x, v.y, v.z}; }
+
+Event gesture_event(const std::string& person_id, const std::string& user, const MotionGesture& g) {
+  GestureMotion m;
+  m.person_id = person_id;
+  m.hand = to_string(g.hand);
+  m.name = g.name;
+  m.owner = g.owner;
+  m.prs = g.prs;
+  m.error = g.error;
+  m.start_at = g.start_us;
+  m.end_at = g.end_us;
+  for (const auto& c : g.candidates) m.candidates.push_back({c.name, c.owner, c.prs, c.error});
+  Event e;
+  e.type = kGestureMotion;
+  e.occurred_at = g.start_us;  // DESIGN "Time": when it happened, not when it was known
+  e.payload = m;
+  if (!user.empty()) e.user_id = user;
+  return e;
+}
+
+double ms_since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+
+}  // namespace
+
+struct HandsStage::Person {
+  std::unique_ptr<HandTracker> tracker;
+  std::array<std::unique_ptr<MotionGestureRecognizer>, 2> motion;
+  std::array<std::unique_ptr<PostureRecognizer>, 2> posture;
+  std::int64_t sets_version = -1;
+  std::string user;  // whose own sets apply ("" generic only)
+  std::array<std::int64_t, 2> hand_emit_us{kNever, kNever};
+  std::array<bool, 2> was_tracked{false, false};
+  std::array<std::string, 2> posture_key;  // the stable posture last reported, "" none
+  std::array<std::int64_t, 2> posture_emit_us{kNever, kNever};
+  std::array<std::string, 2> run_key;  // the result of the current run of frames
+  std::array<std::int64_t, 2> run_start_us{0, 0};
+};
+
+struct HandsStage::Capture {
+  double duration_s = 0;
+  int max_frames = 0;
+  std::int64_t start_us = -1;  // first frame time seen
+  int stride = 1;              // keep every stride-th raised frame
+  int raised_seen = 0;
+  HandCapture result;
+  std::promise<Result<HandCapture>> promise;
+};
+
+Result<std::unique_ptr<HandsStage>> HandsStage::create(const HandsOptions& options) {
+  if (options.hand_rate_hz <= 0)
+    return Status::InvalidArgument("hands: hand_rate_hz must be positive");
+  if (options.posture_repeat_s <= 0)
+    return Status::InvalidArgument("hands: posture_repeat_s must be positive");
+  // Check the tracker options once, so a bad configuration fails at start-up, not per person.
+  auto probe = HandTracker::create(options.tracker, options.seed);
+  if (!probe.ok()) return probe.status().with_context("hand tracker");
+  auto stage = std::unique_ptr<HandsStage>(new HandsStage(options));
+  if (Status s = stage->set_postures(generic_posture_templates()); !s.ok())
+    return s.with_context("the generic posture templates");
+  if (Status s = stage->set_gestures(builtin_gesture_definitions()); !s.ok())
+    return s.with_context("the built-in gesture definitions");
+  return stage;
+}
+
+HandsStage::HandsStage(const HandsOptions& options) : options_(options), next_seed_(options.seed) {}
+
+HandsStage::~HandsStage() {
+  std::lock_guard lock(mu_);
+  for (auto& c : captures_)
+    c->promise.set_value(Status::Unavailable("perception stopped before the capture ended"));
+}
+
+Status HandsStage::set_postures(std::vector<PostureTemplate> templates) {
+  PostureRecognizer check(options_.posture);
+  if (Status s = check.set_templates(templates); !s.ok()) return s;
+  std::lock_guard lock(mu_);
+  postures_ = std::move(templates);
+  ++sets_version_;
+  return Status::Ok();
+}
+
+Status HandsStage::set_gestures(std::vector<GestureDefinition> definitions) {
+  MotionGestureRecognizer check(HandSide::kRight, options_.motion);
+  if (Status s = check.set_definitions(definitions); !s.ok()) return s;
+  std::lock_guard lock(mu_);
+  gestures_ = std::move(definitions);
+  ++sets_version_;
+  return Status::Ok();
+}
+
+void HandsStage::set_identity(const std::string& person_id, const std::string& user_id) {
+  std::lock_guard lock(mu_);
+  if (user_id.empty())
+    identity_.erase(person_id);
+  else
+    identity_[person_id] = user_id;
+}
+
+HandsStage::Stats HandsStage::stats() const {
+  std::lock_guard lock(mu_);
+  return stats_;
+}
+
+void HandsStage::refresh_sets(Person& p) {
+  std::vector<PostureTemplate> postures;
+  std::vector<GestureDefinition> gestures;
+  {
+    std::lock_guard lock(mu_);
+    if (p.sets_version == sets_version_) return;
+    p.sets_version = sets_version_;
+    postures = postures_;
+    gestures = gestures_;
+  }
+  // Both sets were checked when they were handed in.
+  for (int side = 0; side < 2; ++side) {
+    (void)p.posture[side]->set_templates(postures);
+    (void)p.motion[side]->set_definitions(gestures);
+  }
+}
+
+std::future<Result<HandCapture>> HandsStage::capture(double duration_s, int max_frames) {
+  auto c = std::make_unique<Capture>();
+  c->duration_s = std::max(0.1, duration_s);
+  c->max_frames = std::max(1, max_frames);
+  auto f = c->promise.get_future();
+  std::lock_guard lock(mu_);
+  captures_.push_back(std::move(c));
+  return f;
+}
+
+void HandsStage::feed_captures(const FramePtr& frame, const std::string& person_id,
+                               const std::array<HandState, 2>& hands,
+                               const std::array<bool, 2>& raised) {
+  std::lock_guard lock(mu_);
+  for (auto it = captures_.begin(); it != captures_.end();) {
+    Capture& c = **it;
+    if (c.start_us < 0) c.start_us = frame->time_us;
+    ++c.result.frames;
+    if (!person_id.empty()) {
+      if (c.result.person_id.empty()) c.result.person_id = person_id;
+      if (c.result.person_id == person_id) {
+        for (int side = 0; side < 2; ++side)
+          if (hands[side].tracked)
+            c.result.trajectories[side].push_back(
+                {frame->time_us, camera_to_gesture_frame(hands[side].camera_m)});
+        // The more raised hand's frame, thinned so the shots spread over the whole capture.
+        const int side = raised[1] ? 1 : (raised[0] ? 0 : -1);
+        if (side >= 0 && c.raised_seen++ % c.stride == 0) {
+          c.result.shots.push_back({frame, hands[side]});
+          if (static_cast<int>(c.result.shots.size()) >= 2 * c.max_frames) {
+            std::vector<HandCapture::Shot> kept;
+            for (size_t i = 0; i < c.result.shots.size(); i += 2) kept.push_back(c.result.shots[i]);
+            c.result.shots = std::move(kept);
+            c.stride *= 2;
+          }
+        }
+      }
+    }
+    if (frame->time_us - c.start_us >= static_cast<std::int64_t>(c.duration_s * 1e6)) {
+      if (c.result.person_id.empty()) {
+        c.promise.set_value(Status::Unavailable("nobody was in view of the camera during the " +
+                                                std::to_string(c.duration_s) + " s capture"));
+      } else {
+        auto& shots = c.result.shots;
+        if (static_cast<int>(shots.size()) > c.max_frames) {
+          std::vector<HandCapture::Shot> kept;
+          for (int i = 0; i < c.max_frames; ++i)
+            kept.push_back(shots[i * shots.size() / c.max_frames]);
+          shots = std::move(kept);
+        }
+        c.promise.set_value(std::move(c.result));
+      }
+      it = captures_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
+                                       const std::map<std::string, PersonState>& people) {
+  std::vector<Event> out;
+  if (!options_.enabled || !frame_ptr) return out;
+  const Frame& frame = *frame_ptr;
+  const std::int64_t t = frame.time_us;
+  const auto period_us = static_cast<std::int64_t>(1e6 / options_.hand_rate_hz);
+  const auto repeat_us = static_cast<std::int64_t>(options_.posture_repeat_s * 1e6);
+  double tracker_ms = 0, posture_ms = 0;
+  std::int64_t tracked = 0, postures = 0, gestures = 0;
+  std::string nearest;
+  double nearest_z = std::numeric_limits<double>::infinity();
+  std::array<HandState, 2> nearest_hands{};
+  std::array<bool, 2> nearest_raised{false, false};
+
+  auto event = [&](const char* type, nlohmann::json payload, std::int64_t at,
+                   const std::string& user) {
+    Event e;
+    e.type = type;
+    e.occurred_at = at;
+    e.payload = std::move(payload);
+    if (!user.empty()) e.user_id = user;
+    out.push_back(std::move(e));
+  };
+  auto motion_event = [&](const std::string& person_id, const std::string& user,
+                          const MotionGesture& g) {
+    out.push_back(gesture_event(person_id, user, g));
+    ++gestures;
+  };
+
+  for (const auto& [person_id, state] : people) {
+    auto& slot = people_[person_id];
+    if (!slot) {
+      auto p = std::make_unique<Person>();
+      auto tr = HandTracker::create(options_.tracker, next_seed_++);
+      if (!tr.ok()) continue;  // the options were checked in create()
+      p->tracker = std::move(*tr);
+      for (int side = 0; side < 2; ++side) {
+        p->motion[side] =
+            std::make_unique<MotionGestureRecognizer>(static_cast<HandSide>(side), options_.motion);
+        p->posture[side] = std::make_unique<PostureRecognizer>(options_.posture);
+      }
+      slot = std::move(p);
+    }
+    Person& p = *slot;
+    refresh_sets(p);
+    std::string user;
+    {
+      std::lock_guard lock(mu_);
+      auto it = identity_.find(person_id);
+      if (it != identity_.end()) user = it->second;
+    }
+    if (user != p.user) {
+      p.user = user;
+      for (int side = 0; side < 2; ++side) {
+        p.motion[side]->set_person(user);
+        p.posture[side]->set_person(user);
+      }
+    }
+
+    HandTrackerInput in;
+    if (state.face_visible) in.face = PixelBox{state.box.x, state.box.y, state.box.w, state.box.h};
+    in.head_camera_m = state.camera_position;
+    const auto t0 = std::chrono::steady_clock::now();
+    auto hands = p.tracker->update(frame, in);
+    tracker_ms += ms_since(t0);
+    if (!hands.ok()) continue;  // a frame of the wrong shape: presence has already said so
+
+    std::array<bool, 2> raised{false, false};
+    for (int side = 0; side < 2; ++side) {
+      const HandState& h = (*hands)[side];
+      if (h.tracked) {
+        ++tracked;
+        if (t - p.hand_emit_us[side] >= period_us - 5000) {
+          HandTracked ht;
+          ht.person_id = person_id;
+          ht.hand = to_string(h.side);
+          ht.tracked = true;
+          ht.position = point(h.room_m);
+          ht.camera_position = point(h.camera_m);
+          ht.u = h.u_px;
+          ht.v = h.v_px;
+          ht.confidence = std::clamp(h.confidence, 0.0, 1.0);
+          ht.frame = frame.index;
+          event(kHandTracked, ht, t, user);
+          p.hand_emit_us[side] = t;
+        }
+      } else if (p.was_tracked[side]) {
+        HandTracked ht;
+        ht.person_id = person_id;
+        ht.hand = to_string(static_cast<HandSide>(side));
+        ht.tracked = false;
+        ht.frame = frame.index;
+        event(kHandTracked, ht, t, user);
+        p.hand_emit_us[side] = kNever;
+      }
+      p.was_tracked[side] = h.tracked;
+
+      if (auto g = p.motion[side]->push(t, camera_to_gesture_frame(h.camera_m), h.tracked))
+        motion_event(person_id, user, *g);
+
+      raised[side] = h.tracked && state.position.z - h.room_m.z <= options_.raised_below_face_m;
+      if (!raised[side]) {
+        p.posture[side]->reset();
+        p.posture_key[side].clear();
+        p.run_key[side].clear();
+        continue;
+      }
+      const auto t1 = std::chrono::steady_clock::now();
+      auto r = p.posture[side]->recognize(frame, {h.u_px, h.v_px, h.depth_m});
+      posture_ms += ms_since(t1);
+      if (!r.ok() || !r->hand_found) {
+        p.posture_key[side].clear();
+        p.run_key[side].clear();
+        continue;
+      }
+      const std::string key = r->name + "\n" + r->variant + "\n" + r->owner;
+      if (key != p.run_key[side]) {
+        p.run_key[side] = key;
+        p.run_start_us[side] = t;
+      }
+      if (!r->stable) {
+        p.posture_key[side].clear();
+        continue;
+      }
+      if (key == p.posture_key[side] && t - p.posture_emit_us[side] < repeat_us) continue;
+      GesturePosture gp;
+      gp.person_id = person_id;
+      gp.hand = to_string(h.side);
+      gp.name = r->name;
+      gp.variant = r->variant;
+      gp.owner = r->owner;
+      gp.stable_frames = std::max(1, r->stable_frames);
+      gp.position = point(h.room_m);
+      std::vector<PostureTemplateScore> scores;
+      for (const auto& s : r->scores)
+        scores.push_back({s.name, s.variant, s.owner, s.score, s.prs});
+      std::sort(scores.begin(), scores.end(),
+                [](const PostureTemplateScore& a, const PostureTemplateScore& b) {
+                  return a.score < b.score;
+                });
+      if (scores.size() > 5) scores.resize(5);
+      gp.scores = std::move(scores);
+      event(kGesturePosture, gp, p.run_start_us[side], user);
+      p.posture_key[side] = key;
+      p.posture_emit_us[side] = t;
+      ++postures;
+    }
+    if (state.camera_position.z < nearest_z) {
+      nearest_z = state.camera_position.z;
+      nearest = person_id;
+      nearest_hands = *hands;
+      nearest_raised = raised;
+    }
+  }
+
+  // People who left: their open gestures end now.
+  for (auto it = people_.begin(); it != people_.end();) {
+    if (people.count(it->first)) {
+      ++it;
+      continue;
+    }
+    for (int side = 0; side < 2; ++side)
+      if (auto g = it->second->motion[side]->flush(t))
+        motion_event(it->first, it->second->user, *g);
+    it = people_.erase(it);
+  }
+
+  feed_captures(frame_ptr, nearest, nearest_hands, nearest_raised);
+  std::lock_guard lock(mu_);
+  const double n = static_cast<double>(++stats_.frames);
+  stats_.hands_tracked += tracked;
+  stats_.postures += postures;
+  stats_.gestures += gestures;
+  stats_.tracker_ms += (tracker_ms - stats_.tracker_ms) / n;
+  stats_.posture_ms += (posture_ms - stats_.posture_ms) / n;
+  return out;
+}
+
+std::vector<Event> HandsStage::flush(std::int64_t at_us) {
+  std::vector<Event> out;
+  for (auto& [person_id, p] : people_) {
+    for (int side = 0; side < 2; ++side) {
+      if (auto g = p->motion[side]->flush(at_us))
+        out.push_back(gesture_event(person_id, p->user, *g));
+    }
+  }
+  people_.clear();
+  return out;
+}
+
+}  // namespace hri

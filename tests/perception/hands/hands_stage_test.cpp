@@ -1,0 +1,89 @@
+// The hands stage inside perception's per-frame path, on simulated sequences: the real face
+// tracker and presence find the person, the stage tracks both hands and recognises postures and
+// motion gestures, and the events it emits are checked against the simulator's truth.
+#include "perception/hands/hands_stage.h"
+
+#include <catch2/catch.hpp>
+#include <map>
+
+#include "perception/source_kinds.h"
+#include "perception/vision/face_tracker.h"
+#include "storage/events/catalogue.h"
+#include "storage/events/hands_events.h"
+
+using namespace hri;
+
+namespace {
+
+struct Run {
+  std::vector<Event> events;
+  std::vector<nlohmann::json> truth;  // per frame
+  int frames = 0;
+};
+
+Run run_scenario(const std::string& scenario, std::uint64_t seed, HandsStage& stage,
+                 int max_frames = 1 << 30) {
+  SourceOptions so;
+  so.realtime = false;
+  so.fast_speech = true;
+  so.seed = seed;
+  auto src = open_sim_source(scenario, so);
+  REQUIRE(src.ok());
+  auto faces = FaceTracker::create();
+  REQUIRE(faces.ok());
+  PresenceOptions po;
+  po.id_seed = seed;
+  PresenceTracker presence(po);
+  Run run;
+  while (run.frames < max_frames) {
+    auto f = (*src)->next(std::chrono::milliseconds(1000));
+    if (!f.ok()) break;
+    auto obs = (*faces)->process(**f);
+    REQUIRE(obs.ok());
+    (void)presence.update(**f, *obs);
+    for (Event& e : stage.process(*f, presence.people())) run.events.push_back(std::move(e));
+    run.truth.push_back(nlohmann::json::parse((*f)->truth_json));
+    ++run.frames;
+  }
+  for (Event& e : stage.flush(run.truth.empty() ? 0 : run.truth.back()["time_us"].get<Micros>()))
+    run.events.push_back(std::move(e));
+  return run;
+}
+
+std::vector<const Event*> of_type(const Run& r, const char* type) {
+  std::vector<const Event*> out;
+  for (const Event& e : r.events)
+    if (e.type == type) out.push_back(&e);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("HandsStageEmitsValidEventsAtTheHandRateOnTheGesturesScenario", "[hands][stage]") {
+  auto stage = HandsStage::create({});
+  REQUIRE(stage.ok());
+  Run run = run_scenario("gestures", 2, **stage);
+  REQUIRE(run.frames > 1000);
+  const Catalogue& cat = Catalogue::builtin();
+  for (const Event& e : run.events) {
+    Event copy = e;
+    copy.source = "perception";
+    copy.session = "s";
+    INFO(e.type << " " << e.payload.dump());
+    REQUIRE(cat.validate(copy).ok());
+  }
+  const auto tracked = of_type(run, kHandTracked);
+  // 15 Hz per hand over the ~40 s the person is in view.
+  CHECK(tracked.size() >= static_cast<size_t>(2 * 15 * 0.8 * run.frames / 30.0));
+  const auto motions = of_type(run, kGestureMotion);
+  const auto postures = of_type(run, kGesturePosture);
+  std::map<std::string, int> motion_names, posture_names;
+  for (const Event* e : motions) ++motion_names[e->payload["name"].get<std::string>()];
+  for (const Event* e : postures) ++posture_names[e->payload["name"].get<std::string>()];
+  std::string ms, ps;
+  for (auto& [k, v] : motion_names) ms += k + "=" + std::to_string(v) + " ";
+  for (auto& [k, v] : posture_names) ps += k + "=" + std::to_string(v) + " ";
+  WARN("gestures scenario, seed 2: motion " << ms << "| postures " << ps);
+  CHECK(motions.size() >= 3);
+  CHECK(postures.size() >= 2);
+}

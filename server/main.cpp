@@ -23,6 +23,7 @@
 #include "perception/vision/vision_eval.h"
 #include "server/config.h"
 #include "server/eval.h"
+#include "server/hands_wiring.h"
 #include "server/sensing.h"
 #include "storage/chain.h"
 #include "storage/event_log.h"
@@ -228,6 +229,10 @@ int cmd_serve(const std::vector<std::string>& args) {
     if (!sensing_ptr) return {{"sensor", nullptr}};
     return {{"sensor", sensing_ptr->status_json()}};
   };
+  // Teaching from uploaded frames, recordings and trajectories works without a camera; live
+  // demonstrations need the hands stage.
+  ao.teacher = std::make_shared<PerceptionTeacher>(
+      sensing && sensing->perception() ? sensing->perception()->hands() : nullptr);
   ApiServer api(ao, **log, &host);
   if (Status s = api.start(); !s.ok()) {
     if (sensing) sensing->stop();

@@ -2,7 +2,9 @@
 
 #include <cstdio>
 
+#include "fusion/hand_profiles.h"
 #include "perception/pipeline.h"
+#include "server/hands_wiring.h"
 #include "storage/event_log.h"
 
 namespace hri {
@@ -59,6 +61,7 @@ Status Sensing::start(std::unique_ptr<FrameSource> source, const PerceptionOptio
   auto p = Perception::create(std::move(source), sink_, options);
   if (!p.ok()) return p.status();
   perception_ = std::move(*p);
+  say_after_ = log_.last_seq();
   perception_->start();
   forwarder_ = std::jthread([this](std::stop_token st) { forward(st); });
   return Status::Ok();
@@ -82,18 +85,38 @@ nlohmann::json Sensing::status_json() const {
           {"bad_frames", st.bad_frames},
           {"events", st.events},
           {"dropped_events", st.sink_errors + sink_.failed()},
-          {"face_ms", st.face_ms}};
+          {"face_ms", st.face_ms},
+          {"hands_ms", st.hands_ms}};
 }
 
 void Sensing::forward(std::stop_token st) {
+  // From the start of the log: the profile events of every person taught so far (a few per
+  // person); robot.say only from when perception started.
   EventLog::SubscribeOptions so;
-  so.after = log_.last_seq();
-  so.types = {"robot.say"};
+  so.after = 0;
+  so.types = {"robot.say", "profile.postures", "profile.gestures", "user.erased"};
   auto sub = log_.subscribe(so);
+  HandProfiles profiles;
+  std::int64_t applied = -1;  // profiles.changes() last handed to the hands stage
+  std::vector<Event> unused;
   while (!st.stop_requested()) {
-    auto r = sub->next(64, std::chrono::milliseconds(100));
+    auto r = sub->next(256, std::chrono::milliseconds(100));
     if (!r.ok()) return;  // the log closed
-    for (const EventPtr& e : *r) perception_->observe(*e);
+    for (const EventPtr& e : *r) {
+      if (HandProfiles::folds(*e))
+        profiles.apply(*e, &unused);
+      else if (e->seq > say_after_)
+        perception_->observe(*e);
+    }
+    HandsStage* hands = perception_->hands();
+    if (hands && profiles.changes() != applied) {
+      applied = profiles.changes();
+      int skipped = 0;
+      Status s = apply_hand_profiles(profiles, *hands, &skipped);
+      if (!s.ok() || skipped > 0)
+        std::fprintf(stderr, "hri: hand profiles: %s (%d items skipped)\n",
+                     s.ok() ? "applied" : s.to_string().c_str(), skipped);
+    }
   }
 }
 

@@ -1,6 +1,8 @@
 // Wiring of perception into the server (issue "RGB-D sensing"): which source `--source` (or the
 // config's `source`) names, the sink that hands perception's events to the log, and the thread
-// that forwards robot.say events from the log to the source (the simulator answers them).
+// that forwards robot.say events from the log to the source (the simulator answers them) and
+// folds every person's profile.postures / profile.gestures into the sets the hands stage
+// matches against (issue "Hands").
 // Created, started and stopped by main's thread.
 #pragma once
 
@@ -64,6 +66,7 @@ class Sensing {
  private:
   void forward(std::stop_token st);
   EventLog& log_;
+  std::int64_t say_after_ = 0;  // robot.say events up to this seq were before the start
   LogSink sink_;
   std::unique_ptr<Perception> perception_;
   std::jthread forwarder_;

@@ -71,7 +71,7 @@ void Router::users(Request request, const Target& t, Respond respond) const {
     if (!host_) return Status::Unavailable("the hand_profiles projection is not running");
     auto snap = host_->snapshot("hand_profiles");
     if (!snap.ok()) return snap.status();
-    const auto& users = (*snap)["users"];
+    const auto& users = (*snap)["state"]["users"];
     if (users.contains(user)) return users[user];
     return nlohmann::json{{"postures", nlohmann::json::array()},
                           {"gestures", nlohmann::json::array()}};

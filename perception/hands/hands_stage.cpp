@@ -324,12 +324,13 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
       gp.hand = to_string(h.side);
       gp.name = r->name;
       gp.variant = r->variant;
-      gp.owner = r->owner;
+      gp.owner = r->owner == kGenericOwner ? "" : r->owner;  // events: "" is generic
       gp.stable_frames = std::max(1, r->stable_frames);
       gp.position = point(h.room_m);
       std::vector<PostureTemplateScore> scores;
       for (const auto& s : r->scores)
-        scores.push_back({s.name, s.variant, s.owner, s.score, s.prs});
+        scores.push_back(
+            {s.name, s.variant, s.owner == kGenericOwner ? "" : s.owner, s.score, s.prs});
       std::sort(scores.begin(), scores.end(),
                 [](const PostureTemplateScore& a, const PostureTemplateScore& b) {
                   return a.score < b.score;

@@ -231,19 +231,24 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
 
 }  // namespace
 
+Result<std::vector<std::string>> eval_scenarios(const EvalArgs& args,
+                                                std::vector<std::string> defaults) {
+  if (!args.data) return defaults;
+  std::vector<std::string> specs;
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(*args.data, ec))
+    if (entry.path().extension() == ".json") specs.push_back(entry.path().string());
+  if (ec) return Status::NotFound("cannot read scenario folder " + *args.data);
+  std::sort(specs.begin(), specs.end());
+  if (specs.empty()) return Status::NotFound("no scenario files (*.json) in " + *args.data);
+  return specs;
+}
+
 Result<EvalOutcome> eval_presence(const EvalArgs& args) {
   if (args.train) return Status::InvalidArgument("eval presence fits nothing: --train is not used");
-  std::vector<std::string> specs;
-  if (args.data) {
-    std::error_code ec;
-    for (const auto& entry : std::filesystem::directory_iterator(*args.data, ec))
-      if (entry.path().extension() == ".json") specs.push_back(entry.path().string());
-    if (ec) return Status::NotFound("cannot read scenario folder " + *args.data);
-    std::sort(specs.begin(), specs.end());
-    if (specs.empty()) return Status::NotFound("no scenario files (*.json) in " + *args.data);
-  } else {
-    specs = sim::bundled_scenario_names();
-  }
+  auto listed = eval_scenarios(args, sim::bundled_scenario_names());
+  if (!listed.ok()) return listed.status();
+  const std::vector<std::string> specs = std::move(*listed);
   EvalOutcome out;
   std::ostringstream rep;
   rep << "scenario               frames  tracked_20px   redetected  appeared(dt s, err cm)   "

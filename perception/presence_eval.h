@@ -17,10 +17,18 @@
 // The last line: `presence: tracked_20px=… redetected=n/m appeared_ok=n/m left_ok=n/m …`.
 #pragma once
 
+#include <string>
+#include <vector>
+
 #include "storage/events/evaluation.h"
 #include "storage/events/status.h"
 
 namespace hri {
+
+// The scenarios a simulated evaluation runs: every *.json in --data (sorted), else `defaults`
+// (bundled names). NotFound when the folder cannot be read or has no scenario files.
+Result<std::vector<std::string>> eval_scenarios(const EvalArgs& args,
+                                                std::vector<std::string> defaults);
 
 Result<EvalOutcome> eval_presence(const EvalArgs& args);
 

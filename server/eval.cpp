@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "perception/hands/gestures_eval.h"
 #include "perception/hands/hands_eval.h"
 #include "perception/hands/motion_eval.h"
 #include "perception/hands/posture_eval.h"
@@ -23,6 +24,11 @@ const std::vector<EvalTask>& eval_tasks() {
        "a folder of hri-scenario/1 files (default: every bundled scenario)", eval_presence},
       {"hands", "two-hand particle-filter tracking on simulated sequences against their truth",
        "a folder of hri-scenario/1 files (default: bundled hands_* and gestures)", eval_hands},
+      {"gestures",
+       "motion gestures and postures end to end (face, presence, hands stage) on simulated "
+       "sequences against their truth",
+       "a folder of hri-scenario/1 files (default: bundled gestures, hands_short_sleeves)",
+       eval_gestures},
       {"motion", "FSM motion gestures (4.3): recall and false positives on real skeletons",
        "msr-action3d-skeleton or utkinect-action3d-joints", eval_motion},
       {"postures", "static hand postures by chamfer matching (thesis 4.4): confusion, accuracy",

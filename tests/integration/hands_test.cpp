@@ -149,3 +149,26 @@ TEST_CASE("APersonTeachesPosturesAndGesturesThroughTheApi", "[integration][hands
   CHECK(http_request("127.0.0.1", port, "PUT", "/api/v1/users/ann/postures", "{}").status == 405);
   CHECK(server.stop_with(SIGTERM) == 0);
 }
+
+TEST_CASE("APostureIsTaughtLiveFromTheCamera", "[integration][hands]") {
+  TempDir dir;
+  // The same hold, long enough for the capture, played in real time by the server; 1.8 m away
+  // so that the face is in the picture (the face tracker finds the person, then their hands).
+  json scenario = json::parse(kHoldScenario);
+  scenario["people"][0]["start"]["x"] = 1.8;
+  scenario["duration_s"] = 30;
+  scenario["script"][0]["duration_s"] = 29;
+  std::ofstream(dir.file("hold.json")) << scenario.dump();
+  HriServer server({"--db", dir.file("hri.db"), "--source", "sim:" + dir.file("hold.json")});
+  auto r = post(server.port(), "/api/v1/users/ann/postures",
+                {{"name", "stop"}, {"live", {{"duration_s", 1.5}}}});
+  INFO(r.body);
+  REQUIRE(r.status == 201);
+  json created = json::parse(r.body);
+  CHECK(created["taught_from"] == "live");
+  CHECK(created["demonstrations"].get<int>() >= 3);
+  auto bad = post(server.port(), "/api/v1/users/ann/postures",
+                  {{"name", "stop"}, {"live", {{"duration_s", 60}}}});
+  CHECK(bad.status == 400);
+  CHECK(server.stop_with(SIGTERM) == 0);
+}

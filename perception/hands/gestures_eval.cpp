@@ -35,6 +35,15 @@ std::string posture_name(const std::string& truth) {
   return truth;
 }
 
+// The hand whose truth names `entry` as its action ("right" when neither does).
+std::string side_of(const json& person, const std::string& entry) {
+  for (const char* side : {"left", "right"}) {
+    const auto& h = person["hands"][side];
+    if (h.contains("action") && h["action"].is_string() && h["action"] == entry) return side;
+  }
+  return "right";
+}
+
 bool is_motion(const std::string& type) {
   return type == "wave" || type == "draw_triangle" || type == "beckon" || type == "come_here" ||
          type == "pick_up" || type == "put_down";
@@ -100,10 +109,13 @@ Result<ScenarioResult> run(const std::string& spec, const EvalArgs& args) {
       for (const auto& a : p["actions"]) {
         const std::string type = a.value("type", "");
         const std::string phase = a.value("phase", "");
-        const bool motion = is_motion(type);
-        const bool hold = type == "hold_posture" && phase == "hold";
-        if (!motion && !hold) continue;
         const std::string entry = a.value("entry", "");
+        const bool motion = is_motion(type);
+        // Holds of a shape with a generic template (not "relaxed").
+        const bool hold =
+            type == "hold_posture" && phase == "hold" &&
+            posture_name(p["hands"][side_of(p, entry)].value("posture", "")) != "relaxed";
+        if (!motion && !hold) continue;
         auto it = open.find(entry);
         if (it == open.end()) {
           Interval iv;
@@ -111,12 +123,7 @@ Result<ScenarioResult> run(const std::string& spec, const EvalArgs& args) {
           iv.type = type;
           iv.person = pid;
           iv.start_us = frame.time_us;
-          // The acting hand: the one whose truth names this entry as its action.
-          for (const char* side : {"left", "right"}) {
-            const auto& h = p["hands"][side];
-            if (h.contains("action") && h["action"].is_string() && h["action"] == entry)
-              iv.hand = side;
-          }
+          iv.hand = side_of(p, entry);
           if (motion) iv.expected = motion_name(type);
           if (hold)
             iv.expected =

@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <limits>
 
+#include "perception/hands/hand_depth.h"
 #include "storage/events/hands_events.h"
 
 namespace hri {
@@ -30,6 +32,23 @@ Event gesture_event(const std::string& person_id, const std::string& user, const
   e.payload = m;
   if (!user.empty()) e.user_id = user;
   return e;
+}
+
+// Where the posture recogniser looks: the tracker's estimate, refined by the detector by depth
+// (4.1-4.2) in a window around it. A hand presented for a posture is in front of the body, so
+// the nearest thick-enough surface near the tracked hand is the palm and fingers even when the
+// tracker's estimate sits on the forearm; without such a surface the tracker's estimate stands.
+HandObservation posture_hand(const Frame& frame, const HandState& h, const HandsOptions& o) {
+  HandObservation obs{h.u_px, h.v_px, h.depth_m};
+  const double z = h.depth_m > 0 ? h.depth_m : h.camera_m.z;
+  if (z <= 0) return obs;
+  const double half = 0.5 * o.posture_window_m * frame.camera.fx / z;
+  HandDepthOptions d;
+  d.roi = PixelBox{h.u_px - half, h.v_px - half, 2 * half, 2 * half};
+  auto found = detect_hand_by_depth(frame, d);
+  if (found.ok() && found->found && std::abs(found->depth_m - z) <= o.posture_window_m)
+    obs = {found->u, found->v, found->depth_m};
+  return obs;
 }
 
 double ms_since(std::chrono::steady_clock::time_point t) {
@@ -302,7 +321,7 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
         continue;
       }
       const auto t1 = std::chrono::steady_clock::now();
-      auto r = p.posture[side]->recognize(frame, {h.u_px, h.v_px, h.depth_m});
+      auto r = p.posture[side]->recognize(frame, posture_hand(frame, h, options_));
       posture_ms += ms_since(t1);
       if (!r.ok() || !r->hand_found) {
         p.posture_key[side].clear();

@@ -45,6 +45,7 @@ struct HandsOptions {
   double hand_rate_hz = 15;          // hand.tracked per hand, at least this often while tracked
   double posture_repeat_s = 1.0;     // gesture.posture again while the same posture is held
   double raised_below_face_m = 0.5;  // a hand at most this far below the face is raised
+  double posture_window_m = 0.3;     // the depth detector's window around the tracked hand
   std::uint64_t seed = 1;            // the trackers' particles (person k gets seed + k)
 };
 

@@ -196,7 +196,7 @@ TEST_CASE("Gestures move the hand the way the recognisers expect", "[sim][script
   CHECK(down.front().z - down.back().z > 0.2);
   // Held postures.
   for (const auto& [id, name] : std::vector<std::pair<std::string, std::string>>{
-           {"palm", "open_palm"}, {"fist", "fist"}, {"finger", "pointing"}, {"v", "v"}}) {
+           {"palm", "stop"}, {"fist", "fist"}, {"finger", "one"}, {"v", "victory"}}) {
     REQUIRE_FALSE(tracks[id].postures.empty());
     for (const auto& p : tracks[id].postures) CHECK(p == name);
   }

@@ -1,5 +1,6 @@
 #include "server/eval.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 
@@ -38,10 +39,15 @@ std::string eval_summary_line(const std::string& task,
 static void usage(std::FILE* f) {
   std::fprintf(
       f,
-      "usage: hri eval TASK [--train DIR] [--data DIR] [--json] [--seed N]\n"
+      "usage: hri eval TASK [--train DIR] [--data DIR] [--train-subjects LIST] [--data-subjects "
+      "LIST]\n"
+      "                     [--json] [--seed N]\n"
       "       hri eval list\n"
       "--train is where templates, definitions or models are fitted; without it the task uses\n"
-      "its documented seeded split of --data. The last line is `TASK: key=value ...`.\n");
+      "its documented seeded split of --data. --train-subjects / --data-subjects "
+      "(comma-separated,\n"
+      "e.g. P1,P2) keep only those subjects of a dataset with subject ids.\n"
+      "The last line is `TASK: key=value ...`.\n");
 }
 
 int run_eval_command(const std::vector<std::string>& args) {
@@ -74,6 +80,20 @@ int run_eval_command(const std::vector<std::string>& args) {
       if (!(a.train = value("--train"))) return 2;
     } else if (f == "--data") {
       if (!(a.data = value("--data"))) return 2;
+    } else if (f == "--train-subjects" || f == "--data-subjects") {
+      auto v = value(f.c_str());
+      if (!v) return 2;
+      auto& list = f == "--train-subjects" ? a.train_subjects : a.data_subjects;
+      std::size_t start = 0;
+      while (start <= v->size()) {
+        const std::size_t comma = std::min(v->find(',', start), v->size());
+        if (comma > start) list.push_back(v->substr(start, comma - start));
+        start = comma + 1;
+      }
+      if (list.empty()) {
+        std::fprintf(stderr, "hri eval: %s needs a list such as P1,P2\n", f.c_str());
+        return 2;
+      }
     } else if (f == "--seed") {
       auto v = value("--seed");
       if (!v) return 2;

@@ -53,6 +53,7 @@ constexpr char kUsage[] =
     "  export  --db PATH [--from SEQ] [--to SEQ] --out FILE\n"
     "          write a self-contained log of a seq range that 'hri verify' accepts\n"
     "  eval    TASK [--train DIR] [--data DIR] [--json]   measure a recogniser (hri eval list)\n"
+    "  posture-templates --out FILE   render the generic hand posture templates (simulator)\n"
     "  record  --source SPEC --out DIR [--frames N | --seconds S] [--fast]\n"
     "          copy frames from a source (kinect, fakenect:DIR, ...) into a recorded folder\n"
     "  version print the version\n";

@@ -63,11 +63,20 @@ bool natural_less(const std::string& a, const std::string& b) {
   return num(a) < num(b);
 }
 
-Result<std::vector<Sample>> ntu_samples(const std::string& root, const PostureOptions& o) {
+// `subjects` empty: every subject under root; else only those (NotFound naming a missing one).
+Result<std::vector<Sample>> ntu_samples(const std::string& root, const PostureOptions& o,
+                                        const std::vector<std::string>& subjects) {
   Result<std::vector<NtuCase>> cases = list_ntu_cases(root);
   if (!cases.ok()) return cases.status();
+  for (const std::string& want : subjects)
+    if (std::none_of(cases->begin(), cases->end(),
+                     [&](const NtuCase& c) { return c.subject == want; }))
+      return Status::NotFound("postures: no subject '" + want + "' under '" + root + "'");
   std::vector<Sample> out;
   for (const NtuCase& c : *cases) {
+    if (!subjects.empty() &&
+        std::find(subjects.begin(), subjects.end(), c.subject) == subjects.end())
+      continue;
     Result<Frame> f = load_ntu_frame(c);
     if (!f.ok()) return f.status();
     Sample s;
@@ -399,6 +408,8 @@ Result<EvalOutcome> eval_postures_sim(const EvalArgs& args, const PostureOptions
 Result<EvalOutcome> eval_postures(const EvalArgs& args) {
   const PostureOptions o;
   if (!args.data) {
+    if (!args.train_subjects.empty() || !args.data_subjects.empty())
+      return Status::InvalidArgument("postures: --train-subjects / --data-subjects need --data");
     if (args.train)
       return Status::InvalidArgument(
           "postures: the simulated protocol uses the generic templates; "
@@ -412,13 +423,17 @@ Result<EvalOutcome> eval_postures(const EvalArgs& args) {
     return Status::InvalidArgument("postures: '" + data +
                                    "' is neither the NTU layout (Image/, Depth/) nor digit "
                                    "folders 0..9");
-  Result<std::vector<Sample>> samples =
-      ntu ? ntu_samples(data, o) : digit_samples(data, o, args.seed, !args.train);
+  if (!ntu && (!args.train_subjects.empty() || !args.data_subjects.empty()))
+    return Status::InvalidArgument(
+        "postures: the sign-language digits carry no subject ids; drop --train-subjects / "
+        "--data-subjects");
+  Result<std::vector<Sample>> samples = ntu ? ntu_samples(data, o, args.data_subjects)
+                                            : digit_samples(data, o, args.seed, !args.train);
   if (!samples.ok()) return samples.status();
   std::vector<Sample> train_samples;
   if (args.train) {
-    Result<std::vector<Sample>> tr =
-        ntu ? ntu_samples(*args.train, o) : digit_samples(*args.train, o, args.seed, false);
+    Result<std::vector<Sample>> tr = ntu ? ntu_samples(*args.train, o, args.train_subjects)
+                                         : digit_samples(*args.train, o, args.seed, false);
     if (!tr.ok()) return tr.status();
     train_samples = std::move(*tr);
   }

@@ -198,6 +198,55 @@ std::vector<cv::Point> points_of(const cv::Mat& mask) {
   return pts;
 }
 
+// The region rotated by `rot` degrees (cv::getRotationMatrix2D's sense), its bounding box fitted
+// into 96x128 keeping the aspect ratio, centred; the edges are the mask's contour. False when
+// the rotation leaves nothing.
+bool normalised_edges(const cv::Mat& mask, const std::vector<cv::Point>& pts, double rot,
+                      std::vector<std::uint8_t>& edges) {
+  const cv::Rect box = cv::boundingRect(pts);
+  cv::Mat crop = mask(box);
+  cv::Mat upright;
+  if (std::abs(rot) > 0.5) {
+    const double diag = std::hypot(box.width, box.height);
+    const int side = static_cast<int>(std::ceil(diag)) + 2;
+    cv::Mat m = cv::getRotationMatrix2D(cv::Point2f(box.width / 2.0f, box.height / 2.0f), rot, 1.0);
+    m.at<double>(0, 2) += (side - box.width) / 2.0;
+    m.at<double>(1, 2) += (side - box.height) / 2.0;
+    cv::warpAffine(crop, upright, m, cv::Size(side, side), cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+                   0);
+    std::vector<cv::Point> rp = points_of(upright);
+    if (rp.empty()) return false;
+    upright = upright(cv::boundingRect(rp)).clone();
+  } else {
+    upright = crop.clone();
+  }
+
+  // Fit into 96x128 keeping the aspect ratio, centred.
+  const double s = std::min(static_cast<double>(kPostureWidth) / upright.cols,
+                            static_cast<double>(kPostureHeight) / upright.rows);
+  const int nw = std::clamp(static_cast<int>(std::lround(upright.cols * s)), 1, kPostureWidth);
+  const int nh = std::clamp(static_cast<int>(std::lround(upright.rows * s)), 1, kPostureHeight);
+  cv::Mat scaled;
+  cv::resize(upright, scaled, cv::Size(nw, nh), 0, 0, s < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
+  cv::Mat canvas = cv::Mat::zeros(kPostureHeight, kPostureWidth, CV_8U);
+  const int ox = (kPostureWidth - nw) / 2, oy = (kPostureHeight - nh) / 2;
+  cv::Mat roi = canvas(cv::Rect(ox, oy, nw, nh));
+  cv::threshold(scaled, roi, 127, 255, cv::THRESH_BINARY);
+
+  edges.assign(kShapePixels, 0);
+  for (int y = 0; y < kPostureHeight; ++y) {
+    const std::uint8_t* row = canvas.ptr<std::uint8_t>(y);
+    for (int x = 0; x < kPostureWidth; ++x) {
+      if (!row[x]) continue;
+      const bool edge = x == 0 || y == 0 || x == kPostureWidth - 1 || y == kPostureHeight - 1 ||
+                        !row[x - 1] || !row[x + 1] || !canvas.at<std::uint8_t>(y - 1, x) ||
+                        !canvas.at<std::uint8_t>(y + 1, x);
+      if (edge) edges[static_cast<std::size_t>(y) * kPostureWidth + x] = 1;
+    }
+  }
+  return true;
+}
+
 // Steps 2-4 on a 0/255 region (CV_8U). `depth` (CV_16U, same size) or empty.
 PostureShapeResult shape_of_region(cv::Mat mask, const cv::Mat& depth, const PostureOptions& o) {
   PostureShapeResult r;
@@ -276,46 +325,15 @@ PostureShapeResult shape_of_region(cv::Mat mask, const cv::Mat& depth, const Pos
     r.shape.vertical = std::abs(ax.angle_deg) > 45;
   }
   r.shape.rotation_deg = rot;
-  const cv::Rect box = cv::boundingRect(pts);
-  cv::Mat crop = mask(box);
-  cv::Mat upright;
-  if (std::abs(rot) > 0.5) {
-    const double diag = std::hypot(box.width, box.height);
-    const int side = static_cast<int>(std::ceil(diag)) + 2;
-    cv::Mat m = cv::getRotationMatrix2D(cv::Point2f(box.width / 2.0f, box.height / 2.0f), rot, 1.0);
-    m.at<double>(0, 2) += (side - box.width) / 2.0;
-    m.at<double>(1, 2) += (side - box.height) / 2.0;
-    cv::warpAffine(crop, upright, m, cv::Size(side, side), cv::INTER_NEAREST, cv::BORDER_CONSTANT,
-                   0);
-    std::vector<cv::Point> rp = points_of(upright);
-    if (rp.empty()) return r;
-    upright = upright(cv::boundingRect(rp)).clone();
-  } else {
-    upright = crop.clone();
-  }
-
-  // Fit into 96x128 keeping the aspect ratio, centred.
-  const double s = std::min(static_cast<double>(kPostureWidth) / upright.cols,
-                            static_cast<double>(kPostureHeight) / upright.rows);
-  const int nw = std::clamp(static_cast<int>(std::lround(upright.cols * s)), 1, kPostureWidth);
-  const int nh = std::clamp(static_cast<int>(std::lround(upright.rows * s)), 1, kPostureHeight);
-  cv::Mat scaled;
-  cv::resize(upright, scaled, cv::Size(nw, nh), 0, 0, s < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
-  cv::Mat canvas = cv::Mat::zeros(kPostureHeight, kPostureWidth, CV_8U);
-  const int ox = (kPostureWidth - nw) / 2, oy = (kPostureHeight - nh) / 2;
-  cv::Mat roi = canvas(cv::Rect(ox, oy, nw, nh));
-  cv::threshold(scaled, roi, 127, 255, cv::THRESH_BINARY);
-
-  r.shape.edges.assign(kShapePixels, 0);
-  for (int y = 0; y < kPostureHeight; ++y) {
-    const std::uint8_t* row = canvas.ptr<std::uint8_t>(y);
-    for (int x = 0; x < kPostureWidth; ++x) {
-      if (!row[x]) continue;
-      const bool edge = x == 0 || y == 0 || x == kPostureWidth - 1 || y == kPostureHeight - 1 ||
-                        !row[x - 1] || !row[x + 1] || !canvas.at<std::uint8_t>(y - 1, x) ||
-                        !canvas.at<std::uint8_t>(y + 1, x);
-      if (edge) r.shape.edges[static_cast<std::size_t>(y) * kPostureWidth + x] = 1;
-    }
+  if (!normalised_edges(mask, pts, rot, r.shape.edges)) return r;
+  // Near ±45° the choice between vertical and horizontal is a coin toss (a tilted spread hand):
+  // the other rectification is kept too and matched as well (PostureOptions::alternate_margin_deg).
+  if (o.rectify && o.alternate_margin_deg > 0 && ax.elongation() >= o.rectify_min_elongation &&
+      std::abs(std::abs(ax.angle_deg) - 45) <= o.alternate_margin_deg) {
+    const double alt = r.shape.vertical
+                           ? ax.angle_deg
+                           : (ax.angle_deg > 0 ? ax.angle_deg - 90 : ax.angle_deg + 90);
+    normalised_edges(mask, pts, alt, r.shape.alt_edges);
   }
   r.found = true;
   return r;
@@ -677,8 +695,7 @@ Status PostureRecognizer::set_templates(std::vector<PostureTemplate> templates) 
   prepared.reserve(templates.size());
   for (PostureTemplate& t : templates) {
     Prepared p;
-    p.dt = distance_transform_34(t.edges, kPostureWidth, kPostureHeight);
-    p.edges = edge_indices(t.edges);
+    p.f = features(t.edges);
     p.t = std::move(t);
     prepared.push_back(std::move(p));
   }
@@ -728,19 +745,35 @@ Result<PostureResult> PostureRecognizer::recognize_shape(const PostureShape& sha
     return Status::InvalidArgument("posture: no templates apply (set_templates first)");
   if (shape.edges.size() != static_cast<std::size_t>(kShapePixels))
     return Status::InvalidArgument("posture: shape is not 96x128");
-  const std::vector<std::uint16_t> q_edges = edge_indices(shape.edges);
-  if (q_edges.empty()) return no_hand();
-  const std::vector<std::uint16_t> q_dt =
-      distance_transform_34(shape.edges, kPostureWidth, kPostureHeight);
+  std::vector<Features> q;
+  q.push_back(features(shape.edges));
+  if (q.front().x.empty()) return no_hand();
+  if (shape.alt_edges.size() == static_cast<std::size_t>(kShapePixels)) {
+    q.push_back(features(shape.alt_edges));
+    if (q.back().x.empty()) q.pop_back();
+  }
   PostureResult r;
   r.hand_found = true;
   r.forearm_removed = shape.forearm_removed;
   r.angle_deg = shape.angle_deg;
   r.scores.reserve(active_.size());
+  std::vector<std::pair<double, std::size_t>> order;  // unaligned score, index into r.scores
   for (std::size_t i : active_) {
     const Prepared& p = templates_[i];
-    const double s = rms_over(q_edges, p.dt) + rms_over(p.edges, q_dt);
+    double s = std::numeric_limits<double>::infinity();
+    for (const Features& f : q) s = std::min(s, score(f, p.f, false));
+    order.push_back({s, r.scores.size()});
     r.scores.push_back({p.t.name, p.t.variant, p.t.owner, s, 0});
+  }
+  if (options_.align_candidates > 0) {
+    const std::size_t k =
+        std::min(order.size(), static_cast<std::size_t>(options_.align_candidates));
+    std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(k), order.end());
+    for (std::size_t j = 0; j < k; ++j) {
+      const Prepared& p = templates_[active_[order[j].second]];
+      double& s = r.scores[order[j].second].score;
+      for (const Features& f : q) s = std::min(s, score(f, p.f, true));
+    }
   }
   std::sort(r.scores.begin(), r.scores.end(),
             [](const PostureScore& a, const PostureScore& b) { return a.score < b.score; });
@@ -754,6 +787,120 @@ Result<PostureResult> PostureRecognizer::recognize_shape(const PostureShape& sha
   r.stable_frames = count_;
   r.stable = count_ >= std::max(1, options_.stable_frames);
   return r;
+}
+
+PostureRecognizer::Features PostureRecognizer::features(
+    const std::vector<std::uint8_t>& edges) const {
+  Features f;
+  f.dt = distance_transform_34(edges, kPostureWidth, kPostureHeight);
+  const int channels = options_.orientation_channels;
+  cv::Mat jxx, jxy, jyy;
+  if (channels > 1) {
+    // Orientation by the structure tensor of the edge image (mod 180°, so a one-pixel contour's
+    // two gradient signs agree).
+    cv::Mat e(kPostureHeight, kPostureWidth, CV_8U, const_cast<std::uint8_t*>(edges.data()));
+    cv::Mat ef, gx, gy;
+    e.convertTo(ef, CV_32F);
+    cv::Sobel(ef, gx, CV_32F, 1, 0, 3);
+    cv::Sobel(ef, gy, CV_32F, 0, 1, 3);
+    jxx = gx.mul(gx);
+    jxy = gx.mul(gy);
+    jyy = gy.mul(gy);
+    for (cv::Mat* m : {&jxx, &jxy, &jyy}) cv::GaussianBlur(*m, *m, cv::Size(5, 5), 1.2);
+  }
+  std::vector<std::vector<std::uint8_t>> ch(static_cast<std::size_t>(std::max(0, channels)));
+  for (auto& c : ch) c.assign(kShapePixels, 0);
+  for (int y = 0; y < kPostureHeight; ++y)
+    for (int x = 0; x < kPostureWidth; ++x) {
+      if (!edges[static_cast<std::size_t>(y) * kPostureWidth + x]) continue;
+      f.x.push_back(static_cast<float>(x));
+      f.y.push_back(static_cast<float>(y));
+      int c = 0;
+      if (channels > 1) {
+        const double a =
+            0.5 * std::atan2(2 * jxy.at<float>(y, x), jxx.at<float>(y, x) - jyy.at<float>(y, x));
+        c = std::min(channels - 1, static_cast<int>((a + M_PI / 2) / M_PI * channels));
+        ch[static_cast<std::size_t>(c)][static_cast<std::size_t>(y) * kPostureWidth + x] = 1;
+      }
+      f.channel.push_back(static_cast<std::uint8_t>(c));
+    }
+  if (channels > 1)
+    for (const auto& c : ch)
+      f.channel_dt.push_back(distance_transform_34(c, kPostureWidth, kPostureHeight));
+  return f;
+}
+
+// 4.23 for a's edge points mapped by the affine m (x' = m0 x + m1 y + m2, y' = m3 x + m4 y + m5)
+// into b; points leaving the shape are clamped to its border.
+double PostureRecognizer::directed(const Features& a, const Features& b, const double m[6]) const {
+  const std::size_t n = a.x.size();
+  if (!n) return kDtInfinity / 3.0;
+  const int channels = static_cast<int>(b.channel_dt.size());
+  const double pen = 3.0 * options_.orientation_penalty_px;
+  double sum = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double xf = m[0] * a.x[i] + m[1] * a.y[i] + m[2],
+                 yf = m[3] * a.x[i] + m[4] * a.y[i] + m[5];
+    const int xi = std::clamp(static_cast<int>(std::lround(xf)), 0, kPostureWidth - 1);
+    const int yi = std::clamp(static_cast<int>(std::lround(yf)), 0, kPostureHeight - 1);
+    const std::size_t at = static_cast<std::size_t>(yi) * kPostureWidth + xi;
+    double d;
+    if (channels > 1) {
+      const int c = a.channel[i];
+      d = std::min({static_cast<double>(b.channel_dt[c][at]),
+                    b.channel_dt[(c + 1) % channels][at] + pen,
+                    b.channel_dt[(c + channels - 1) % channels][at] + pen});
+    } else {
+      d = b.dt[at];
+    }
+    d /= 3.0;
+    sum += d * d;
+  }
+  return std::sqrt(sum / static_cast<double>(n));
+}
+
+double PostureRecognizer::score(const Features& q, const Features& t, bool search) const {
+  // The similarity about the shape's centre (cx, cy): x' = s R(th) (x - c) + c + (tx, ty); the
+  // template's points go by its inverse.
+  const double cx = kPostureWidth / 2.0, cy = kPostureHeight / 2.0;
+  auto eval = [&](const double v[4]) {
+    const double s = v[0], c = std::cos(v[1]) * s, sn = std::sin(v[1]) * s;
+    const double fwd[6] = {c,  -sn, cx - c * cx + sn * cy + v[2],
+                           sn, c,   cy - sn * cx - c * cy + v[3]};
+    const double ic = std::cos(v[1]) / s, is = std::sin(v[1]) / s;
+    // inverse: x = R(-th)/s (x' - c - t) + c
+    const double ux = cx + v[2], uy = cy + v[3];
+    const double inv[6] = {ic, is, cx - ic * ux - is * uy, -is, ic, cy + is * ux - ic * uy};
+    return directed(q, t, fwd) + directed(t, q, inv);
+  };
+  double v[4] = {1, 0, 0, 0};
+  double best = eval(v);
+  if (!search) return best;
+  const double lim[4] = {options_.align_scale, options_.align_rotation_deg * M_PI / 180,
+                         options_.align_shift_px, options_.align_shift_px};
+  double step[4] = {lim[0] / 2, lim[1] / 2, lim[2] / 2, lim[3] / 2};
+  const double centre[4] = {1, 0, 0, 0};
+  for (int level = 0; level < 3; ++level) {
+    for (int moves = 0; moves < 6; ++moves) {
+      bool moved = false;
+      for (int k = 0; k < 4; ++k)
+        for (int sign : {-1, 1}) {
+          if (step[k] <= 0) continue;
+          double w[4] = {v[0], v[1], v[2], v[3]};
+          w[k] += sign * step[k];
+          if (std::abs(w[k] - centre[k]) > lim[k] + 1e-9) continue;
+          const double sc = eval(w);
+          if (sc < best - 1e-9) {
+            best = sc;
+            std::copy(w, w + 4, v);
+            moved = true;
+          }
+        }
+      if (!moved) break;
+    }
+    for (double& st : step) st /= 2;
+  }
+  return best;
 }
 
 Result<PostureTemplate> make_posture_template(const Frame& frame, const HandObservation& hand,

@@ -114,6 +114,28 @@ struct PostureOptions {
   // round: its first axis flips between horizontal and vertical from frame to frame), so the
   // shape is kept as seen.
   double rectify_min_elongation = 1.0;
+  // When the hand's axis is within this many degrees of ±45°, the other rectification (horizontal
+  // instead of vertical or back) is made too and each template's score is the better of the two:
+  // a tilted spread hand's axis falls on either side of 45° from frame to frame and person to
+  // person. 0: off (the thesis's single rectification).
+  double alternate_margin_deg = 10;
+
+  // Matching (step 5). Alignment search: each template's bilateral chamfer is minimised over a
+  // similarity transform of the query (shift up to align_shift_px in x and y, scale 1 ±
+  // align_scale, rotation ± align_rotation_deg about the shape's centre); the query's edge points
+  // move against the template's DT and the template's points by the inverse transform against
+  // the query's DT, so no DT is recomputed. Coordinate descent from the identity with steps
+  // halved three times. Only the align_candidates templates with the best unaligned score are
+  // searched (0: alignment off).
+  int align_candidates = 20;
+  double align_shift_px = 8;
+  double align_scale = 0.2;
+  double align_rotation_deg = 20;
+  // Oriented chamfer: 0 = plain; else each edge pixel's orientation (the structure tensor of the
+  // edge image) picks one of this many channels, and a distance is to the nearest edge of the
+  // same channel, or of a neighbouring one plus orientation_penalty_px.
+  int orientation_channels = 0;
+  double orientation_penalty_px = 2;
   int stable_frames = 4;  // consecutive equal results before stable
 };
 
@@ -131,6 +153,8 @@ struct PostureShape {
   double angle_deg = 0;     // the hand's first eigenvector from +x (image, v down), -90..90
   double rotation_deg = 0;  // the rectifying rotation applied
   bool vertical = true;     // rectified to vertical (else horizontal)
+  // The other rectification, when the axis was within alternate_margin_deg of ±45° (else empty).
+  std::vector<std::uint8_t> alt_edges;
 };
 
 // Steps 1-4 on a frame. found=false (an OK result with empty edges) when the region has fewer
@@ -182,11 +206,20 @@ class PostureRecognizer {
   std::size_t template_count() const { return templates_.size(); }
 
  private:
+  // A shape ready for matching.
+  struct Features {
+    std::vector<std::uint16_t> dt;                       // 3-4 distance transform of all edges
+    std::vector<float> x, y;                             // edge pixels
+    std::vector<std::uint8_t> channel;                   // orientation channel per edge pixel
+    std::vector<std::vector<std::uint16_t>> channel_dt;  // per channel (orientation_channels)
+  };
   struct Prepared {
     PostureTemplate t;
-    std::vector<std::uint16_t> dt;     // 3-4 distance transform
-    std::vector<std::uint16_t> edges;  // indices of edge pixels
+    Features f;
   };
+  Features features(const std::vector<std::uint8_t>& edges) const;
+  double directed(const Features& a, const Features& b, const double m[6]) const;
+  double score(const Features& q, const Features& t, bool search) const;
   PostureResult no_hand();
   PostureOptions options_;
   std::vector<Prepared> templates_;

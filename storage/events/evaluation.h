@@ -17,7 +17,9 @@ struct EvalArgs {
   std::optional<std::string>
       train;  // where templates/models are fitted; absent: a seeded split of data
   std::optional<std::string>
-      data;                // what is evaluated; absent: the task's default or simulated protocol
+      data;  // what is evaluated; absent: the task's default or simulated protocol
+  // Subsets of --train / --data by the dataset's subject id (e.g. "P1,P2"); empty: all of it.
+  std::vector<std::string> train_subjects, data_subjects;
   bool json = false;       // machine-readable output
   std::uint64_t seed = 1;  // seed of the documented split and of any simulation
 };

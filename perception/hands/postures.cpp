@@ -824,46 +824,56 @@ PostureRecognizer::Features PostureRecognizer::features(
       }
       f.channel.push_back(static_cast<std::uint8_t>(c));
     }
-  if (channels > 1)
-    for (const auto& c : ch)
-      f.channel_dt.push_back(distance_transform_34(c, kPostureWidth, kPostureHeight));
+  if (channels > 1) {
+    // Per channel c: min(DT_c, DT_c±1 + penalty), folded once here so matching looks up one value.
+    std::vector<std::vector<std::uint16_t>> raw;
+    for (const auto& c : ch) raw.push_back(distance_transform_34(c, kPostureWidth, kPostureHeight));
+    const std::uint32_t pen =
+        static_cast<std::uint32_t>(std::lround(3.0 * options_.orientation_penalty_px));
+    for (int c = 0; c < channels; ++c) {
+      const auto& a = raw[static_cast<std::size_t>(c)];
+      const auto& l = raw[static_cast<std::size_t>((c + channels - 1) % channels)];
+      const auto& r = raw[static_cast<std::size_t>((c + 1) % channels)];
+      std::vector<std::uint16_t> out(a.size());
+      for (std::size_t i = 0; i < a.size(); ++i)
+        out[i] = static_cast<std::uint16_t>(std::min<std::uint32_t>(
+            {a[i], l[i] + pen, r[i] + pen, static_cast<std::uint32_t>(kDtInfinity)}));
+      f.channel_dt.push_back(std::move(out));
+    }
+  }
   return f;
 }
 
 // 4.23 for a's edge points mapped by the affine m (x' = m0 x + m1 y + m2, y' = m3 x + m4 y + m5)
-// into b; points leaving the shape are clamped to its border.
-double PostureRecognizer::directed(const Features& a, const Features& b, const double m[6]) const {
+// into b, every stride-th point; points leaving the shape are clamped to its border.
+double PostureRecognizer::directed(const Features& a, const Features& b, const double m[6],
+                                   int stride) const {
   const std::size_t n = a.x.size();
   if (!n) return kDtInfinity / 3.0;
   const int channels = static_cast<int>(b.channel_dt.size());
-  const double pen = 3.0 * options_.orientation_penalty_px;
-  double sum = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double xf = m[0] * a.x[i] + m[1] * a.y[i] + m[2],
-                 yf = m[3] * a.x[i] + m[4] * a.y[i] + m[5];
-    const int xi = std::clamp(static_cast<int>(std::lround(xf)), 0, kPostureWidth - 1);
-    const int yi = std::clamp(static_cast<int>(std::lround(yf)), 0, kPostureHeight - 1);
+  const float m0 = static_cast<float>(m[0]), m1 = static_cast<float>(m[1]),
+              m2 = static_cast<float>(m[2]) + 0.5f, m3 = static_cast<float>(m[3]),
+              m4 = static_cast<float>(m[4]), m5 = static_cast<float>(m[5]) + 0.5f;
+  constexpr float kMaxX = kPostureWidth - 1, kMaxY = kPostureHeight - 1;
+  std::uint64_t sum = 0;  // of squared 3-4 values
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < n; i += static_cast<std::size_t>(stride)) {
+    // +0.5 and truncation: rounding of the non-negative clamped coordinate.
+    const int xi = static_cast<int>(std::clamp(m0 * a.x[i] + m1 * a.y[i] + m2, 0.0f, kMaxX));
+    const int yi = static_cast<int>(std::clamp(m3 * a.x[i] + m4 * a.y[i] + m5, 0.0f, kMaxY));
     const std::size_t at = static_cast<std::size_t>(yi) * kPostureWidth + xi;
-    double d;
-    if (channels > 1) {
-      const int c = a.channel[i];
-      d = std::min({static_cast<double>(b.channel_dt[c][at]),
-                    b.channel_dt[(c + 1) % channels][at] + pen,
-                    b.channel_dt[(c + channels - 1) % channels][at] + pen});
-    } else {
-      d = b.dt[at];
-    }
-    d /= 3.0;
-    sum += d * d;
+    const std::uint32_t d = channels > 1 ? b.channel_dt[a.channel[i]][at] : b.dt[at];
+    sum += static_cast<std::uint64_t>(d) * d;
+    ++count;
   }
-  return std::sqrt(sum / static_cast<double>(n));
+  return std::sqrt(static_cast<double>(sum) / static_cast<double>(count)) / 3.0;
 }
 
 double PostureRecognizer::score(const Features& q, const Features& t, bool search) const {
   // The similarity about the shape's centre (cx, cy): x' = s R(th) (x - c) + c + (tx, ty); the
   // template's points go by its inverse.
   const double cx = kPostureWidth / 2.0, cy = kPostureHeight / 2.0;
-  auto eval = [&](const double v[4]) {
+  auto eval = [&](const double v[4], int stride) {
     const double s = v[0], c = std::cos(v[1]) * s, sn = std::sin(v[1]) * s;
     const double fwd[6] = {c,  -sn, cx - c * cx + sn * cy + v[2],
                            sn, c,   cy - sn * cx - c * cy + v[3]};
@@ -871,11 +881,14 @@ double PostureRecognizer::score(const Features& q, const Features& t, bool searc
     // inverse: x = R(-th)/s (x' - c - t) + c
     const double ux = cx + v[2], uy = cy + v[3];
     const double inv[6] = {ic, is, cx - ic * ux - is * uy, -is, ic, cy + is * ux - ic * uy};
-    return directed(q, t, fwd) + directed(t, q, inv);
+    return directed(q, t, fwd, stride) + directed(t, q, inv, stride);
   };
   double v[4] = {1, 0, 0, 0};
-  double best = eval(v);
-  if (!search) return best;
+  if (!search) return eval(v, 1);
+  // The search scores every align_stride-th edge point; the transform it ends at is scored on
+  // all of them, and the smaller of that and the unaligned score is the template's.
+  const int stride = std::max(1, options_.align_stride);
+  double best = eval(v, stride);
   const double lim[4] = {options_.align_scale, options_.align_rotation_deg * M_PI / 180,
                          options_.align_shift_px, options_.align_shift_px};
   double step[4] = {lim[0] / 2, lim[1] / 2, lim[2] / 2, lim[3] / 2};
@@ -889,7 +902,7 @@ double PostureRecognizer::score(const Features& q, const Features& t, bool searc
           double w[4] = {v[0], v[1], v[2], v[3]};
           w[k] += sign * step[k];
           if (std::abs(w[k] - centre[k]) > lim[k] + 1e-9) continue;
-          const double sc = eval(w);
+          const double sc = eval(w, stride);
           if (sc < best - 1e-9) {
             best = sc;
             std::copy(w, w + 4, v);
@@ -900,7 +913,8 @@ double PostureRecognizer::score(const Features& q, const Features& t, bool searc
     }
     for (double& st : step) st /= 2;
   }
-  return best;
+  const double v0[4] = {1, 0, 0, 0};
+  return std::min(eval(v, 1), eval(v0, 1));
 }
 
 Result<PostureTemplate> make_posture_template(const Frame& frame, const HandObservation& hand,

@@ -118,7 +118,7 @@ struct PostureOptions {
   // instead of vertical or back) is made too and each template's score is the better of the two:
   // a tilted spread hand's axis falls on either side of 45° from frame to frame and person to
   // person. 0: off (the thesis's single rectification).
-  double alternate_margin_deg = 10;
+  double alternate_margin_deg = 15;
 
   // Matching (step 5). Alignment search: each template's bilateral chamfer is minimised over a
   // similarity transform of the query (shift up to align_shift_px in x and y, scale 1 ±
@@ -127,15 +127,16 @@ struct PostureOptions {
   // the query's DT, so no DT is recomputed. Coordinate descent from the identity with steps
   // halved three times. Only the align_candidates templates with the best unaligned score are
   // searched (0: alignment off).
-  int align_candidates = 20;
+  int align_candidates = 15;
   double align_shift_px = 8;
   double align_scale = 0.2;
   double align_rotation_deg = 20;
+  int align_stride = 2;  // the search scores every align_stride-th edge point
   // Oriented chamfer: 0 = plain; else each edge pixel's orientation (the structure tensor of the
   // edge image) picks one of this many channels, and a distance is to the nearest edge of the
   // same channel, or of a neighbouring one plus orientation_penalty_px.
-  int orientation_channels = 0;
-  double orientation_penalty_px = 2;
+  int orientation_channels = 4;
+  double orientation_penalty_px = 4;
   int stable_frames = 4;  // consecutive equal results before stable
 };
 
@@ -218,7 +219,7 @@ class PostureRecognizer {
     Features f;
   };
   Features features(const std::vector<std::uint8_t>& edges) const;
-  double directed(const Features& a, const Features& b, const double m[6]) const;
+  double directed(const Features& a, const Features& b, const double m[6], int stride) const;
   double score(const Features& q, const Features& t, bool search) const;
   PostureResult no_hand();
   PostureOptions options_;

@@ -7,7 +7,9 @@
 //   with its class G1..G10 (10 per class per training subject; the thesis keeps variants, the
 //   matcher takes the nearest). With --train DIR: templates from every subject there, tested on
 //   the --data subjects not in --train. Without --train: leave-one-subject-out over the subjects
-//   of --data (each subject is tested against templates of the others only).
+//   of --data (each subject is tested against templates of the others only). `hri eval
+//   --train-subjects P1,P2 --data-subjects P3,P4` keep only those subjects of either folder
+//   (NotFound for a subject that is not there), so one folder serves both sides.
 // Sign Language Digits (DIR/<d>/IMG_*.JPG, 100x100 colour): the hand is the largest 8-connected
 //   region of the bundled skin model's mask (opened 3x3), then the same shape and match steps
 //   (posture_shape_from_mask). The images carry no subject id, so the split is by image: a

@@ -17,13 +17,26 @@
 //     hand's pixels are those whose posterior for it is >= 0.5, largest 8-connected part.
 //  3. Rectify (4.4.2): the angle of the hand's first eigenvector from the image's x axis; within
 //     ±45° of horizontal the hand is rotated to exactly horizontal, else to exactly vertical (the
-//     residual rotation is at most 45°, so "fingers up" stays up, left stays left).
+//     residual rotation is at most 45°, so "fingers up" stays up, left stays left). Addition: an
+//     axis within alternate_margin_deg (15°) of ±45° also gives the other rectification
+//     (PostureShape::alt_edges) and a template's score is the better of the two (NTU: a tilted
+//     spread hand went horizontal for one subject and vertical for another).
 //  4. Shape (4.4.3): the rotated mask's bounding box is scaled, keeping its aspect ratio, to fit
 //     kPostureWidth x kPostureHeight (96 x 128) and centred there; the edges are the mask's
 //     contour (mask pixels with a 4-neighbour outside the mask or on the image border).
 //  5. Match: the 3-4 distance transform (4.22) of the query and of every template (templates'
 //     once, in set_templates); bilateral RMS chamfer score 4.24 (DT in pixel units: 3-4 values
-//     divided by 3); PRS 6.5 = min(score) / score_i. Best = smallest score.
+//     divided by 3); PRS 6.5 = min(score) / score_i. Best = smallest score. Additions (each
+//     measured on NTU, fitted by leave-one-subject-out inside P1-P2, reported on P3-P4 with
+//     templates of P1-P2; figures in perception/README.md): (a) alignment search: for the 15
+//     templates with the best plain score, the bilateral score is minimised over a similarity
+//     transform of the query (±8 px, ±20%, ±20°) by moving edge points against the precomputed
+//     DTs; (b) oriented chamfer: edge pixels in 4 orientation channels, a distance is to the
+//     nearest edge of the same channel (or a neighbouring one + 4 px). Fit / test accuracy:
+//     plain 0.740 / 0.765; + alignment 0.835 / 0.875; + the other rectification 0.850 / 0.890;
+//     + oriented 0.880 / 0.895. Tried and not kept (fit accuracy): k-nearest-template voting
+//     (k 3-7, PRS weights: 0.715-0.735) and mean of the best m per class (0.705-0.750), both
+//     without alignment; DT truncation at 3-8 px (0.59-0.66).
 //  6. Stability (4.4.4): the best name must repeat in stable_frames consecutive frames (default 4)
 //     before the result is stable; a frame without a hand resets the count.
 //

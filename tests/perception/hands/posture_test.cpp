@@ -414,3 +414,101 @@ TEST_CASE("real NTU frames: leave-one-subject-out accuracy on a subset", "[postu
                                                                   << test.size());
   CHECK(acc > 0.6);  // chance is 0.1; the full LOSO figure is in `hri eval postures`
 }
+
+namespace {
+
+// The contour of a 0/1 kW x kH mask (pixels with a 4-neighbour outside it).
+std::vector<std::uint8_t> contour_of(const std::vector<std::uint8_t>& m) {
+  std::vector<std::uint8_t> e(m.size(), 0);
+  for (int y = 1; y + 1 < kH; ++y)
+    for (int x = 1; x + 1 < kW; ++x)
+      if (m[y * kW + x] && (!m[y * kW + x - 1] || !m[y * kW + x + 1] || !m[(y - 1) * kW + x] ||
+                            !m[(y + 1) * kW + x]))
+        e[y * kW + x] = 1;
+  return e;
+}
+
+double best_score(const PostureOptions& o, const std::vector<PostureTemplate>& t,
+                  const std::vector<std::uint8_t>& query, std::string* name = nullptr) {
+  PostureRecognizer rec(o);
+  REQUIRE(rec.set_templates(t).ok());
+  PostureShape s;
+  s.edges = query;
+  Result<PostureResult> r = rec.recognize_shape(s);
+  REQUIRE(r.ok());
+  REQUIRE(r->hand_found);
+  if (name) *name = r->name;
+  return r->scores.front().score;
+}
+
+}  // namespace
+
+TEST_CASE("alignment search undoes a shift, a scale and a rotation of the query", "[postures]") {
+  PostureOptions plain;
+  plain.orientation_channels = 0;
+  plain.align_candidates = 0;
+  PostureOptions aligned = plain;
+  aligned.align_candidates = 5;
+  const std::vector<PostureTemplate> t = {{"box", "", kGenericOwner, rect_edges(20, 20, 70, 100)},
+                                          {"bar", "", kGenericOwner, rect_edges(34, 14, 60, 116)}};
+  // Shifted by 6 px in x and y: without the search the narrower bar scores better or close.
+  const std::vector<std::uint8_t> shifted = rect_edges(26, 26, 76, 106);
+  const double s0 = best_score(plain, {t[0]}, shifted);
+  std::string name;
+  const double s1 = best_score(aligned, t, shifted, &name);
+  CHECK(s0 > 3.0);
+  CHECK(s1 < 0.25 * s0);
+  CHECK(name == "box");
+  // A zero search range changes nothing.
+  PostureOptions zero = aligned;
+  zero.align_shift_px = zero.align_scale = zero.align_rotation_deg = 0;
+  CHECK(best_score(zero, {t[0]}, shifted) == Approx(s0));
+  // Scaled by 1.12 about the centre, and rotated by 8°.
+  const std::vector<std::uint8_t> bigger = rect_edges(20, 19, 76, 109);
+  CHECK(best_score(aligned, {t[0]}, bigger) < 0.5 * best_score(plain, {t[0]}, bigger));
+  const std::vector<PostureTemplate> upright = {
+      {"r", "", kGenericOwner, contour_of(rotated_rect(kW, kH, 40, 90, 0))}};
+  const std::vector<std::uint8_t> turned = contour_of(rotated_rect(kW, kH, 40, 90, 8));
+  CHECK(best_score(aligned, upright, turned) < 0.5 * best_score(plain, upright, turned));
+}
+
+TEST_CASE("oriented chamfer tells a crossing line from a parallel one", "[postures]") {
+  std::vector<std::uint8_t> vertical(kW * kH, 0), horizontal(kW * kH, 0), parallel(kW * kH, 0);
+  for (int y = 24; y <= 104; ++y) vertical[y * kW + 48] = 1;
+  for (int y = 24; y <= 104; ++y) parallel[y * kW + 51] = 1;  // 3 px to the side
+  for (int x = 8; x <= 88; ++x) horizontal[64 * kW + x] = 1;
+  PostureOptions plain;
+  plain.orientation_channels = 0;
+  plain.align_candidates = 0;
+  PostureOptions oriented = plain;
+  oriented.orientation_channels = 4;
+  const std::vector<PostureTemplate> t = {{"v", "", kGenericOwner, vertical}};
+  // The parallel line is as near either way; the crossing one is far only when orientation counts.
+  CHECK(best_score(oriented, t, parallel) == Approx(best_score(plain, t, parallel)));
+  CHECK(best_score(oriented, t, horizontal) > best_score(plain, t, horizontal) + 2.0);
+}
+
+TEST_CASE("near ±45° the other rectification is kept as well", "[postures]") {
+  const int w = 200, h = 200;
+  PostureOptions o;
+  o.elongation_ratio = 1e9;
+  Result<PostureShapeResult> tilted =
+      posture_shape_from_mask(rotated_rect(w, h, 30, 90, 41), w, h, o);  // axis 49° from x
+  REQUIRE(tilted.ok());
+  REQUIRE(tilted->found);
+  CHECK(tilted->shape.vertical);
+  REQUIRE(tilted->shape.alt_edges.size() == tilted->shape.edges.size());
+  // The alternative is the level one: its axis is horizontal.
+  Result<PrincipalAxes> ax = principal_axes(tilted->shape.alt_edges, kW, kH);
+  REQUIRE(ax.ok());
+  CHECK(std::abs(ax->angle_deg) < 3.0);
+  Result<PostureShapeResult> clear =
+      posture_shape_from_mask(rotated_rect(w, h, 30, 90, 10), w, h, o);
+  REQUIRE(clear.ok());
+  CHECK(clear->shape.alt_edges.empty());
+  o.alternate_margin_deg = 0;  // the thesis's single rectification
+  Result<PostureShapeResult> single =
+      posture_shape_from_mask(rotated_rect(w, h, 30, 90, 41), w, h, o);
+  REQUIRE(single.ok());
+  CHECK(single->shape.alt_edges.empty());
+}

@@ -36,7 +36,8 @@
 //     plain 0.740 / 0.765; + alignment 0.835 / 0.875; + the other rectification 0.850 / 0.890;
 //     + oriented 0.880 / 0.895. Tried and not kept (fit accuracy): k-nearest-template voting
 //     (k 3-7, PRS weights: 0.715-0.735) and mean of the best m per class (0.705-0.750), both
-//     without alignment; DT truncation at 3-8 px (0.59-0.66).
+//     without alignment; DT truncation at 3-8 px (0.59-0.66); a wrist cut at the narrowest
+//     slice across the axis (0.850-0.880).
 //  6. Stability (4.4.4): the best name must repeat in stable_frames consecutive frames (default 4)
 //     before the result is stable; a frame without a hand resets the count.
 //

@@ -17,13 +17,27 @@
 //     hand's pixels are those whose posterior for it is >= 0.5, largest 8-connected part.
 //  3. Rectify (4.4.2): the angle of the hand's first eigenvector from the image's x axis; within
 //     ±45° of horizontal the hand is rotated to exactly horizontal, else to exactly vertical (the
-//     residual rotation is at most 45°, so "fingers up" stays up, left stays left).
+//     residual rotation is at most 45°, so "fingers up" stays up, left stays left). Addition: an
+//     axis within alternate_margin_deg (15°) of ±45° also gives the other rectification
+//     (PostureShape::alt_edges) and a template's score is the better of the two (NTU: a tilted
+//     spread hand went horizontal for one subject and vertical for another).
 //  4. Shape (4.4.3): the rotated mask's bounding box is scaled, keeping its aspect ratio, to fit
 //     kPostureWidth x kPostureHeight (96 x 128) and centred there; the edges are the mask's
 //     contour (mask pixels with a 4-neighbour outside the mask or on the image border).
 //  5. Match: the 3-4 distance transform (4.22) of the query and of every template (templates'
 //     once, in set_templates); bilateral RMS chamfer score 4.24 (DT in pixel units: 3-4 values
-//     divided by 3); PRS 6.5 = min(score) / score_i. Best = smallest score.
+//     divided by 3); PRS 6.5 = min(score) / score_i. Best = smallest score. Additions (each
+//     measured on NTU, fitted by leave-one-subject-out inside P1-P2, reported on P3-P4 with
+//     templates of P1-P2; figures in perception/README.md): (a) alignment search: for the 15
+//     templates with the best plain score, the bilateral score is minimised over a similarity
+//     transform of the query (±8 px, ±20%, ±20°) by moving edge points against the precomputed
+//     DTs; (b) oriented chamfer: edge pixels in 4 orientation channels, a distance is to the
+//     nearest edge of the same channel (or a neighbouring one + 4 px). Fit / test accuracy:
+//     plain 0.740 / 0.765; + alignment 0.835 / 0.875; + the other rectification 0.850 / 0.890;
+//     + oriented 0.880 / 0.895. Tried and not kept (fit accuracy): k-nearest-template voting
+//     (k 3-7, PRS weights: 0.715-0.735) and mean of the best m per class (0.705-0.750), both
+//     without alignment; DT truncation at 3-8 px (0.59-0.66); a wrist cut at the narrowest
+//     slice across the axis (0.850-0.880).
 //  6. Stability (4.4.4): the best name must repeat in stable_frames consecutive frames (default 4)
 //     before the result is stable; a frame without a hand resets the count.
 //
@@ -114,6 +128,29 @@ struct PostureOptions {
   // round: its first axis flips between horizontal and vertical from frame to frame), so the
   // shape is kept as seen.
   double rectify_min_elongation = 1.0;
+  // When the hand's axis is within this many degrees of ±45°, the other rectification (horizontal
+  // instead of vertical or back) is made too and each template's score is the better of the two:
+  // a tilted spread hand's axis falls on either side of 45° from frame to frame and person to
+  // person. 0: off (the thesis's single rectification).
+  double alternate_margin_deg = 15;
+
+  // Matching (step 5). Alignment search: each template's bilateral chamfer is minimised over a
+  // similarity transform of the query (shift up to align_shift_px in x and y, scale 1 ±
+  // align_scale, rotation ± align_rotation_deg about the shape's centre); the query's edge points
+  // move against the template's DT and the template's points by the inverse transform against
+  // the query's DT, so no DT is recomputed. Coordinate descent from the identity with steps
+  // halved three times. Only the align_candidates templates with the best unaligned score are
+  // searched (0: alignment off).
+  int align_candidates = 15;
+  double align_shift_px = 8;
+  double align_scale = 0.2;
+  double align_rotation_deg = 20;
+  int align_stride = 2;  // the search scores every align_stride-th edge point
+  // Oriented chamfer: 0 = plain; else each edge pixel's orientation (the structure tensor of the
+  // edge image) picks one of this many channels, and a distance is to the nearest edge of the
+  // same channel, or of a neighbouring one plus orientation_penalty_px.
+  int orientation_channels = 4;
+  double orientation_penalty_px = 4;
   int stable_frames = 4;  // consecutive equal results before stable
 };
 
@@ -131,6 +168,8 @@ struct PostureShape {
   double angle_deg = 0;     // the hand's first eigenvector from +x (image, v down), -90..90
   double rotation_deg = 0;  // the rectifying rotation applied
   bool vertical = true;     // rectified to vertical (else horizontal)
+  // The other rectification, when the axis was within alternate_margin_deg of ±45° (else empty).
+  std::vector<std::uint8_t> alt_edges;
 };
 
 // Steps 1-4 on a frame. found=false (an OK result with empty edges) when the region has fewer
@@ -182,11 +221,20 @@ class PostureRecognizer {
   std::size_t template_count() const { return templates_.size(); }
 
  private:
+  // A shape ready for matching.
+  struct Features {
+    std::vector<std::uint16_t> dt;                       // 3-4 distance transform of all edges
+    std::vector<float> x, y;                             // edge pixels
+    std::vector<std::uint8_t> channel;                   // orientation channel per edge pixel
+    std::vector<std::vector<std::uint16_t>> channel_dt;  // per channel (orientation_channels)
+  };
   struct Prepared {
     PostureTemplate t;
-    std::vector<std::uint16_t> dt;     // 3-4 distance transform
-    std::vector<std::uint16_t> edges;  // indices of edge pixels
+    Features f;
   };
+  Features features(const std::vector<std::uint8_t>& edges) const;
+  double directed(const Features& a, const Features& b, const double m[6], int stride) const;
+  double score(const Features& q, const Features& t, bool search) const;
   PostureResult no_hand();
   PostureOptions options_;
   std::vector<Prepared> templates_;

@@ -42,11 +42,13 @@ std::vector<MotionGesture> run_recognizer(HandSide side, const std::vector<Timed
 
 // ---- skeleton helpers
 
-std::vector<TimedPosition> hand_track(const SkeletonSequence& s, int joint, std::size_t from = 0,
-                                      std::size_t to = SIZE_MAX) {
+// The hand's positions relative to the shoulder centre of the same frame (gesture frame): body
+// sway, bending and walking are not hand motion.
+std::vector<TimedPosition> hand_track(const SkeletonSequence& s, int joint, int body,
+                                      std::size_t from = 0, std::size_t to = SIZE_MAX) {
   std::vector<TimedPosition> t;
   for (std::size_t i = from; i < std::min(to, s.joints.size()); ++i)
-    t.push_back({s.time_us[i], skeleton_to_gesture_frame(s.joints[i][joint])});
+    t.push_back({s.time_us[i], skeleton_to_gesture_frame(s.joints[i][joint] - s.joints[i][body])});
   return t;
 }
 
@@ -134,26 +136,39 @@ struct Fitted {
   std::vector<std::string> notes;
 };
 
-// Skeletons at 15-30 fps move the hand up to 0.3 m between frames in a fast wave, and the same
-// gesture differs between people by more than the generic cells allow: the learnt states are
-// coarser than learn_gesture_definition's defaults (chosen on the fit split, see the report).
+// Skeletons of different people performing the same gesture differ by more than the generic cells
+// allow: the learnt states are coarser than learn_gesture_definition's defaults, the
+// demonstrations are aligned by DTW, and each MSR action is learnt as kSkeletonVariants variants.
+// Chosen on the MSR fit split (odd subjects, seed 1) by fit accuracy minus fit false positives
+// over floor {0.12, 0.18, 0.25} x spread_k {2, 3} x spacing {0.2, 0.3} x variants {1, 2, 3} x
+// rate_hz {0, 30}; the figures are in motion_eval.h.
+constexpr int kSkeletonVariants = 2;
 LearnOptions skeleton_learn_options() {
   LearnOptions l;
-  l.floor_m = 0.12;
-  l.spacing_m = 0.2;
+  l.floor_m = 0.18;
+  l.spacing_m = 0.3;
   l.rest_radius_m = 0.06;
+  l.spread_k = 2.0;
+  l.dtw_align = true;
   return l;
 }
 
-void learn_into(Fitted& f, const std::string& name, const std::vector<TimedPosition>& demo,
-                const std::string& owner, const std::string& what) {
-  auto d = learn_gesture_definition({demo}, name, owner, skeleton_learn_options());
-  if (!d.ok()) {
-    f.notes.push_back(what + ": " + d.status().message());
-    return;
+// Every fit demonstration of a gesture becomes one averaged definition (one per class).
+void learn_into(Fitted& f,
+                const std::map<std::string, std::vector<std::vector<TimedPosition>>>& demos,
+                const std::string& owner) {
+  for (const auto& [key, ds] : demos) {
+    const std::string name = key.substr(0, key.find('#'));
+    auto d = learn_gesture_variants(ds, name, owner, kSkeletonVariants, skeleton_learn_options());
+    if (!d.ok()) {
+      f.notes.push_back(name + ": " + d.status().message());
+      continue;
+    }
+    for (auto& v : *d) {
+      f.defs.push_back(std::move(v));
+      ++f.learnt[name];
+    }
   }
-  f.defs.push_back(std::move(d.value()));
-  ++f.learnt[name];
 }
 
 // ---- MSR
@@ -178,20 +193,24 @@ Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
   const std::string owner = "msr:fit";
   Fitted f;
   f.defs = builtin_gesture_definitions();
+  std::map<std::string, std::vector<std::vector<TimedPosition>>> demos;
   for (const auto& s : fit) {
     auto it = msr_map().find(s.action);
     if (it == msr_map().end()) continue;
-    const auto l = hand_track(s, kMsrLeftHand), r = hand_track(s, kMsrRightHand);
+    const auto l = hand_track(s, kMsrLeftHand, kMsrShoulderCentre),
+               r = hand_track(s, kMsrRightHand, kMsrShoulderCentre);
     const bool left = performing_hand(l, r) == HandSide::kLeft;
-    learn_into(f, it->second, left ? mirrored(l) : r, owner, s.file);
+    demos[it->second + "#a" + std::to_string(s.action)].push_back(left ? mirrored(l) : r);
   }
+  learn_into(f, demos, owner);
   std::set<std::string> mapped, generic_names;
   for (const auto& [a, n] : msr_map()) mapped.insert(n);
   for (const auto& d : builtin_gesture_definitions())
     if (mapped.count(d.name)) generic_names.insert(d.name);
   Tally learnt, generic, fit_tally;
   auto score = [&](Tally& t, const SkeletonSequence& s, const std::string& person) {
-    const auto l = hand_track(s, kMsrLeftHand), r = hand_track(s, kMsrRightHand);
+    const auto l = hand_track(s, kMsrLeftHand, kMsrShoulderCentre),
+               r = hand_track(s, kMsrRightHand, kMsrShoulderCentre);
     const HandSide side = performing_hand(l, r);
     const auto reports = run_recognizer(side, side == HandSide::kLeft ? l : r, f.defs, person, o);
     const MotionGesture* best = nullptr;
@@ -271,16 +290,18 @@ Result<EvalOutcome> eval_ut(const EvalArgs& args, const MotionOptions& o) {
   };
   Fitted f;
   f.defs = builtin_gesture_definitions();
+  std::map<std::string, std::vector<std::vector<TimedPosition>>> demos;
   for (const auto& t : fit)
     for (const auto& l : t.labels) {
       auto it = ut_map().find(l.action);
       if (it == ut_map().end() || !l.present) continue;
       const auto [a, b] = range(t.sequence, l);
-      const auto lt = hand_track(t.sequence, kUtLeftHand, a, b);
-      const auto rt = hand_track(t.sequence, kUtRightHand, a, b);
+      const auto lt = hand_track(t.sequence, kUtLeftHand, kUtShoulderCentre, a, b);
+      const auto rt = hand_track(t.sequence, kUtRightHand, kUtShoulderCentre, a, b);
       const bool left = performing_hand(lt, rt) == HandSide::kLeft;
-      learn_into(f, it->second, left ? mirrored(lt) : rt, owner, t.sequence.file + " " + l.action);
+      demos[it->second].push_back(left ? mirrored(lt) : rt);
     }
+  learn_into(f, demos, owner);
   std::set<std::string> mapped;
   for (const auto& [a, n] : ut_map()) mapped.insert(n);
   Tally learnt, generic;
@@ -288,7 +309,9 @@ Result<EvalOutcome> eval_ut(const EvalArgs& args, const MotionOptions& o) {
     std::vector<MotionGesture> reports;
     for (HandSide side : {HandSide::kLeft, HandSide::kRight}) {
       auto r = run_recognizer(
-          side, hand_track(t.sequence, side == HandSide::kLeft ? kUtLeftHand : kUtRightHand),
+          side,
+          hand_track(t.sequence, side == HandSide::kLeft ? kUtLeftHand : kUtRightHand,
+                     kUtShoulderCentre),
           f.defs, person, o);
       reports.insert(reports.end(), r.begin(), r.end());
     }
@@ -467,6 +490,8 @@ Result<EvalOutcome> eval_motion(const EvalArgs& args) {
     msr |= e.path().filename().string().ends_with("_skeleton3D.txt");
   MotionOptions o;
   o.pause_radius_m = 0.06;  // skeleton joints jitter 1-3 cm a frame at rest (sim truth: none)
+  o.smooth_s = 0.15;        // causal moving average; on the fit split it beat none (0.498 vs 0.423)
+  o.rate_hz = 0;  // 30 Hz interpolation: fit 0.520 accuracy but 0.144 false positives (vs 0.091)
   if (msr) return eval_msr(args, o);
   if (ut) return eval_ut(args, o);
   return Status::InvalidArgument("motion: '" + *args.data +

@@ -216,6 +216,9 @@ void MotionGestureRecognizer::rebuild_active() {
 }
 
 void MotionGestureRecognizer::reset() {
+  raw_.clear();
+  have_smoothed_ = false;
+  pending_.clear();
   window_.clear();
   paused_ = false;
   have_last_ = false;
@@ -247,8 +250,9 @@ void MotionGestureRecognizer::step(Attempt& a, const Vec3& p, std::int64_t t, bo
     const int n = static_cast<int>(d.states.size());
     const int next = f.state < 0 ? 0 : f.state + 1 < n ? f.state + 1 : d.cycle_from;
     bool in_cur = f.state >= 0 && inside(d.states[f.state], rel);
-    if (!in_cur && next >= 0 && inside(d.states[next], rel)) {  // 4.12
-      f.state = next;
+    const int to = !in_cur && next >= 0 && inside(d.states[next], rel) ? next : -1;  // 4.12
+    if (to >= 0) {
+      f.state = to;
       ++f.transitions;
       f.frozen = false;
       a.last_transition_us = t;
@@ -274,8 +278,58 @@ void MotionGestureRecognizer::step(Attempt& a, const Vec3& p, std::int64_t t, bo
   }
 }
 
+std::optional<MotionGesture> MotionGestureRecognizer::take(std::optional<MotionGesture> g) {
+  if (g) pending_.push_back(std::move(*g));
+  if (pending_.empty()) return std::nullopt;
+  MotionGesture first = std::move(pending_.front());
+  pending_.erase(pending_.begin());
+  return first;
+}
+
 std::optional<MotionGesture> MotionGestureRecognizer::push(std::int64_t time_us,
                                                            const Vec3& position_m, bool tracked) {
+  if (options_.smooth_s <= 0 && options_.rate_hz <= 0)
+    return take(push_conditioned(time_us, position_m, tracked));
+  const auto gap_us = static_cast<std::int64_t>(options_.max_gap_s * 1e6);
+  if (!tracked || !finite(position_m)) {
+    raw_.clear();  // nothing is averaged or interpolated across a missing position
+    have_smoothed_ = false;
+    return take(push_conditioned(time_us, position_m, false));
+  }
+  Vec3 q = position_m;
+  if (options_.smooth_s > 0) {
+    const auto win_us = static_cast<std::int64_t>(options_.smooth_s * 1e6);
+    raw_.push_back({time_us, position_m});
+    std::erase_if(raw_, [&](const TimedPosition& r) { return r.time_us <= time_us - win_us; });
+    Vec3 sum;
+    for (const auto& r : raw_) sum = sum + r.position_m;
+    q = (1.0 / static_cast<double>(raw_.size())) * sum;
+  }
+  if (options_.rate_hz <= 0 || !have_smoothed_ || time_us - smoothed_.time_us > gap_us ||
+      time_us <= smoothed_.time_us) {
+    const auto period_us =
+        options_.rate_hz > 0 ? static_cast<std::int64_t>(1e6 / options_.rate_hz) : 0;
+    have_smoothed_ = true;
+    smoothed_ = {time_us, q};
+    next_tick_us_ = time_us + period_us;
+    return take(push_conditioned(time_us, q, true));
+  }
+  const auto period_us =
+      std::max<std::int64_t>(1, static_cast<std::int64_t>(1e6 / options_.rate_hz));
+  const double span = static_cast<double>(time_us - smoothed_.time_us);
+  for (; next_tick_us_ <= time_us; next_tick_us_ += period_us) {
+    const double u = static_cast<double>(next_tick_us_ - smoothed_.time_us) / span;
+    if (auto g = push_conditioned(next_tick_us_,
+                                  smoothed_.position_m + u * (q - smoothed_.position_m), true))
+      pending_.push_back(std::move(*g));
+  }
+  smoothed_ = {time_us, q};
+  return take(std::nullopt);
+}
+
+std::optional<MotionGesture> MotionGestureRecognizer::push_conditioned(std::int64_t time_us,
+                                                                       const Vec3& position_m,
+                                                                       bool tracked) {
   const auto gap_us = static_cast<std::int64_t>(options_.max_gap_s * 1e6);
   std::optional<MotionGesture> out;
   if (have_last_ && time_us - last_.time_us > gap_us) {
@@ -344,6 +398,9 @@ std::optional<MotionGesture> MotionGestureRecognizer::push(std::int64_t time_us,
 }
 
 std::optional<MotionGesture> MotionGestureRecognizer::flush(std::int64_t time_us) {
+  raw_.clear();
+  have_smoothed_ = false;
+  if (!pending_.empty()) return take(std::nullopt);  // flushed again until it returns nothing
   auto g = end_episode(time_us, nullptr);
   attempts_.clear();
   window_.clear();
@@ -447,17 +504,54 @@ Vec3 at_fraction(const std::vector<Vec3>& r, double f) {
   return r[i] + u * (r[i + 1] - r[i]);
 }
 
-}  // namespace
+// Dynamic time warping of two polylines: the mean distance of matched points along the best
+// warping path; `match` (optional) gets, per point of `ref`, the mean of the points of `p`
+// matched to it.
+double dtw(const std::vector<Vec3>& ref, const std::vector<Vec3>& p, std::vector<Vec3>* match) {
+  const std::size_t n = ref.size(), m = p.size();
+  constexpr double kInf = 1e300;
+  std::vector<double> c((n + 1) * (m + 1), kInf);
+  std::vector<int> len((n + 1) * (m + 1), 0);
+  auto at = [&](std::size_t i, std::size_t j) { return i * (m + 1) + j; };
+  c[at(0, 0)] = 0;
+  for (std::size_t i = 1; i <= n; ++i)
+    for (std::size_t j = 1; j <= m; ++j) {
+      std::size_t from = at(i - 1, j - 1);
+      if (c[at(i - 1, j)] < c[from]) from = at(i - 1, j);
+      if (c[at(i, j - 1)] < c[from]) from = at(i, j - 1);
+      c[at(i, j)] = c[from] + norm(ref[i - 1] - p[j - 1]);
+      len[at(i, j)] = len[from] + 1;
+    }
+  if (match) {
+    std::vector<Vec3> sum(n);
+    std::vector<int> cnt(n, 0);
+    std::size_t i = n, j = m;
+    while (i > 0 && j > 0) {
+      sum[i - 1] = sum[i - 1] + p[j - 1];
+      ++cnt[i - 1];
+      const double d = c[at(i - 1, j - 1)], u = c[at(i - 1, j)], l = c[at(i, j - 1)];
+      if (d <= u && d <= l) {
+        --i;
+        --j;
+      } else if (u <= l) {
+        --i;
+      } else {
+        --j;
+      }
+    }
+    match->assign(n, Vec3{});
+    for (std::size_t k = 0; k < n; ++k) (*match)[k] = cnt[k] ? (1.0 / cnt[k]) * sum[k] : ref[k];
+  }
+  return c[at(n, m)] / std::max(1, len[at(n, m)]);
+}
 
-Result<GestureDefinition> learn_gesture_definition(
-    const std::vector<std::vector<TimedPosition>>& demonstrations, const std::string& name,
-    const std::string& owner, const LearnOptions& o) {
-  const std::string who = "learning gesture '" + name + "'";
-  if (name.empty()) return Status::InvalidArgument("learning a gesture needs a name");
-  if (demonstrations.empty()) return Status::InvalidArgument(who + ": no demonstration");
-  constexpr int kSamples = 200;
+// The demonstrations smoothed, taken relative to their first position, trimmed of the rest at
+// both ends and resampled by arc length to kSamples + 1 points.
+constexpr int kSamples = 200;
+Result<std::vector<std::vector<Vec3>>> prepare_demonstrations(
+    const std::vector<std::vector<TimedPosition>>& demonstrations, const std::string& who,
+    const LearnOptions& o, std::vector<double>* lengths) {
   std::vector<std::vector<Vec3>> paths;
-  double length0 = 0;
   for (std::size_t di = 0; di < demonstrations.size(); ++di) {
     const auto& d = demonstrations[di];
     const std::string at = who + ": demonstration " + std::to_string(di);
@@ -477,8 +571,68 @@ Result<GestureDefinition> learn_gesture_definition(
     if (trimmed.size() < 2) return Status::InvalidArgument(at + " does not move");
     double len = 0;
     paths.push_back(resample(trimmed, kSamples, &len));
-    if (di == 0) length0 = len;
+    lengths->push_back(len);
   }
+  return paths;
+}
+
+// The demonstration with the smallest sum of DTW distances to the others.
+std::size_t medoid(const std::vector<std::vector<Vec3>>& paths,
+                   const std::vector<std::size_t>& members) {
+  std::size_t best = members.front();
+  double best_sum = 1e300;
+  for (std::size_t a : members) {
+    double sum = 0;
+    for (std::size_t b : members)
+      if (a != b) sum += dtw(paths[a], paths[b], nullptr);
+    if (sum < best_sum) {
+      best_sum = sum;
+      best = a;
+    }
+  }
+  return best;
+}
+
+Result<GestureDefinition> learn_from_paths(std::vector<std::vector<Vec3>> paths,
+                                           std::vector<double> lengths, const std::string& name,
+                                           const std::string& owner, const LearnOptions& o);
+
+}  // namespace
+
+Result<GestureDefinition> learn_gesture_definition(
+    const std::vector<std::vector<TimedPosition>>& demonstrations, const std::string& name,
+    const std::string& owner, const LearnOptions& o) {
+  const std::string who = "learning gesture '" + name + "'";
+  if (name.empty()) return Status::InvalidArgument("learning a gesture needs a name");
+  if (demonstrations.empty()) return Status::InvalidArgument(who + ": no demonstration");
+  std::vector<double> lengths;
+  auto paths = prepare_demonstrations(demonstrations, who, o, &lengths);
+  if (!paths.ok()) return paths.status();
+  return learn_from_paths(std::move(paths.value()), std::move(lengths), name, owner, o);
+}
+
+namespace {
+
+Result<GestureDefinition> learn_from_paths(std::vector<std::vector<Vec3>> paths,
+                                           std::vector<double> lengths, const std::string& name,
+                                           const std::string& owner, const LearnOptions& o) {
+  const std::string who = "learning gesture '" + name + "'";
+  if (o.dtw_align && paths.size() > 1) {
+    // The medoid is the reference; every demonstration is warped onto it, so that a state's
+    // centre averages the same part of the motion (arc-length fractions mix the raise of a
+    // short demonstration with the waving of a long one).
+    std::vector<std::size_t> all(paths.size());
+    for (std::size_t i = 0; i < all.size(); ++i) all[i] = i;
+    const std::size_t ref = medoid(paths, all);
+    std::swap(paths[0], paths[ref]);
+    std::swap(lengths[0], lengths[ref]);
+    for (std::size_t i = 1; i < paths.size(); ++i) {
+      std::vector<Vec3> m;
+      dtw(paths[0], paths[i], &m);
+      paths[i] = std::move(m);
+    }
+  }
+  const double length0 = lengths[0];
   // Turning points of the first demonstration: direction change over +-w samples.
   const auto& r0 = paths[0];
   const int w = 6;
@@ -528,14 +682,30 @@ Result<GestureDefinition> learn_gesture_definition(
     def.states.push_back({mean, {thr(mean.x, sq.x), thr(mean.y, sq.y), thr(mean.z, sq.z)}});
   }
   // The hand at a state's centre must be clearly outside the previous state, or 4.12 could never
-  // move on without overshooting.
+  // move on without overshooting. With dtw_align a state that close to the previous one is
+  // merged into it (averaged demonstrations can bunch centres where the people differed; shrinking
+  // the previous state instead would leave a cell no one passes through); the last state stays.
+  constexpr double kMargin = 1.4;
+  auto ratio = [](const GestureStateDef& prev, const GestureStateDef& cur) {
+    const Vec3 dlt = cur.centre_m - prev.centre_m;
+    return std::sqrt(std::pow(dlt.x / prev.threshold_m.x, 2) +
+                     std::pow(dlt.y / prev.threshold_m.y, 2) +
+                     std::pow(dlt.z / prev.threshold_m.z, 2));
+  };
+  if (o.dtw_align && def.states.size() > 2) {
+    std::vector<GestureStateDef> kept = {def.states.front()};
+    for (std::size_t i = 1; i < def.states.size(); ++i) {
+      const bool last = i + 1 == def.states.size();
+      if (ratio(kept.back(), def.states[i]) >= kMargin || last) {
+        if (last && kept.size() > 1 && ratio(kept.back(), def.states[i]) < kMargin) kept.pop_back();
+        kept.push_back(def.states[i]);
+      }
+    }
+    def.states = std::move(kept);
+  }
   for (std::size_t i = 1; i < def.states.size(); ++i) {
     auto& prev = def.states[i - 1];
-    const Vec3 dlt = def.states[i].centre_m - prev.centre_m;
-    const double r = std::sqrt(std::pow(dlt.x / prev.threshold_m.x, 2) +
-                               std::pow(dlt.y / prev.threshold_m.y, 2) +
-                               std::pow(dlt.z / prev.threshold_m.z, 2));
-    constexpr double kMargin = 1.4;
+    const double r = ratio(prev, def.states[i]);
     if (r < kMargin) {
       const double k = std::max(r, 1e-6) / kMargin;
       prev.threshold_m = k * prev.threshold_m;
@@ -544,6 +714,82 @@ Result<GestureDefinition> learn_gesture_definition(
   Status st = validate_gesture_definition(def);
   if (!st.ok()) return Status::InvalidArgument(who + ": " + st.message());
   return def;
+}
+
+}  // namespace
+
+Result<std::vector<GestureDefinition>> learn_gesture_variants(
+    const std::vector<std::vector<TimedPosition>>& demonstrations, const std::string& name,
+    const std::string& owner, int variants, const LearnOptions& o) {
+  const std::string who = "learning gesture '" + name + "'";
+  if (name.empty()) return Status::InvalidArgument("learning a gesture needs a name");
+  if (demonstrations.empty()) return Status::InvalidArgument(who + ": no demonstration");
+  if (variants < 1) return Status::InvalidArgument(who + ": variants must be >= 1");
+  std::vector<double> lengths;
+  auto prepared = prepare_demonstrations(demonstrations, who, o, &lengths);
+  if (!prepared.ok()) return prepared.status();
+  const auto& paths = *prepared;
+  const std::size_t n = paths.size();
+  const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(variants), n);
+  std::vector<std::vector<double>> dist(n, std::vector<double>(n, 0));
+  for (std::size_t a = 0; a < n; ++a)
+    for (std::size_t b = a + 1; b < n; ++b)
+      dist[a][b] = dist[b][a] = dtw(paths[a], paths[b], nullptr);
+  // k-medoids: the first centre is the overall medoid, the next ones farthest from the chosen.
+  std::vector<std::size_t> centres;
+  {
+    std::vector<std::size_t> all(n);
+    for (std::size_t i = 0; i < n; ++i) all[i] = i;
+    centres.push_back(medoid(paths, all));
+  }
+  while (centres.size() < k) {
+    std::size_t far = 0;
+    double far_d = -1;
+    for (std::size_t i = 0; i < n; ++i) {
+      double d = 1e300;
+      for (std::size_t c : centres) d = std::min(d, dist[i][c]);
+      if (d > far_d) {
+        far_d = d;
+        far = i;
+      }
+    }
+    centres.push_back(far);
+  }
+  std::vector<std::size_t> member_of(n, 0);
+  for (int iter = 0; iter < 10; ++iter) {
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t c = 0; c < k; ++c)
+        if (dist[i][centres[c]] < dist[i][centres[member_of[i]]]) member_of[i] = c;
+    bool moved = false;
+    for (std::size_t c = 0; c < k; ++c) {
+      std::vector<std::size_t> members;
+      for (std::size_t i = 0; i < n; ++i)
+        if (member_of[i] == c) members.push_back(i);
+      if (members.empty()) continue;
+      const std::size_t m = medoid(paths, members);
+      moved |= m != centres[c];
+      centres[c] = m;
+    }
+    if (!moved) break;
+  }
+  std::vector<GestureDefinition> out;
+  for (std::size_t c = 0; c < k; ++c) {
+    std::vector<std::vector<Vec3>> ps;
+    std::vector<double> ls;
+    ps.push_back(paths[centres[c]]);
+    ls.push_back(lengths[centres[c]]);
+    for (std::size_t i = 0; i < n; ++i)
+      if (member_of[i] == c && i != centres[c]) {
+        ps.push_back(paths[i]);
+        ls.push_back(lengths[i]);
+      }
+    LearnOptions oc = o;
+    oc.dtw_align = true;
+    auto d = learn_from_paths(std::move(ps), std::move(ls), name, owner, oc);
+    if (!d.ok()) return d.status();
+    out.push_back(std::move(d.value()));
+  }
+  return out;
 }
 
 }  // namespace hri

@@ -107,6 +107,11 @@ struct MotionOptions {
   double pause_radius_m = 0.03;  // ... with every position this close to their mean
   double t_thr_s = 1.0;          // T_thr: no transition for this long ends the gesture
   double max_gap_s = 0.5;        // untracked for longer ends the gesture (and forgets the pause)
+  // Conditioning of the raw positions before pause detection and the FSMs (both causal, so the
+  // recogniser stays online; 0 = off, the default, for clean positions such as the simulator's):
+  double smooth_s = 0;  // moving average over the last smooth_s of tracked positions, seconds
+  double rate_hz = 0;   // positions linearly interpolated to this fixed rate (a 15 fps skeleton
+                        // moves a fast hand 0.3 m between frames, past a whole state), Hz
 };
 
 struct GestureCandidate {
@@ -141,7 +146,8 @@ class MotionGestureRecognizer {
   // One hand position (gesture frame, metres). tracked = false marks a frame without a position.
   // Returns a gesture when one ends at this push. Times must not go backwards.
   std::optional<MotionGesture> push(std::int64_t time_us, const Vec3& position_m, bool tracked);
-  // End of stream: ends the gesture in progress, if any.
+  // End of stream: ends the gesture in progress, if any. Call until it returns nothing (with
+  // conditioning on, one push can end two gestures; the second waits for the next call).
   std::optional<MotionGesture> flush(std::int64_t time_us);
   // Forgets everything in progress (definitions and person stay).
   void reset();
@@ -173,6 +179,9 @@ class MotionGestureRecognizer {
   };
 
   void rebuild_active();
+  std::optional<MotionGesture> push_conditioned(std::int64_t time_us, const Vec3& position_m,
+                                                bool tracked);
+  std::optional<MotionGesture> take(std::optional<MotionGesture> g);
   bool inside(const GestureStateDef& s, const Vec3& rel) const;
   void step(Attempt& a, const Vec3& p, std::int64_t t, bool paused);
   std::optional<MotionGesture> end_episode(std::int64_t time_us, const Vec3* last_position);
@@ -188,6 +197,12 @@ class MotionGestureRecognizer {
   TimedPosition last_;
   std::int64_t last_transition_us_ = 0;  // any FSM of any attempt
   std::vector<Attempt> attempts_;
+  // Conditioning (MotionOptions::smooth_s, rate_hz).
+  std::vector<TimedPosition> raw_;      // the last smooth_s of tracked raw positions
+  bool have_smoothed_ = false;          // smoothed_ holds the previous conditioned position
+  TimedPosition smoothed_;              // the previous smoothed position
+  std::int64_t next_tick_us_ = 0;       // the next fixed-rate time to interpolate at
+  std::vector<MotionGesture> pending_;  // gestures that ended at an earlier tick of one push
 };
 
 struct LearnOptions {
@@ -198,6 +213,11 @@ struct LearnOptions {
   double floor_m = 0.05;        // smallest threshold per axis
   double spread_k = 2.0;        // threshold = max(floor, spread_k * std over demonstrations)
   int max_states = 16;
+  // Align the demonstrations by dynamic time warping onto their medoid (the one with the
+  // smallest summed DTW distance to the others; its turning points give the states) instead of
+  // by arc-length fraction. For demonstrations by different people, whose parts (raise, stroke,
+  // repetitions) take different shares of the path.
+  bool dtw_align = false;
 };
 
 // Learns a definition from one or more demonstrations (gesture frame; each taken relative to its
@@ -210,5 +230,13 @@ struct LearnOptions {
 Result<GestureDefinition> learn_gesture_definition(
     const std::vector<std::vector<TimedPosition>>& demonstrations, const std::string& name,
     const std::string& owner, const LearnOptions& options = {});
+
+// Up to `variants` definitions of one gesture (variants of one name and owner): the
+// demonstrations are clustered by their DTW distance (k-medoids; the first centre is the medoid
+// of all, each next one the demonstration farthest from the chosen centres) and each cluster is
+// learnt as above with dtw_align. InvalidArgument as learn_gesture_definition, or variants < 1.
+Result<std::vector<GestureDefinition>> learn_gesture_variants(
+    const std::vector<std::vector<TimedPosition>>& demonstrations, const std::string& name,
+    const std::string& owner, int variants, const LearnOptions& options = {});
 
 }  // namespace hri

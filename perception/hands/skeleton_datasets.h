@@ -3,11 +3,12 @@
 //
 // MSR Action3D (../shared/data/msr-action3d-skeleton/README.md): `aAA_sSS_eEE_skeleton3D.txt`,
 //   one joint per line `x y z c`, 20 lines a frame, 15 fps; x right, y up, z away from the camera
-//   (metres). Joint order (0-based here): 11 left hand, 12 right hand (see kMsr*).
+//   (metres). Joint order (0-based here): 11 left hand, 12 right hand, 2 neck
+//   (shoulder centre; see kMsr*).
 // UTKinect-Action3D (../shared/data/utkinect-action3d-joints/README.md): `joints_sSS_eEE.txt`,
 //   one line a frame: frame number then 20 joints × (x y z), Kinect SDK order (7 left hand,
-//   11 right hand), ~30 fps by frame number; `actionLabel.txt` gives per take `action: start end`
-//   frame numbers (`NaN NaN` = missing).
+//   11 right hand, 2 shoulder centre), ~30 fps by frame number; `actionLabel.txt` gives per take
+//   `action: start end` frame numbers (`NaN NaN` = missing).
 //
 // Errors: a missing file is NotFound; a malformed one Corruption naming the file and line; a file
 // with no usable frame (all zeros, as MSR's a13_s09_e02) Corruption. The folder readers skip such
@@ -25,8 +26,8 @@
 namespace hri {
 
 inline constexpr int kSkeletonJoints = 20;
-inline constexpr int kMsrLeftHand = 11, kMsrRightHand = 12;
-inline constexpr int kUtLeftHand = 7, kUtRightHand = 11;
+inline constexpr int kMsrLeftHand = 11, kMsrRightHand = 12, kMsrShoulderCentre = 2;
+inline constexpr int kUtLeftHand = 7, kUtRightHand = 11, kUtShoulderCentre = 2;
 
 struct SkeletonSequence {
   std::string file;                   // file name, without folder

@@ -369,5 +369,128 @@ TEST_CASE("learn_gesture_definition refuses empty or still demonstrations") {
   CHECK_THAT(s.status().message(), Catch::Contains("does not move"));
 }
 
+// An "L": up `up` m, then 0.3 m to the side (side = +1 right, -1 left), back down the same way;
+// the up stroke at `up_speed`, the side stroke at `side_speed` (people differ in what they take
+// time over), with 1 cm noise.
+std::vector<TimedPosition> ell(double side, double up_speed, double side_speed, int seed,
+                               Vec3 start, double up = 0.4) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0, 0.01);
+  Path p(start);
+  p.hold(0.4).line({0, up, 0}, up_speed).line({0.3 * side, up, 0}, side_speed);
+  p.line({0, up, 0}, side_speed).line({0, 0, 0}, up_speed).hold(0.6);
+  for (auto& q : p.p) q.position_m = q.position_m + Vec3{n(rng), n(rng), n(rng)};
+  return p.p;
+}
+
+double distance_to_ell(const Vec3& c, double side) {
+  auto seg = [](const Vec3& p, const Vec3& a, const Vec3& b) {
+    const Vec3 ab = b - a;
+    const double u = std::clamp(dot(p - a, ab) / dot(ab, ab), 0.0, 1.0);
+    return norm(p - (a + u * ab));
+  };
+  return std::min(seg(c, {0, 0, 0}, {0, 0.4, 0}), seg(c, {0, 0.4, 0}, {0.3 * side, 0.4, 0}));
+}
+
+TEST_CASE("DTW-aligned learning recovers a shape from noisy demonstrations of uneven pace") {
+  // People raise the hand 0.3-0.5 m before the side stroke: the corner sits at different
+  // arc-length fractions of their paths.
+  std::vector<std::vector<TimedPosition>> demos;
+  for (int i = 0; i < 6; ++i)
+    demos.push_back(
+        ell(1, 0.3 + 0.15 * i, 0.9 - 0.1 * i, i, {0.1 * i, 1.0, -2.0}, i % 2 ? 0.3 : 0.5));
+  LearnOptions o;
+  o.dtw_align = true;
+  auto learnt = learn_gesture_definition(demos, "ell", "bob", o);
+  REQUIRE(learnt.ok());
+  REQUIRE(learnt->states.size() >= 4);
+  double worst = 0;
+  for (const auto& st : learnt->states) worst = std::max(worst, distance_to_ell(st.centre_m, 1));
+  CHECK(worst < 0.06);  // every centre lies on the mean L (up 0.4 m)
+  double corner = 1e9;
+  for (const auto& st : learnt->states)
+    corner = std::min(corner, norm(st.centre_m - Vec3{0.3, 0.4, 0}));
+  CHECK(corner < 0.06);  // the far end of the side stroke is a state
+  // Arc-length alignment averages the up stroke of one demonstration with the side stroke of
+  // another (their shares of the path differ), so some centre falls off the L.
+  auto by_fraction = learn_gesture_definition(demos, "ell", "bob", {});
+  REQUIRE(by_fraction.ok());
+  double worst_fraction = 0;
+  for (const auto& st : by_fraction->states)
+    worst_fraction = std::max(worst_fraction, distance_to_ell(st.centre_m, 1));
+  WARN("learnt L: worst centre off the L " << worst << " m (DTW) vs " << worst_fraction
+                                           << " m (arc-length fractions)");
+  CHECK(worst_fraction > worst);
+
+  MotionGestureRecognizer r(HandSide::kRight);
+  REQUIRE(r.set_definitions({learnt.value()}).ok());
+  r.set_person("bob");
+  auto rep = run(r, ell(1, 0.5, 0.5, 99, {-0.3, 1.2, -1.8}));
+  REQUIRE(rep.gestures.size() == 1);
+  CHECK(rep.gestures[0].name == "ell");
+  CHECK(run(r, ell(-1, 0.5, 0.5, 98, {-0.3, 1.2, -1.8})).gestures.empty());  // the mirror image
+}
+
+TEST_CASE("learn_gesture_variants separates two ways of performing one gesture") {
+  std::vector<std::vector<TimedPosition>> demos;
+  for (int i = 0; i < 4; ++i) {
+    demos.push_back(ell(1, 0.4 + 0.1 * i, 0.5, 10 + i, {0, 1.0, -2.0}));
+    demos.push_back(ell(-1, 0.5, 0.4 + 0.1 * i, 20 + i, {0, 1.0, -2.0}));
+  }
+  auto vs = learn_gesture_variants(demos, "ell", "", 2);
+  REQUIRE(vs.ok());
+  REQUIRE(vs->size() == 2);
+  std::set<int> sides;
+  for (const auto& v : *vs) {
+    double worst_right = 0, worst_left = 0;
+    for (const auto& st : v.states) {
+      worst_right = std::max(worst_right, distance_to_ell(st.centre_m, 1));
+      worst_left = std::max(worst_left, distance_to_ell(st.centre_m, -1));
+    }
+    if (worst_right < 0.05) sides.insert(1);
+    if (worst_left < 0.05) sides.insert(-1);
+  }
+  CHECK(sides == std::set<int>{-1, 1});  // one variant per side, neither an average of both
+  CHECK(learn_gesture_variants(demos, "ell", "", 0).status().code() ==
+        Status::Code::kInvalidArgument);
+}
+
+TEST_CASE("Conditioning: smoothing makes a jittery rest a pause; a fixed rate fills jumps") {
+  const auto line = def(
+      "up", {st(0, 0.1, 0, 0.06), st(0, 0.2, 0, 0.06), st(0, 0.3, 0, 0.06), st(0, 0.4, 0, 0.06)});
+  // Rest with +-5 cm jitter every frame (a skeleton joint at rest), then up 0.4 m and stop.
+  Path jitter;
+  jitter.hold(0.6).line({0, 0.4, 0}, 0.4).hold(1.5);
+  for (std::size_t i = 0; i < 18; ++i) jitter.p[i].position_m.x += (i % 2 ? 0.05 : -0.05);
+  MotionOptions strict;
+  MotionGestureRecognizer raw(HandSide::kRight, strict);
+  REQUIRE(raw.set_definitions({line}).ok());
+  CHECK(run(raw, jitter.p).gestures.empty());  // never paused before the stroke
+  MotionOptions smooth;
+  smooth.smooth_s = 0.15;
+  MotionGestureRecognizer sm(HandSide::kRight, smooth);
+  REQUIRE(sm.set_definitions({line}).ok());
+  auto rep = run(sm, jitter.p);
+  REQUIRE(rep.gestures.size() == 1);
+  CHECK(rep.gestures[0].name == "up");
+
+  // The same stroke seen at 3 fps: 0.13 m between positions jumps over whole states.
+  Path slow;
+  slow.hold(0.6).line({0, 0.4, 0}, 0.4).hold(1.5);
+  std::vector<TimedPosition> sparse;
+  for (std::size_t i = 0; i < slow.p.size(); i += 10) sparse.push_back(slow.p[i]);
+  MotionGestureRecognizer plain(HandSide::kRight, strict);
+  REQUIRE(plain.set_definitions({line}).ok());
+  MotionOptions rated;
+  rated.rate_hz = 30;
+  rated.pause_s = 0.5;
+  MotionGestureRecognizer fill(HandSide::kRight, rated);
+  REQUIRE(fill.set_definitions({line}).ok());
+  CHECK(run(plain, sparse).gestures.empty());
+  auto filled = run(fill, sparse);
+  REQUIRE(filled.gestures.size() == 1);
+  CHECK(filled.gestures[0].name == "up");
+}
+
 }  // namespace
 }  // namespace hri

@@ -139,14 +139,15 @@ struct Fitted {
 // Skeletons of different people performing the same gesture differ by more than the generic cells
 // allow: the learnt states are coarser than learn_gesture_definition's defaults, the
 // demonstrations are aligned by DTW, and each MSR action is learnt as kSkeletonVariants variants.
-// Chosen on the MSR fit split (odd subjects, seed 1) by fit accuracy minus fit false positives
-// over floor {0.12, 0.18, 0.25} x spread_k {2, 3} x spacing {0.2, 0.3} x variants {1, 2, 3} x
-// rate_hz {0, 30}; the figures are in motion_eval.h.
+// Chosen on the MSR fit split (odd subjects, seed 1) by the highest fit accuracy with fit false
+// positives <= 0.10 (the same choice as fit accuracy minus fit false positives) over floor
+// {0.12, 0.15, 0.18, 0.22, 0.25} x spread_k {1.5, 2, 3} x spacing {0.2, 0.3, 0.45, 0.6} x
+// variants {1, 2, 3} x rate_hz {0, 30} (not the full product); the figures are in motion_eval.h.
 constexpr int kSkeletonVariants = 2;
 LearnOptions skeleton_learn_options() {
   LearnOptions l;
   l.floor_m = 0.18;
-  l.spacing_m = 0.3;
+  l.spacing_m = 0.6;
   l.rest_radius_m = 0.06;
   l.spread_k = 2.0;
   l.dtw_align = true;
@@ -350,6 +351,8 @@ Result<EvalOutcome> eval_ut(const EvalArgs& args, const MotionOptions& o) {
       }
     }
   };
+  Tally fit_tally;
+  for (const auto& t : fit) score(fit_tally, t, owner);
   for (const auto& t : test) {
     score(learnt, t, owner);
     score(generic, t, "");
@@ -362,7 +365,10 @@ Result<EvalOutcome> eval_ut(const EvalArgs& args, const MotionOptions& o) {
   for (const auto& s : f.notes) rep += "    not learnt: " + s + "\n";
   for (const auto& [n, c] : f.learnt)
     rep += "  learnt " + n + ": " + std::to_string(c) + " variants (owner " + owner + ")\n";
-  rep += "learnt definitions:\n" + tally_table(learnt, mapped);
+  rep += "fit split, resubstitution (the MSR-chosen options; nothing tuned here): accuracy " +
+         fmt("%.3f", fit_tally.accuracy(mapped)) + " false_positives " +
+         fmt("%.3f", fit_tally.fp()) + "\n";
+  rep += "test split, learnt definitions:\n" + tally_table(learnt, mapped);
   rep += "generic definitions only:\n" + tally_table(generic, mapped);
   out.report = rep;
   out.metrics = {{"accuracy", fmt("%.3f", learnt.accuracy(mapped))},
@@ -491,7 +497,8 @@ Result<EvalOutcome> eval_motion(const EvalArgs& args) {
   MotionOptions o;
   o.pause_radius_m = 0.06;  // skeleton joints jitter 1-3 cm a frame at rest (sim truth: none)
   o.smooth_s = 0.15;        // causal moving average; on the fit split it beat none (0.498 vs 0.423)
-  o.rate_hz = 0;  // 30 Hz interpolation: fit 0.520 accuracy but 0.144 false positives (vs 0.091)
+  o.rate_hz = 0;            // 30 Hz interpolation: fit 0.520 accuracy, 0.144 false positives
+                            // (vs 0.498 / 0.091 without; spacing 0.3)
   if (msr) return eval_msr(args, o);
   if (ut) return eval_ut(args, o);
   return Status::InvalidArgument("motion: '" + *args.data +

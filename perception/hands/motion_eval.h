@@ -16,13 +16,14 @@
 // (MotionOptions::smooth_s 0.15 s) with pause radius 0.06 m.
 // Fitting: per gesture and source action (MSR a01, a02 and a11 are three ways to wave), all fit
 // demonstrations are aligned by DTW and learnt as 2 variants (learn_gesture_variants; floor
-// 0.18 m, spacing 0.3 m, spread_k 2) with owner "msr:fit" / "utkinect:fit"; the recogniser runs
+// 0.18 m, spacing 0.6 m, spread_k 2) with owner "msr:fit" / "utkinect:fit"; the recogniser runs
 // with set_person(that owner), so they override the generic wave_hand and pick_up (which stay
 // the simulator's). With --train the fit subjects are all of --train (same format); without it
 // the split is by subject: subject s fits when (s + seed) is even (seed 1: odd subjects fit,
-// even subjects are tested). The settings were chosen on the MSR fit split (seed 1) only.
-// Figures (seed 1, MSR): fit split 0.498 accuracy / 0.091 false positives; test split 0.343 /
-// 0.094. Short of the 0.90 goal: see the report of `hri eval motion` for per-gesture recall.
+// even subjects are tested). The settings were chosen on the MSR fit split (seed 1) only; the
+// report prints the fit-split (resubstitution) figures beside the test split's.
+// Figures (seed 1), accuracy / false positives: MSR fit 0.561 / 0.080, test 0.293 / 0.058;
+// UTKinect fit 0.300 / 0.250, test 0.250 / 0.190. Far short of the 0.90 goal.
 // Scoring: MSR, per test sequence the reported gesture with the smallest error (or none) is the
 // decision; recall per mapped gesture = sequences decided as their label / sequences of it;
 // false_positives = negative sequences with any report / negative sequences. UTKinect: a

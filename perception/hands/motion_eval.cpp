@@ -496,9 +496,12 @@ Result<EvalOutcome> eval_motion(const EvalArgs& args) {
     msr |= e.path().filename().string().ends_with("_skeleton3D.txt");
   MotionOptions o;
   o.pause_radius_m = 0.06;  // skeleton joints jitter 1-3 cm a frame at rest (sim truth: none)
-  o.smooth_s = 0.15;        // causal moving average; on the fit split it beat none (0.498 vs 0.423)
-  o.rate_hz = 0;            // 30 Hz interpolation: fit 0.520 accuracy, 0.144 false positives
-                            // (vs 0.498 / 0.091 without; spacing 0.3)
+  // A drifting pause as a slow stroke: fit 0.561 accuracy, 0.107 false positives (vs 0.080 off);
+  // UTKinect fires twice as often. Off for skeletons (on for the simulator's clean hands).
+  o.drifting_pause_moves = false;
+  o.smooth_s = 0.15;  // causal moving average; on the fit split it beat none (0.498 vs 0.423)
+  o.rate_hz = 0;      // 30 Hz interpolation: fit 0.520 accuracy, 0.144 false positives
+                      // (vs 0.498 / 0.091 without; spacing 0.3)
   if (msr) return eval_msr(args, o);
   if (ut) return eval_ut(args, o);
   return Status::InvalidArgument("motion: '" + *args.data +

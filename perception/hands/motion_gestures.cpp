@@ -364,9 +364,17 @@ std::optional<MotionGesture> MotionGestureRecognizer::push_conditioned(std::int6
     Attempt* open = nullptr;
     for (auto& a : attempts_)
       if (a.open) open = &a;
+    if (open && options_.drifting_pause_moves &&
+        norm(mean - open->origin) > options_.pause_radius_m) {
+      // The "pause" drifts: a slow stroke, not a pause. The attempt keeps its anchor and follows
+      // the motion; the pause goes on in a new attempt.
+      open->open = false;
+      open = nullptr;
+    }
     if (!open) {
       attempts_.emplace_back();
       open = &attempts_.back();
+      open->origin = mean;
     }
     open->anchor = mean;
     open->start_us = time_us;

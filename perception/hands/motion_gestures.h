@@ -16,7 +16,10 @@
 // Recognition, per hand (MotionGestureRecognizer):
 // - A pause (every position of the last `pause_s` within `pause_radius_m` of their mean) marks a
 //   possible start. Each pause opens an attempt anchored at the pause position (re-anchored while
-//   the pause lasts); every definition has one FSM per attempt. Several attempts run side by side
+//   the pause lasts; with drifting_pause_moves, only while the pause's mean stays within
+//   pause_radius_m of where it began: a "pause" that drifts further is a slow stroke, so the
+//   attempt stops following it and goes on, and a new attempt takes the pause); every definition
+//   has one FSM per attempt. Several attempts run side by side
 //   (a pause inside a slow gesture does not end the gesture that started earlier).
 // - An FSM that reaches its last state has finished. It stays a candidate if the hand stops there
 //   (a pause inside the final state: `confirmed`) or is still inside the final state when the
@@ -107,6 +110,8 @@ struct MotionOptions {
   double pause_radius_m = 0.03;  // ... with every position this close to their mean
   double t_thr_s = 1.0;          // T_thr: no transition for this long ends the gesture
   double max_gap_s = 0.5;        // untracked for longer ends the gesture (and forgets the pause)
+  bool drifting_pause_moves = true;  // a pause whose mean drifts beyond pause_radius_m from where
+                                     // it began is a slow stroke (see the header comment)
   // Conditioning of the raw positions before pause detection and the FSMs (both causal, so the
   // recogniser stays online; 0 = off, the default, for clean positions such as the simulator's):
   double smooth_s = 0;  // moving average over the last smooth_s of tracked positions, seconds
@@ -172,6 +177,8 @@ class MotionGestureRecognizer {
   };
   struct Attempt {
     Vec3 anchor;                // pause position, gesture frame
+    Vec3 origin;                // the pause's first mean: re-anchoring further than the pause
+                                // radius from it is a slow stroke, and closes the attempt
     std::int64_t start_us = 0;  // the hand left the pause (while paused: the pause's newest time)
     std::int64_t last_transition_us = 0;
     bool open = true;       // still anchored to the ongoing pause

@@ -492,5 +492,24 @@ TEST_CASE("Conditioning: smoothing makes a jittery rest a pause; a fixed rate fi
   CHECK(filled.gestures[0].name == "up");
 }
 
+TEST_CASE("A slow stroke is not a pause that drifts along with the hand") {
+  // 0.12 m/s: 2.4 cm in 0.2 s, so every window of it is within the 3 cm pause radius.
+  const auto line = def("down_right", {st(0, -0.1, 0, 0.05), st(0, -0.2, 0, 0.05),
+                                       st(0.1, -0.2, 0, 0.05), st(0.2, -0.2, 0, 0.05)});
+  Path slow;
+  slow.hold(0.5).line({0, -0.2, 0}, 0.12).line({0.2, -0.2, 0}, 0.12).hold(1.5);
+  MotionOptions moves;  // drifting_pause_moves by default
+  MotionGestureRecognizer r(HandSide::kRight, moves);
+  REQUIRE(r.set_definitions({line}).ok());
+  auto rep = run(r, slow.p);
+  REQUIRE(rep.gestures.size() == 1);
+  CHECK(rep.gestures[0].name == "down_right");
+  MotionOptions follows;
+  follows.drifting_pause_moves = false;
+  MotionGestureRecognizer old(HandSide::kRight, follows);
+  REQUIRE(old.set_definitions({line}).ok());
+  CHECK(run(old, slow.p).gestures.empty());  // the anchor followed the hand down the stroke
+}
+
 }  // namespace
 }  // namespace hri

@@ -10,8 +10,9 @@
 namespace hri {
 namespace {
 
-// Seeds 1-8 were looked at while shaping gestures.json and choosing T_thr (the tuning split);
-// the bound is asserted on seeds 9-32, which were not.
+// Seeds 1-8 were looked at while shaping gestures.json, choosing T_thr and finding the slow-stroke
+// case (drifting_pause_moves: seed 7's slow triangle) (the tuning split); the bound is asserted
+// on seeds 9-32, which were not.
 TEST_CASE("The generic definitions recognise the simulator's gestures (posed hands, seeds 9-32)") {
   SimMotionScore total;
   for (std::uint64_t seed = 9; seed <= 32; ++seed) {
@@ -30,8 +31,26 @@ TEST_CASE("The generic definitions recognise the simulator's gestures (posed han
   WARN("sim motion (seeds 9-32): recognised " << total.recognised << "/" << total.gestures << " = "
                                               << total.rate() << ";" << per << "; false reports "
                                               << total.false_reports << wrong);
-  CHECK(total.rate() >= 0.90);  // measured 0.942 (114/121); the goal of 0.95 is not reached
+  CHECK(total.rate() >= 0.95);  // measured 0.992 (120/121; 0.942 before slow strokes)
   CHECK(total.false_reports <= 2);
+}
+
+TEST_CASE("The tuning seeds 1-8, printed beside the held-out figure") {
+  SimMotionScore total;
+  for (std::uint64_t seed = 1; seed <= 8; ++seed) {
+    auto sim = simulated_hand_track("gestures", seed);
+    REQUIRE(sim.ok());
+    total.add(score_motion_track(sim->first, sim->second, builtin_gesture_definitions()));
+  }
+  std::string per;
+  for (const auto& [name, v] : total.per_gesture)
+    per += " " + name + "=" + std::to_string(v.first) + "/" + std::to_string(v.second);
+  std::string wrong;
+  for (const auto& w : total.wrong) wrong += " [" + w + "]";
+  WARN("sim motion (tuning seeds 1-8): recognised "
+       << total.recognised << "/" << total.gestures << " = " << total.rate() << ";" << per
+       << "; false reports " << total.false_reports << wrong);
+  CHECK(total.rate() >= 0.85);
 }
 
 TEST_CASE("The same through the rendered source's ground truth (truth_json, one seed)") {

@@ -150,6 +150,7 @@ LearnOptions skeleton_learn_options() {
   l.spacing_m = 0.6;
   l.rest_radius_m = 0.06;
   l.spread_k = 2.0;
+  l.final_threshold_scale = 2.0;  // fit 0.655 / 0.086 (x1: 0.561 / 0.080, x1.5: 0.633 / 0.080)
   l.dtw_align = true;
   return l;
 }

@@ -16,14 +16,14 @@
 // (MotionOptions::smooth_s 0.15 s) with pause radius 0.06 m.
 // Fitting: per gesture and source action (MSR a01, a02 and a11 are three ways to wave), all fit
 // demonstrations are aligned by DTW and learnt as 2 variants (learn_gesture_variants; floor
-// 0.18 m, spacing 0.6 m, spread_k 2) with owner "msr:fit" / "utkinect:fit"; the recogniser runs
-// with set_person(that owner), so they override the generic wave_hand and pick_up (which stay
-// the simulator's). With --train the fit subjects are all of --train (same format); without it
-// the split is by subject: subject s fits when (s + seed) is even (seed 1: odd subjects fit,
-// even subjects are tested). The settings were chosen on the MSR fit split (seed 1) only; the
+// 0.18 m, spacing 0.6 m, spread_k 2, last state x2) with owner "msr:fit" / "utkinect:fit"; the
+// recogniser runs with set_person(that owner), so they override the generic wave_hand and pick_up
+// (which stay the simulator's). With --train the fit subjects are all of --train (same format);
+// without it the split is by subject: subject s fits when (s + seed) is even (seed 1: odd subjects
+// fit, even subjects are tested). The settings were chosen on the MSR fit split (seed 1) only; the
 // report prints the fit-split (resubstitution) figures beside the test split's.
-// Figures (seed 1), accuracy / false positives: MSR fit 0.561 / 0.080, test 0.293 / 0.058;
-// UTKinect fit 0.300 / 0.250, test 0.250 / 0.190. Far short of the 0.90 goal.
+// Figures (seed 1), accuracy / false positives: MSR fit 0.655 / 0.086, test 0.300 / 0.058;
+// UTKinect fit 0.300 / 0.275, test 0.250 / 0.254. Far short of the 0.90 goal.
 // Scoring: MSR, per test sequence the reported gesture with the smallest error (or none) is the
 // decision; recall per mapped gesture = sequences decided as their label / sequences of it;
 // false_positives = negative sequences with any report / negative sequences. UTKinect: a

@@ -719,6 +719,7 @@ Result<GestureDefinition> learn_from_paths(std::vector<std::vector<Vec3>> paths,
       prev.threshold_m = k * prev.threshold_m;
     }
   }
+  def.states.back().threshold_m = o.final_threshold_scale * def.states.back().threshold_m;
   Status st = validate_gesture_definition(def);
   if (!st.ok()) return Status::InvalidArgument(who + ": " + st.message());
   return def;

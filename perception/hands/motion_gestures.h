@@ -225,6 +225,9 @@ struct LearnOptions {
   // by arc-length fraction. For demonstrations by different people, whose parts (raise, stroke,
   // repetitions) take different shares of the path.
   bool dtw_align = false;
+  // The last state's thresholds times this (after the checks above): where a gesture ends (the
+  // arm back down) varies more than its strokes, and a recording may stop while it is lowered.
+  double final_threshold_scale = 1.0;
 };
 
 // Learns a definition from one or more demonstrations (gesture frame; each taken relative to its

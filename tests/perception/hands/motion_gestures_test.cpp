@@ -422,6 +422,14 @@ TEST_CASE("DTW-aligned learning recovers a shape from noisy demonstrations of un
                                            << " m (arc-length fractions)");
   CHECK(worst_fraction > worst);
 
+  LearnOptions wide_end = o;
+  wide_end.final_threshold_scale = 2;
+  auto wide = learn_gesture_definition(demos, "ell", "bob", wide_end);
+  REQUIRE(wide.ok());
+  REQUIRE(wide->states.size() == learnt->states.size());
+  CHECK(wide->states.back().threshold_m.y == Approx(2 * learnt->states.back().threshold_m.y));
+  CHECK(wide->states[1].threshold_m.y == Approx(learnt->states[1].threshold_m.y));
+
   MotionGestureRecognizer r(HandSide::kRight);
   REQUIRE(r.set_definitions({learnt.value()}).ok());
   r.set_person("bob");

@@ -376,7 +376,7 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
       continue;
     }
     for (int side = 0; side < 2; ++side)
-      if (auto g = it->second->motion[side]->flush(t))
+      while (auto g = it->second->motion[side]->flush(t))
         motion_event(it->first, it->second->user, *g);
     it = people_.erase(it);
   }
@@ -396,7 +396,7 @@ std::vector<Event> HandsStage::flush(std::int64_t at_us) {
   std::vector<Event> out;
   for (auto& [person_id, p] : people_) {
     for (int side = 0; side < 2; ++side) {
-      if (auto g = p->motion[side]->flush(at_us))
+      while (auto g = p->motion[side]->flush(at_us))
         out.push_back(gesture_event(person_id, p->user, *g));
     }
   }

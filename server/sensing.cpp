@@ -78,6 +78,14 @@ void Sensing::stop() {
 nlohmann::json Sensing::status_json() const {
   if (!perception_) return nullptr;
   const PerceptionStats st = perception_->stats();
+  nlohmann::json hands = nullptr;
+  if (HandsStage* h = perception_->hands()) {
+    const HandsStage::Stats hs = h->stats();
+    hands = {{"posture_templates", hs.posture_templates},
+             {"gesture_definitions", hs.gesture_definitions},
+             {"postures", hs.postures},
+             {"gestures", hs.gestures}};
+  }
   return {{"source", perception_->source_name()},
           {"state", st.state},
           {"frames", st.frames},
@@ -86,7 +94,8 @@ nlohmann::json Sensing::status_json() const {
           {"events", st.events},
           {"dropped_events", st.sink_errors + sink_.failed()},
           {"face_ms", st.face_ms},
-          {"hands_ms", st.hands_ms}};
+          {"hands_ms", st.hands_ms},
+          {"hands", hands}};
 }
 
 void Sensing::forward(std::stop_token st) {

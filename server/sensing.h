@@ -60,7 +60,8 @@ class Sensing {
   void stop();
   Perception* perception() { return perception_.get(); }
   // The source and its state for GET /api/v1/health: {source, state, frames, fps, bad_frames,
-  // dropped_events, face_ms}. Any thread, once start() has returned.
+  // dropped_events, face_ms, hands_ms, hands: {posture_templates, gesture_definitions, postures,
+  // gestures}}. Any thread, once start() has returned.
   nlohmann::json status_json() const;
 
  private:

@@ -110,6 +110,7 @@ Status HandsStage::set_postures(std::vector<PostureTemplate> templates) {
   if (Status s = check.set_templates(templates); !s.ok()) return s;
   std::lock_guard lock(mu_);
   postures_ = std::move(templates);
+  stats_.posture_templates = static_cast<std::int64_t>(postures_.size());
   ++sets_version_;
   return Status::Ok();
 }
@@ -119,6 +120,7 @@ Status HandsStage::set_gestures(std::vector<GestureDefinition> definitions) {
   if (Status s = check.set_definitions(definitions); !s.ok()) return s;
   std::lock_guard lock(mu_);
   gestures_ = std::move(definitions);
+  stats_.gesture_definitions = static_cast<std::int64_t>(gestures_.size());
   ++sets_version_;
   return Status::Ok();
 }

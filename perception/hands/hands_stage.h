@@ -87,7 +87,8 @@ class HandsStage {
 
   struct Stats {
     std::int64_t frames = 0, hands_tracked = 0, postures = 0, gestures = 0;
-    double tracker_ms = 0, posture_ms = 0;  // mean per processed frame
+    double tracker_ms = 0, posture_ms = 0;                        // mean per processed frame
+    std::int64_t posture_templates = 0, gesture_definitions = 0;  // in the sets now
   };
   Stats stats() const;
 

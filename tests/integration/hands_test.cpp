@@ -160,6 +160,12 @@ TEST_CASE("APostureIsTaughtLiveFromTheCamera", "[integration][hands]") {
   scenario["script"][0]["duration_s"] = 29;
   std::ofstream(dir.file("hold.json")) << scenario.dump();
   HriServer server({"--db", dir.file("hri.db"), "--source", "sim:" + dir.file("hold.json")});
+  auto templates = [&] {
+    return get_json(server.port(), "/api/v1/health")["sensor"]["hands"]["posture_templates"]
+        .get<int>();
+  };
+  const int generic = templates();
+  CHECK(generic >= 12);
   auto r = post(server.port(), "/api/v1/users/ann/postures",
                 {{"name", "stop"}, {"live", {{"duration_s", 1.5}}}});
   INFO(r.body);
@@ -167,6 +173,9 @@ TEST_CASE("APostureIsTaughtLiveFromTheCamera", "[integration][hands]") {
   json created = json::parse(r.body);
   CHECK(created["taught_from"] == "live");
   CHECK(created["demonstrations"].get<int>() >= 3);
+  // The server hands perception the person's new template (generic + ann's).
+  for (int i = 0; i < 100 && templates() == generic; ++i) std::this_thread::sleep_for(50ms);
+  CHECK(templates() == generic + 1);
   auto bad = post(server.port(), "/api/v1/users/ann/postures",
                   {{"name", "stop"}, {"live", {{"duration_s", 60}}}});
   CHECK(bad.status == 400);

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -164,6 +166,132 @@ struct HandTracker::Impl {
       }
     if (n == 0) return 0;
     return std::min(1.0, sum / n / skin.max_probability());
+  }
+
+  // The person's size relative to the reference body, from the head's height above the floor.
+  double body_scale(const CameraModel& cam, Vec3 head_camera) const {
+    return std::clamp(cam.to_room(head_camera).z / o.reference_head_height_m, 0.8, 1.15);
+  }
+
+  // The shoulder of filter `side` in camera coordinates (see palm_refine in the header).
+  Vec3 shoulder_of(int side, const CameraModel& cam, Vec3 head_camera) const {
+    const Vec3 head = cam.to_room(head_camera);
+    const Vec3 up{0, 0, 1};
+    Vec3 toward{head.x - cam.x, head.y - cam.y, 0};  // camera -> person, horizontal
+    if (norm(toward) < 1e-6) toward = Vec3{1, 0, 0};
+    const Vec3 facing = (-1 / norm(toward)) * toward;  // the person faces the camera
+    const Vec3 left = cross(up, facing);
+    const double scale = body_scale(cam, head_camera);
+    const double sgn = side == 0 ? 1 : -1;
+    return cam.to_camera(head - (o.shoulder_down_m * scale) * up +
+                         (sgn * o.shoulder_side_m * scale) * left);
+  }
+
+  // Moves an estimate to the end of the skin region it sits on (away from the shoulder).
+  // Returns false (e unchanged) when too few skin points are near it.
+  bool refine_palm(const Frame& fr, const Box& face, Vec3 shoulder, double reach, Vec3& e) const {
+    if (fr.depth_mm.empty() || e.z < 0.3) return false;
+    const CameraModel& cam = fr.camera;
+    const int w = fr.width(), h = fr.height();
+    const auto c = cam.project(e);
+    const double rad_px = o.palm_window_m * cam.fx / e.z;
+    const int x0 = std::max(0, static_cast<int>(c[0] - rad_px));
+    const int x1 = std::min(w - 1, static_cast<int>(c[0] + rad_px));
+    const int y0 = std::max(0, static_cast<int>(c[1] - rad_px));
+    const int y1 = std::min(h - 1, static_cast<int>(c[1] + rad_px));
+    if (x1 < x0 || y1 < y0) return false;
+    const int bw = x1 - x0 + 1, bh = y1 - y0 + 1;
+    const double min_p = o.palm_skin * skin.max_probability();
+    // Skin pixels with a reading, in the window (0 = not skin, 1 = skin, 2 = reached).
+    std::vector<std::uint8_t> mark(static_cast<std::size_t>(bw) * bh, 0);
+    auto skin_at = [&](int x, int y) {
+      if (face.contains(x, y)) return false;
+      const std::uint8_t* px = &fr.bgr[(static_cast<std::size_t>(y) * w + x) * 3];
+      return skin.probability(px[0], px[1], px[2]) >= min_p;
+    };
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x)
+        if (skin_at(x, y)) mark[static_cast<std::size_t>(y - y0) * bw + (x - x0)] = 1;
+    // Seed: the skin pixel nearest the estimate's pixel (within 6 px) at a depth near its z.
+    int sx = -1, sy = -1;
+    double best = 1e9;
+    const int cu = static_cast<int>(std::lround(c[0])), cv = static_cast<int>(std::lround(c[1]));
+    for (int y = std::max(y0, cv - 6); y <= std::min(y1, cv + 6); ++y)
+      for (int x = std::max(x0, cu - 6); x <= std::min(x1, cu + 6); ++x) {
+        if (!mark[static_cast<std::size_t>(y - y0) * bw + (x - x0)] || !fr.depth_at(x, y))
+          continue;
+        const double dz = fr.depth_at(x, y) / 1000.0 + o.palm_depth_m - e.z;
+        if (std::abs(dz) > o.palm_seed_depth_m) continue;
+        const double d2 = (x - cu) * (x - cu) + (y - cv) * (y - cv);
+        if (d2 < best) best = d2, sx = x, sy = y;
+      }
+    if (sx < 0) return false;
+    // The skin region around the seed: 4-connected, depth-continuous (neighbours within
+    // palm_step_m), within palm_window_m of the estimate and arm_reach_m of the shoulder.
+    std::vector<Vec3> pts;
+    std::vector<double> dist;
+    // Skin pixels without a reading (edges, holes) are crossed with the depth they were reached
+    // from, so a hole at the wrist does not cut the hand off its arm.
+    struct Px {
+      int x, y;
+      double z;
+    };
+    std::vector<Px> stack{{sx, sy, fr.depth_at(sx, sy) / 1000.0}};
+    mark[static_cast<std::size_t>(sy - y0) * bw + (sx - x0)] = 2;
+    while (!stack.empty()) {
+      const Px p = stack.back();
+      stack.pop_back();
+      const Vec3 q = cam.unproject(p.x, p.y, p.z + o.palm_depth_m);
+      if (norm(q - e) > o.palm_window_m) continue;
+      const double r = norm(q - shoulder);
+      if (r > reach) continue;
+      pts.push_back(q);
+      dist.push_back(r);
+      for (int k = 0; k < 25; ++k) {
+        const int nx = p.x + k % 5 - 2, ny = p.y + k / 5 - 2;
+        if (nx < x0 || ny < y0 || nx > x1 || ny > y1) continue;
+        std::uint8_t& m = mark[static_cast<std::size_t>(ny - y0) * bw + (nx - x0)];
+        if (m != 1) continue;
+        const std::uint16_t d = fr.depth_at(nx, ny);
+        const double nz = d ? d / 1000.0 : p.z;
+        if (std::abs(nz - p.z) > o.palm_step_m) continue;
+        m = 2;
+        stack.push_back({nx, ny, nz});
+      }
+    }
+    if (static_cast<int>(pts.size()) < o.palm_min_points) return false;
+    std::vector<double> sorted = dist;
+    const std::size_t k = std::min(sorted.size() - 1,
+                                   static_cast<std::size_t>(o.palm_top_quantile * sorted.size()));
+    std::nth_element(sorted.begin(), sorted.begin() + k, sorted.end());
+    const double end = sorted[k];
+    Vec3 acc;
+    int n = 0;
+    for (std::size_t i = 0; i < pts.size(); ++i)
+      if (dist[i] >= end - o.palm_band_m) {
+        acc = acc + pts[i];
+        ++n;
+      }
+    if (n == 0) return false;
+    if (std::getenv("HRI_PALM_DEBUG")) {
+      const Vec3 m = (1.0 / n) * acc;
+      int all = 0, noz = 0;
+      double far = 0;
+      for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x)
+          if (mark[static_cast<std::size_t>(y - y0) * bw + (x - x0)]) {
+            ++all;
+            const std::uint16_t d = fr.depth_at(x, y);
+            if (!d) { ++noz; continue; }
+            const Vec3 q = cam.unproject(x, y, d / 1000.0);
+            if (norm(q - e) < o.palm_window_m) far = std::max(far, norm(q - shoulder));
+          }
+      std::fprintf(stderr, "skin %d noz %d far %.3f\n", all, noz, far);
+      std::fprintf(stderr, "palm: e=(%.3f %.3f %.3f) -> (%.3f %.3f %.3f) pts=%zu band=%d end=%.3f sh=(%.3f %.3f %.3f)\n",
+                   e.x, e.y, e.z, m.x, m.y, m.z, pts.size(), n, end, shoulder.x, shoulder.y, shoulder.z);
+    }
+    e = (1.0 / n) * acc;
+    return true;
   }
 
   // Head depth and pixel for the region, from the input or the face box's depth.
@@ -461,11 +589,16 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
         depth[i] = hand_pf::depth_cue(d_new[i], z_old[i], d_min, o.a1, o.a2, o.depth_scale_m);
     std::vector<double> w =
         hand_pf::combine_cues(colour, mot, depth, o.k1, o.k2, o.k3, o.colour_zero);
-    if (hd.has_camera)
+    if (hd.has_camera) {
+      const Vec3 sh = shoulder_of(s, cam, hd.camera);
+      const double arm = o.arm_reach_m * body_scale(cam, hd.camera);
       for (int i = 0; i < n; ++i) {
         const Vec3 q = fl.ps[i].p;
-        if (norm(q - hd.camera) > o.reach_m || q.z > hd.camera.z + o.behind_head_m) w[i] = 0;
+        if (norm(q - hd.camera) > o.reach_m || q.z > hd.camera.z + o.behind_head_m ||
+            norm(q - sh) > arm)
+          w[i] = 0;
       }
+    }
     raw_colour[s] = std::move(colour);
     weights[s] = std::move(w);
     d_new_of[s] = std::move(d_new);
@@ -507,6 +640,7 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
     stats.last_neff[s] = neff;
     HandState& hs = out[s];
     bool lost = false;
+    Vec3 palm_shift;  // applied to the particles after the depth pull
     if (wsum <= 0 || max_colour < o.colour_lost) {
       ++stats.resamples_low_colour;
       lost = true;
@@ -531,6 +665,12 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
             ws += w[i];
           }
         if (ws > 0) e = (1 / ws) * acc;
+      }
+      if (o.palm_refine && hd.has_camera) {
+        const Vec3 before = e;
+        if (refine_palm(fr, face, shoulder_of(s, cam, hd.camera),
+                        o.arm_reach_m * body_scale(cam, hd.camera), e))
+          palm_shift = o.palm_pull * (e - before);
       }
       const double cs = std::min(1.0, support / o.colour_full);
       const double ns = std::min(1.0, neff / (o.neff_full_fraction * n));
@@ -570,6 +710,12 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
         Particle& p = fl.ps[i];
         const double z = p.p.z + o.depth_pull * (d_new_of[s][i] - p.p.z);
         p.p = cam.unproject(p.u, p.v, z);
+      }
+    if (norm(palm_shift) > 0)
+      for (Particle& p : fl.ps) {
+        p.p = p.p + palm_shift;
+        const auto q = cam.project(p.p);
+        p.u = q[0], p.v = q[1];
       }
     fl.w = w;
     if (moved[s]) {  // resample; particles kept in a no-motion frame are only re-weighted

@@ -122,6 +122,31 @@ struct HandTrackerOptions {
   double colour_full = 0.4;          // weighted mean raw W_c giving full colour support
   double neff_full_fraction = 0.05;  // N_eff / N giving full N_eff support
   double min_confidence = 0.35;
+  // Palm at the end of the arm (ours, not in the thesis). The colour cue cannot tell a hand from
+  // a bare forearm (short sleeves), so the estimate is moved to the extremity of the skin around
+  // it: the skin points (depth readings) within palm_window_m of the estimate and within
+  // arm_reach_m of the filter's shoulder are found; their palm_top_quantile distance from the
+  // shoulder is the arm's end; the estimate becomes the centroid of those within palm_band_m of
+  // that end (+ palm_depth_m in z). The particles move with it by palm_pull of the shift. The
+  // shoulder is the head centre shoulder_down_m down and shoulder_side_m sideways towards the
+  // filter's side (the person taken to face the camera), both for a head centre
+  // reference_head_height_m above the floor and scaled by the person's head height (0.8..1.15).
+  bool palm_refine = true;
+  double palm_window_m = 0.2, palm_band_m = 0.15;
+  double palm_top_quantile = 0.97;
+  double palm_skin = 0.3;     // skin probability / the model's largest counted as skin
+  int palm_min_points = 12;   // fewer skin points: no refinement this frame
+  // The region is the skin connected to the estimate's pixel (4-neighbours whose readings differ
+  // by at most palm_step_m: a hand in front of the other is a separate region), seeded at the
+  // skin pixel nearest the estimate within palm_seed_depth_m of its z.
+  double palm_step_m = 0.03, palm_seed_depth_m = 0.1;
+  double palm_pull = 1.0;
+  // A hand is within arm's reach of its own shoulder: upper arm 0.30 + forearm 0.26 + wrist to
+  // palm 0.045 = 0.61 m for the reference body, plus slack for the shoulder guess. Particles
+  // beyond get W = 0 and skin beyond is not the arm's end (this is what keeps a filter off the
+  // other hand at rest; scaled like the shoulder).
+  double arm_reach_m = 0.68;
+  double shoulder_down_m = 0.19, shoulder_side_m = 0.19, reference_head_height_m = 1.63;
 };
 
 // What the pipeline knows about the person this frame.

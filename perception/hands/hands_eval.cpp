@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <sstream>
 
@@ -78,7 +79,29 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
   so.seed = args.seed;
   auto source = open_sim_source(spec, so);
   if (!source.ok()) return source.status();
-  auto tracker = HandTracker::create(HandTrackerOptions{}, args.seed);
+  HandTrackerOptions topt;
+  if (const char* env = std::getenv("HRI_HANDS_OPT")) {  // TEMP tuning hook
+    std::stringstream ss(env);
+    std::string kv;
+    while (std::getline(ss, kv, ',')) {
+      const auto eq = kv.find('=');
+      const std::string k = kv.substr(0, eq);
+      const double v = std::stod(kv.substr(eq + 1));
+      if (k == "palm_step_m") topt.palm_step_m = v;
+      if (k == "palm_window_m") topt.palm_window_m = v;
+      if (k == "palm_band_m") topt.palm_band_m = v;
+      if (k == "palm_top_quantile") topt.palm_top_quantile = v;
+      if (k == "palm_pull") topt.palm_pull = v;
+      if (k == "palm_skin") topt.palm_skin = v;
+      if (k == "palm_seed_depth_m") topt.palm_seed_depth_m = v;
+      if (k == "reach_m") topt.reach_m = v;
+      if (k == "behind_head_m") topt.behind_head_m = v;
+      if (k == "repulsion_radius_m") topt.repulsion_radius_m = v;
+      if (k == "arm_reach_m") topt.arm_reach_m = v;
+      if (k == "palm_refine") topt.palm_refine = v != 0;
+    }
+  }
+  auto tracker = HandTracker::create(topt, args.seed);
   if (!tracker.ok()) return tracker.status();
   ScenarioScore sc;
   sc.name = std::filesystem::path(spec).stem().string();
@@ -114,6 +137,21 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
     if (!person || f.index < kWarmupFrames) continue;
     const Vec3 truth_pos[2] = {vec((*person)["hands"]["left"]["position"]),
                                vec((*person)["hands"]["right"]["position"])};
+    if (std::getenv("HRI_HANDS_DEBUG") && sc.name == std::getenv("HRI_HANDS_DEBUG")) {
+      const auto st = (*tracker)->stats();
+      std::fprintf(stderr, "%4lld", static_cast<long long>(f.index));
+      for (int s = 0; s < 2; ++s) {
+        const HandState& e = (*hands)[s];
+        std::fprintf(stderr, "  %c v%d t%d c%.2f own %5.1f oth %5.1f", s ? 'R' : 'L',
+                     hand_visible(f, truth_pos[s]) ? 1 : 0, e.tracked ? 1 : 0, e.confidence,
+                     norm(e.room_m - truth_pos[s]) * 100, norm(e.room_m - truth_pos[1 - s]) * 100);
+      }
+      const json& act = (*person)["hands"]["right"]["action"];
+      const Vec3 tl = f.camera.to_camera(truth_pos[0]), tr = f.camera.to_camera(truth_pos[1]);
+      std::fprintf(stderr, " truthcam L(%.3f %.3f %.3f) R(%.3f %.3f %.3f) estL(%.3f %.3f %.3f)", tl.x, tl.y, tl.z, tr.x, tr.y, tr.z, (*hands)[0].camera_m.x, (*hands)[0].camera_m.y, (*hands)[0].camera_m.z);
+      std::fprintf(stderr, "  sc %d/%d/%d %s\n", st.resamples_low_colour, st.resamples_low_neff,
+                   st.resamples_still, act.is_null() ? "-" : act.get<std::string>().c_str());
+    }
     for (int s = 0; s < 2; ++s) {
       HandScore& h = sc.hand[s];
       if (!hand_visible(f, truth_pos[s])) continue;

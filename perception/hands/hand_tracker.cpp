@@ -2,8 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -109,6 +107,16 @@ struct Filter {
   Vec3 estimate;
   Vec3 still_anchor;
   int still_count = 0;
+  Vec3 velocity;  // smoothed estimate displacement, metres per frame, while holding
+  bool had_estimate = false;
+};
+
+// Two hands overlapping in the picture (see label_check in the header).
+struct Merge {
+  bool active = false;
+  bool apart = false;  // both filters held hands at least separate_m apart since the last merge
+  int frames = 0;
+  std::array<Vec3, 2> position, velocity;  // each filter's estimate and velocity at the start
 };
 
 // The face region that the colour cue ignores, in pixels (x0, y0, x1, y1), or empty.
@@ -119,6 +127,14 @@ struct Box {
 
 }  // namespace
 
+// Head depth and pixel for the region, from the input or the face box's depth.
+struct Head {
+  bool known = false;  // a face box or a head position was given
+  double u = 0, v = 0, z = 0;
+  Vec3 camera;
+  bool has_camera = false;
+};
+
 struct HandTracker::Impl {
   HandTrackerOptions o;
   std::uint64_t seed = 0;
@@ -128,6 +144,7 @@ struct HandTracker::Impl {
   cv::Mat prev_grey;
   int width = 0, height = 0;
   Stats stats;
+  Merge merge;
 
   Impl(HandTrackerOptions options, std::uint64_t s, SkinModel model)
       : o(options), seed(s), skin(std::move(model)), rng(s) {}
@@ -218,8 +235,7 @@ struct HandTracker::Impl {
     const int cu = static_cast<int>(std::lround(c[0])), cv = static_cast<int>(std::lround(c[1]));
     for (int y = std::max(y0, cv - 6); y <= std::min(y1, cv + 6); ++y)
       for (int x = std::max(x0, cu - 6); x <= std::min(x1, cu + 6); ++x) {
-        if (!mark[static_cast<std::size_t>(y - y0) * bw + (x - x0)] || !fr.depth_at(x, y))
-          continue;
+        if (!mark[static_cast<std::size_t>(y - y0) * bw + (x - x0)] || !fr.depth_at(x, y)) continue;
         const double dz = fr.depth_at(x, y) / 1000.0 + o.palm_depth_m - e.z;
         if (std::abs(dz) > o.palm_seed_depth_m) continue;
         const double d2 = (x - cu) * (x - cu) + (y - cv) * (y - cv);
@@ -261,8 +277,8 @@ struct HandTracker::Impl {
     }
     if (static_cast<int>(pts.size()) < o.palm_min_points) return false;
     std::vector<double> sorted = dist;
-    const std::size_t k = std::min(sorted.size() - 1,
-                                   static_cast<std::size_t>(o.palm_top_quantile * sorted.size()));
+    const std::size_t k =
+        std::min(sorted.size() - 1, static_cast<std::size_t>(o.palm_top_quantile * sorted.size()));
     std::nth_element(sorted.begin(), sorted.begin() + k, sorted.end());
     const double end = sorted[k];
     Vec3 acc;
@@ -273,34 +289,10 @@ struct HandTracker::Impl {
         ++n;
       }
     if (n == 0) return false;
-    if (std::getenv("HRI_PALM_DEBUG")) {
-      const Vec3 m = (1.0 / n) * acc;
-      int all = 0, noz = 0;
-      double far = 0;
-      for (int y = y0; y <= y1; ++y)
-        for (int x = x0; x <= x1; ++x)
-          if (mark[static_cast<std::size_t>(y - y0) * bw + (x - x0)]) {
-            ++all;
-            const std::uint16_t d = fr.depth_at(x, y);
-            if (!d) { ++noz; continue; }
-            const Vec3 q = cam.unproject(x, y, d / 1000.0);
-            if (norm(q - e) < o.palm_window_m) far = std::max(far, norm(q - shoulder));
-          }
-      std::fprintf(stderr, "skin %d noz %d far %.3f\n", all, noz, far);
-      std::fprintf(stderr, "palm: e=(%.3f %.3f %.3f) -> (%.3f %.3f %.3f) pts=%zu band=%d end=%.3f sh=(%.3f %.3f %.3f)\n",
-                   e.x, e.y, e.z, m.x, m.y, m.z, pts.size(), n, end, shoulder.x, shoulder.y, shoulder.z);
-    }
     e = (1.0 / n) * acc;
     return true;
   }
 
-  // Head depth and pixel for the region, from the input or the face box's depth.
-  struct Head {
-    bool known = false;  // a face box or a head position was given
-    double u = 0, v = 0, z = 0;
-    Vec3 camera;
-    bool has_camera = false;
-  };
   Head head_of(const Frame& fr, const HandTrackerInput& in) const {
     Head hd;
     if (in.head_camera_m && in.head_camera_m->z > 0.2) {
@@ -378,6 +370,58 @@ struct HandTracker::Impl {
   }
 
   Result<std::array<HandState, 2>> update(const Frame& fr, const HandTrackerInput& in);
+
+  // After two hands overlapped in the picture, keeps the assignment (or swaps the filters) that
+  // best continues each filter's depth and constant-velocity path from before the overlap.
+  void label_check(std::array<HandState, 2>& out, const CameraModel& cam, const Head& hd) {
+    auto lateral = [](Vec3 a, Vec3 b) { return std::hypot(a.x - b.x, a.y - b.y); };
+    const bool both = f[0].holding && f[1].holding && out[0].tracked && out[1].tracked;
+    const double d = both ? lateral(out[0].camera_m, out[1].camera_m) : 1e9;
+    if (!merge.active) {
+      // Only two filters that were on two hands can have crossed.
+      if (both && d >= o.separate_m) merge.apart = true;
+      if (!both) merge.apart = false;
+      if (both && d < o.merge_m && merge.apart) {
+        merge.apart = false;
+        merge.active = true;
+        merge.frames = 0;
+        for (int s = 0; s < 2; ++s) {
+          // Where the filter was before this frame's approach, and how it moved.
+          merge.position[s] = f[s].estimate;
+          merge.velocity[s] = f[s].velocity;
+        }
+      }
+      return;
+    }
+    ++merge.frames;
+    if (merge.frames > o.merge_max_frames) {  // held together too long to tell
+      merge.active = false;
+      return;
+    }
+    if (!both || d < o.separate_m) return;
+    merge.active = false;
+    auto cost = [&](int s, const Vec3& p) {
+      const Vec3 pred = merge.position[s] + static_cast<double>(merge.frames) * merge.velocity[s];
+      const double dz = (p.z - merge.position[s].z) / o.label_depth_sigma_m;
+      const double dp = lateral(p, pred) / o.label_path_sigma_m;
+      return dz * dz + dp * dp;
+    };
+    const double keep = cost(0, out[0].camera_m) + cost(1, out[1].camera_m);
+    const double swap = cost(0, out[1].camera_m) + cost(1, out[0].camera_m);
+    bool reachable = true;  // swapped, each hand must be within reach of its new shoulder
+    if (hd.has_camera)
+      for (int s = 0; s < 2; ++s)
+        if (norm(out[1 - s].camera_m - shoulder_of(s, cam, hd.camera)) >
+            o.arm_reach_m * body_scale(cam, hd.camera))
+          reachable = false;
+    if (reachable && swap + o.label_margin < keep) {
+      ++stats.label_swaps;
+      std::swap(f[0], f[1]);
+      std::swap(out[0], out[1]);
+      out[0].side = HandSide::kLeft;
+      out[1].side = HandSide::kRight;
+    }
+  }
 };
 
 HandTracker::HandTracker(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -668,9 +712,12 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
       }
       if (o.palm_refine && hd.has_camera) {
         const Vec3 before = e;
-        if (refine_palm(fr, face, shoulder_of(s, cam, hd.camera),
-                        o.arm_reach_m * body_scale(cam, hd.camera), e))
-          palm_shift = o.palm_pull * (e - before);
+        const Vec3 sh = shoulder_of(s, cam, hd.camera);
+        const double arm = o.arm_reach_m * body_scale(cam, hd.camera);
+        bool moved_e = false;
+        for (int it = 0; it < o.palm_rounds; ++it)
+          if (refine_palm(fr, face, sh, arm, e)) moved_e = true;
+        if (moved_e) palm_shift = o.palm_pull * (e - before);
       }
       const double cs = std::min(1.0, support / o.colour_full);
       const double ns = std::min(1.0, neff / (o.neff_full_fraction * n));
@@ -693,9 +740,15 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
         fl.still_anchor = e;
         fl.still_count = 0;
       }
+      if (fl.had_estimate && fl.holding)
+        fl.velocity =
+            (1 - o.velocity_smoothing) * fl.velocity + o.velocity_smoothing * (e - fl.estimate);
       fl.estimate = e;
+      fl.had_estimate = true;
     }
     if (lost) {
+      fl.had_estimate = false;
+      fl.velocity = Vec3{};
       scatter(s, fr, hd);
       hs.tracked = false;
       hs.confidence = 0;
@@ -728,6 +781,7 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
     }
   }
   (void)depth_hits_total;
+  if (o.label_check) label_check(out, cam, hd);
   return out;
 }
 

@@ -132,20 +132,35 @@ struct HandTrackerOptions {
   // filter's side (the person taken to face the camera), both for a head centre
   // reference_head_height_m above the floor and scaled by the person's head height (0.8..1.15).
   bool palm_refine = true;
-  double palm_window_m = 0.2, palm_band_m = 0.15;
+  double palm_window_m = 0.2, palm_band_m = 0.13;
   double palm_top_quantile = 0.97;
-  double palm_skin = 0.3;     // skin probability / the model's largest counted as skin
-  int palm_min_points = 12;   // fewer skin points: no refinement this frame
+  double palm_skin = 0.3;    // skin probability / the model's largest counted as skin
+  int palm_min_points = 12;  // fewer skin points: no refinement this frame
   // The region is the skin connected to the estimate's pixel (4-neighbours whose readings differ
   // by at most palm_step_m: a hand in front of the other is a separate region), seeded at the
   // skin pixel nearest the estimate within palm_seed_depth_m of its z.
   double palm_step_m = 0.03, palm_seed_depth_m = 0.1;
   double palm_pull = 1.0;
+  int palm_rounds = 3;  // refinements per frame, each from the last one's result
   // A hand is within arm's reach of its own shoulder: upper arm 0.30 + forearm 0.26 + wrist to
   // palm 0.045 = 0.61 m for the reference body, plus slack for the shoulder guess. Particles
   // beyond get W = 0 and skin beyond is not the arm's end (this is what keeps a filter off the
   // other hand at rest; scaled like the shoulder).
   double arm_reach_m = 0.68;
+  // Label check (ours; the thesis's depth continuity of 4.9 applied to the labels). While both
+  // hands are held and their estimates come within merge_m of each other sideways (camera x, y),
+  // the tracker notes each filter's estimate and velocity; when they are separate_m apart again,
+  // it compares keeping the labels with swapping them: the cost of an assignment is, per filter,
+  // ((z - z_start) / label_depth_sigma_m)^2 + (|xy - xy_predicted| / label_path_sigma_m)^2 with
+  // xy_predicted the constant-velocity continuation; the filters swap (particles and all) when
+  // that is cheaper by label_margin. The hands cross at different depths and keep moving, while
+  // filters that bounced off each other (repulsion) end on the wrong hands. An overlap longer
+  // than merge_max_frames (hands held together) is not judged.
+  bool label_check = true;
+  double merge_m = 0.12, separate_m = 0.16;
+  int merge_max_frames = 45;
+  double label_depth_sigma_m = 0.04, label_path_sigma_m = 0.15, label_margin = 1.0;
+  double velocity_smoothing = 0.3;  // EMA weight of the newest estimate displacement
   double shoulder_down_m = 0.19, shoulder_side_m = 0.19, reference_head_height_m = 1.63;
 };
 
@@ -181,6 +196,7 @@ class HandTracker {
     int frames = 0;                // frames processed since create/reset
     int no_motion_frames = 0;      // frames with no motion (particles kept)
     double last_neff[2] = {0, 0};  // N_eff of each filter in the last frame
+    int label_swaps = 0;           // label checks that swapped the filters
   };
   Stats stats() const;
 

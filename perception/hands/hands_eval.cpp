@@ -4,13 +4,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <sstream>
 
 #include "perception/hands/hand_tracker.h"
 #include "perception/sim/scenario.h"
 #include "perception/source_kinds.h"
+#include "perception/vision/face_tracker.h"
 
 namespace hri {
 namespace {
@@ -72,7 +72,10 @@ struct ScenarioScore {
   HandTracker::Stats stats;
 };
 
-Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args) {
+// Where the tracker's face box and head come from.
+enum class FaceInput { kTruth, kFaceTracker };
+
+Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args, FaceInput face) {
   SourceOptions so;
   so.realtime = false;
   so.fast_speech = true;
@@ -80,29 +83,14 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
   auto source = open_sim_source(spec, so);
   if (!source.ok()) return source.status();
   HandTrackerOptions topt;
-  if (const char* env = std::getenv("HRI_HANDS_OPT")) {  // TEMP tuning hook
-    std::stringstream ss(env);
-    std::string kv;
-    while (std::getline(ss, kv, ',')) {
-      const auto eq = kv.find('=');
-      const std::string k = kv.substr(0, eq);
-      const double v = std::stod(kv.substr(eq + 1));
-      if (k == "palm_step_m") topt.palm_step_m = v;
-      if (k == "palm_window_m") topt.palm_window_m = v;
-      if (k == "palm_band_m") topt.palm_band_m = v;
-      if (k == "palm_top_quantile") topt.palm_top_quantile = v;
-      if (k == "palm_pull") topt.palm_pull = v;
-      if (k == "palm_skin") topt.palm_skin = v;
-      if (k == "palm_seed_depth_m") topt.palm_seed_depth_m = v;
-      if (k == "reach_m") topt.reach_m = v;
-      if (k == "behind_head_m") topt.behind_head_m = v;
-      if (k == "repulsion_radius_m") topt.repulsion_radius_m = v;
-      if (k == "arm_reach_m") topt.arm_reach_m = v;
-      if (k == "palm_refine") topt.palm_refine = v != 0;
-    }
-  }
   auto tracker = HandTracker::create(topt, args.seed);
   if (!tracker.ok()) return tracker.status();
+  std::unique_ptr<FaceTracker> faces;
+  if (face == FaceInput::kFaceTracker) {
+    auto ft = FaceTracker::create();
+    if (!ft.ok()) return ft.status().with_context("eval hands: face tracker");
+    faces = std::move(ft).value();
+  }
   ScenarioScore sc;
   sc.name = std::filesystem::path(spec).stem().string();
   double ms_total = 0;
@@ -121,7 +109,17 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
         break;
       }
     HandTrackerInput in;
-    if (person) {
+    if (faces) {  // the pipeline's way: the most confident face, its depth gives the head
+      auto obs = faces->process(f);
+      if (!obs.ok()) return obs.status().with_context(spec);
+      const FaceObservation* best = nullptr;
+      for (const FaceObservation& o : *obs)
+        if (!best || o.confidence > best->confidence) best = &o;
+      if (best) {
+        in.face = PixelBox{best->box.x, best->box.y, best->box.w, best->box.h};
+        if (best->depth_m > 0) in.head_camera_m = best->camera_position;
+      }
+    } else if (person) {
       const json& fb = (*person)["face_box"];
       if (!fb.is_null())
         in.face = PixelBox{fb[0].get<double>(), fb[1].get<double>(), fb[2].get<double>(),
@@ -137,21 +135,6 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
     if (!person || f.index < kWarmupFrames) continue;
     const Vec3 truth_pos[2] = {vec((*person)["hands"]["left"]["position"]),
                                vec((*person)["hands"]["right"]["position"])};
-    if (std::getenv("HRI_HANDS_DEBUG") && sc.name == std::getenv("HRI_HANDS_DEBUG")) {
-      const auto st = (*tracker)->stats();
-      std::fprintf(stderr, "%4lld", static_cast<long long>(f.index));
-      for (int s = 0; s < 2; ++s) {
-        const HandState& e = (*hands)[s];
-        std::fprintf(stderr, "  %c v%d t%d c%.2f own %5.1f oth %5.1f", s ? 'R' : 'L',
-                     hand_visible(f, truth_pos[s]) ? 1 : 0, e.tracked ? 1 : 0, e.confidence,
-                     norm(e.room_m - truth_pos[s]) * 100, norm(e.room_m - truth_pos[1 - s]) * 100);
-      }
-      const json& act = (*person)["hands"]["right"]["action"];
-      const Vec3 tl = f.camera.to_camera(truth_pos[0]), tr = f.camera.to_camera(truth_pos[1]);
-      std::fprintf(stderr, " truthcam L(%.3f %.3f %.3f) R(%.3f %.3f %.3f) estL(%.3f %.3f %.3f)", tl.x, tl.y, tl.z, tr.x, tr.y, tr.z, (*hands)[0].camera_m.x, (*hands)[0].camera_m.y, (*hands)[0].camera_m.z);
-      std::fprintf(stderr, "  sc %d/%d/%d %s\n", st.resamples_low_colour, st.resamples_low_neff,
-                   st.resamples_still, act.is_null() ? "-" : act.get<std::string>().c_str());
-    }
     for (int s = 0; s < 2; ++s) {
       HandScore& h = sc.hand[s];
       if (!hand_visible(f, truth_pos[s])) continue;
@@ -206,68 +189,80 @@ Result<EvalOutcome> eval_hands(const EvalArgs& args) {
   }
   EvalOutcome out;
   std::ostringstream rep;
-  rep << "scenario              hand   visible  tracked  err_cm  p90_cm  losses  recov  unrec  "
-         "swapped   ms/frame  scatters(colour/neff/still)\n";
-  std::vector<double> all_err;
-  std::int64_t visible = 0, tracked = 0, swapped = 0;
-  int losses = 0, unrecovered = 0;
-  std::vector<double> recovery;
   json per = json::array();
-  std::vector<double> ms;
-  for (const std::string& spec : specs) {
-    auto r = run_scenario(spec, args);
-    if (!r.ok()) return r.status();
-    const ScenarioScore& sc = *r;
-    ms.push_back(sc.ms);
-    for (int s = 0; s < 2; ++s) {
-      const HandScore& h = sc.hand[s];
-      double rec = 0;
-      for (double x : h.recovery) rec += x;
-      rec = h.recovery.empty() ? NAN : rec / h.recovery.size();
-      char line[512];
-      std::snprintf(
-          line, sizeof line,
-          "%-21s %-5s  %7lld  %7s  %6s  %6s  %6d  %5s  %5d  %7lld   %8.2f  %d/%d/%d\n",
-          sc.name.c_str(), s == 0 ? "left" : "right", static_cast<long long>(h.visible),
-          fmt(h.visible ? static_cast<double>(h.tracked) / h.visible : NAN, 3).c_str(),
-          fmt(percentile(h.err_cm, 0.5), 1).c_str(), fmt(percentile(h.err_cm, 0.9), 1).c_str(),
-          h.losses, fmt(rec, 1).c_str(), h.unrecovered, static_cast<long long>(h.swapped), sc.ms,
-          sc.stats.resamples_low_colour, sc.stats.resamples_low_neff, sc.stats.resamples_still);
-      rep << line;
-      all_err.insert(all_err.end(), h.err_cm.begin(), h.err_cm.end());
-      visible += h.visible;
-      tracked += h.tracked;
-      swapped += h.swapped;
-      losses += h.losses;
-      unrecovered += h.unrecovered;
-      recovery.insert(recovery.end(), h.recovery.begin(), h.recovery.end());
-      per.push_back({{"scenario", spec},
-                     {"hand", s == 0 ? "left" : "right"},
-                     {"visible_frames", h.visible},
-                     {"tracked_frames", h.tracked},
-                     {"error_cm_median", percentile(h.err_cm, 0.5)},
-                     {"error_cm_p90", percentile(h.err_cm, 0.9)},
-                     {"losses", h.losses},
-                     {"unrecovered", h.unrecovered},
-                     {"recovery_frames_mean", rec},
-                     {"swapped_frames", h.swapped},
-                     {"ms_per_frame", sc.ms}});
+  // Pass 1: face box and head from the truth (the tracker's own figures); pass 2: from the face
+  // tracker, as the pipeline runs it (metrics prefixed ft_).
+  for (const FaceInput face : {FaceInput::kTruth, FaceInput::kFaceTracker}) {
+    const bool truth = face == FaceInput::kTruth;
+    const std::string prefix = truth ? "" : "ft_";
+    rep << (truth ? "face box and head position from the TRUTH:\n"
+                  : "\nface box and head position from the FACE TRACKER (as in the pipeline):\n");
+    rep << "scenario              hand   visible  tracked  err_cm  p90_cm  losses  recov  unrec  "
+           "swapped   ms/frame  scatters(colour/neff/still)  label_swaps\n";
+    std::vector<double> all_err;
+    std::int64_t visible = 0, tracked = 0, swapped = 0;
+    int losses = 0, unrecovered = 0;
+    std::vector<double> recovery;
+    std::vector<double> ms;
+    for (const std::string& spec : specs) {
+      auto r = run_scenario(spec, args, face);
+      if (!r.ok()) return r.status();
+      const ScenarioScore& sc = *r;
+      ms.push_back(sc.ms);
+      for (int s = 0; s < 2; ++s) {
+        const HandScore& h = sc.hand[s];
+        double rec = 0;
+        for (double x : h.recovery) rec += x;
+        rec = h.recovery.empty() ? NAN : rec / h.recovery.size();
+        char line[512];
+        std::snprintf(
+            line, sizeof line,
+            "%-21s %-5s  %7lld  %7s  %6s  %6s  %6d  %5s  %5d  %7lld   %8.2f  %d/%d/%d  %d\n",
+            sc.name.c_str(), s == 0 ? "left" : "right", static_cast<long long>(h.visible),
+            fmt(h.visible ? static_cast<double>(h.tracked) / h.visible : NAN, 3).c_str(),
+            fmt(percentile(h.err_cm, 0.5), 1).c_str(), fmt(percentile(h.err_cm, 0.9), 1).c_str(),
+            h.losses, fmt(rec, 1).c_str(), h.unrecovered, static_cast<long long>(h.swapped), sc.ms,
+            sc.stats.resamples_low_colour, sc.stats.resamples_low_neff, sc.stats.resamples_still,
+            sc.stats.label_swaps);
+        rep << line;
+        all_err.insert(all_err.end(), h.err_cm.begin(), h.err_cm.end());
+        visible += h.visible;
+        tracked += h.tracked;
+        swapped += h.swapped;
+        losses += h.losses;
+        unrecovered += h.unrecovered;
+        recovery.insert(recovery.end(), h.recovery.begin(), h.recovery.end());
+        per.push_back({{"face_input", truth ? "truth" : "face_tracker"},
+                       {"scenario", spec},
+                       {"hand", s == 0 ? "left" : "right"},
+                       {"visible_frames", h.visible},
+                       {"tracked_frames", h.tracked},
+                       {"error_cm_median", percentile(h.err_cm, 0.5)},
+                       {"error_cm_p90", percentile(h.err_cm, 0.9)},
+                       {"losses", h.losses},
+                       {"unrecovered", h.unrecovered},
+                       {"recovery_frames_mean", rec},
+                       {"swapped_frames", h.swapped},
+                       {"ms_per_frame", sc.ms}});
+      }
     }
+    double rec = 0;
+    for (double x : recovery) rec += x;
+    rec = recovery.empty() ? NAN : rec / recovery.size();
+    const std::vector<std::pair<std::string, std::string>> m = {
+        {"error_cm", fmt(percentile(all_err, 0.5), 1)},
+        {"p90_cm", fmt(percentile(all_err, 0.9), 1)},
+        {"tracked", fmt(visible ? static_cast<double>(tracked) / visible : NAN, 3)},
+        {"losses", std::to_string(losses)},
+        {"recovery_frames", fmt(rec, 1)},
+        {"unrecovered", std::to_string(unrecovered)},
+        {"swapped", std::to_string(swapped) + "/" + std::to_string(visible)},
+        {"ms_per_frame", fmt(percentile(ms, 0.5), 2)}};
+    for (const auto& [k, v] : m)
+      if (truth || k != "ms_per_frame") out.metrics.push_back({prefix + k, v});
   }
-  double rec = 0;
-  for (double x : recovery) rec += x;
-  rec = recovery.empty() ? NAN : rec / recovery.size();
-  rep << "(face box and head position from the truth, not the face tracker; a hand is scored "
-         "where it is visible; loss = untracked or > 10 cm; seed "
-      << args.seed << ")\n";
-  out.metrics = {{"error_cm", fmt(percentile(all_err, 0.5), 1)},
-                 {"p90_cm", fmt(percentile(all_err, 0.9), 1)},
-                 {"tracked", fmt(visible ? static_cast<double>(tracked) / visible : NAN, 3)},
-                 {"losses", std::to_string(losses)},
-                 {"recovery_frames", fmt(rec, 1)},
-                 {"unrecovered", std::to_string(unrecovered)},
-                 {"swapped", std::to_string(swapped) + "/" + std::to_string(visible)},
-                 {"ms_per_frame", fmt(percentile(ms, 0.5), 2)}};
+  rep << "(a hand is scored where it is visible; loss = untracked or > 10 cm; seed " << args.seed
+      << "; the tracker's parameters were chosen on seed 1)\n";
   out.details = {{"per_hand", per}, {"seed", args.seed}};
   out.report = rep.str();
   return out;

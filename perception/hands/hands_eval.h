@@ -4,9 +4,10 @@
 // `gestures`. Each is rendered unpaced with --seed (default 1) and run through a HandTracker
 // seeded with the same number.
 //
-// Input to the tracker: the face box and head position come from the TRUTH (face_box, head
-// position). The live pipeline gives it the face tracker's instead, so these figures are the
-// tracker's own, without face-tracking errors.
+// Input to the tracker, two passes: first the face box and head position from the TRUTH
+// (face_box, head position), the tracker's own figures without face-tracking errors; then from
+// the FACE TRACKER (perception/vision/face_tracker.h, the most confident face of each frame, its
+// camera position as the head when it has depth), as the pipeline runs it: metrics ft_*.
 //
 // Scores, per scenario and overall, over the frames in which a truth hand is visible: its palm
 // centre projects into the picture and the depth map has a reading within 6 cm of its depth in
@@ -22,7 +23,7 @@
 //   swapped         visible frames where the estimate is nearer the other truth hand than its own
 //                   (by more than 5 cm): a left/right mix-up
 // The first 15 frames (0.5 s) of each scenario are left out (the filters start scattered).
-// Last line: `hands: error_cm=… p90_cm=… tracked=… losses=… recovery_frames=… …`.
+// Last line: `hands: error_cm=… p90_cm=… tracked=… losses=… recovery_frames=… … ft_error_cm=…`.
 #pragma once
 
 #include "storage/events/evaluation.h"

@@ -217,12 +217,14 @@ TEST_CASE("Bad frames: wrong sizes are refused, no depth gives tracked=false, bo
 }
 
 TEST_CASE("A held hand in the simulator is tracked within 8 cm", "[hands][tracker][sim]") {
+  const std::string sleeves = GENERATE(std::string("long"), std::string("short"));
+  INFO("sleeves " << sleeves);
   json sc = {{"format", "hri-scenario/1"},
              {"duration_s", 4},
              {"start_time_us", 1700000000000000},
              {"people",
               {{{"id", "p"},
-                {"sleeves", "long"},
+                {"sleeves", sleeves},
                 {"skin", "medium"},
                 {"shirt", "navy"},
                 {"start", {{"x", 1.8}, {"y", 0.0}, {"facing_deg", 180}}}}}},
@@ -244,7 +246,8 @@ TEST_CASE("A held hand in the simulator is tracked within 8 cm", "[hands][tracke
   for (std::size_t i = 45; i < r.err_cm.size(); ++i)  // hand raised by 0.7 s; 1.5 s settled
     right.push_back(r.err_cm[i][1] < 0 ? 1e3 : r.err_cm[i][1]);
   INFO("median right-hand error " << median_of(right) << " cm");
-  CHECK(median_of(right) < 8);
+  // Short sleeves: the bare forearm is skin too; the palm is found at the end of the arm.
+  CHECK(median_of(right) < (sleeves == "short" ? 6 : 8));
   CHECK(std::count_if(right.begin(), right.end(), [](double e) { return e > 15; }) < 6);
 }
 
@@ -279,11 +282,11 @@ TEST_CASE("A hand behind the body is reported untracked or far, and recovered af
   CHECK(tracker->stats().resamples_low_colour > 0);  // scattered while the hand was hidden
 }
 
-// Known weakness (see perception/README.md, hands): when the left hand passes behind the right,
-// the left filter loses it and, on the way back, the filters can end on each other's hands.
-// Kept as [!mayfail] so the figure is printed on every run without failing the suite.
+// The left hand passes behind the right: repulsion alone made the filters bounce off each other
+// and end on each other's hands; the label check (depth and path continuity across the overlap)
+// and the arm's-reach gate keep them on their own hands.
 TEST_CASE("Crossing hands: after the crossing each tracker is back on its own hand",
-          "[hands][tracker][sim][!mayfail]") {
+          "[hands][tracker][sim]") {
   auto src = bundled("hands_crossing");
   auto tracker = make_tracker();
   const Run r = run(*src, *tracker, 16 * 30);
@@ -303,5 +306,5 @@ TEST_CASE("Crossing hands: after the crossing each tracker is back on its own ha
   }
   REQUIRE(n > 0);
   INFO("frames on their own hand after crossing: " << own << "/" << n);
-  CHECK(own >= 0.8 * n);
+  CHECK(own >= 0.9 * n);
 }

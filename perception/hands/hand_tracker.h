@@ -32,6 +32,8 @@
 //            everywhere contributes nothing); colour weighted highest. With the person's head
 //            known, a particle further than reach_m from it, or more than behind_head_m behind
 //            it, gets W = 0 (a hand is within arm's reach of its own head; not in the thesis).
+//            Arm's reach (ours): with the head known, a particle further than arm_reach_m from
+//            its filter's shoulder also gets W = 0 (keeps a filter off the other hand).
 //   repel    4.11: each pair of particles of different filters at 3D distance d multiplies the
 //            weight by 1 - R(d) / (pi r^2) (r = repulsion_radius_m), so a particle inside the
 //            other filter's cloud keeps almost nothing. The thesis's R(d) is half the area of
@@ -49,11 +51,16 @@
 //            side of the face (the person's left hand is on the image's right), with z from
 //            the depth reading at each particle's pixel, or over the filter's half of the image
 //            when no face is given.
-//   estimate mean shift from the heaviest particle (radius estimate_radius_m, 3 rounds);
+//   estimate mean shift from the heaviest particle (radius estimate_radius_m, 3 rounds), then
+//            moved to the palm at the end of the arm (palm_refine, ours: the skin region around
+//            the estimate, its end away from the filter's shoulder; the particles move along);
 //            confidence = sqrt(colour support * N_eff support), colour support = the weighted
 //            mean raw W_c / colour_full, N_eff support = N_eff / (neff_full_fraction N), each
 //            clipped to 1; tracked = confidence >= min_confidence and a depth reading near the
 //            estimate. A frame without depth readings gives tracked = false for both hands.
+//
+//   labels   after the two hands overlapped in the picture, the label check (ours) keeps or swaps
+//            the filters by depth and path continuity across the overlap (label_check below).
 //
 // Deterministic: all randomness comes from one std::mt19937_64 seeded at create() (reset() goes
 // back to the seed's state).

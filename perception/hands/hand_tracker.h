@@ -32,6 +32,8 @@
 //            everywhere contributes nothing); colour weighted highest. With the person's head
 //            known, a particle further than reach_m from it, or more than behind_head_m behind
 //            it, gets W = 0 (a hand is within arm's reach of its own head; not in the thesis).
+//            Arm's reach (ours): with the head known, a particle further than arm_reach_m from
+//            its filter's shoulder also gets W = 0 (keeps a filter off the other hand).
 //   repel    4.11: each pair of particles of different filters at 3D distance d multiplies the
 //            weight by 1 - R(d) / (pi r^2) (r = repulsion_radius_m), so a particle inside the
 //            other filter's cloud keeps almost nothing. The thesis's R(d) is half the area of
@@ -49,11 +51,16 @@
 //            side of the face (the person's left hand is on the image's right), with z from
 //            the depth reading at each particle's pixel, or over the filter's half of the image
 //            when no face is given.
-//   estimate mean shift from the heaviest particle (radius estimate_radius_m, 3 rounds);
+//   estimate mean shift from the heaviest particle (radius estimate_radius_m, 3 rounds), then
+//            moved to the palm at the end of the arm (palm_refine, ours: the skin region around
+//            the estimate, its end away from the filter's shoulder; the particles move along);
 //            confidence = sqrt(colour support * N_eff support), colour support = the weighted
 //            mean raw W_c / colour_full, N_eff support = N_eff / (neff_full_fraction N), each
 //            clipped to 1; tracked = confidence >= min_confidence and a depth reading near the
 //            estimate. A frame without depth readings gives tracked = false for both hands.
+//
+//   labels   after the two hands overlapped in the picture, the label check (ours) keeps or swaps
+//            the filters by depth and path continuity across the overlap (label_check below).
 //
 // Deterministic: all randomness comes from one std::mt19937_64 seeded at create() (reset() goes
 // back to the seed's state).
@@ -122,6 +129,46 @@ struct HandTrackerOptions {
   double colour_full = 0.4;          // weighted mean raw W_c giving full colour support
   double neff_full_fraction = 0.05;  // N_eff / N giving full N_eff support
   double min_confidence = 0.35;
+  // Palm at the end of the arm (ours, not in the thesis). The colour cue cannot tell a hand from
+  // a bare forearm (short sleeves), so the estimate is moved to the extremity of the skin around
+  // it: the skin points (depth readings) within palm_window_m of the estimate and within
+  // arm_reach_m of the filter's shoulder are found; their palm_top_quantile distance from the
+  // shoulder is the arm's end; the estimate becomes the centroid of those within palm_band_m of
+  // that end (+ palm_depth_m in z). The particles move with it by palm_pull of the shift. The
+  // shoulder is the head centre shoulder_down_m down and shoulder_side_m sideways towards the
+  // filter's side (the person taken to face the camera), both for a head centre
+  // reference_head_height_m above the floor and scaled by the person's head height (0.8..1.15).
+  bool palm_refine = true;
+  double palm_window_m = 0.2, palm_band_m = 0.13;
+  double palm_top_quantile = 0.97;
+  double palm_skin = 0.3;    // skin probability / the model's largest counted as skin
+  int palm_min_points = 12;  // fewer skin points: no refinement this frame
+  // The region is the skin connected to the estimate's pixel (4-neighbours whose readings differ
+  // by at most palm_step_m: a hand in front of the other is a separate region), seeded at the
+  // skin pixel nearest the estimate within palm_seed_depth_m of its z.
+  double palm_step_m = 0.03, palm_seed_depth_m = 0.1;
+  double palm_pull = 1.0;
+  int palm_rounds = 3;  // refinements per frame, each from the last one's result
+  // A hand is within arm's reach of its own shoulder: upper arm 0.30 + forearm 0.26 + wrist to
+  // palm 0.045 = 0.61 m for the reference body, plus slack for the shoulder guess. Particles
+  // beyond get W = 0 and skin beyond is not the arm's end (this is what keeps a filter off the
+  // other hand at rest; scaled like the shoulder).
+  double arm_reach_m = 0.68;
+  // Label check (ours; the thesis's depth continuity of 4.9 applied to the labels). While both
+  // hands are held and their estimates come within merge_m of each other sideways (camera x, y),
+  // the tracker notes each filter's estimate and velocity; when they are separate_m apart again,
+  // it compares keeping the labels with swapping them: the cost of an assignment is, per filter,
+  // ((z - z_start) / label_depth_sigma_m)^2 + (|xy - xy_predicted| / label_path_sigma_m)^2 with
+  // xy_predicted the constant-velocity continuation; the filters swap (particles and all) when
+  // that is cheaper by label_margin. The hands cross at different depths and keep moving, while
+  // filters that bounced off each other (repulsion) end on the wrong hands. An overlap longer
+  // than merge_max_frames (hands held together) is not judged.
+  bool label_check = true;
+  double merge_m = 0.12, separate_m = 0.16;
+  int merge_max_frames = 45;
+  double label_depth_sigma_m = 0.04, label_path_sigma_m = 0.15, label_margin = 1.0;
+  double velocity_smoothing = 0.3;  // EMA weight of the newest estimate displacement
+  double shoulder_down_m = 0.19, shoulder_side_m = 0.19, reference_head_height_m = 1.63;
 };
 
 // What the pipeline knows about the person this frame.
@@ -156,6 +203,7 @@ class HandTracker {
     int frames = 0;                // frames processed since create/reset
     int no_motion_frames = 0;      // frames with no motion (particles kept)
     double last_neff[2] = {0, 0};  // N_eff of each filter in the last frame
+    int label_swaps = 0;           // label checks that swapped the filters
   };
   Stats stats() const;
 

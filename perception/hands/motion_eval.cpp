@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <set>
 
@@ -130,50 +131,329 @@ std::string tally_table(const Tally& t, const std::set<std::string>& gestures) {
   return s + b;
 }
 
-struct Fitted {
-  std::vector<GestureDefinition> defs;  // generic + learnt
-  std::map<std::string, int> learnt;    // name -> variants
-  std::vector<std::string> notes;
+// ---- skeleton fitting
+
+// Joints of one data set: per side (0 left, 1 right) shoulder, elbow, wrist, hand, and the body
+// point the hand is taken relative to.
+struct SkeletonJoints {
+  int arm[2][4];
+  int centre;
 };
+constexpr SkeletonJoints kMsrJoints = {{{0, 7, 9, 11}, {1, 8, 10, 12}}, kMsrShoulderCentre};
+constexpr SkeletonJoints kUtJoints = {{{4, 5, 6, 7}, {8, 9, 10, 11}}, kUtShoulderCentre};
+
+enum class BodyScale { kNone, kArm, kShoulders };
+
+struct SkeletonTuning {
+  LearnOptions learn;
+  int variants = 3;
+  BodyScale scale = BodyScale::kArm;
+  double reference_m = 0.6;   // the body measure the learnt definitions are expressed for
+  double measure_s = 2.0;     // the measure is taken over the person's first seconds in view
+  bool periodic_wave = true;  // wave_hand learnt by learn_wave (else as every other gesture)
+  double wave_x_k = 0.9;      // learn_wave: x threshold / half-amplitude
+  int wave_states = 3;        // learn_wave: alternating cells
+  double wave_raised = 0.5;   // learn_wave: the raised part is above this share of the top
+  int min_subjects = 1;  // a learnt variant is kept only if it recognises the fit demonstrations
+                         // of at least this many subjects (1: every variant is kept)
+};
+
+// The person's body measure, known online: the median over the first measure_s seconds from
+// frame `from` of the arm length (shoulder-elbow-wrist-hand, mean of both arms) or the shoulder
+// width. A skeleton too small to be one (collapsed joints) is not measured; with no measure the
+// reference is used (scale 1).
+double body_measure(const SkeletonSequence& s, const SkeletonJoints& j, const SkeletonTuning& t,
+                    std::size_t from) {
+  if (t.scale == BodyScale::kNone || from >= s.joints.size()) return t.reference_m;
+  std::vector<double> v;
+  for (std::size_t i = from;
+       i < s.joints.size() && s.time_us[i] - s.time_us[from] <= t.measure_s * 1e6; ++i) {
+    const auto& f = s.joints[i];
+    double m = 0;
+    if (t.scale == BodyScale::kArm) {
+      for (const auto& arm : j.arm)
+        for (int b = 0; b < 3; ++b) m += norm(f[arm[b + 1]] - f[arm[b]]) / 2;
+    } else {
+      m = norm(f[j.arm[0][0]] - f[j.arm[1][0]]);
+    }
+    if (m > 0.05) v.push_back(m);
+  }
+  if (v.empty()) return t.reference_m;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+std::vector<TimedPosition> scaled(std::vector<TimedPosition> t, double k) {
+  for (auto& p : t) p.position_m = k * p.position_m;
+  return t;
+}
+
+// One fit demonstration, in body units (the reference person's size).
+struct Demo {
+  std::string key;  // gesture name, '#', source action (MSR a01/a02/a11 are three ways to wave)
+  int subject = 0;
+  std::vector<TimedPosition> track;
+};
+
+struct Fitted {
+  std::vector<GestureDefinition> learnt;  // body units; scaled per person at recognition
+  std::map<std::string, int> variants;    // name -> variants
+  std::map<std::string, int> dropped;     // name -> variants that did not generalise
+  std::vector<std::string> notes;
+  // The definitions for a person of body measure `measure_m`: the generic ones (the
+  // simulator's, unscaled) and the learnt ones scaled to the person.
+  std::vector<GestureDefinition> for_person(double measure_m, const SkeletonTuning& t) const {
+    std::vector<GestureDefinition> d = builtin_gesture_definitions();
+    for (const auto& g : learnt) {
+      auto s = scaled_gesture_definition(g, measure_m / t.reference_m);
+      if (s.ok()) d.push_back(std::move(s.value()));
+    }
+    return d;
+  }
+};
+
+double percentile(std::vector<double> v, double q) {
+  const auto i = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(i), v.end());
+  return v[i];
+}
+
+// Waving as a periodic definition (body units): the raised hand alternates left and right of
+// where it waves. Per demonstration, relative to its first (resting) positions: the raised part
+// (y above wave_raised of its highest), its mean c_i and its half-amplitude a_i in x (between the
+// 10th and 90th percentiles). States alternate at c -/+ (a, 0, 0) (c the mean of the c_i, a the
+// median of the a_i), x threshold wave_x_k * a, y and z thresholds spread_k times the spread of the
+// c_i ACROSS the demonstrations (people) with the floor; cycle_from 0, so any number of swings is
+// one wave. Two variants: starting left or right.
+Result<std::vector<GestureDefinition>> learn_wave(
+    const std::vector<std::vector<TimedPosition>>& demos, const std::string& owner,
+    const SkeletonTuning& t) {
+  std::vector<Vec3> centres;
+  std::vector<double> amps;
+  for (const auto& d : demos) {
+    if (d.size() < 6) continue;
+    const Vec3 rest = (1.0 / 3) * (d[0].position_m + d[1].position_m + d[2].position_m);
+    double top = -1e9;
+    for (const auto& p : d) top = std::max(top, p.position_m.y - rest.y);
+    if (top < 0.2) continue;  // never raised: not a wave to learn from
+    Vec3 c;
+    std::vector<double> xs;
+    for (const auto& p : d) {
+      const Vec3 q = p.position_m - rest;
+      if (q.y < t.wave_raised * top) continue;
+      c = c + q;
+      xs.push_back(q.x);
+    }
+    if (xs.size() < 3) continue;
+    centres.push_back((1.0 / static_cast<double>(xs.size())) * c);
+    amps.push_back((percentile(xs, 0.9) - percentile(xs, 0.1)) / 2);
+  }
+  if (centres.size() < 2)
+    return Status::InvalidArgument("learning a periodic wave: fewer than 2 raised demonstrations");
+  Vec3 mean, sq;
+  for (const auto& c : centres) {
+    mean = mean + c;
+    sq = sq + Vec3{c.x * c.x, c.y * c.y, c.z * c.z};
+  }
+  const double n = static_cast<double>(centres.size());
+  mean = (1.0 / n) * mean;
+  sq = (1.0 / n) * sq;
+  auto thr = [&](double m, double s2) {
+    return std::max(t.learn.floor_m, t.learn.spread_k * std::sqrt(std::max(0.0, s2 - m * m)));
+  };
+  const double a = std::max(0.03, percentile(amps, 0.5));
+  std::vector<GestureDefinition> out;
+  for (int first : {-1, 1}) {
+    GestureDefinition g;
+    g.name = "wave_hand";
+    g.owner = owner;
+    g.cycle_from = 0;
+    for (int i = 0; i < t.wave_states; ++i) {
+      const double side = (i % 2 == 0) ? first : -first;
+      g.states.push_back(
+          {mean + Vec3{side * a, 0, 0}, {t.wave_x_k * a, thr(mean.y, sq.y), thr(mean.z, sq.z)}});
+    }
+    out.push_back(std::move(g));
+  }
+  return out;
+}
+
+// Every gesture (per source action) is learnt from all its fit demonstrations (except those of
+// `held_out`) as t.variants DTW-aligned variants.
+// The subjects whose demonstrations `def` alone recognises (run as a right-hand recogniser; the
+// demonstrations are in right-hand terms and body units, like the definition).
+std::set<int> subjects_recognised(const GestureDefinition& def, const std::vector<const Demo*>& ds,
+                                  const MotionOptions& o) {
+  std::set<int> out;
+  MotionGestureRecognizer r(HandSide::kRight, o);
+  if (!r.set_definitions({def}).ok()) return out;
+  r.set_person(def.owner);
+  for (const Demo* d : ds) {
+    if (out.count(d->subject)) continue;
+    r.reset();
+    bool hit = false;
+    for (const auto& p : d->track) hit |= r.push(p.time_us, p.position_m, true).has_value();
+    if (!d->track.empty())
+      while (auto g = r.flush(d->track.back().time_us)) hit = true;
+    if (hit) out.insert(d->subject);
+  }
+  return out;
+}
+
+// Every gesture (per source action) is learnt from all its fit demonstrations (except those of
+// `held_out`) as t.variants DTW-aligned variants (waving: learn_wave, with periodic_wave); a
+// variant that recognises the demonstrations of fewer than t.min_subjects subjects is dropped (it
+// matches only its own subject's way of moving).
+Fitted learn_demos(const std::vector<Demo>& demos, const std::string& owner,
+                   const SkeletonTuning& t, const MotionOptions& o, int held_out = -1) {
+  std::map<std::string, std::vector<const Demo*>> by_key;
+  for (const auto& d : demos)
+    if (d.subject != held_out) by_key[d.key].push_back(&d);
+  Fitted f;
+  for (const auto& [key, ds] : by_key) {
+    const std::string name = key.substr(0, key.find('#'));
+    std::vector<std::vector<TimedPosition>> tracks;
+    for (const Demo* d : ds) tracks.push_back(d->track);
+    auto v = t.periodic_wave && name == "wave_hand"
+                 ? learn_wave(tracks, owner, t)
+                 : learn_gesture_variants(tracks, name, owner, t.variants, t.learn);
+    if (!v.ok()) {
+      f.notes.push_back(key + ": " + v.status().message());
+      continue;
+    }
+    for (auto& g : *v) {
+      if (t.min_subjects > 1 &&
+          static_cast<int>(subjects_recognised(g, ds, o).size()) < t.min_subjects) {
+        ++f.dropped[name];
+        continue;
+      }
+      f.learnt.push_back(std::move(g));
+      ++f.variants[name];
+    }
+  }
+  return f;
+}
 
 // Skeletons of different people performing the same gesture differ by more than the generic cells
 // allow: the learnt states are coarser than learn_gesture_definition's defaults, the
-// demonstrations are aligned by DTW, and each MSR action is learnt as kSkeletonVariants variants.
-// Chosen on the MSR fit split (odd subjects, seed 1) by the highest fit accuracy with fit false
-// positives <= 0.10 (the same choice as fit accuracy minus fit false positives) over floor
-// {0.12, 0.15, 0.18, 0.22, 0.25} x spread_k {1.5, 2, 3} x spacing {0.2, 0.3, 0.45, 0.6} x
-// variants {1, 2, 3} x rate_hz {0, 30} (not the full product); the figures are in motion_eval.h.
-constexpr int kSkeletonVariants = 2;
-LearnOptions skeleton_learn_options() {
-  LearnOptions l;
+// demonstrations are aligned by DTW, and each MSR action is learnt as `variants` variants.
+// Chosen on the MSR fit split (odd subjects, seed 1); the figures are in motion_eval.h.
+SkeletonTuning skeleton_tuning() {
+  SkeletonTuning t;
+  auto& l = t.learn;
   l.floor_m = 0.18;
   l.spacing_m = 0.6;
   l.rest_radius_m = 0.06;
   l.spread_k = 2.0;
-  l.final_threshold_scale = 2.0;  // fit 0.655 / 0.086 (x1: 0.561 / 0.080, x1.5: 0.633 / 0.080)
+  l.final_threshold_scale = 2.0;
   l.dtw_align = true;
-  return l;
+  // Chosen by fit accuracy minus fit false positives, leave one fit subject out (MSR, seed 1):
+  // before this round (metres, no periodic wave, 2 variants) 0.240 / 0.102; arm-length units
+  // 0.311 / 0.166 (shoulder width 0.348 / 0.203); + periodic waves of 3 cells 0.400 / 0.155
+  // (2 cells 0.396 / 0.187, 4 cells 0.316 / 0.134; in metres 0.303 / 0.075); 3 variants
+  // 0.402 / 0.128 (1: 0.373 / 0.112). Keeping only variants that recognise >= 2 fit subjects cost
+  // recall (3 variants: 0.333 / 0.102; 4: 0.295 / 0.102), so min_subjects stays 1. Floor 0.25:
+  // 0.548 / 0.358 (more recall, three times the false positives).
+  t.variants = 3;
+  t.scale = BodyScale::kArm;
+  t.periodic_wave = true;
+  t.wave_states = 3;
+  return t;
 }
 
-// Every fit demonstration of a gesture becomes one averaged definition (one per class).
-void learn_into(Fitted& f,
-                const std::map<std::string, std::vector<std::vector<TimedPosition>>>& demos,
-                const std::string& owner) {
-  for (const auto& [key, ds] : demos) {
-    const std::string name = key.substr(0, key.find('#'));
-    auto d = learn_gesture_variants(ds, name, owner, kSkeletonVariants, skeleton_learn_options());
-    if (!d.ok()) {
-      f.notes.push_back(name + ": " + d.status().message());
-      continue;
-    }
-    for (auto& v : *d) {
-      f.defs.push_back(std::move(v));
-      ++f.learnt[name];
+// The furthest share of its states any variant of each gesture reached (diagnosis: where a
+// gesture stalls).
+using Furthest = std::map<std::string, double>;
+
+std::vector<MotionGesture> run_tracked(HandSide side, const std::vector<TimedPosition>& track,
+                                       const std::vector<GestureDefinition>& defs,
+                                       const std::string& person, const MotionOptions& o,
+                                       Furthest* furthest) {
+  MotionGestureRecognizer r(side, o);
+  std::vector<MotionGesture> out;
+  if (!r.set_definitions(defs).ok()) return out;
+  r.set_person(person);
+  for (const auto& p : track) {
+    if (auto g = r.push(p.time_us, p.position_m, true)) out.push_back(std::move(*g));
+    if (!furthest) continue;
+    const auto prog = r.progress();
+    const auto& act = r.active_definitions();
+    for (std::size_t k = 0; k < act.size(); ++k) {
+      const double share = (prog[k] + 1.0) / static_cast<double>(act[k].states.size());
+      double& f = (*furthest)[act[k].name];
+      f = std::max(f, share);
     }
   }
+  if (!track.empty())
+    while (auto g = r.flush(track.back().time_us)) out.push_back(std::move(*g));
+  return out;
 }
 
+bool debug_on() { return std::getenv("HRI_MOTION_DEBUG") != nullptr; }
+
 // ---- MSR
+
+struct MsrScorer {
+  const SkeletonTuning& tuning;
+  const MotionOptions& options;
+  std::string owner;
+  // Scores one sequence with the fitted definitions (person = owner) or the generic ones ("").
+  void operator()(Tally& t, const SkeletonSequence& s, const Fitted& f,
+                  const std::string& person) const {
+    const auto l = hand_track(s, kMsrLeftHand, kMsrShoulderCentre),
+               r = hand_track(s, kMsrRightHand, kMsrShoulderCentre);
+    const HandSide side = performing_hand(l, r);
+    const double measure = body_measure(s, kMsrJoints, tuning, 0);
+    Furthest far;
+    const auto reports = run_tracked(side, side == HandSide::kLeft ? l : r,
+                                     f.for_person(measure, tuning), person, options, &far);
+    const MotionGesture* best = nullptr;
+    for (const auto& g : reports)
+      if (!best || g.error < best->error) best = &g;
+    const std::string decided = best ? best->name : "none";
+    auto it = msr_map().find(s.action);
+    const std::string truth = it == msr_map().end() ? "negative" : it->second;
+    ++t.confusion[truth][decided];
+    if (truth == "negative") {
+      ++t.negatives;
+      if (!reports.empty()) ++t.negatives_fired;
+    } else {
+      ++t.performed[truth];
+      if (decided == truth) ++t.hit[truth];
+    }
+    if (debug_on() && !person.empty() && truth != "negative")
+      std::fprintf(stderr, "%s measure %.3f truth %s decided %s furthest %.2f\n", s.file.c_str(),
+                   measure, truth.c_str(), decided.c_str(), far[truth]);
+  }
+};
+
+std::vector<Demo> msr_demos(const std::vector<SkeletonSequence>& fit, const SkeletonTuning& t) {
+  std::vector<Demo> demos;
+  for (const auto& s : fit) {
+    auto it = msr_map().find(s.action);
+    if (it == msr_map().end()) continue;
+    const auto l = hand_track(s, kMsrLeftHand, kMsrShoulderCentre),
+               r = hand_track(s, kMsrRightHand, kMsrShoulderCentre);
+    const bool left = performing_hand(l, r) == HandSide::kLeft;
+    const double k = t.reference_m / body_measure(s, kMsrJoints, t, 0);
+    demos.push_back({it->second + "#a" + std::to_string(s.action), s.subject,
+                     scaled(left ? mirrored(l) : r, k)});
+  }
+  return demos;
+}
+
+std::string figures(const Tally& t, const std::set<std::string>& mapped) {
+  std::string s = "accuracy " + fmt("%.3f", t.accuracy(mapped)) + " false_positives " +
+                  fmt("%.3f", t.fp()) + " (";
+  bool first = true;
+  for (const auto& g : mapped)
+    if (t.performed.count(g)) {
+      s += (first ? "" : ", ") + g + " " + std::to_string(t.hit.count(g) ? t.hit.at(g) : 0) + "/" +
+           std::to_string(t.performed.at(g));
+      first = false;
+    }
+  return s + ")";
+}
 
 Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
   std::vector<std::string> skipped;
@@ -192,49 +472,28 @@ Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
     split = "split by subject: (subject + seed " + std::to_string(args.seed) +
             ") even fits, odd is tested";
   }
-  const std::string owner = "msr:fit";
-  Fitted f;
-  f.defs = builtin_gesture_definitions();
-  std::map<std::string, std::vector<std::vector<TimedPosition>>> demos;
-  for (const auto& s : fit) {
-    auto it = msr_map().find(s.action);
-    if (it == msr_map().end()) continue;
-    const auto l = hand_track(s, kMsrLeftHand, kMsrShoulderCentre),
-               r = hand_track(s, kMsrRightHand, kMsrShoulderCentre);
-    const bool left = performing_hand(l, r) == HandSide::kLeft;
-    demos[it->second + "#a" + std::to_string(s.action)].push_back(left ? mirrored(l) : r);
-  }
-  learn_into(f, demos, owner);
+  const SkeletonTuning tuning = skeleton_tuning();
+  const MsrScorer score{tuning, o, "msr:fit"};
+  const auto demos = msr_demos(fit, tuning);
+  const Fitted f = learn_demos(demos, score.owner, tuning, o);
   std::set<std::string> mapped, generic_names;
   for (const auto& [a, n] : msr_map()) mapped.insert(n);
   for (const auto& d : builtin_gesture_definitions())
     if (mapped.count(d.name)) generic_names.insert(d.name);
-  Tally learnt, generic, fit_tally;
-  auto score = [&](Tally& t, const SkeletonSequence& s, const std::string& person) {
-    const auto l = hand_track(s, kMsrLeftHand, kMsrShoulderCentre),
-               r = hand_track(s, kMsrRightHand, kMsrShoulderCentre);
-    const HandSide side = performing_hand(l, r);
-    const auto reports = run_recognizer(side, side == HandSide::kLeft ? l : r, f.defs, person, o);
-    const MotionGesture* best = nullptr;
-    for (const auto& g : reports)
-      if (!best || g.error < best->error) best = &g;
-    const std::string decided = best ? best->name : "none";
-    auto it = msr_map().find(s.action);
-    const std::string truth = it == msr_map().end() ? "negative" : it->second;
-    ++t.confusion[truth][decided];
-    if (truth == "negative") {
-      ++t.negatives;
-      if (!reports.empty()) ++t.negatives_fired;
-    } else {
-      ++t.performed[truth];
-      if (decided == truth) ++t.hit[truth];
-    }
-  };
-  for (const auto& s : fit) score(fit_tally, s, owner);
+  // Leave one subject out inside the fit subjects: what the options are chosen on.
+  Tally loso;
+  std::set<int> fit_subjects;
+  for (const auto& s : fit) fit_subjects.insert(s.subject);
+  for (int held : fit_subjects) {
+    const Fitted fh = learn_demos(demos, score.owner, tuning, o, held);
+    for (const auto& s : fit)
+      if (s.subject == held) score(loso, s, fh, score.owner);
+  }
+  Tally learnt, generic;
   for (const auto& s : test) {
-    score(learnt, s, owner);
+    score(learnt, s, f, score.owner);
     auto it = msr_map().find(s.action);
-    if (it == msr_map().end() || generic_names.count(it->second)) score(generic, s, "");
+    if (it == msr_map().end() || generic_names.count(it->second)) score(generic, s, f, "");
   }
   EvalOutcome out;
   std::string rep = "motion (MSR Action3D): " + split + "\n";
@@ -242,11 +501,11 @@ Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
          std::to_string(test.size()) + ", skipped files " + std::to_string(skipped.size()) + "\n";
   for (const auto& s : skipped) rep += "    skipped: " + s + "\n";
   for (const auto& s : f.notes) rep += "    not learnt: " + s + "\n";
-  for (const auto& [n, c] : f.learnt)
-    rep += "  learnt " + n + ": " + std::to_string(c) + " variants (owner " + owner + ")\n";
-  rep += "fit split, resubstitution (what the options were chosen on): accuracy " +
-         fmt("%.3f", fit_tally.accuracy(mapped)) + " false_positives " +
-         fmt("%.3f", fit_tally.fp()) + "\n";
+  for (const auto& [n, c] : f.variants)
+    rep += "  learnt " + n + ": " + std::to_string(c) + " variants (owner " + score.owner + ")" +
+           (f.dropped.count(n) ? ", " + std::to_string(f.dropped.at(n)) + " dropped" : "") + "\n";
+  rep += "fit split, leave one fit subject out (what the options were chosen on): " +
+         figures(loso, mapped) + "\n";
   rep += "test split, learnt definitions (override generic wave_hand/pick_up):\n" +
          tally_table(learnt, mapped);
   rep += "generic definitions only (wave_hand, pick_up sequences; every negative):\n" +
@@ -254,6 +513,8 @@ Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
   out.report = rep;
   out.metrics = {{"accuracy", fmt("%.3f", learnt.accuracy(mapped))},
                  {"false_positives", fmt("%.3f", learnt.fp())},
+                 {"fit_loso_accuracy", fmt("%.3f", loso.accuracy(mapped))},
+                 {"fit_loso_false_positives", fmt("%.3f", loso.fp())},
                  {"generic_accuracy", fmt("%.3f", generic.accuracy(generic_names))},
                  {"generic_false_positives", fmt("%.3f", generic.fp())},
                  {"data", "msr"},
@@ -263,58 +524,29 @@ Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
 
 // ---- UTKinect
 
-Result<EvalOutcome> eval_ut(const EvalArgs& args, const MotionOptions& o) {
-  std::vector<std::string> skipped;
-  auto data = read_utkinect_folder(*args.data, &skipped);
-  if (!data.ok()) return data.status();
-  std::vector<UtTake> fit, test;
-  std::string split;
-  if (args.train) {
-    auto tr = read_utkinect_folder(*args.train, &skipped);
-    if (!tr.ok()) return tr.status();
-    fit = std::move(tr.value());
-    test = std::move(data.value());
-    split = "fit on all of --train, tested on all of --data";
-  } else {
-    for (auto& t : *data)
-      (fits(t.sequence.subject, args.seed) ? fit : test).push_back(std::move(t));
-    split = "split by subject: (subject + seed " + std::to_string(args.seed) +
-            ") even fits, odd is tested";
+std::pair<std::size_t, std::size_t> label_range(const SkeletonSequence& s, const ActionLabel& l) {
+  std::size_t a = 0, b = 0;
+  for (std::size_t i = 0; i < s.frame.size(); ++i) {
+    if (s.frame[i] < l.start_frame) a = i + 1;
+    if (s.frame[i] <= l.end_frame) b = i + 1;
   }
-  const std::string owner = "utkinect:fit";
-  auto range = [](const SkeletonSequence& s, const ActionLabel& l) {
-    std::size_t a = 0, b = 0;
-    for (std::size_t i = 0; i < s.frame.size(); ++i) {
-      if (s.frame[i] < l.start_frame) a = i + 1;
-      if (s.frame[i] <= l.end_frame) b = i + 1;
-    }
-    return std::pair{a, b};
-  };
-  Fitted f;
-  f.defs = builtin_gesture_definitions();
-  std::map<std::string, std::vector<std::vector<TimedPosition>>> demos;
-  for (const auto& t : fit)
-    for (const auto& l : t.labels) {
-      auto it = ut_map().find(l.action);
-      if (it == ut_map().end() || !l.present) continue;
-      const auto [a, b] = range(t.sequence, l);
-      const auto lt = hand_track(t.sequence, kUtLeftHand, kUtShoulderCentre, a, b);
-      const auto rt = hand_track(t.sequence, kUtRightHand, kUtShoulderCentre, a, b);
-      const bool left = performing_hand(lt, rt) == HandSide::kLeft;
-      demos[it->second].push_back(left ? mirrored(lt) : rt);
-    }
-  learn_into(f, demos, owner);
-  std::set<std::string> mapped;
-  for (const auto& [a, n] : ut_map()) mapped.insert(n);
-  Tally learnt, generic;
-  auto score = [&](Tally& tl, const UtTake& t, const std::string& person) {
+  return {a, b};
+}
+
+struct UtScorer {
+  const SkeletonTuning& tuning;
+  const MotionOptions& options;
+  std::string owner;
+  void operator()(Tally& tl, const UtTake& t, const Fitted& f, const std::string& person) const {
+    const double measure = body_measure(t.sequence, kUtJoints, tuning, 0);
+    const auto defs = f.for_person(measure, tuning);
     std::vector<MotionGesture> reports;
     for (HandSide side : {HandSide::kLeft, HandSide::kRight}) {
-      auto r = run_recognizer(
-          side,
-          hand_track(t.sequence, side == HandSide::kLeft ? kUtLeftHand : kUtRightHand,
-                     kUtShoulderCentre),
-          f.defs, person, o);
+      auto r =
+          run_tracked(side,
+                      hand_track(t.sequence, side == HandSide::kLeft ? kUtLeftHand : kUtRightHand,
+                                 kUtShoulderCentre),
+                      defs, person, options, nullptr);
       reports.insert(reports.end(), r.begin(), r.end());
     }
     auto us = [&](std::int64_t frame) { return frame * 1'000'000 / 30; };
@@ -350,13 +582,66 @@ Result<EvalOutcome> eval_ut(const EvalArgs& args, const MotionOptions& o) {
         ++tl.performed[truth];
         if (decided == truth) ++tl.hit[truth];
       }
+      if (debug_on() && !person.empty() && truth != "negative")
+        std::fprintf(stderr, "%s %s measure %.3f decided %s\n", t.sequence.file.c_str(),
+                     truth.c_str(), measure, decided.c_str());
     }
-  };
-  Tally fit_tally;
-  for (const auto& t : fit) score(fit_tally, t, owner);
+  }
+};
+
+std::vector<Demo> ut_demos(const std::vector<UtTake>& fit, const SkeletonTuning& tuning) {
+  std::vector<Demo> demos;
+  for (const auto& t : fit) {
+    const double k = tuning.reference_m / body_measure(t.sequence, kUtJoints, tuning, 0);
+    for (const auto& l : t.labels) {
+      auto it = ut_map().find(l.action);
+      if (it == ut_map().end() || !l.present) continue;
+      const auto [a, b] = label_range(t.sequence, l);
+      const auto lt = hand_track(t.sequence, kUtLeftHand, kUtShoulderCentre, a, b);
+      const auto rt = hand_track(t.sequence, kUtRightHand, kUtShoulderCentre, a, b);
+      const bool left = performing_hand(lt, rt) == HandSide::kLeft;
+      demos.push_back({it->second, t.sequence.subject, scaled(left ? mirrored(lt) : rt, k)});
+    }
+  }
+  return demos;
+}
+
+Result<EvalOutcome> eval_ut(const EvalArgs& args, const MotionOptions& o) {
+  std::vector<std::string> skipped;
+  auto data = read_utkinect_folder(*args.data, &skipped);
+  if (!data.ok()) return data.status();
+  std::vector<UtTake> fit, test;
+  std::string split;
+  if (args.train) {
+    auto tr = read_utkinect_folder(*args.train, &skipped);
+    if (!tr.ok()) return tr.status();
+    fit = std::move(tr.value());
+    test = std::move(data.value());
+    split = "fit on all of --train, tested on all of --data";
+  } else {
+    for (auto& t : *data)
+      (fits(t.sequence.subject, args.seed) ? fit : test).push_back(std::move(t));
+    split = "split by subject: (subject + seed " + std::to_string(args.seed) +
+            ") even fits, odd is tested";
+  }
+  const SkeletonTuning tuning = skeleton_tuning();
+  const UtScorer score{tuning, o, "utkinect:fit"};
+  const auto demos = ut_demos(fit, tuning);
+  const Fitted f = learn_demos(demos, score.owner, tuning, o);
+  std::set<std::string> mapped;
+  for (const auto& [a, n] : ut_map()) mapped.insert(n);
+  Tally loso;
+  std::set<int> fit_subjects;
+  for (const auto& t : fit) fit_subjects.insert(t.sequence.subject);
+  for (int held : fit_subjects) {
+    const Fitted fh = learn_demos(demos, score.owner, tuning, o, held);
+    for (const auto& t : fit)
+      if (t.sequence.subject == held) score(loso, t, fh, score.owner);
+  }
+  Tally learnt, generic;
   for (const auto& t : test) {
-    score(learnt, t, owner);
-    score(generic, t, "");
+    score(learnt, t, f, score.owner);
+    score(generic, t, f, "");
   }
   EvalOutcome out;
   std::string rep = "motion (UTKinect-Action3D, spotting in continuous takes): " + split + "\n";
@@ -364,16 +649,18 @@ Result<EvalOutcome> eval_ut(const EvalArgs& args, const MotionOptions& o) {
          ", skipped " + std::to_string(skipped.size()) + "\n";
   for (const auto& s : skipped) rep += "    skipped: " + s + "\n";
   for (const auto& s : f.notes) rep += "    not learnt: " + s + "\n";
-  for (const auto& [n, c] : f.learnt)
-    rep += "  learnt " + n + ": " + std::to_string(c) + " variants (owner " + owner + ")\n";
-  rep += "fit split, resubstitution (the MSR-chosen options; nothing tuned here): accuracy " +
-         fmt("%.3f", fit_tally.accuracy(mapped)) + " false_positives " +
-         fmt("%.3f", fit_tally.fp()) + "\n";
+  for (const auto& [n, c] : f.variants)
+    rep += "  learnt " + n + ": " + std::to_string(c) + " variants (owner " + score.owner + ")" +
+           (f.dropped.count(n) ? ", " + std::to_string(f.dropped.at(n)) + " dropped" : "") + "\n";
+  rep += "fit split, leave one fit subject out (the MSR-chosen options; nothing tuned here): " +
+         figures(loso, mapped) + "\n";
   rep += "test split, learnt definitions:\n" + tally_table(learnt, mapped);
   rep += "generic definitions only:\n" + tally_table(generic, mapped);
   out.report = rep;
   out.metrics = {{"accuracy", fmt("%.3f", learnt.accuracy(mapped))},
                  {"false_positives", fmt("%.3f", learnt.fp())},
+                 {"fit_loso_accuracy", fmt("%.3f", loso.accuracy(mapped))},
+                 {"fit_loso_false_positives", fmt("%.3f", loso.fp())},
                  {"generic_accuracy", fmt("%.3f", generic.accuracy(mapped))},
                  {"generic_false_positives", fmt("%.3f", generic.fp())},
                  {"data", "utkinect"},

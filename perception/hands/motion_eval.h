@@ -13,17 +13,33 @@
 // pickUp -> pick_up; the other labelled actions are negatives.
 // Trajectories: the hand joint minus the shoulder centre of the same frame (body sway, bending
 // and walking are not hand motion), in the gesture frame; the recogniser smooths them causally
-// (MotionOptions::smooth_s 0.15 s) with pause radius 0.06 m.
+// (MotionOptions::smooth_s 0.15 s) with pause radius 0.06 m (metres: it is sensor jitter, not
+// body size).
+// Body units: every fit demonstration is scaled to a reference arm length of 0.6 m by its
+// person's arm length (shoulder-elbow-wrist-hand, mean of both arms, median over the person's
+// first 2 s in view: known online), the definitions are learnt at that size, and at recognition
+// the learnt definitions are scaled by the current person's arm length / 0.6 m
+// (scaled_gesture_definition). The generic definitions are not scaled.
 // Fitting: per gesture and source action (MSR a01, a02 and a11 are three ways to wave), all fit
-// demonstrations are aligned by DTW and learnt as 2 variants (learn_gesture_variants; floor
-// 0.18 m, spacing 0.6 m, spread_k 2, last state x2) with owner "msr:fit" / "utkinect:fit"; the
-// recogniser runs with set_person(that owner), so they override the generic wave_hand and pick_up
-// (which stay the simulator's). With --train the fit subjects are all of --train (same format);
-// without it the split is by subject: subject s fits when (s + seed) is even (seed 1: odd subjects
-// fit, even subjects are tested). The settings were chosen on the MSR fit split (seed 1) only; the
-// report prints the fit-split (resubstitution) figures beside the test split's.
-// Figures (seed 1), accuracy / false positives: MSR fit 0.655 / 0.086, test 0.300 / 0.058;
-// UTKinect fit 0.300 / 0.275, test 0.250 / 0.254. Far short of the 0.90 goal.
+// demonstrations are aligned by DTW and learnt as 3 variants (learn_gesture_variants; floor
+// 0.18 m, spacing 0.6 m, spread_k 2, last state x2); waving instead is periodic: per source
+// action, 3 cells alternating left and right of the mean raised position (across the fit
+// people), x threshold 0.9 x the median half-amplitude, y/z thresholds from the spread across
+// people, cycle_from 0, two variants (starting left / right). Owner "msr:fit" / "utkinect:fit";
+// the recogniser runs with set_person(that owner), so they override the generic wave_hand and
+// pick_up (which stay the simulator's). With --train the fit subjects are all of --train (same
+// format); without it the split is by subject: subject s fits when (s + seed) is even (seed 1:
+// odd subjects fit, even subjects are tested). The settings were chosen on the MSR fit split
+// (seed 1) by leave-one-subject-out INSIDE the fit subjects (learn on the other fit subjects,
+// score the held-out one), by fit accuracy minus fit false positives; the report prints those
+// fit figures beside the test split's. The choices tried are listed at skeleton_tuning().
+// Figures (seed 1), accuracy / false positives: MSR fit (LOSO) 0.402 / 0.128, test 0.372 /
+// 0.181 (wave_hand 23/30, draw_tick 9/12, draw_circle 3/12, draw_x 1/11, pick_up 0/12);
+// UTKinect fit (LOSO) 0.400 / 0.350, test 0.625 / 0.635 (pick_up 8/8, wave_hand 2/8). Far short
+// of the 0.90 goal; false positives rose with the body-unit cells (MSR test 0.058 before).
+// Diagnosis: with HRI_MOTION_DEBUG set, one line per mapped sequence goes to stderr (the
+// person's measure, the decision and the furthest share of its states any variant of the true
+// gesture reached: where it stalled).
 // Scoring: MSR, per test sequence the reported gesture with the smallest error (or none) is the
 // decision; recall per mapped gesture = sequences decided as their label / sequences of it;
 // false_positives = negative sequences with any report / negative sequences. UTKinect: a

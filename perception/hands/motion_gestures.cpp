@@ -173,6 +173,17 @@ const std::vector<GestureDefinition>& builtin_gesture_definitions() {
 // ---------------------------------------------------------------------------------------------
 // The recogniser.
 
+Result<GestureDefinition> scaled_gesture_definition(GestureDefinition def, double k) {
+  if (!std::isfinite(k) || k <= 0)
+    return Status::InvalidArgument("gesture '" + def.name + "': scale " + std::to_string(k) +
+                                   " is not a finite number > 0");
+  for (auto& s : def.states) {
+    s.centre_m = k * s.centre_m;
+    s.threshold_m = k * s.threshold_m;
+  }
+  return def;
+}
+
 MotionGestureRecognizer::MotionGestureRecognizer(HandSide hand, MotionOptions options)
     : hand_(hand), options_(options) {}
 

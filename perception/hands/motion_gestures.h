@@ -212,6 +212,11 @@ class MotionGestureRecognizer {
   std::vector<MotionGesture> pending_;  // gestures that ended at an earlier tick of one push
 };
 
+// The definition made k times larger (centres and thresholds times k): a definition learnt in
+// body units (for a reference body size) scaled to the current person's size, known online from
+// the skeleton (e.g. the arm length). InvalidArgument if k is not finite and > 0.
+Result<GestureDefinition> scaled_gesture_definition(GestureDefinition def, double k);
+
 struct LearnOptions {
   double smooth_s = 0.1;        // moving-average window before resampling, seconds
   double rest_radius_m = 0.04;  // leading/trailing samples this close to the ends are trimmed

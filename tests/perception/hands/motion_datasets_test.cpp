@@ -1,7 +1,9 @@
 // The skeleton data set readers (perception/hands/skeleton_datasets.h) on the real files.
 #include <catch2/catch.hpp>
 #include <filesystem>
+#include <map>
 
+#include "perception/hands/motion_eval.h"
 #include "perception/hands/skeleton_datasets.h"
 
 namespace hri {
@@ -59,6 +61,29 @@ TEST_CASE("UTKinect takes are read with their action labels") {
   for (const auto& tk : *takes)
     for (const auto& l : tk.labels) missing += !l.present;
   CHECK(missing == 1);  // one carry is NaN NaN
+}
+
+TEST_CASE("hri eval motion on MSR reports leave-one-fit-subject-out figures beside the test's") {
+  if (!std::filesystem::exists(kMsr + "/a01_s01_e01_skeleton3D.txt")) {
+    WARN("skipped: no MSR Action3D skeletons in " << kMsr);
+    return;
+  }
+  EvalArgs args;
+  args.task = "motion";
+  args.data = kMsr;
+  auto out = eval_motion(args);
+  REQUIRE(out.ok());
+  std::map<std::string, double> m;
+  for (const auto& [k, v] : out->metrics)
+    if (k != "data") m[k] = std::stod(v);
+  WARN("MSR motion: " << out->report);
+  CHECK_THAT(out->report, Catch::Contains("leave one fit subject out"));
+  CHECK_THAT(out->report, Catch::Contains("learnt wave_hand: 6 variants"));  // 3 actions x 2
+  // Measured (seed 1): fit LOSO 0.402 / 0.128, test 0.372 / 0.181 (0.300 / 0.058 before the body
+  // units and periodic waves, wave_hand 12/30 then, 23/30 now).
+  CHECK(m["fit_loso_accuracy"] >= 0.35);
+  CHECK(m["accuracy"] >= 0.33);
+  CHECK(m["false_positives"] <= 0.25);
 }
 
 }  // namespace

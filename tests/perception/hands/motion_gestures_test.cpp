@@ -521,3 +521,33 @@ TEST_CASE("A slow stroke is not a pause that drifts along with the hand") {
 
 }  // namespace
 }  // namespace hri
+
+namespace hri {
+namespace {
+
+TEST_CASE("A definition scaled to a larger person recognises that person's larger motion") {
+  // Learnt for a reference arm; a person with arms 1.5 times as long moves 1.5 times as far.
+  const GestureDefinition unit =
+      def("swipe", {st(0.2, 0, 0, 0.06), st(0.4, 0, 0, 0.06), st(0.6, 0, 0, 0.06)});
+  Path big;
+  big.hold(0.5).line({0.9, 0, 0}).hold(1.5);
+  MotionGestureRecognizer r(HandSide::kRight);
+  REQUIRE(r.set_definitions({unit}).ok());
+  CHECK(run(r, big.p).gestures.empty());  // at the reference size it overshoots its cells
+  auto scaled = scaled_gesture_definition(unit, 1.5);
+  REQUIRE(scaled.ok());
+  CHECK(scaled->states[2].centre_m.x == Approx(0.9));
+  CHECK(scaled->states[2].threshold_m.y == Approx(0.09));
+  REQUIRE(r.set_definitions({*scaled}).ok());
+  const auto rep = run(r, big.p);
+  REQUIRE(rep.gestures.size() == 1);
+  CHECK(rep.gestures[0].name == "swipe");
+  for (double bad : {0.0, -1.0, std::numeric_limits<double>::quiet_NaN()}) {
+    auto s = scaled_gesture_definition(unit, bad);
+    REQUIRE_FALSE(s.ok());
+    CHECK_THAT(s.status().message(), Catch::Contains("swipe"));
+  }
+}
+
+}  // namespace
+}  // namespace hri

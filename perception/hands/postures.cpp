@@ -152,26 +152,26 @@ PrincipalAxes axes_of(const std::vector<cv::Point>& pts) {
 }
 
 struct Gauss {
-  double w, mx, my, ixx, ixy, iyy, norm;  // weight, mean, inverse covariance, 1/(2π sqrt|Σ|)
+  double lw, mx, my, ixx, ixy, iyy;  // log(π / (2π sqrt|Σ|)), mean, inverse covariance
 };
 
 Gauss prepare(const Gaussian2& g) {
   // A quarter pixel^2 on the diagonal keeps a thin component (a finger) invertible.
   const double xx = g.cov[0] + 0.25, xy = g.cov[1], yy = g.cov[2] + 0.25;
   const double det = std::max(1e-9, xx * yy - xy * xy);
-  return {g.weight,
+  return {std::log(std::max(1e-300, g.weight / (2 * M_PI * std::sqrt(det)))),
           g.mean[0],
           g.mean[1],
           yy / det,
           -xy / det,
-          xx / det,
-          1.0 / (2 * M_PI * std::sqrt(det))};
+          xx / det};
 }
 
-double density(const Gauss& g, double x, double y) {
+// log(π_k N(x, y)): comparing two components needs no exp.
+double log_density(const Gauss& g, double x, double y) {
   const double dx = x - g.mx, dy = y - g.my;
   const double m = dx * dx * g.ixx + 2 * dx * dy * g.ixy + dy * dy * g.iyy;
-  return g.w * g.norm * std::exp(-0.5 * m);
+  return g.lw - 0.5 * m;
 }
 
 // Largest 8-connected component of a 0/255 mask, in place. Returns its size.
@@ -247,6 +247,51 @@ bool normalised_edges(const cv::Mat& mask, const std::vector<cv::Point>& pts, do
   return true;
 }
 
+// The palm cut (PostureOptions::palm_cut) in place; true when pixels were dropped.
+bool cut_at_palm(cv::Mat& mask, std::vector<cv::Point>& pts, const PostureOptions& o) {
+  double bx = 0, by = 0;
+  int nb = 0;
+  for (const cv::Point& q : pts)
+    if (q.x == 0 || q.y == 0 || q.x == mask.cols - 1 || q.y == mask.rows - 1) {
+      bx += q.x;
+      by += q.y;
+      ++nb;
+    }
+  if (nb == 0) return false;
+  cv::Mat padded, dist;
+  // Pad so the window border is not a boundary of the region's distance transform: the arm
+  // runs on beyond it.
+  cv::copyMakeBorder(mask, padded, 1, 1, 1, 1, cv::BORDER_REPLICATE);
+  cv::distanceTransform(padded, dist, cv::DIST_L2, cv::DIST_MASK_5);
+  double r = 0;
+  cv::Point c;
+  cv::minMaxLoc(dist(cv::Rect(1, 1, mask.cols, mask.rows)), nullptr, &r, nullptr, &c);
+  bx /= nb;
+  by /= nb;
+  const double ax = bx - c.x, ay = by - c.y, an = std::hypot(ax, ay);
+  if (an < 1e-6 || r < 1) return false;
+  const double ux = ax / an, uy = ay / an, lim = o.palm_cut * r;
+  cv::Mat kept = cv::Mat::zeros(mask.size(), CV_8U);
+  int dropped = 0;
+  for (const cv::Point& q : pts) {
+    if ((q.x - c.x) * ux + (q.y - c.y) * uy > lim)
+      ++dropped;
+    else
+      kept.at<std::uint8_t>(q) = 255;
+  }
+  if (dropped == 0) return false;
+  cv::Mat labels;
+  cv::connectedComponents(kept, labels, 8, CV_32S);
+  const int lab = labels.at<int>(c);
+  if (lab == 0) return false;
+  cv::Mat region = labels == lab;
+  std::vector<cv::Point> rp = points_of(region);
+  if (static_cast<int>(rp.size()) < o.min_pixels) return false;
+  mask = region;
+  pts = std::move(rp);
+  return true;
+}
+
 // Steps 2-4 on a 0/255 region (CV_8U). `depth` (CV_16U, same size) or empty.
 PostureShapeResult shape_of_region(cv::Mat mask, const cv::Mat& depth, const PostureOptions& o) {
   PostureShapeResult r;
@@ -255,7 +300,11 @@ PostureShapeResult shape_of_region(cv::Mat mask, const cv::Mat& depth, const Pos
   const PrincipalAxes whole = axes_of(pts);
   r.shape.elongation = whole.elongation();
 
-  if (r.shape.elongation >= o.elongation_ratio) {
+  bool cut = false;
+  if (o.palm_cut > 0) cut = cut_at_palm(mask, pts, o);
+  r.shape.forearm_removed = cut;
+  const double elong = cut ? axes_of(pts).elongation() : r.shape.elongation;
+  if (!(cut && o.palm_cut_skips_em) && elong >= o.elongation_ratio) {
     const std::size_t step = std::max<std::size_t>(
         1, pts.size() / static_cast<std::size_t>(std::max(4, o.em_max_points)));
     std::vector<double> xy;
@@ -286,7 +335,7 @@ PostureShapeResult shape_of_region(cv::Mat mask, const cv::Mat& depth, const Pos
         double s[2] = {0, 0};
         int c[2] = {0, 0};
         for (const cv::Point& q : pts) {
-          const int k = density(g0, q.x, q.y) >= density(g1, q.x, q.y) ? 0 : 1;
+          const int k = log_density(g0, q.x, q.y) >= log_density(g1, q.x, q.y) ? 0 : 1;
           const std::uint16_t d = depth.at<std::uint16_t>(q);
           if (d) {
             s[k] += d;
@@ -299,7 +348,7 @@ PostureShapeResult shape_of_region(cv::Mat mask, const cv::Mat& depth, const Pos
       const Gauss& ga = hand == 0 ? g1 : g0;
       cv::Mat hm = cv::Mat::zeros(mask.size(), CV_8U);
       for (const cv::Point& q : pts)
-        if (density(gh, q.x, q.y) >= density(ga, q.x, q.y)) hm.at<std::uint8_t>(q) = 255;
+        if (log_density(gh, q.x, q.y) >= log_density(ga, q.x, q.y)) hm.at<std::uint8_t>(q) = 255;
       if (keep_largest(hm) >= o.min_pixels) {
         mask = hm;
         pts = points_of(mask);
@@ -463,6 +512,40 @@ Status generic_posture_templates_status() { return generic_set().status; }
 
 // ---- Building blocks ----
 
+std::vector<std::uint8_t> fill_contour(const std::vector<std::uint8_t>& edges, int width,
+                                       int height) {
+  const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  std::vector<std::uint8_t> out(n, 1);
+  if (width <= 0 || height <= 0 || edges.size() != n) return {};
+  // Flood the outside (4-connected, non-edge pixels) from every border pixel.
+  std::vector<int> stack;
+  auto push = [&](int x, int y) {
+    const std::size_t i = static_cast<std::size_t>(y) * width + x;
+    if (!edges[i] && out[i]) {
+      out[i] = 0;
+      stack.push_back(static_cast<int>(i));
+    }
+  };
+  for (int x = 0; x < width; ++x) {
+    push(x, 0);
+    push(x, height - 1);
+  }
+  for (int y = 0; y < height; ++y) {
+    push(0, y);
+    push(width - 1, y);
+  }
+  while (!stack.empty()) {
+    const int i = stack.back();
+    stack.pop_back();
+    const int x = i % width, y = i / width;
+    if (x > 0) push(x - 1, y);
+    if (x + 1 < width) push(x + 1, y);
+    if (y > 0) push(x, y - 1);
+    if (y + 1 < height) push(x, y + 1);
+  }
+  return out;
+}
+
 std::vector<std::uint16_t> distance_transform_34(const std::vector<std::uint8_t>& edges, int w,
                                                  int h) {
   const std::uint32_t inf = kDtInfinity;
@@ -557,41 +640,39 @@ Result<TwoGaussianFit> fit_two_gaussians(const std::vector<double>& xy, int max_
     f.g[k].cov[1] = xyc;
     f.g[k].cov[2] = yy;
   }
-  std::vector<double> p0(n);
   for (int it = 0; it < max_iterations; ++it) {
     const Gauss a = prepare(f.g[0]), b = prepare(f.g[1]);
-    // E step (4.15).
+    // E step (4.15): the posterior of component 0 as a logistic of the log-density difference
+    // (one exp per point; no underflow far from both means).
+    // M step (4.16-4.18) from the responsibility-weighted moments, gathered in the same pass
+    // about the current means (shifted moments keep the covariance sums well conditioned).
+    double m[2][6] = {};  // per component: Σr, Σr dx, Σr dy, Σr dx², Σr dx dy, Σr dy²
     for (std::size_t i = 0; i < n; ++i) {
-      const double da = density(a, xy[2 * i], xy[2 * i + 1]),
-                   db = density(b, xy[2 * i], xy[2 * i + 1]);
-      p0[i] = da + db > 1e-300 ? da / (da + db) : 0.5;
+      const double x = xy[2 * i], y = xy[2 * i + 1];
+      const double la = log_density(a, x, y), lb = log_density(b, x, y);
+      const double r0 = 1.0 / (1.0 + std::exp(std::clamp(lb - la, -700.0, 700.0)));
+      for (int k = 0; k < 2; ++k) {
+        const double r = k == 0 ? r0 : 1 - r0;
+        const double dx = x - f.g[k].mean[0], dy = y - f.g[k].mean[1];
+        m[k][0] += r;
+        m[k][1] += r * dx;
+        m[k][2] += r * dy;
+        m[k][3] += r * dx * dx;
+        m[k][4] += r * dx * dy;
+        m[k][5] += r * dy * dy;
+      }
     }
-    // M step (4.16-4.18).
     double shift = 0;
     for (int k = 0; k < 2; ++k) {
-      double sw = 0, sx = 0, sy = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        const double r = k == 0 ? p0[i] : 1 - p0[i];
-        sw += r;
-        sx += r * xy[2 * i];
-        sy += r * xy[2 * i + 1];
-      }
-      if (sw < 1e-9) continue;  // an empty component keeps its parameters
-      const double nx = sx / sw, ny = sy / sw;
-      double cxx = 0, cxy = 0, cyy = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        const double r = k == 0 ? p0[i] : 1 - p0[i];
-        const double dx = xy[2 * i] - nx, dy = xy[2 * i + 1] - ny;
-        cxx += r * dx * dx;
-        cxy += r * dx * dy;
-        cyy += r * dy * dy;
-      }
-      shift = std::max(shift, std::hypot(nx - f.g[k].mean[0], ny - f.g[k].mean[1]));
-      f.g[k].mean[0] = nx;
-      f.g[k].mean[1] = ny;
-      f.g[k].cov[0] = cxx / sw;
-      f.g[k].cov[1] = cxy / sw;
-      f.g[k].cov[2] = cyy / sw;
+      const double sw = m[k][0];
+      if (sw < 1e-9) continue;                            // an empty component keeps its parameters
+      const double ex = m[k][1] / sw, ey = m[k][2] / sw;  // the mean's move
+      shift = std::max(shift, std::hypot(ex, ey));
+      f.g[k].mean[0] += ex;
+      f.g[k].mean[1] += ey;
+      f.g[k].cov[0] = std::max(0.0, m[k][3] / sw - ex * ex);
+      f.g[k].cov[1] = m[k][4] / sw - ex * ey;
+      f.g[k].cov[2] = std::max(0.0, m[k][5] / sw - ey * ey);
       f.g[k].weight = sw / static_cast<double>(n);
     }
     f.iterations = it + 1;
@@ -793,6 +874,17 @@ PostureRecognizer::Features PostureRecognizer::features(
     const std::vector<std::uint8_t>& edges) const {
   Features f;
   f.dt = distance_transform_34(edges, kPostureWidth, kPostureHeight);
+  if (options_.silhouette_weight > 0) {
+    const std::vector<std::uint8_t> fill = fill_contour(edges, kPostureWidth, kPostureHeight);
+    f.fill_dt = distance_transform_34(fill, kPostureWidth, kPostureHeight);
+    const int st = std::max(1, options_.silhouette_stride);
+    for (int y = st / 2; y < kPostureHeight; y += st)
+      for (int x = st / 2; x < kPostureWidth; x += st)
+        if (fill[static_cast<std::size_t>(y) * kPostureWidth + x]) {
+          f.fx.push_back(static_cast<float>(x));
+          f.fy.push_back(static_cast<float>(y));
+        }
+  }
   const int channels = options_.orientation_channels;
   cv::Mat jxx, jxy, jyy;
   if (channels > 1) {
@@ -873,18 +965,32 @@ double PostureRecognizer::score(const Features& q, const Features& t, bool searc
   // The similarity about the shape's centre (cx, cy): x' = s R(th) (x - c) + c + (tx, ty); the
   // template's points go by its inverse.
   const double cx = kPostureWidth / 2.0, cy = kPostureHeight / 2.0;
-  auto eval = [&](const double v[4], int stride) {
+  auto transforms = [&](const double v[4], double fwd[6], double inv[6]) {
     const double s = v[0], c = std::cos(v[1]) * s, sn = std::sin(v[1]) * s;
-    const double fwd[6] = {c,  -sn, cx - c * cx + sn * cy + v[2],
-                           sn, c,   cy - sn * cx - c * cy + v[3]};
+    const double f[6] = {c, -sn, cx - c * cx + sn * cy + v[2], sn, c, cy - sn * cx - c * cy + v[3]};
     const double ic = std::cos(v[1]) / s, is = std::sin(v[1]) / s;
     // inverse: x = R(-th)/s (x' - c - t) + c
     const double ux = cx + v[2], uy = cy + v[3];
-    const double inv[6] = {ic, is, cx - ic * ux - is * uy, -is, ic, cy + is * ux - ic * uy};
+    const double i[6] = {ic, is, cx - ic * ux - is * uy, -is, ic, cy + is * ux - ic * uy};
+    std::copy(f, f + 6, fwd);
+    std::copy(i, i + 6, inv);
+  };
+  auto eval = [&](const double v[4], int stride) {
+    double fwd[6], inv[6];
+    transforms(v, fwd, inv);
     return directed(q, t, fwd, stride) + directed(t, q, inv, stride);
   };
+  // The final score at a transform: the full chamfer plus the silhouette term.
+  const double w = options_.silhouette_weight;
+  auto final_score = [&](const double v[4]) {
+    double fwd[6], inv[6];
+    transforms(v, fwd, inv);
+    double sc = directed(q, t, fwd, 1) + directed(t, q, inv, 1);
+    if (w > 0) sc += w * (directed_fill(q, t, fwd) + directed_fill(t, q, inv));
+    return sc;
+  };
   double v[4] = {1, 0, 0, 0};
-  if (!search) return eval(v, 1);
+  if (!search) return final_score(v);
   // The search scores every align_stride-th edge point; the transform it ends at is scored on
   // all of them, and the smaller of that and the unaligned score is the template's.
   const int stride = std::max(1, options_.align_stride);
@@ -914,7 +1020,25 @@ double PostureRecognizer::score(const Features& q, const Features& t, bool searc
     for (double& st : step) st /= 2;
   }
   const double v0[4] = {1, 0, 0, 0};
-  return std::min(eval(v, 1), eval(v0, 1));
+  return std::min(final_score(v), final_score(v0));
+}
+
+// Mean over a's silhouette grid points mapped by m into b of the distance to b's silhouette.
+double PostureRecognizer::directed_fill(const Features& a, const Features& b,
+                                        const double m[6]) const {
+  const std::size_t n = a.fx.size();
+  if (!n || b.fill_dt.empty()) return 0;
+  const float m0 = static_cast<float>(m[0]), m1 = static_cast<float>(m[1]),
+              m2 = static_cast<float>(m[2]) + 0.5f, m3 = static_cast<float>(m[3]),
+              m4 = static_cast<float>(m[4]), m5 = static_cast<float>(m[5]) + 0.5f;
+  constexpr float kMaxX = kPostureWidth - 1, kMaxY = kPostureHeight - 1;
+  std::uint64_t sum = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const int xi = static_cast<int>(std::clamp(m0 * a.fx[i] + m1 * a.fy[i] + m2, 0.0f, kMaxX));
+    const int yi = static_cast<int>(std::clamp(m3 * a.fx[i] + m4 * a.fy[i] + m5, 0.0f, kMaxY));
+    sum += b.fill_dt[static_cast<std::size_t>(yi) * kPostureWidth + xi];
+  }
+  return static_cast<double>(sum) / static_cast<double>(n) / 3.0;
 }
 
 Result<PostureTemplate> make_posture_template(const Frame& frame, const HandObservation& hand,

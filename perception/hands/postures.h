@@ -120,6 +120,12 @@ struct PostureOptions {
   // 3 and more (a hand with the fingers together can reach 3-4 too; EM then splits fingers from
   // palm). On NTU P1-P2, 2.0-4.0 gave 0.64-0.66 leave-one-subject-out, never removing 0.60.
   double elongation_ratio = 3.0;
+  // Palm cut (a palm detector, tried before PCA/EM): the palm centre is the maximum of the
+  // region's Euclidean distance transform (the centre of the largest inscribed circle, radius r);
+  // pixels farther than palm_cut * r beyond it towards where the arm enters (the region's pixels
+  // on the window border) are dropped. 0: off.
+  double palm_cut = 0;
+  bool palm_cut_skips_em = true;  // after a palm cut, no EM forearm removal
   int em_max_iterations = 60;
   double em_tolerance_px = 0.05;
   int em_max_points = 800;  // EM fits on a regular subsample of at most this many pixels
@@ -151,6 +157,14 @@ struct PostureOptions {
   // same channel, or of a neighbouring one plus orientation_penalty_px.
   int orientation_channels = 4;
   double orientation_penalty_px = 4;
+  // Filled-silhouette term: each template's score becomes chamfer + silhouette_weight * S, with
+  // S the symmetric mean distance (pixels of the 96x128 shape, 3-4 DT / 3) of one shape's filled
+  // silhouette pixels (every silhouette_stride-th in x and y) to the other's silhouette, taken at
+  // the transform the alignment search ended at (the identity for unsearched templates). The
+  // silhouette is the contour filled (every pixel not reachable from the shape's border without
+  // crossing an edge), so the template format keeps only edges. 0: off.
+  double silhouette_weight = 0;
+  int silhouette_stride = 2;
   int stable_frames = 4;  // consecutive equal results before stable
 };
 
@@ -227,6 +241,8 @@ class PostureRecognizer {
     std::vector<float> x, y;                             // edge pixels
     std::vector<std::uint8_t> channel;                   // orientation channel per edge pixel
     std::vector<std::vector<std::uint16_t>> channel_dt;  // per channel (orientation_channels)
+    std::vector<std::uint16_t> fill_dt;                  // 3-4 DT to the filled silhouette
+    std::vector<float> fx, fy;                           // silhouette pixels on a stride grid
   };
   struct Prepared {
     PostureTemplate t;
@@ -234,6 +250,7 @@ class PostureRecognizer {
   };
   Features features(const std::vector<std::uint8_t>& edges) const;
   double directed(const Features& a, const Features& b, const double m[6], int stride) const;
+  double directed_fill(const Features& a, const Features& b, const double m[6]) const;
   double score(const Features& q, const Features& t, bool search) const;
   PostureResult no_hand();
   PostureOptions options_;
@@ -265,6 +282,10 @@ Result<PostureTemplate> medoid_posture_template(
 inline constexpr std::uint16_t kDtInfinity = 65535;
 std::vector<std::uint16_t> distance_transform_34(const std::vector<std::uint8_t>& edges, int width,
                                                  int height);
+// The region a closed contour bounds: 1 on the edges and on every pixel not 4-connected to the
+// image border through non-edge pixels (the mask the contour was taken from, holes filled).
+std::vector<std::uint8_t> fill_contour(const std::vector<std::uint8_t>& edges, int width,
+                                       int height);
 // 4.23: sqrt(mean over A's edge pixels of (DT_B / 3)^2); an empty A scores kDtInfinity / 3.
 double chamfer_rms(const std::vector<std::uint8_t>& edges_a,
                    const std::vector<std::uint16_t>& dt_b);

@@ -512,3 +512,81 @@ TEST_CASE("near ±45° the other rectification is kept as well", "[postures]") {
   REQUIRE(single.ok());
   CHECK(single->shape.alt_edges.empty());
 }
+
+TEST_CASE("fill_contour gives back the mask a contour was taken from", "[postures]") {
+  // An L-shaped mask touching the image's left border (as a normalised shape does).
+  std::vector<std::uint8_t> mask(kW * kH, 0);
+  for (int y = 20; y < 100; ++y)
+    for (int x = 0; x < 60; ++x)
+      if (x < 25 || y >= 80) mask[y * kW + x] = 1;
+  std::vector<std::uint8_t> edges(kW * kH, 0);
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      if (!mask[y * kW + x]) continue;
+      const bool edge = x == 0 || y == 0 || x == kW - 1 || y == kH - 1 || !mask[y * kW + x - 1] ||
+                        !mask[y * kW + x + 1] || !mask[(y - 1) * kW + x] || !mask[(y + 1) * kW + x];
+      edges[y * kW + x] = edge;
+    }
+  CHECK(fill_contour(edges, kW, kH) == mask);
+  CHECK(fill_contour(std::vector<std::uint8_t>(kW * kH, 0), kW, kH) ==
+        std::vector<std::uint8_t>(kW * kH, 0));
+  CHECK(fill_contour(edges, kW + 1, kH).empty());  // wrong size
+}
+
+TEST_CASE("silhouette term: zero on itself, and it ranks a filled difference", "[postures]") {
+  // Two templates with nearly the same outline far from the query's extra part: a rectangle, and
+  // the same rectangle with a side bar (a thumb). The query is the barred one.
+  const std::vector<std::uint8_t> plain = rect_edges(20, 10, 70, 110);
+  std::vector<std::uint8_t> thumb = plain;
+  for (int y = 50; y <= 60; ++y) thumb[y * kW + 70] = 0;
+  for (int x = 70; x <= 90; ++x) thumb[50 * kW + x] = thumb[60 * kW + x] = 1;
+  for (int y = 50; y <= 60; ++y) thumb[y * kW + 90] = 1;
+  PostureOptions o;
+  o.silhouette_weight = 0.5;
+  PostureRecognizer rec(o);
+  REQUIRE(
+      rec.set_templates({{"plain", "", kGenericOwner, plain}, {"thumb", "", kGenericOwner, thumb}})
+          .ok());
+  PostureShape q;
+  q.edges = thumb;
+  Result<PostureResult> r = rec.recognize_shape(q);
+  REQUIRE(r.ok());
+  CHECK(r->name == "thumb");
+  CHECK(r->scores.front().score == Approx(0).margin(1e-9));
+  // The silhouette term adds to the plain template's score: weight 0 scores it lower.
+  PostureRecognizer rec0;
+  REQUIRE(rec0.set_templates({{"plain", "", kGenericOwner, plain}}).ok());
+  PostureRecognizer rec1(o);
+  REQUIRE(rec1.set_templates({{"plain", "", kGenericOwner, plain}}).ok());
+  Result<PostureResult> a = rec0.recognize_shape(q), b = rec1.recognize_shape(q);
+  REQUIRE(a.ok());
+  REQUIRE(b.ok());
+  CHECK(b->scores.front().score > a->scores.front().score);
+}
+
+TEST_CASE("palm cut: the inscribed circle's centre is the palm, the arm beyond it is dropped",
+          "[postures]") {
+  // A palm disc (r 25 px) with a forearm bar (40 px wide) running to the bottom border.
+  const int w = 200, h = 240;
+  std::vector<std::uint8_t> m(static_cast<std::size_t>(w) * h, 0);
+  int disc = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const bool palm = (x - 100) * (x - 100) + (y - 80) * (y - 80) <= 25 * 25;
+      disc += palm;
+      if (palm || (std::abs(x - 100) <= 20 && y >= 80)) m[y * w + x] = 1;
+    }
+  PostureOptions o;
+  o.palm_cut = 1.3;
+  Result<PostureShapeResult> cut = posture_shape_from_mask(m, w, h, o);
+  REQUIRE(cut.ok());
+  REQUIRE(cut->found);
+  CHECK(cut->shape.forearm_removed);
+  // Kept: the disc plus the bar up to 1.3 r below the centre (at most 41 x 33 px more).
+  CHECK(cut->shape.pixels >= disc);
+  CHECK(cut->shape.pixels <= disc + 41 * 33);
+  // Off: the whole region goes to PCA/EM instead.
+  Result<PostureShapeResult> off = posture_shape_from_mask(m, w, h);
+  REQUIRE(off.ok());
+  CHECK(off->shape.pixels != cut->shape.pixels);
+}

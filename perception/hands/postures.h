@@ -37,7 +37,11 @@
 //     + oriented 0.880 / 0.895. Tried and not kept (fit accuracy): k-nearest-template voting
 //     (k 3-7, PRS weights: 0.715-0.735) and mean of the best m per class (0.705-0.750), both
 //     without alignment; DT truncation at 3-8 px (0.59-0.66); a wrist cut at the narrowest
-//     slice across the axis (0.850-0.880).
+//     slice across the axis (0.850-0.880); a filled-silhouette term (silhouette_weight 0.25-2:
+//     0.865-0.880); a palm cut at the inscribed circle (palm_cut 1.0-2.5: 0.845-0.875); skin ∧
+//     depth band with the bundled skin model (0.06-0.23: it calls NTU hands non-skin); fewer
+//     aligned candidates (6-12: 0.850-0.875). The silhouette term and palm cut stay as options,
+//     off.
 //  6. Stability (4.4.4): the best name must repeat in stable_frames consecutive frames (default 4)
 //     before the result is stable; a frame without a hand resets the count.
 //

@@ -4,12 +4,14 @@
 #include "perception/hands/hands_stage.h"
 
 #include <catch2/catch.hpp>
+#include <fstream>
 #include <map>
 
 #include "perception/source_kinds.h"
 #include "perception/vision/face_tracker.h"
 #include "storage/events/catalogue.h"
 #include "storage/events/hands_events.h"
+#include "tests/test_util.h"
 
 using namespace hri;
 
@@ -86,4 +88,78 @@ TEST_CASE("HandsStageEmitsValidEventsAtTheHandRateOnTheGesturesScenario", "[hand
   WARN("gestures scenario, seed 2: motion " << ms << "| postures " << ps);
   CHECK(motions.size() >= 3);
   CHECK(postures.size() >= 2);
+}
+
+TEST_CASE("APersonsOwnPostureTemplateOverridesTheGenericOneForThem", "[hands][stage]") {
+  // One pass to find the person and take their held open hand as "ann"'s own "open_hand".
+  const nlohmann::json scenario = {
+      {"format", "hri-scenario/1"},
+      {"name", "hold"},
+      {"duration_s", 4.0},
+      {"people", {{{"id", "ann"}, {"start", {{"x", 1.8}, {"y", 0.0}, {"facing_deg", 180}}}}}},
+      {"script",
+       {{{"t", 0.0},
+         {"id", "palm"},
+         {"action", "hold_posture"},
+         {"posture", "open_hand"},
+         {"duration_s", 3.5}}}}};
+  test::TempDir dir;
+  const std::string path = dir.file("hold.json");
+  std::ofstream(path) << scenario.dump();
+
+  auto first = HandsStage::create({});
+  REQUIRE(first.ok());
+  auto shots = (*first)->capture(2.0);
+  Run warm = run_scenario(path, 3, **first);
+  REQUIRE(shots.wait_for(std::chrono::seconds(0)) == std::future_status::ready);
+  auto capture = shots.get();
+  REQUIRE(capture.ok());
+  REQUIRE_FALSE(capture->shots.empty());
+  const auto& shot = capture->shots[capture->shots.size() / 2];
+  auto own = make_posture_template(*shot.frame, {shot.hand.u_px, shot.hand.v_px, shot.hand.depth_m},
+                                   "open_hand", "", "ann");
+  REQUIRE(own.ok());
+
+  // Generic only: whatever matches, it is a generic template and no user is named.
+  auto generic = run_scenario(path, 3, **first);
+  for (const Event* e : of_type(generic, kGesturePosture)) {
+    CHECK(e->payload["owner"] == "");
+    CHECK_FALSE(e->user_id.has_value());
+  }
+
+  // With ann's template and the person identified as ann, hers replaces the generic one of the
+  // same name: every open_hand reported is ann's.
+  auto second = HandsStage::create({});
+  REQUIRE(second.ok());
+  std::vector<PostureTemplate> set = generic_posture_templates();
+  set.push_back(*own);
+  REQUIRE((*second)->set_postures(set).ok());
+  PostureTemplate wrong_size = *own;
+  wrong_size.edges.resize(10);
+  set.push_back(wrong_size);
+  CHECK((*second)->set_postures(set).code() == Status::Code::kInvalidArgument);
+  // Presence ids are reproducible with the seed: the first run's person is the second's.
+  REQUIRE_FALSE(of_type(warm, kHandTracked).empty());
+  const std::string person = of_type(warm, kHandTracked).front()->payload["person_id"];
+  (*second)->set_identity(person, "ann");
+  Run mine = run_scenario(path, 3, **second);
+  const auto postures = of_type(mine, kGesturePosture);
+  REQUIRE_FALSE(postures.empty());
+  for (const Event* e : postures) {
+    CHECK(e->user_id == std::optional<std::string>("ann"));
+    if (e->payload["name"] == "open_hand") {
+      INFO(e->payload.dump());
+      CHECK(e->payload["owner"] == "ann");
+    }
+  }
+  // And on the frame it was taught from, hers is the match.
+  PostureRecognizer direct;
+  REQUIRE(direct.set_templates(set).code() == Status::Code::kInvalidArgument);
+  set.pop_back();
+  REQUIRE(direct.set_templates(set).ok());
+  direct.set_person("ann");
+  auto r = direct.recognize(*shot.frame, {shot.hand.u_px, shot.hand.v_px, shot.hand.depth_m});
+  REQUIRE(r.ok());
+  CHECK(r->name == "open_hand");
+  CHECK(r->owner == "ann");
 }

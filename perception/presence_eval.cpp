@@ -76,11 +76,7 @@ std::string fmt(double v, int digits = 3) {
 Vec3 truth_face_point(const json& person) { return vec(person["head"]["face_point"]); }
 
 Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args) {
-  SourceOptions so;
-  so.realtime = false;
-  so.fast_speech = true;
-  so.seed = args.seed;
-  auto source = open_sim_source(spec, so);
+  auto source = open_eval_scenario(spec, args);
   if (!source.ok()) return source.status();
   auto tracker = FaceTracker::create();
   if (!tracker.ok()) return tracker.status();
@@ -230,6 +226,15 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
 }
 
 }  // namespace
+
+Result<std::unique_ptr<FrameSource>> open_eval_scenario(const std::string& spec,
+                                                        const EvalArgs& args) {
+  SourceOptions so;
+  so.realtime = false;
+  so.fast_speech = true;
+  so.seed = args.seed;
+  return open_sim_source(spec, so);
+}
 
 Result<std::vector<std::string>> eval_scenarios(const EvalArgs& args,
                                                 std::vector<std::string> defaults) {

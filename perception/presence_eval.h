@@ -17,9 +17,11 @@
 // The last line: `presence: tracked_20px=… redetected=n/m appeared_ok=n/m left_ok=n/m …`.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "perception/source.h"
 #include "storage/events/evaluation.h"
 #include "storage/events/status.h"
 
@@ -29,6 +31,9 @@ namespace hri {
 // (bundled names). NotFound when the folder cannot be read or has no scenario files.
 Result<std::vector<std::string>> eval_scenarios(const EvalArgs& args,
                                                 std::vector<std::string> defaults);
+// One of them rendered for an evaluation: unpaced, fast speech, the evaluation's seed.
+Result<std::unique_ptr<FrameSource>> open_eval_scenario(const std::string& spec,
+                                                        const EvalArgs& args);
 
 Result<EvalOutcome> eval_presence(const EvalArgs& args);
 

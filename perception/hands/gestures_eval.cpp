@@ -59,11 +59,7 @@ struct ScenarioResult {
 // Runs one scenario through face tracking, presence and the hands stage; collects the truth's
 // action intervals and the stage's events.
 Result<ScenarioResult> run(const std::string& spec, const EvalArgs& args) {
-  SourceOptions so;
-  so.realtime = false;
-  so.fast_speech = true;
-  so.seed = args.seed;
-  auto src = open_source("sim:" + spec, so);
+  auto src = open_eval_scenario(spec, args);
   if (!src.ok()) return src.status();
   auto faces = FaceTracker::create();
   if (!faces.ok()) return faces.status();

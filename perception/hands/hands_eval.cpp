@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
+#include <set>
 #include <sstream>
 
 #include "perception/hands/hand_tracker.h"
@@ -21,6 +23,9 @@ constexpr double kLossCm = 10;       // a tracked hand further than this is lost
 constexpr double kSwapMarginCm = 5;  // nearer the other hand by this much: swapped
 constexpr double kVisibleDepthM = 0.06;
 constexpr int kWarmupFrames = 15;
+// Actions that hold the hand in front of the chest (the forearm pointing at the camera).
+const std::set<std::string> kChestActions = {"draw_triangle", "beckon",   "come_here",
+                                             "pick_up",       "put_down", "hold_posture"};
 
 Vec3 vec(const json& j) { return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()}; }
 
@@ -59,6 +64,10 @@ struct HandScore {
   std::int64_t visible = 0, tracked = 0, swapped = 0;
   int losses = 0, unrecovered = 0;
   std::vector<double> recovery;
+  // Error by the truth's action driving the hand ("rest" when none), and over the frames where
+  // the hand is held in front of the chest (chest_actions, outside their raise/lower phases).
+  std::map<std::string, std::vector<double>> by_action;
+  std::vector<double> chest_cm;
   bool ok = false;      // currently within kLossCm
   bool was_ok = false;  // has been within kLossCm at some point
   int lost_for = -1;    // frames since the current loss began, -1 when none
@@ -138,6 +147,12 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
     for (int s = 0; s < 2; ++s) {
       HandScore& h = sc.hand[s];
       if (!hand_visible(f, truth_pos[s])) continue;
+      const json& ha = (*person)["hands"][s == 0 ? "left" : "right"]["action"];
+      const std::string action = ha.is_string() ? ha.get<std::string>() : "rest";
+      std::string phase;
+      for (const json& a : (*person)["actions"])
+        if (a.value("type", "") == action) phase = a.value("phase", "");
+      const bool chest = kChestActions.count(action) && phase != "raise" && phase != "lower";
       ++h.visible;
       const HandState& e = (*hands)[s];
       double err = INFINITY;
@@ -145,6 +160,8 @@ Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args
         ++h.tracked;
         err = norm(e.room_m - truth_pos[s]) * 100;
         h.err_cm.push_back(err);
+        h.by_action[action].push_back(err);
+        if (chest) h.chest_cm.push_back(err);
         const double other = norm(e.room_m - truth_pos[1 - s]) * 100;
         if (other + kSwapMarginCm < err) ++h.swapped;
       }
@@ -199,7 +216,8 @@ Result<EvalOutcome> eval_hands(const EvalArgs& args) {
                   : "\nface box and head position from the FACE TRACKER (as in the pipeline):\n");
     rep << "scenario              hand   visible  tracked  err_cm  p90_cm  losses  recov  unrec  "
            "swapped   ms/frame  scatters(colour/neff/still)  label_swaps\n";
-    std::vector<double> all_err;
+    std::vector<double> all_err, chest;
+    std::map<std::string, std::vector<double>> by_action;
     std::int64_t visible = 0, tracked = 0, swapped = 0;
     int losses = 0, unrecovered = 0;
     std::vector<double> recovery;
@@ -226,6 +244,9 @@ Result<EvalOutcome> eval_hands(const EvalArgs& args) {
             sc.stats.label_swaps);
         rep << line;
         all_err.insert(all_err.end(), h.err_cm.begin(), h.err_cm.end());
+        chest.insert(chest.end(), h.chest_cm.begin(), h.chest_cm.end());
+        for (const auto& [a, v] : h.by_action)
+          by_action[a].insert(by_action[a].end(), v.begin(), v.end());
         visible += h.visible;
         tracked += h.tracked;
         swapped += h.swapped;
@@ -246,10 +267,19 @@ Result<EvalOutcome> eval_hands(const EvalArgs& args) {
                        {"ms_per_frame", sc.ms}});
       }
     }
+    rep << "error by the truth's action (tracked frames, all scenarios): ";
+    for (const auto& [a, v] : by_action)
+      rep << a << " " << fmt(percentile(v, 0.5), 1) << "/" << fmt(percentile(v, 0.9), 1) << " cm ("
+          << v.size() << ")  ";
+    rep << "\nhand in front of the chest (triangle, beckon, pick up, put down, held postures; "
+           "not raising or lowering): median "
+        << fmt(percentile(chest, 0.5), 1) << " cm, p90 " << fmt(percentile(chest, 0.9), 1)
+        << " cm over " << chest.size() << " tracked frames\n";
     double rec = 0;
     for (double x : recovery) rec += x;
     rec = recovery.empty() ? NAN : rec / recovery.size();
     const std::vector<std::pair<std::string, std::string>> m = {
+        {"chest_cm", fmt(percentile(chest, 0.5), 1)},
         {"error_cm", fmt(percentile(all_err, 0.5), 1)},
         {"p90_cm", fmt(percentile(all_err, 0.9), 1)},
         {"tracked", fmt(visible ? static_cast<double>(tracked) / visible : NAN, 3)},

@@ -246,6 +246,12 @@ struct HandTracker::Impl {
     // palm_step_m), within palm_window_m of the estimate and arm_reach_m of the shoulder.
     std::vector<Vec3> pts;
     std::vector<double> dist;
+    // The nearness weight applies to a raised hand only (see palm_near_weight).
+    const double below = cam.to_room(shoulder).z - cam.to_room(e).z;
+    const double near_w =
+        o.palm_near_weight *
+        std::clamp((o.palm_near_from_m - below) / (o.palm_near_from_m - o.palm_near_full_m), 0.0,
+                   1.0);
     // Skin pixels without a reading (edges, holes) are crossed with the depth they were reached
     // from, so a hole at the wrist does not cut the hand off its arm.
     struct Px {
@@ -262,7 +268,7 @@ struct HandTracker::Impl {
       const double r = norm(q - shoulder);
       if (r > reach) continue;
       pts.push_back(q);
-      dist.push_back(r);
+      dist.push_back(r - near_w * q.z);
       for (int k = 0; k < 25; ++k) {
         const int nx = p.x + k % 5 - 2, ny = p.y + k / 5 - 2;
         if (nx < x0 || ny < y0 || nx > x1 || ny > y1) continue;
@@ -270,7 +276,7 @@ struct HandTracker::Impl {
         if (m != 1) continue;
         const std::uint16_t d = fr.depth_at(nx, ny);
         const double nz = d ? d / 1000.0 : p.z;
-        if (std::abs(nz - p.z) > o.palm_step_m) continue;
+        if (nz - p.z > o.palm_step_m || p.z - nz > o.palm_front_step_m) continue;
         m = 2;
         stack.push_back({nx, ny, nz});
       }
@@ -453,6 +459,11 @@ Result<std::unique_ptr<HandTracker>> HandTracker::create(HandTrackerOptions o, s
   if (!(o.colour_full > 0) || !(o.neff_full_fraction > 0))
     return bad("colour_full and neff_full_fraction must be > 0");
   if (o.still_frames < 1) return bad("still_frames must be >= 1");
+  if (o.palm_front_step_m < 0 || o.palm_near_weight < 0 || o.palm_max_shift_m < 0)
+    return bad("palm_front_step_m, palm_near_weight and palm_max_shift_m must be >= 0");
+  if (!(o.palm_near_from_m > o.palm_near_full_m))
+    return bad("palm_near_from_m must be > palm_near_full_m");
+  if (o.keep_mode_mass < 0 || o.keep_mode_mass > 1) return bad("keep_mode_mass must be in [0, 1]");
   auto model = SkinModel::builtin();
   if (!model.ok()) return model.status();
   return std::unique_ptr<HandTracker>(
@@ -700,6 +711,15 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
       // Estimate: mean shift from the heaviest particle.
       int best = static_cast<int>(std::max_element(w.begin(), w.end()) - w.begin());
       Vec3 e = fl.ps[best].p;
+      // While the hand is held, the mode near its predicted position, when it carries enough of
+      // the weight (see keep_mode_mass in the header).
+      if (fl.holding && fl.had_estimate && o.keep_mode_mass > 0) {
+        const Vec3 pred = fl.estimate + fl.velocity;
+        double mass = 0;
+        for (int i = 0; i < n; ++i)
+          if (norm(fl.ps[i].p - pred) <= o.estimate_radius_m) mass += w[i];
+        if (mass >= o.keep_mode_mass) e = pred;
+      }
       for (int it = 0; it < 3; ++it) {
         Vec3 acc;
         double ws = 0;
@@ -717,6 +737,8 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
         bool moved_e = false;
         for (int it = 0; it < o.palm_rounds; ++it)
           if (refine_palm(fr, face, sh, arm, e)) moved_e = true;
+        if (moved_e && o.palm_max_shift_m > 0 && norm(e - before) > o.palm_max_shift_m)
+          e = before + (o.palm_max_shift_m / norm(e - before)) * (e - before);
         if (moved_e) palm_shift = o.palm_pull * (e - before);
       }
       const double cs = std::min(1.0, support / o.colour_full);

@@ -51,9 +51,12 @@
 //            side of the face (the person's left hand is on the image's right), with z from
 //            the depth reading at each particle's pixel, or over the filter's half of the image
 //            when no face is given.
-//   estimate mean shift from the heaviest particle (radius estimate_radius_m, 3 rounds), then
-//            moved to the palm at the end of the arm (palm_refine, ours: the skin region around
-//            the estimate, its end away from the filter's shoulder; the particles move along);
+//   estimate mean shift from the heaviest particle, or from the predicted position while the
+//            hand is held and enough weight lies there (keep_mode_mass; radius
+//            estimate_radius_m, 3 rounds), then moved to the palm at the end of the arm
+//            (palm_refine, ours: the skin region around the estimate, its end away from the
+//            filter's shoulder and, for a raised hand, nearest the camera; at most
+//            palm_max_shift_m per frame; the particles move along);
 //            confidence = sqrt(colour support * N_eff support), colour support = the weighted
 //            mean raw W_c / colour_full, N_eff support = N_eff / (neff_full_fraction N), each
 //            clipped to 1; tracked = confidence >= min_confidence and a depth reading near the
@@ -126,6 +129,13 @@ struct HandTrackerOptions {
   double default_head_depth_m = 2.0;  // when neither depth nor head_camera_m gives it
   // Estimate and confidence.
   double estimate_radius_m = 0.08;
+  // While a hand is held, the mean shift starts from its predicted position (last estimate +
+  // velocity) instead of the heaviest particle when at least this share of the weight lies
+  // within estimate_radius_m of it (ours): a few heavy particles on the other hand must not move
+  // the estimate 0.5 m in one frame. Seed 1 gestures, with the palm changes above: chest_cm
+  // 2.3 / 2.5 -> 3.8 / 2.5 with 0.2, but the face-tracker pass's p90 6.9 (it was the one whose
+  // tracker jumped onto the other hand in the held postures; 0.05 and 0.1 left that jump).
+  double keep_mode_mass = 0.2;
   double colour_full = 0.4;          // weighted mean raw W_c giving full colour support
   double neff_full_fraction = 0.05;  // N_eff / N giving full N_eff support
   double min_confidence = 0.35;
@@ -147,6 +157,24 @@ struct HandTrackerOptions {
   // by at most palm_step_m: a hand in front of the other is a separate region), seeded at the
   // skin pixel nearest the estimate within palm_seed_depth_m of its z.
   double palm_step_m = 0.03, palm_seed_depth_m = 0.1;
+  // A raised hand in front of the chest points its forearm at the camera: the palm then hides
+  // part of its own forearm, a depth jump of ~10 cm towards the camera that palm_step_m cuts, so
+  // a refinement seeded on the forearm never reached the palm, and distance from the shoulder
+  // barely tells palm (~0.37 m) from elbow end (~0.29 m). So a neighbour up to
+  // palm_front_step_m NEARER the camera is still connected (farther: palm_step_m), and for a
+  // raised hand the end score is distance from the shoulder - palm_near_weight * z (the palm is
+  // the part nearest the camera), the weight fading in from palm_near_from_m below the shoulder
+  // (0) to palm_near_full_m (full) so a hanging arm keeps the plain distance. Measured on seed 1
+  // of `gestures` (hri eval hands, chest_cm, truth face / face tracker): 10.7 / 20.6 cm before;
+  // front step alone 8.8 / 18.7; + near weight 1: 4.6 / 15.6; 2: 2.4 / 3.3 (but "rest" 2.5 ->
+  // 3.7 cm, hence the fade-in); 3 with the fade-in: 2.3 / 2.5 cm.
+  double palm_front_step_m = 0.25;
+  double palm_near_weight = 3.0;
+  double palm_near_from_m = 0.55, palm_near_full_m = 0.35;  // below the shoulder, room z
+  // One frame's refinement moves the estimate at most this far (the 3 rounds of a 0.2 m window
+  // could carry it 0.2-0.35 m onto the other resting hand or back to the elbow; seen on seed 1).
+  // With 0.1: chest 6.9 / 3.0 cm; 0.15: 2.3 / 2.8 cm (and p90 7.1 / 7.1 cm against 66 / 7).
+  double palm_max_shift_m = 0.15;
   double palm_pull = 1.0;
   int palm_rounds = 3;  // refinements per frame, each from the last one's result
   // A hand is within arm's reach of its own shoulder: upper arm 0.30 + forearm 0.26 + wrist to

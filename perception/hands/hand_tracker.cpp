@@ -206,7 +206,9 @@ struct HandTracker::Impl {
 
   // Moves an estimate to the end of the skin region it sits on (away from the shoulder).
   // Returns false (e unchanged) when too few skin points are near it.
-  bool refine_palm(const Frame& fr, const Box& face, Vec3 shoulder, double reach, Vec3& e) const {
+  // `alone`: the other hand is not near (see palm_alone_m); otherwise the plain rule.
+  bool refine_palm(const Frame& fr, const Box& face, Vec3 shoulder, double reach, bool alone,
+                   Vec3& e) const {
     if (fr.depth_mm.empty() || e.z < 0.3) return false;
     const CameraModel& cam = fr.camera;
     const int w = fr.width(), h = fr.height();
@@ -248,8 +250,9 @@ struct HandTracker::Impl {
     std::vector<double> dist;
     // The nearness weight applies to a raised hand only (see palm_near_weight).
     const double below = cam.to_room(shoulder).z - cam.to_room(e).z;
+    const double front_step = alone ? o.palm_front_step_m : o.palm_step_m;
     const double near_w =
-        o.palm_near_weight *
+        (alone ? o.palm_near_weight : 0.0) *
         std::clamp((o.palm_near_from_m - below) / (o.palm_near_from_m - o.palm_near_full_m), 0.0,
                    1.0);
     // Skin pixels without a reading (edges, holes) are crossed with the depth they were reached
@@ -276,7 +279,7 @@ struct HandTracker::Impl {
         if (m != 1) continue;
         const std::uint16_t d = fr.depth_at(nx, ny);
         const double nz = d ? d / 1000.0 : p.z;
-        if (nz - p.z > o.palm_step_m || p.z - nz > o.palm_front_step_m) continue;
+        if (nz - p.z > o.palm_step_m || p.z - nz > front_step) continue;
         m = 2;
         stack.push_back({nx, ny, nz});
       }
@@ -735,8 +738,10 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
         const Vec3 sh = shoulder_of(s, cam, hd.camera);
         const double arm = o.arm_reach_m * body_scale(cam, hd.camera);
         bool moved_e = false;
+        const Filter& of = f[1 - s];
+        const bool alone = !(of.had_estimate && norm(of.estimate - e) < o.palm_alone_m);
         for (int it = 0; it < o.palm_rounds; ++it)
-          if (refine_palm(fr, face, sh, arm, e)) moved_e = true;
+          if (refine_palm(fr, face, sh, arm, alone, e)) moved_e = true;
         if (moved_e && o.palm_max_shift_m > 0 && norm(e - before) > o.palm_max_shift_m)
           e = before + (o.palm_max_shift_m / norm(e - before)) * (e - before);
         if (moved_e) palm_shift = o.palm_pull * (e - before);

@@ -171,6 +171,12 @@ struct HandTrackerOptions {
   double palm_front_step_m = 0.25;
   double palm_near_weight = 3.0;
   double palm_near_from_m = 0.55, palm_near_full_m = 0.35;  // below the shoulder, room z
+  // Both apply only while the other filter's estimate is at least palm_alone_m away: in a
+  // crossing the other hand in front of this one's forearm is the nearest skin. Seed 1,
+  // hands_crossing + hands_short_sleeves (swapped frames, truth / face-tracker pass): without
+  // this 219 / 884 (the short-sleeve run ended with both labels swapped, median 37 cm); 0.2 m:
+  // 433 / 476; 0.3 m: 76 / 355; 0.4 m: 414 / 248. The gestures scenario is unchanged by it.
+  double palm_alone_m = 0.3;
   // One frame's refinement moves the estimate at most this far (the 3 rounds of a 0.2 m window
   // could carry it 0.2-0.35 m onto the other resting hand or back to the elbow; seen on seed 1).
   // With 0.1: chest 6.9 / 3.0 cm; 0.15: 2.3 / 2.8 cm (and p90 7.1 / 7.1 cm against 66 / 7).

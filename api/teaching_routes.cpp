@@ -132,7 +132,9 @@ void Router::users(Request request, const Target& t, Respond respond) const {
   }
   if (!body.is_object())
     return respond(error_reply(Status::InvalidArgument("the request body must be an object")));
-  const std::string name = body.value("name", "");
+  if (!body.contains("name") || !body["name"].is_string())
+    return respond(error_reply(Status::InvalidArgument("name must be a string", "/name")));
+  const std::string name = body["name"].get<std::string>();
   if (Status s = check_token("name", name, 64, "/name"); !s.ok()) return respond(error_reply(s));
   std::string variant;
   if (postures && body.contains("variant")) {

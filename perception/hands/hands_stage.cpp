@@ -249,7 +249,10 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
     if (!slot) {
       auto p = std::make_unique<Person>();
       auto tr = HandTracker::create(options_.tracker, next_seed_++);
-      if (!tr.ok()) continue;  // the options were checked in create()
+      if (!tr.ok()) {  // cannot happen: the options were checked in create()
+        people_.erase(person_id);
+        continue;
+      }
       p->tracker = std::move(*tr);
       for (int side = 0; side < 2; ++side) {
         p->motion[side] =

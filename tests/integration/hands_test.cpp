@@ -137,6 +137,9 @@ TEST_CASE("APersonTeachesPosturesAndGesturesThroughTheApi", "[integration][hands
   CHECK_THAT(bad.body, Catch::Contains("/frames/0"));
   bad = post(port, "/api/v1/users/ann/postures", {{"name", ""}, {"recording", rec}});
   CHECK(bad.status == 400);
+  bad = post(port, "/api/v1/users/ann/gestures", {{"name", 7}, {"trajectories", {demo}}});
+  CHECK(bad.status == 400);
+  CHECK_THAT(bad.body, Catch::Contains("/name"));
   bad =
       post(port, "/api/v1/users/ann/postures", {{"name", "stop"}, {"recording", dir.file("nope")}});
   CHECK(bad.status == 404);

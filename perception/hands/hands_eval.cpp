@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "perception/hands/hand_tracker.h"
+#include "perception/presence_eval.h"
 #include "perception/sim/scenario.h"
 #include "perception/source_kinds.h"
 #include "perception/vision/face_tracker.h"
@@ -85,11 +86,7 @@ struct ScenarioScore {
 enum class FaceInput { kTruth, kFaceTracker };
 
 Result<ScenarioScore> run_scenario(const std::string& spec, const EvalArgs& args, FaceInput face) {
-  SourceOptions so;
-  so.realtime = false;
-  so.fast_speech = true;
-  so.seed = args.seed;
-  auto source = open_sim_source(spec, so);
+  auto source = open_eval_scenario(spec, args);
   if (!source.ok()) return source.status();
   HandTrackerOptions topt;
   auto tracker = HandTracker::create(topt, args.seed);
@@ -192,18 +189,12 @@ Result<EvalOutcome> eval_hands(const EvalArgs& args) {
     return Status::InvalidArgument(
         "eval hands fits nothing: --train is not used (the tracker's parameters were chosen on "
         "seed 1 of the bundled scenarios; report on other seeds)");
-  std::vector<std::string> specs;
-  if (args.data) {
-    std::error_code ec;
-    for (const auto& entry : std::filesystem::directory_iterator(*args.data, ec))
-      if (entry.path().extension() == ".json") specs.push_back(entry.path().string());
-    if (ec) return Status::NotFound("cannot read scenario folder " + *args.data);
-    std::sort(specs.begin(), specs.end());
-    if (specs.empty()) return Status::NotFound("no scenario files (*.json) in " + *args.data);
-  } else {
-    for (const std::string& n : sim::bundled_scenario_names())
-      if (n.rfind("hands_", 0) == 0 || n == "gestures") specs.push_back(n);
-  }
+  std::vector<std::string> bundled;
+  for (const std::string& n : sim::bundled_scenario_names())
+    if (n.rfind("hands_", 0) == 0 || n == "gestures") bundled.push_back(n);
+  auto listed = eval_scenarios(args, std::move(bundled));
+  if (!listed.ok()) return listed.status();
+  const std::vector<std::string> specs = std::move(*listed);
   EvalOutcome out;
   std::ostringstream rep;
   json per = json::array();

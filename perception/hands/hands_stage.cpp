@@ -86,6 +86,8 @@ Result<std::unique_ptr<HandsStage>> HandsStage::create(const HandsOptions& optio
     return Status::InvalidArgument("hands: hand_rate_hz must be positive");
   if (options.posture_repeat_s <= 0)
     return Status::InvalidArgument("hands: posture_repeat_s must be positive");
+  if (!(options.motion_threshold_scale > 0))
+    return Status::InvalidArgument("hands: motion_threshold_scale must be positive");
   // Check the tracker options once, so a bad configuration fails at start-up, not per person.
   auto probe = HandTracker::create(options.tracker, options.seed);
   if (!probe.ok()) return probe.status().with_context("hand tracker");
@@ -147,6 +149,12 @@ void HandsStage::refresh_sets(Person& p) {
     p.sets_version = sets_version_;
     postures = postures_;
     gestures = gestures_;
+  }
+  // Tracked positions are noisier than the ones the generic definitions were shaped on.
+  if (options_.motion_threshold_scale != 1.0) {
+    for (GestureDefinition& d : gestures)
+      for (GestureStateDef& st : d.states)
+        st.threshold_m = options_.motion_threshold_scale * st.threshold_m;
   }
   // Both sets were checked when they were handed in.
   for (int side = 0; side < 2; ++side) {

@@ -41,6 +41,12 @@ struct HandsOptions {
   bool enabled = true;
   HandTrackerOptions tracker;
   MotionOptions motion;
+  // Every state's threshold × this for tracked hands: the generic definitions were shaped on the
+  // simulator's exact positions, tracked ones are a few cm off. Chosen on `hri eval gestures`
+  // seeds 1-4 among 1.0 / 1.25 / 1.5 (and smoothing 0 / 0.1 / 0.15 s, which did not help):
+  // mean motion recall 0.225 → 0.33, false reports 2 → 4 (1.5: 0.38, 11). Seeds 5-8:
+  // 0.194 → 0.305, false 2 → 5.
+  double motion_threshold_scale = 1.25;
   PostureOptions posture;
   double hand_rate_hz = 15;          // hand.tracked per hand, at least this often while tracked
   double posture_repeat_s = 1.0;     // gesture.posture again while the same posture is held

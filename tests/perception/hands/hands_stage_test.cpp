@@ -163,3 +163,16 @@ TEST_CASE("APersonsOwnPostureTemplateOverridesTheGenericOneForThem", "[hands][st
   CHECK(r->name == "open_hand");
   CHECK(r->owner == "ann");
 }
+
+TEST_CASE("HandsStageRefusesBadOptionsByName", "[hands][stage]") {
+  for (auto set :
+       std::vector<void (*)(HandsOptions&)>{[](HandsOptions& o) { o.hand_rate_hz = 0; },
+                                            [](HandsOptions& o) { o.posture_repeat_s = -1; },
+                                            [](HandsOptions& o) { o.motion_threshold_scale = 0; },
+                                            [](HandsOptions& o) { o.tracker.particles = 0; }}) {
+    HandsOptions o;
+    set(o);
+    auto s = HandsStage::create(o);
+    CHECK(s.status().code() == Status::Code::kInvalidArgument);
+  }
+}

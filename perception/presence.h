@@ -71,8 +71,8 @@ class PresenceTracker {
   // person.left for everyone still present (the source ended or was lost), at time `at_us`.
   std::vector<Event> leave_all(std::int64_t at_us, const std::string& reason);
 
-  // Confirmed people present after the last update, by person id (built on each call: for
-  // tests and evaluations, not the per-frame path).
+  // Confirmed people present after the last update, by person id (built on each call; a few
+  // people, so cheap enough for the hands stage, which reads it once a frame).
   std::map<std::string, PersonState> people() const;
   // Faces that never became a person (seen in fewer than confirm_frames frames).
   std::int64_t unconfirmed() const { return unconfirmed_; }

@@ -72,11 +72,10 @@ struct HandsStage::Person {
 };
 
 struct HandsStage::Capture {
+  explicit Capture(int max_frames) : shots(max_frames) {}
   double duration_s = 0;
-  int max_frames = 0;
-  std::int64_t start_us = -1;  // first frame time seen
-  int stride = 1;              // keep every stride-th raised frame
-  int raised_seen = 0;
+  std::int64_t start_us = -1;           // first frame time seen
+  EvenSample<HandCapture::Shot> shots;  // spread over the whole capture
   HandCapture result;
   std::promise<Result<HandCapture>> promise;
 };
@@ -164,9 +163,8 @@ void HandsStage::refresh_sets(Person& p) {
 }
 
 std::future<Result<HandCapture>> HandsStage::capture(double duration_s, int max_frames) {
-  auto c = std::make_unique<Capture>();
+  auto c = std::make_unique<Capture>(max_frames);
   c->duration_s = std::max(0.1, duration_s);
-  c->max_frames = std::max(1, max_frames);
   auto f = c->promise.get_future();
   std::lock_guard lock(mu_);
   captures_.push_back(std::move(c));
@@ -188,17 +186,9 @@ void HandsStage::feed_captures(const FramePtr& frame, const std::string& person_
           if (hands[side].tracked)
             c.result.trajectories[side].push_back(
                 {frame->time_us, camera_to_gesture_frame(hands[side].camera_m)});
-        // The more raised hand's frame, thinned so the shots spread over the whole capture.
+        // The more raised hand's frame.
         const int side = raised[1] ? 1 : (raised[0] ? 0 : -1);
-        if (side >= 0 && c.raised_seen++ % c.stride == 0) {
-          c.result.shots.push_back({frame, hands[side]});
-          if (static_cast<int>(c.result.shots.size()) >= 2 * c.max_frames) {
-            std::vector<HandCapture::Shot> kept;
-            for (size_t i = 0; i < c.result.shots.size(); i += 2) kept.push_back(c.result.shots[i]);
-            c.result.shots = std::move(kept);
-            c.stride *= 2;
-          }
-        }
+        if (side >= 0) c.shots.offer({frame, hands[side]});
       }
     }
     if (frame->time_us - c.start_us >= static_cast<std::int64_t>(c.duration_s * 1e6)) {
@@ -206,13 +196,7 @@ void HandsStage::feed_captures(const FramePtr& frame, const std::string& person_
         c.promise.set_value(Status::Unavailable("nobody was in view of the camera during the " +
                                                 std::to_string(c.duration_s) + " s capture"));
       } else {
-        auto& shots = c.result.shots;
-        if (static_cast<int>(shots.size()) > c.max_frames) {
-          std::vector<HandCapture::Shot> kept;
-          for (int i = 0; i < c.max_frames; ++i)
-            kept.push_back(shots[i * shots.size() / c.max_frames]);
-          shots = std::move(kept);
-        }
+        c.result.shots = c.shots.take();
         c.promise.set_value(std::move(c.result));
       }
       it = captures_.erase(it);

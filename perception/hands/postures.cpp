@@ -247,8 +247,9 @@ bool normalised_edges(const cv::Mat& mask, const std::vector<cv::Point>& pts, do
   return true;
 }
 
-// The palm cut (PostureOptions::palm_cut) in place; true when pixels were dropped.
-bool cut_at_palm(cv::Mat& mask, std::vector<cv::Point>& pts, const PostureOptions& o) {
+// Where the arm enters the region: the mean of its pixels on the region image's border; none when
+// the region does not touch the border.
+std::optional<cv::Point2d> arm_entry(const std::vector<cv::Point>& pts, const cv::Mat& mask) {
   double bx = 0, by = 0;
   int nb = 0;
   for (const cv::Point& q : pts)
@@ -257,7 +258,14 @@ bool cut_at_palm(cv::Mat& mask, std::vector<cv::Point>& pts, const PostureOption
       by += q.y;
       ++nb;
     }
-  if (nb == 0) return false;
+  if (nb == 0) return std::nullopt;
+  return cv::Point2d(bx / nb, by / nb);
+}
+
+// The palm cut (PostureOptions::palm_cut) in place; true when pixels were dropped.
+bool cut_at_palm(cv::Mat& mask, std::vector<cv::Point>& pts, const PostureOptions& o) {
+  const auto entry = arm_entry(pts, mask);
+  if (!entry) return false;
   cv::Mat padded, dist;
   // Pad so the window border is not a boundary of the region's distance transform: the arm
   // runs on beyond it.
@@ -266,9 +274,7 @@ bool cut_at_palm(cv::Mat& mask, std::vector<cv::Point>& pts, const PostureOption
   double r = 0;
   cv::Point c;
   cv::minMaxLoc(dist(cv::Rect(1, 1, mask.cols, mask.rows)), nullptr, &r, nullptr, &c);
-  bx /= nb;
-  by /= nb;
-  const double ax = bx - c.x, ay = by - c.y, an = std::hypot(ax, ay);
+  const double ax = entry->x - c.x, ay = entry->y - c.y, an = std::hypot(ax, ay);
   if (an < 1e-6 || r < 1) return false;
   const double ux = ax / an, uy = ay / an, lim = o.palm_cut * r;
   cv::Mat kept = cv::Mat::zeros(mask.size(), CV_8U);
@@ -315,21 +321,10 @@ PostureShapeResult shape_of_region(cv::Mat mask, const cv::Mat& depth, const Pos
     Result<TwoGaussianFit> fit = fit_two_gaussians(xy, o.em_max_iterations, o.em_tolerance_px);
     if (fit.ok()) {
       const Gauss g0 = prepare(fit->g[0]), g1 = prepare(fit->g[1]);
-      // Where the arm enters: the region's pixels on the region image's border.
-      double bx = 0, by = 0;
-      int nb = 0;
-      for (const cv::Point& q : pts)
-        if (q.x == 0 || q.y == 0 || q.x == mask.cols - 1 || q.y == mask.rows - 1) {
-          bx += q.x;
-          by += q.y;
-          ++nb;
-        }
       int hand = 0;
-      if (nb > 0) {
-        bx /= nb;
-        by /= nb;
-        const double d0 = std::hypot(g0.mx - bx, g0.my - by),
-                     d1 = std::hypot(g1.mx - bx, g1.my - by);
+      if (const auto entry = arm_entry(pts, mask)) {
+        const double d0 = std::hypot(g0.mx - entry->x, g0.my - entry->y),
+                     d1 = std::hypot(g1.mx - entry->x, g1.my - entry->y);
         hand = d0 >= d1 ? 0 : 1;
       } else if (!depth.empty()) {
         double s[2] = {0, 0};

@@ -83,20 +83,18 @@ Result<std::vector<FramePtr>> read_recorded_frames(const std::string& dir, int m
   so.realtime = false;
   auto src = open_recorded_source(dir, so);
   if (!src.ok()) return src.status();
-  std::vector<FramePtr> all;
+  // A long recording is not held whole: a bounded even sample of its frames.
+  EvenSample<FramePtr> sample(max_frames);
   while (true) {
     auto f = (*src)->next(std::chrono::milliseconds(1000));
     if (!f.ok()) {
       if (f.status().code() == Status::Code::kNotFound) break;  // played through
       return f.status().with_context("recording " + dir);
     }
-    all.push_back(std::move(*f));
+    sample.offer(std::move(*f));
   }
-  if (all.empty()) return Status::InvalidArgument("recording " + dir + " has no frames");
-  if (static_cast<int>(all.size()) <= max_frames) return all;
-  std::vector<FramePtr> kept;
-  for (int i = 0; i < max_frames; ++i) kept.push_back(all[i * all.size() / max_frames]);
-  return kept;
+  if (sample.seen() == 0) return Status::InvalidArgument("recording " + dir + " has no frames");
+  return sample.take();
 }
 
 std::vector<TimedPosition> moving_trajectory(const std::array<std::vector<TimedPosition>, 2>& t) {

@@ -176,3 +176,20 @@ TEST_CASE("HandsStageRefusesBadOptionsByName", "[hands][stage]") {
     CHECK(s.status().code() == Status::Code::kInvalidArgument);
   }
 }
+
+TEST_CASE("EvenSampleKeepsABoundedEvenSpreadOfAStream", "[hands][stage]") {
+  EvenSample<int> few(12);
+  for (int i = 0; i < 5; ++i) few.offer(i);
+  CHECK(few.take() == std::vector<int>{0, 1, 2, 3, 4});
+  EvenSample<int> many(12);
+  for (int i = 0; i < 10000; ++i) many.offer(i);
+  CHECK(many.seen() == 10000);
+  const std::vector<int> kept = many.take();
+  REQUIRE(kept.size() == 12);
+  CHECK(kept.front() < 1000);
+  CHECK(kept.back() > 8000);
+  for (size_t i = 1; i < kept.size(); ++i) {
+    CHECK(kept[i] > kept[i - 1]);
+    CHECK(kept[i] - kept[i - 1] <= 2 * 10000 / 12);
+  }
+}

@@ -52,6 +52,7 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs objdetect video
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ESPEAK_NG REQUIRED IMPORTED_TARGET espeak-ng)
+pkg_check_modules(POCKETSPHINX REQUIRED IMPORTED_TARGET pocketsphinx sphinxbase)
 if(HRI_WITH_FREENECT)
   pkg_check_modules(FREENECT REQUIRED IMPORTED_TARGET libfreenect)
 endif()

@@ -5,17 +5,19 @@
 #   vision/   skin colour model, face detection and tracking
 #   sources/  kinect, fakenect, recorded folders
 #   sim/      the simulated scene: scenarios, renderer, scripted people
+#   speech/   WAV I/O, speech recognition (pocketsphinx), the robot's voice (espeak-ng)
 file(GLOB hri_perception_sources CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/vision/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/hands/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/speech/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sources/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp)
 add_library(hri_perception STATIC ${hri_perception_sources})
 target_include_directories(hri_perception PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_perception
   PUBLIC hri_events Threads::Threads
-  PRIVATE ${OpenCV_LIBS} Eigen3::Eigen PkgConfig::ESPEAK_NG)
+  PRIVATE ${OpenCV_LIBS} Eigen3::Eigen PkgConfig::ESPEAK_NG PkgConfig::POCKETSPHINX)
 # zlib reads the gzip-compressed depth text of the NTU dataset (vision/ntu_dataset.cpp).
 find_package(ZLIB REQUIRED)
 target_link_libraries(hri_perception PRIVATE ZLIB::ZLIB)

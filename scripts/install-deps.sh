@@ -14,6 +14,8 @@ packages=(
   # perception
   libopencv-dev libopencv-contrib-dev opencv-data libeigen3-dev libfreenect-dev zlib1g-dev
   libpocketsphinx-dev pocketsphinx-en-us libsphinxbase-dev espeak-ng libespeak-ng-dev sox
+  # speech evaluation: the recordings with transcripts of pocketsphinx-testdata
+  pocketsphinx-testdata
   # tests
   catch2 clang-format python3 curl
   # fuzzers (scripts/fuzz.sh): clang with libFuzzer

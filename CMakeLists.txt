@@ -52,7 +52,16 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs objdetect video
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ESPEAK_NG REQUIRED IMPORTED_TARGET espeak-ng)
-pkg_check_modules(POCKETSPHINX REQUIRED IMPORTED_TARGET pocketsphinx sphinxbase)
+# Debian's pocketsphinx.pc names /usr/include/sphinxbase, which bookworm does not ship (the
+# headers are under the multiarch folder): keep only the include folders that exist.
+pkg_check_modules(POCKETSPHINX REQUIRED pocketsphinx sphinxbase)
+add_library(hri_pocketsphinx INTERFACE)
+foreach(dir IN LISTS POCKETSPHINX_INCLUDE_DIRS)
+  if(EXISTS "${dir}")
+    target_include_directories(hri_pocketsphinx SYSTEM INTERFACE "${dir}")
+  endif()
+endforeach()
+target_link_libraries(hri_pocketsphinx INTERFACE ${POCKETSPHINX_LINK_LIBRARIES})
 if(HRI_WITH_FREENECT)
   pkg_check_modules(FREENECT REQUIRED IMPORTED_TARGET libfreenect)
 endif()

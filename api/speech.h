@@ -45,8 +45,8 @@ class SpeechService {
   virtual Result<std::string> render(const RobotSay& say) = 0;
   // Recognises each recording and learns the word map entries its prompts imply (the
   // profile.word_map payloads to append for the user, and a report of what was heard).
-  virtual Result<nlohmann::json> train_word_map(const std::string& user_id,
-                                                const std::vector<TrainingRecording>& recordings) = 0;
+  virtual Result<nlohmann::json> train_word_map(
+      const std::string& user_id, const std::vector<TrainingRecording>& recordings) = 0;
 };
 
 }  // namespace hri

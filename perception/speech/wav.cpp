@@ -141,8 +141,9 @@ Result<Pcm> read_audio_file(const std::string& path, const WavLimits& limits) {
     return path.size() >= suffix.size() &&
            path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
   };
-  Result<Pcm> pcm = ends_with(".raw") || ends_with(".pcm") ? decode_raw(bytes, kRecogniserRate, limits)
-                                                            : decode_wav(bytes, limits);
+  Result<Pcm> pcm = ends_with(".raw") || ends_with(".pcm")
+                        ? decode_raw(bytes, kRecogniserRate, limits)
+                        : decode_wav(bytes, limits);
   if (!pcm.ok()) return pcm.status().with_context(path);
   return pcm;
 }

@@ -22,8 +22,8 @@ inline constexpr char kRobotSay[] = "robot.say";
 inline constexpr char kProfileWordMap[] = "profile.word_map";
 
 struct SpokenWordEvent {
-  std::string text;         // lower case, as in the recogniser's dictionary ("cup", "pick")
-  double confidence = 0;    // 0..1, the recogniser's posterior-style confidence
+  std::string text;           // lower case, as in the recogniser's dictionary ("cup", "pick")
+  double confidence = 0;      // 0..1, the recogniser's posterior-style confidence
   Micros start = 0, end = 0;  // world time
 };
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(SpokenWordEvent, text, confidence, start, end)
@@ -32,8 +32,8 @@ struct SpeechUtterance {
   std::vector<SpokenWordEvent> words;     // accepted words, in time order (personal)
   std::vector<SpokenWordEvent> rejected;  // hypothesised but under the confidence threshold
   Micros start = 0, end = 0;              // the audio's first and last sample
-  std::string source;      // microphone | simulator | upload | file | external
-  std::string mode;        // domain (the generated grammar) | general (free speech)
+  std::string source;                     // microphone | simulator | upload | file | external
+  std::string mode;                       // domain (the generated grammar) | general (free speech)
   std::string recogniser;  // "pocketsphinx 5prealpha en-us", or what an external one says
   std::string vocabulary;  // id of the domain vocabulary decoded with ("" for general/external)
   std::string person_id;   // the tracked person speaking, when known

@@ -642,4 +642,27 @@ Result<WordMapEvaluation> evaluate_word_map(const std::vector<WordTrial>& train,
   return out;
 }
 
+LearnedWordMapper::LearnedWordMapper(std::set<std::string> keywords, WordMapLearnOptions options,
+                                     const WordMap* generic)
+    : keywords_(std::move(keywords)), options_(std::move(options)), generic_(generic) {}
+
+void LearnedWordMapper::train(
+    const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>>& pairs) {
+  std::vector<TrainingPair> training;
+  training.reserve(pairs.size());
+  for (const auto& [prompt, heard] : pairs) training.push_back({prompt, spoken_words(heard)});
+  auto r = learn_word_map(training, keywords_, options_);
+  map_.clear();
+  learning_ = {};
+  status_ = r.status();
+  if (!r.ok()) return;
+  learning_ = std::move(r).value();
+  map_ = word_map_from_entries(learning_.entries);
+}
+
+std::vector<std::string> LearnedWordMapper::apply(const std::vector<std::string>& heard) const {
+  return interpreted_texts(
+      apply_word_maps(spoken_words(heard), &map_, generic_ ? *generic_ : empty_map(), keywords_));
+}
+
 }  // namespace hri

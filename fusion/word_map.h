@@ -27,6 +27,7 @@
 #include <set>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "storage/events/reducer.h"
@@ -294,5 +295,32 @@ Result<WordMapEvaluation> evaluate_word_map(const std::vector<WordTrial>& train,
                                             const std::set<std::string>& keywords,
                                             const WordMapLearnOptions& options = {},
                                             const WordMap* generic = nullptr);
+
+// A learned map behind the two calls the speech eval's WordMapper takes (train on (prompt, heard)
+// pairs, then apply to heard words), so server/ can plug fusion into `hri eval speech`:
+//   LearnedWordMapper m(keywords);
+//   WordMapper wm{[&](const auto& pairs) { m.train(pairs); },
+//                 [&](const auto& heard) { return m.apply(heard); }};
+// train() replaces the map (a failure leaves it empty and is kept in status()). apply() gives the
+// interpreted texts (learned map, then `generic` when given). Thread: one thread at a time.
+class LearnedWordMapper {
+ public:
+  explicit LearnedWordMapper(std::set<std::string> keywords, WordMapLearnOptions options = {},
+                             const WordMap* generic = nullptr);
+  void train(
+      const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>>& pairs);
+  std::vector<std::string> apply(const std::vector<std::string>& heard) const;
+  const WordMap& map() const { return map_; }
+  const Status& status() const { return status_; }
+  const WordMapLearning& learning() const { return learning_; }
+
+ private:
+  std::set<std::string> keywords_;
+  WordMapLearnOptions options_;
+  const WordMap* generic_;  // not owned; may be null
+  WordMap map_;
+  WordMapLearning learning_;
+  Status status_;
+};
 
 }  // namespace hri

@@ -16,6 +16,7 @@
 #include "api/api_server.h"
 #include "fusion/event_counts.h"
 #include "fusion/hand_profiles.h"
+#include "fusion/word_map.h"
 #include "perception/hands/posture_eval.h"
 #include "perception/pipeline.h"
 #include "perception/sources/freenect_capture.h"
@@ -201,6 +202,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   ReducerHost host(**log, ho);
   host.add(std::make_unique<EventCounts>());
   host.add(std::make_unique<HandProfiles>());
+  host.add(std::make_unique<WordMaps>());
   if (Status s = host.start(); !s.ok()) return fail(s, "serve");
 
   // Perception first, so the API's health report can read its state from the start.

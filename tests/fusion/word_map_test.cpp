@@ -436,3 +436,20 @@ TEST_CASE("EvaluateWordMapTrainsOnOneSplitAndMeasuresTheOther", "[fusion][word_m
   CHECK(keywords_right({"cup", "cup"}, {"cup"}, kKeywords) == 1);
   CHECK(keywords_right({"please"}, {"please"}, kKeywords) == 0);
 }
+
+TEST_CASE("LearnedWordMapperTrainsThenApplies", "[fusion][word_map]") {
+  LearnedWordMapper m(kKeywords);
+  CHECK(m.apply({"the", "cop"}) == Words{});
+  m.train({{{"the", "cup"}, {"the", "cop"}}, {{"a", "cup"}, {"a", "cop"}}});
+  REQUIRE(m.status().ok());
+  CHECK(m.map().at("cop").intended == "cup");
+  CHECK(m.apply({"please", "give", "the", "cop"}) == Words{"give", "cup"});
+  m.train({});  // retraining replaces the map
+  CHECK(m.map().empty());
+  WordMapLearnOptions bad;
+  bad.min_count = 0;
+  LearnedWordMapper b(kKeywords, bad);
+  b.train({{{"cup"}, {"cop"}}});
+  CHECK(b.status().code() == Status::Code::kInvalidArgument);
+  CHECK(b.map().empty());
+}

@@ -1,0 +1,90 @@
+// The recogniser's vocabulary follows the log: object types and colours, places, people's names
+// and the heard side of word maps join the bundled default, and leave with their events.
+#include <catch2/catch.hpp>
+
+#include "server/speech_input.h"
+
+using namespace hri;
+
+namespace {
+
+Event event(std::string type, nlohmann::json payload, std::optional<std::string> user = {}) {
+  static std::int64_t seq = 0;
+  Event e;
+  e.seq = ++seq;
+  e.type = std::move(type);
+  e.payload = std::move(payload);
+  e.user_id = std::move(user);
+  return e;
+}
+
+bool has(const std::vector<std::string>& v, const std::string& w) {
+  return std::find(v.begin(), v.end(), w) != v.end();
+}
+
+}  // namespace
+
+TEST_CASE("VocabularyFold adds and removes what the world model and profiles name") {
+  auto base = speech::Vocabulary::builtin();
+  REQUIRE(base.ok());
+  REQUIRE_FALSE(has(base->objects, "kettle"));
+  VocabularyFold fold;
+  const std::string id0 = fold.compose(*base).id();
+  CHECK(id0 == base->id());
+
+  CHECK(fold.apply(event("object.registered", {{"id", "k1"}, {"type", "Kettle"},
+                                               {"colour", "teal"}})));
+  speech::Vocabulary v = fold.compose(*base);
+  CHECK(has(v.objects, "kettle"));
+  CHECK(has(v.colours, "teal"));
+  CHECK(v.id() != id0);
+
+  CHECK(fold.apply(event("place.defined", {{"name", "living room"}})));
+  CHECK(fold.apply(event("user.enrolled", {{"name", "Anna"}}, "u-anna")));
+  CHECK(fold.apply(event(kProfileWordMap, {{"op", "set"}, {"heard", "cop"}, {"intended", "cup"}},
+                         "u-anna")));
+  v = fold.compose(*base);
+  CHECK(has(v.places, "living room"));
+  CHECK(has(v.people, "anna"));
+  CHECK(has(v.extra, "cop"));
+
+  // A word map entry without a person, or an unrelated event, changes nothing.
+  CHECK_FALSE(fold.apply(event(kProfileWordMap, {{"op", "set"}, {"heard", "x"}})));
+  CHECK_FALSE(fold.apply(event("face.tracked", nlohmann::json::object())));
+
+  // Erasing Anna removes her name and her map's words; removing the kettle removes its words.
+  CHECK(fold.apply(event("user.erased", nlohmann::json::object(), "u-anna")));
+  CHECK(fold.apply(event("object.removed", {{"id", "k1"}})));
+  v = fold.compose(*base);
+  CHECK_FALSE(has(v.people, "anna"));
+  CHECK_FALSE(has(v.extra, "cop"));
+  CHECK_FALSE(has(v.objects, "kettle"));
+  CHECK(has(v.places, "living room"));
+}
+
+TEST_CASE("to_utterance puts word times on the world clock") {
+  speech::Recognition r;
+  r.mode = speech::RecognitionMode::kDomain;
+  r.vocabulary_id = "abc";
+  r.duration_s = 1.5;
+  speech::RecognisedWord w;
+  w.text = "stop";
+  w.start_s = 0.25;
+  w.end_s = 0.75;
+  w.confidence = 0.9;
+  r.words.push_back(w);
+  w.text = "cup";
+  w.confidence = 0.1;
+  r.rejected.push_back(w);
+  const Micros start = 1'700'000'000'000'000;
+  SpeechUtterance u = to_utterance(r, start, "upload");
+  REQUIRE(u.words.size() == 1);
+  CHECK(u.words[0].start == start + 250'000);
+  CHECK(u.words[0].end == start + 750'000);
+  CHECK(u.words[0].confidence == 0.9);
+  CHECK(u.rejected.size() == 1);
+  CHECK(u.end == start + 1'500'000);
+  CHECK(u.mode == "domain");
+  CHECK(u.vocabulary == "abc");
+  CHECK(u.source == "upload");
+}

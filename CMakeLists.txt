@@ -52,6 +52,8 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs objdetect video
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ESPEAK_NG REQUIRED IMPORTED_TARGET espeak-ng)
+# ALSA: the live microphone and the robot's speaker (perception/sources/alsa_mic, speech/voice).
+pkg_check_modules(ALSA REQUIRED IMPORTED_TARGET alsa)
 # Debian's pocketsphinx.pc names /usr/include/sphinxbase, which bookworm does not ship (the
 # headers are under the multiarch folder): keep only the include folders that exist.
 pkg_check_modules(POCKETSPHINX REQUIRED pocketsphinx sphinxbase)

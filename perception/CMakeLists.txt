@@ -17,7 +17,7 @@ add_library(hri_perception STATIC ${hri_perception_sources})
 target_include_directories(hri_perception PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_perception
   PUBLIC hri_events Threads::Threads
-  PRIVATE ${OpenCV_LIBS} Eigen3::Eigen PkgConfig::ESPEAK_NG hri_pocketsphinx)
+  PRIVATE ${OpenCV_LIBS} Eigen3::Eigen PkgConfig::ESPEAK_NG PkgConfig::ALSA hri_pocketsphinx)
 # zlib reads the gzip-compressed depth text of the NTU dataset (vision/ntu_dataset.cpp).
 find_package(ZLIB REQUIRED)
 target_link_libraries(hri_perception PRIVATE ZLIB::ZLIB)

@@ -14,6 +14,8 @@ packages=(
   # perception
   libopencv-dev libopencv-contrib-dev opencv-data libeigen3-dev libfreenect-dev zlib1g-dev
   libpocketsphinx-dev pocketsphinx-en-us libsphinxbase-dev espeak-ng libespeak-ng-dev sox
+  # the live microphone and the robot's speaker (ALSA)
+  libasound2-dev
   # speech evaluation: the recordings with transcripts of pocketsphinx-testdata
   pocketsphinx-testdata
   # tests

@@ -1,47 +1,18 @@
 #include "perception/sim/speech.h"
 
-#include <espeak-ng/speak_lib.h>
-
 #include <algorithm>
-#include <cctype>
 #include <cmath>
-#include <mutex>
 #include <random>
 #include <sstream>
+
+#include "perception/speech/espeak.h"
 
 namespace hri::sim {
 namespace {
 
-std::mutex& espeak_mutex() {
-  static std::mutex m;
-  return m;
-}
-
-struct SynthContext {
-  std::vector<short> samples;
-  struct Mark {
-    int text_pos;  // 1-based character position
-    int length;
-    int audio_ms;
-  };
-  std::vector<Mark> words;
-};
-
-// The synthesis in progress; set and cleared under espeak_mutex().
-SynthContext* g_ctx = nullptr;
-
-int synth_callback(short* wav, int n, espeak_EVENT* events) {
-  if (!g_ctx) return 1;
-  if (wav && n > 0) g_ctx->samples.insert(g_ctx->samples.end(), wav, wav + n);
-  for (espeak_EVENT* e = events; e && e->type != espeakEVENT_LIST_TERMINATED; ++e)
-    if (e->type == espeakEVENT_WORD)
-      g_ctx->words.push_back({e->text_position, e->length, e->audio_position});
-  return 0;
-}
-
 // Windowed-sinc resampling (Hann window, 16 zero crossings each side, cut-off at 0.95 of the
 // output Nyquist frequency).
-std::vector<double> resample(const std::vector<short>& in, double from_hz, double to_hz) {
+std::vector<double> resample(const std::vector<std::int16_t>& in, double from_hz, double to_hz) {
   const double ratio = from_hz / to_hz;
   const std::size_t n_out = static_cast<std::size_t>(std::floor(in.size() / ratio));
   const double cutoff = 0.95 * std::min(1.0, to_hz / from_hz);
@@ -69,30 +40,16 @@ std::vector<double> resample(const std::vector<short>& in, double from_hz, doubl
 }  // namespace
 
 Result<Speech> synthesize_speech(const std::string& text, const std::string& voice, int rate_wpm) {
-  std::lock_guard<std::mutex> lock(espeak_mutex());
-  static int sample_rate = 0;
-  if (sample_rate == 0) {
-    sample_rate =
-        espeak_Initialize(AUDIO_OUTPUT_SYNCHRONOUS, 0, nullptr, espeakINITIALIZE_DONT_EXIT);
-    if (sample_rate <= 0) {
-      sample_rate = -1;
-    } else {
-      espeak_SetSynthCallback(synth_callback);
-    }
+  auto audio = speech::synthesize(text, voice, rate_wpm);
+  if (!audio.ok()) {
+    // The simulator reports a missing voice as it reports a missing engine: speech it cannot
+    // make (the scenario falls back to estimated word times).
+    if (audio.status().code() == Status::Code::kInvalidArgument)
+      return Status::Unavailable(audio.status().message());
+    return audio.status();
   }
-  if (sample_rate < 0)
-    return Status::Unavailable("espeak-ng could not start (espeak_Initialize failed)");
-  if (espeak_SetVoiceByName(voice.c_str()) != EE_OK)
-    return Status::Unavailable("espeak-ng has no voice '" + voice + "'");
-  espeak_SetParameter(espeakRATE, rate_wpm, 0);
-  SynthContext ctx;
-  g_ctx = &ctx;
-  const espeak_ERROR err = espeak_Synth(text.c_str(), text.size() + 1, 0, POS_CHARACTER, 0,
-                                        espeakCHARS_UTF8, nullptr, nullptr);
-  g_ctx = nullptr;
-  if (err != EE_OK) return Status::Unavailable("espeak-ng synthesis failed for '" + text + "'");
   Speech sp;
-  std::vector<double> res = resample(ctx.samples, sample_rate, kSpeechRate);
+  std::vector<double> res = resample(audio->samples, audio->sample_rate, kSpeechRate);
   // Peak-normalise to about -8.7 dBFS so that noise at low SNR does not clip.
   double peak = 1;
   for (double v : res) peak = std::max(peak, std::abs(v));
@@ -101,46 +58,15 @@ Result<Speech> synthesize_speech(const std::string& text, const std::string& voi
   for (std::size_t i = 0; i < res.size(); ++i)
     sp.samples[i] = static_cast<std::int16_t>(std::lround(res[i] * k));
   sp.duration_s = static_cast<double>(sp.samples.size()) / kSpeechRate;
-  // Word times: espeak-ng's word events give each word's audio position (ms) and character
-  // position. It joins some short words to a neighbour ("on the"), so the text's own words are
-  // assigned to the event at or before them, and an event shared by several words is split
-  // between them in proportion to their length plus one.
-  struct Token {
-    std::size_t pos;
-    std::string text;
-  };
-  std::vector<Token> tokens;
-  for (std::size_t i = 0; i < text.size();) {
-    while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
-    const std::size_t b = i;
-    while (i < text.size() && !std::isspace(static_cast<unsigned char>(text[i]))) ++i;
-    if (i > b) tokens.push_back({b, text.substr(b, i - b)});
-  }
-  std::vector<SynthContext::Mark> marks;
-  for (const auto& m : ctx.words)
-    if (m.text_pos > 0 && static_cast<std::size_t>(m.text_pos - 1) < text.size())
-      marks.push_back(m);
-  if (marks.empty()) {
+  if (audio->words.empty()) {
     sp.words = estimate_words(text, sp.duration_s);
     return sp;
   }
-  for (std::size_t e = 0; e < marks.size(); ++e) {
-    const std::size_t from = e == 0 ? 0 : static_cast<std::size_t>(marks[e].text_pos - 1);
-    const std::size_t to =
-        e + 1 < marks.size() ? static_cast<std::size_t>(marks[e + 1].text_pos - 1) : text.size();
-    const double t0 = marks[e].audio_ms / 1000.0;
-    const double t1 = e + 1 < marks.size() ? marks[e + 1].audio_ms / 1000.0 : sp.duration_s;
-    std::vector<const Token*> mine;
-    double total = 0;
-    for (const Token& tk : tokens)
-      if (tk.pos >= from && tk.pos < to) mine.push_back(&tk), total += tk.text.size() + 1;
-    double t = t0;
-    for (const Token* tk : mine) {
-      const double len = (t1 - t0) * (tk->text.size() + 1) / total;
-      sp.words.push_back({tk->text, t, std::max(t, t + len)});
-      t += len;
-    }
-  }
+  // espeak.h's word times; the last word ends with the resampled clip (a fraction of a sample
+  // shorter than espeak-ng's own).
+  for (const auto& w : audio->words)
+    sp.words.push_back(
+        {w.word, std::min(w.start_s, sp.duration_s), std::min(w.end_s, sp.duration_s)});
   return sp;
 }
 

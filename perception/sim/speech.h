@@ -1,4 +1,4 @@
-// Scripted speech for the simulator: espeak-ng synthesis (its C API, synchronous, 22050 Hz)
+// Scripted speech for the simulator: espeak-ng synthesis (perception/speech/espeak.h, 22050 Hz)
 // resampled to 16 kHz mono, and seeded noise mixed at a stated SNR. espeak-ng keeps global
 // state, so synthesis is serialised by a process-wide mutex; any thread may call.
 // espeak-ng 1.51 is not bit-reproducible: state carried between calls makes the same text come

@@ -6,6 +6,9 @@
 //   GET  /api/v1/schema                    every event type with its JSON schema
 //   GET  /api/v1/projections/{name}        a reducer's state snapshot
 //   WS   /api/v1/stream?after=SEQ&type=…   catch-up then live, one event per text message
+//   GET  /api/v1/utterances/{seq}.wav      a robot.say spoken (api/speech.h, api/README.md)
+//   POST /api/v1/audio                     recognise a WAV utterance
+//   POST /api/v1/users/{id}/word_map/training   learn a person's word map from read prompts
 //   GET  /…                                static files of the dashboard (web/)
 //
 // Errors are JSON: {"error":{"code":…,"message":…,"field":…}}.
@@ -26,7 +29,8 @@
 
 namespace hri {
 class HandTeacher;
-}
+class SpeechService;
+}  // namespace hri
 
 namespace hri {
 
@@ -46,6 +50,9 @@ struct ApiOptions {
   // Turns demonstrations into posture templates and gesture definitions for the teaching routes
   // (api/teaching.h). Unset: those POSTs answer 503.
   std::shared_ptr<HandTeacher> teacher;
+  // Renders robot.say audio and recognises uploaded utterances for the speech routes
+  // (api/speech.h). Unset: those routes answer 503.
+  std::shared_ptr<SpeechService> speech;
 };
 
 class ApiServer {

@@ -85,6 +85,13 @@ class Router {
   Reply static_file(const Target& t) const;
   // /api/v1/users/{id}/postures and /gestures (teaching_routes.cpp).
   void users(Request request, const Target& t, Respond respond) const;
+  // The speech routes (speech_routes.cpp): /api/v1/audio, /api/v1/utterances/{seq}.wav and
+  // /api/v1/users/{id}/word_map/...
+  static bool is_speech_path(std::string_view path);
+  void speech(Request request, const Target& t, Respond respond) const;
+  void utterance_wav(const Request& request, const Target& t, Respond respond) const;
+  void post_audio(Request request, const Target& t, Respond respond) const;
+  void word_map_training(Request request, const Target& t, Respond respond) const;
   // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.
   void reject(const Request& request, const Status& status, Respond respond) const;
 

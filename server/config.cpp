@@ -62,6 +62,17 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "stall_after_ms", &c.stall_after_ms)).ok()) return s;
   if (!(s = take(j, "sim_seed", &c.sim_seed)).ok()) return s;
   if (!(s = take(j, "source_realtime", &c.source_realtime)).ok()) return s;
+  if (!(s = take(j, "voice", &c.voice)).ok()) return s;
+  if (!(s = take(j, "voice_rate_wpm", &c.voice_rate_wpm)).ok()) return s;
+  if (!(s = take(j, "voice_cache_bytes", &c.voice_cache_bytes)).ok()) return s;
+  if (!(s = take(j, "speaker", &c.speaker)).ok()) return s;
+  if (!(s = take(j, "mic", &c.mic)).ok()) return s;
+  if (c.voice.empty())
+    return Status::InvalidArgument("voice must name an espeak-ng voice", "/voice");
+  if (c.voice_rate_wpm < 80 || c.voice_rate_wpm > 450)
+    return Status::InvalidArgument("voice_rate_wpm must be 80..450", "/voice_rate_wpm");
+  if (c.voice_cache_bytes < 0)
+    return Status::InvalidArgument("voice_cache_bytes must be >= 0", "/voice_cache_bytes");
   if (c.port < 0 || c.port > 65535)
     return Status::InvalidArgument("port must be 0..65535", "/port");
   if (c.http_threads < 1)
@@ -121,7 +132,12 @@ nlohmann::json Config::to_json() const {
           {"demo_db", demo_db},
           {"stall_after_ms", stall_after_ms},
           {"sim_seed", sim_seed},
-          {"source_realtime", source_realtime}};
+          {"source_realtime", source_realtime},
+          {"voice", voice},
+          {"voice_rate_wpm", voice_rate_wpm},
+          {"voice_cache_bytes", voice_cache_bytes},
+          {"speaker", speaker},
+          {"mic", mic}};
 }
 
 std::string Config::hash() const {

@@ -34,6 +34,12 @@ struct Config {
   std::int64_t sim_seed = 1;            // the simulator's noise and behaviour seed
   bool source_realtime = true;          // pace recordings, dumps and scenarios at their frame rate;
                                         // false: as fast as perception runs (tests, batch runs)
+  // Speech (server/speech_wiring.h): the robot's voice, its speaker and the live microphone.
+  std::string voice = "en-us";                // default espeak-ng voice of robot.say
+  std::int64_t voice_rate_wpm = 160;          // default speaking rate, words a minute
+  std::int64_t voice_cache_bytes = 16 << 20;  // rendered robot.say WAVs kept in memory
+  std::string speaker;  // ALSA playback device that speaks each robot.say ("" = off)
+  std::string mic;      // ALSA capture device of the live microphone ("" = off)
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

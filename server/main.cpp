@@ -25,6 +25,7 @@
 #include "server/eval.h"
 #include "server/hands_wiring.h"
 #include "server/sensing.h"
+#include "server/speech_wiring.h"
 #include "storage/chain.h"
 #include "storage/event_log.h"
 #include "storage/events/foundation_events.h"
@@ -47,6 +48,7 @@ constexpr char kUsage[] =
     "  serve   [--db PATH] [--bind ADDR] [--port N] [--config FILE] [--web-root DIR] [--schema-dir "
     "DIR]\n"
     "          [--source auto|none|kinect|fakenect:DIR|recorded:DIR|sim:SCENARIO]\n"
+    "          [--speaker ALSA_DEVICE] [--mic ALSA_DEVICE]   speak robot.say / listen (off)\n"
     "          run the server (defaults: ./var/hri.db, 127.0.0.1:8080, source auto: a Kinect, or\n"
     "          the bundled demo scenario into ./var/demo.db); SIGINT/SIGTERM stop it cleanly\n"
     "  verify  --db PATH [--key PUBKEY]\n"
@@ -122,8 +124,8 @@ int fail(const Status& s, const char* what) {
 }
 
 int cmd_serve(const std::vector<std::string>& args) {
-  Flags f = parse_flags(
-      args, {"--db", "--bind", "--port", "--config", "--web-root", "--schema-dir", "--source"});
+  Flags f = parse_flags(args, {"--db", "--bind", "--port", "--config", "--web-root", "--schema-dir",
+                               "--source", "--speaker", "--mic"});
   if (!f.error.empty()) {
     std::fprintf(stderr, "hri serve: %s\n%s", f.error.c_str(), kUsage);
     return 2;
@@ -140,6 +142,8 @@ int cmd_serve(const std::vector<std::string>& args) {
   if (f.values.count("--web-root")) cfg.web_root = f.values["--web-root"];
   if (f.values.count("--schema-dir")) cfg.schema_dir = f.values["--schema-dir"];
   if (f.values.count("--source")) cfg.source = f.values["--source"];
+  if (f.values.count("--speaker")) cfg.speaker = f.values["--speaker"];
+  if (f.values.count("--mic")) cfg.mic = f.values["--mic"];
   if (f.values.count("--port")) {
     auto p = to_int("--port", f.values["--port"]);
     if (!p.ok() || *p < 0 || *p > 65535) {
@@ -216,6 +220,21 @@ int cmd_serve(const std::vector<std::string>& args) {
     }
   }
 
+  // The robot's voice (robot.say audio for the API, and the speaker when configured) and the
+  // live microphone; a missing device is reported in /health, never fatal.
+  SpeechSettings ss;
+  ss.voice = cfg.voice;
+  ss.rate_wpm = static_cast<int>(cfg.voice_rate_wpm);
+  ss.cache_bytes = cfg.voice_cache_bytes;
+  ss.speaker = cfg.speaker;
+  ss.mic = cfg.mic;
+  auto speech = SpeechWiring::create(**log, ss);
+  if (!speech.ok()) {
+    if (sensing) sensing->stop();
+    host.stop();
+    return fail(speech.status(), "serve");
+  }
+
   ApiOptions ao;
   ao.bind = cfg.bind;
   ao.port = static_cast<std::uint16_t>(cfg.port);
@@ -226,10 +245,12 @@ int cmd_serve(const std::vector<std::string>& args) {
   ao.web_root = cfg.web_root;
   ao.version = HRI_VERSION;
   Sensing* sensing_ptr = sensing.get();
-  ao.health_extra = [sensing_ptr]() -> nlohmann::json {
-    if (!sensing_ptr) return {{"sensor", nullptr}};
-    return {{"sensor", sensing_ptr->status_json()}};
+  SpeechWiring* speech_ptr = speech->get();
+  ao.health_extra = [sensing_ptr, speech_ptr]() -> nlohmann::json {
+    return {{"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
+            {"speech", speech_ptr->status_json()}};
   };
+  ao.speech = (*speech)->service();
   // Teaching from uploaded frames, recordings and trajectories works without a camera; live
   // demonstrations need the hands stage.
   ao.teacher = std::make_shared<PerceptionTeacher>(
@@ -237,6 +258,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   ApiServer api(ao, **log, &host);
   if (Status s = api.start(); !s.ok()) {
     if (sensing) sensing->stop();
+    (*speech)->stop();
     host.stop();
     return fail(s, "serve");
   }
@@ -254,6 +276,7 @@ int cmd_serve(const std::vector<std::string>& args) {
 
   if (sensing) sensing->stop();
   api.stop();
+  (*speech)->stop();
   host.stop();
   Event stopped;
   stopped.type = kServerStopped;

@@ -1,0 +1,201 @@
+#include "server/speech_wiring.h"
+
+#include <chrono>
+#include <cstdio>
+
+#include "perception/sources/alsa_mic.h"
+#include "perception/speech/wav.h"
+#include "storage/event_log.h"
+#include "storage/events/speech_events.h"
+
+namespace hri {
+
+ServerSpeechService::ServerSpeechService(std::shared_ptr<speech::Voice> voice, double max_upload_s)
+    : voice_(std::move(voice)), max_upload_s_(max_upload_s) {}
+
+Result<speech::Pcm> ServerSpeechService::decode_upload(std::string_view wav) const {
+  speech::WavLimits limits;
+  limits.max_duration_s = max_upload_s_;
+  limits.required_rate = speech::kRecogniserRate;
+  return speech::decode_wav(wav, limits);
+}
+
+Result<SpeechUtterance> ServerSpeechService::recognise_wav(std::string_view wav,
+                                                           const RecogniseRequest& /*request*/) {
+  auto pcm = decode_upload(wav);
+  if (!pcm.ok()) return pcm.status();
+  // TODO(lead): recognise `*pcm` with perception's recogniser (request.mode; start = request
+  // .start, or now − the audio's length when 0) once the recogniser branch is merged.
+  return Status::Unavailable("speech recognition is not wired yet");
+}
+
+Result<std::string> ServerSpeechService::render(const RobotSay& say) {
+  if (!voice_) return Status::Unavailable("the robot's voice is off: espeak-ng could not start");
+  return voice_->render(say);
+}
+
+Result<nlohmann::json> ServerSpeechService::train_word_map(
+    const std::string& /*user_id*/, const std::vector<TrainingRecording>& recordings) {
+  for (size_t i = 0; i < recordings.size(); ++i) {
+    auto pcm = decode_upload(recordings[i].wav);
+    if (!pcm.ok())
+      return pcm.status().with_context("recording " + std::to_string(i),
+                                       "/recordings/" + std::to_string(i) + "/wav_base64");
+  }
+  // TODO(lead): recognise each recording and learn the entries with fusion's word-map learner;
+  // answer {"entries": [profile.word_map payloads], "report": {...}} (api/README.md "Speech").
+  return Status::Unavailable("speech recognition is not wired yet");
+}
+
+SpeechWiring::SpeechWiring(EventLog& log, SpeechSettings settings)
+    : log_(log), settings_(std::move(settings)) {}
+
+Result<std::unique_ptr<SpeechWiring>> SpeechWiring::create(EventLog& log, const SpeechSettings& s) {
+  std::unique_ptr<SpeechWiring> w(new SpeechWiring(log, s));
+  speech::VoiceOptions vo;
+  vo.voice = s.voice;
+  vo.rate_wpm = s.rate_wpm;
+  vo.cache_bytes = static_cast<std::size_t>(std::max<std::int64_t>(0, s.cache_bytes));
+  auto voice = speech::Voice::create(vo);
+  if (!voice.ok()) {
+    if (voice.status().code() == Status::Code::kInvalidArgument)
+      return voice.status().with_context(
+          "config option '" +
+          std::string(voice.status().field() == "/rate_wpm" ? "voice_rate_wpm" : "voice") + "'");
+    w->voice_error_ = voice.status().message();
+    std::fprintf(stderr, "hri: the robot's voice is off: %s\n", w->voice_error_.c_str());
+  } else {
+    w->voice_ = std::move(*voice);
+  }
+  w->service_ = std::make_shared<ServerSpeechService>(w->voice_, s.max_upload_s);
+
+  if (!s.speaker.empty()) {
+    w->speaker_state_ = "idle";
+    const std::int64_t after = log.last_seq();
+    w->speaker_ = std::jthread([p = w.get(), after](std::stop_token st) { p->speak(st, after); });
+  }
+  if (!s.mic.empty()) {
+    MicOptions mo;
+    mo.device = s.mic;
+    SpeechWiring* self = w.get();
+    auto mic = AlsaMic::open(mo, [self](AudioClip) {
+      // TODO(lead): hand the clip to the recogniser and append its speech.utterance.
+      self->unrecognised_.fetch_add(1);
+    });
+    if (!mic.ok()) {
+      w->mic_error_ = mic.status().message();
+      std::fprintf(stderr, "hri: no microphone: %s\n", w->mic_error_.c_str());
+    } else {
+      w->mic_ = std::move(*mic);
+    }
+  }
+  return w;
+}
+
+SpeechWiring::~SpeechWiring() { stop(); }
+
+void SpeechWiring::stop() {
+  if (speaker_.joinable()) {
+    speaker_.request_stop();
+    speaker_.join();
+  }
+  if (mic_) mic_->stop();
+}
+
+void SpeechWiring::speak(std::stop_token st, std::int64_t after) {
+  // Only what is said from now on: a restarted server does not repeat the past.
+  EventLog::SubscribeOptions so;
+  so.after = after;
+  so.types = {kRobotSay};
+  auto sub = log_.subscribe(so);
+  if (!sub) return;
+  std::string reported;  // the device error last printed, so each is printed once
+  while (!st.stop_requested()) {
+    auto batch = sub->next(16, std::chrono::milliseconds(100));
+    if (!batch.ok()) return;  // the log closed
+    for (const EventPtr& e : *batch) {
+      if (st.stop_requested()) return;
+      Status s;
+      speech::Pcm pcm;
+      try {
+        auto wav = service_->render(e->payload.get<RobotSay>());
+        if (!wav.ok()) {
+          s = wav.status();
+        } else {
+          speech::WavLimits any;
+          any.required_rate = 0;
+          any.max_duration_s = 3600;
+          auto decoded = speech::decode_wav(*wav, any);
+          if (decoded.ok())
+            pcm = std::move(*decoded);
+          else
+            s = decoded.status();
+        }
+      } catch (const nlohmann::json::exception& ex) {
+        s = Status::Corruption(std::string("robot.say does not decode: ") + ex.what());
+      }
+      if (s.ok()) {
+        {
+          std::lock_guard<std::mutex> lock(mutex_);
+          speaker_state_ = "playing";
+        }
+        s = speech::play_on_device(settings_.speaker, pcm, st);
+      }
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (s.ok()) {
+        ++spoken_;
+        speaker_state_ = "idle";
+        speaker_error_.clear();
+        continue;
+      }
+      ++unspoken_;
+      speaker_state_ = s.code() == Status::Code::kUnavailable ? "unavailable" : "idle";
+      speaker_error_ = "robot.say " + std::to_string(e->seq) + ": " + s.message();
+      if (s.message() != reported) {
+        reported = s.message();
+        std::fprintf(stderr, "hri: speaker: %s\n", speaker_error_.c_str());
+      }
+    }
+  }
+}
+
+nlohmann::json SpeechWiring::status_json() const {
+  nlohmann::json voice = {{"default", settings_.voice}, {"rate_wpm", settings_.rate_wpm}};
+  if (voice_) {
+    const speech::Voice::Stats vs = voice_->stats();
+    voice["state"] = "ready";
+    voice["syntheses"] = vs.syntheses;
+    voice["cache_hits"] = vs.cache_hits;
+    voice["cache_bytes"] = vs.cache_bytes;
+  } else {
+    voice["state"] = "unavailable";
+    voice["error"] = voice_error_;
+  }
+  nlohmann::json speaker;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    speaker = {{"device",
+                settings_.speaker.empty() ? nlohmann::json() : nlohmann::json(settings_.speaker)},
+               {"state", speaker_state_},
+               {"spoken", spoken_},
+               {"unspoken", unspoken_}};
+    if (!speaker_error_.empty()) speaker["error"] = speaker_error_;
+  }
+  nlohmann::json mic = {
+      {"device", settings_.mic.empty() ? nlohmann::json() : nlohmann::json(settings_.mic)}};
+  if (mic_) {
+    const AlsaMic::Stats ms = mic_->stats();
+    mic["state"] = ms.state;
+    mic["utterances"] = ms.utterances;
+    mic["overruns"] = ms.overruns;
+    mic["noise_floor_dbfs"] = ms.noise_floor_dbfs;
+    if (!ms.error.empty()) mic["error"] = ms.error;
+  } else {
+    mic["state"] = settings_.mic.empty() ? "off" : "unavailable";
+    if (!mic_error_.empty()) mic["error"] = mic_error_;
+  }
+  mic["unrecognised"] = unrecognised_.load();
+  return {{"voice", voice}, {"speaker", speaker}, {"mic", mic}};
+}
+
+}  // namespace hri

@@ -40,6 +40,8 @@ struct Config {
   std::int64_t voice_cache_bytes = 16 << 20;  // rendered robot.say WAVs kept in memory
   std::string speaker;  // ALSA playback device that speaks each robot.say ("" = off)
   std::string mic;      // ALSA capture device of the live microphone ("" = off)
+  bool speech_recognition = true;  // load pocketsphinx: the source's and the mic's audio become
+                                   // speech.utterance events, POST /api/v1/audio recognises
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

@@ -26,6 +26,7 @@
 #include "server/eval.h"
 #include "server/hands_wiring.h"
 #include "server/sensing.h"
+#include "server/speech_training.h"
 #include "server/speech_wiring.h"
 #include "storage/chain.h"
 #include "storage/event_log.h"
@@ -58,6 +59,8 @@ constexpr char kUsage[] =
     "  export  --db PATH [--from SEQ] [--to SEQ] --out FILE\n"
     "          write a self-contained log of a seq range that 'hri verify' accepts\n"
     "  eval    TASK [--train DIR] [--data DIR] [--json]   measure a recogniser (hri eval list)\n"
+    "  speech  train --user U --prompts FILE --audio DIR [--db PATH] [--replace] [--dry-run]\n"
+    "          learn a person's word map from prompts they read (profile.word_map events)\n"
     "  posture-templates --out FILE   render the generic hand posture templates (simulator)\n"
     "  record  --source SPEC --out DIR [--frames N | --seconds S] [--fast]\n"
     "          copy frames from a source (kinect, fakenect:DIR, ...) into a recorded folder\n"
@@ -209,32 +212,39 @@ int cmd_serve(const std::vector<std::string>& args) {
   host.add(std::make_unique<WordMaps>());
   if (Status s = host.start(); !s.ok()) return fail(s, "serve");
 
-  // Perception first, so the API's health report can read its state from the start.
-  std::unique_ptr<Sensing> sensing;
-  if (plan->source) {
-    PerceptionOptions po;
-    po.session = "sensing-" + new_uuid_v7().substr(0, 8);
-    po.stall_after_s = static_cast<double>(cfg.stall_after_ms) / 1000.0;
-    sensing = std::make_unique<Sensing>(**log);
-    if (Status s = sensing->start(std::move(plan->source), po); !s.ok()) {
-      host.stop();
-      return fail(s, "serve");
-    }
-  }
-
-  // The robot's voice (robot.say audio for the API, and the speaker when configured) and the
-  // live microphone; a missing device is reported in /health, never fatal.
+  // The robot's voice (robot.say audio for the API, and the speaker when configured), the
+  // recogniser (loading on its own thread) and the live microphone; a missing device is reported
+  // in /health, never fatal. Before perception, which hands it the source's audio.
   SpeechSettings ss;
   ss.voice = cfg.voice;
   ss.rate_wpm = static_cast<int>(cfg.voice_rate_wpm);
   ss.cache_bytes = cfg.voice_cache_bytes;
   ss.speaker = cfg.speaker;
   ss.mic = cfg.mic;
+  ss.recognise = cfg.speech_recognition;
   auto speech = SpeechWiring::create(**log, ss);
   if (!speech.ok()) {
-    if (sensing) sensing->stop();
     host.stop();
     return fail(speech.status(), "serve");
+  }
+
+  // Perception first, so the API's health report can read its state from the start.
+  std::unique_ptr<Sensing> sensing;
+  if (plan->source) {
+    PerceptionOptions po;
+    po.session = "sensing-" + new_uuid_v7().substr(0, 8);
+    po.stall_after_s = static_cast<double>(cfg.stall_after_ms) / 1000.0;
+    ClipOrigin origin;
+    origin.source = plan->spec.rfind("sim:", 0) == 0 ? "simulator" : "microphone";
+    origin.mode = plan->source->mode();
+    origin.session = po.session;
+    po.on_audio = [w = speech->get(), origin](AudioClip clip) { (void)w->hear(std::move(clip), origin); };
+    sensing = std::make_unique<Sensing>(**log);
+    if (Status s = sensing->start(std::move(plan->source), po); !s.ok()) {
+      (*speech)->stop();
+      host.stop();
+      return fail(s, "serve");
+    }
   }
 
   ApiOptions ao;
@@ -372,6 +382,7 @@ int main(int argc, char** argv) {
   if (cmd == "export") return hri::cmd_export(args);
   if (cmd == "eval") return hri::run_eval_command(args);
   if (cmd == "record") return hri::record_command(args);
+  if (cmd == "speech") return hri::speech_command(args);
   if (cmd == "_freenect-capture") return hri::freenect_capture_main(args);  // the sources' child
   if (cmd == "skin-model") return hri::skin_model_command(args);  // rebuilds the skin model
   if (cmd == "posture-templates") return hri::posture_templates_command(args);  // generic set

@@ -5,13 +5,15 @@
 
 #include "perception/sources/alsa_mic.h"
 #include "perception/speech/wav.h"
+#include "server/speech_training.h"
 #include "storage/event_log.h"
 #include "storage/events/speech_events.h"
 
 namespace hri {
 
-ServerSpeechService::ServerSpeechService(std::shared_ptr<speech::Voice> voice, double max_upload_s)
-    : voice_(std::move(voice)), max_upload_s_(max_upload_s) {}
+ServerSpeechService::ServerSpeechService(std::shared_ptr<speech::Voice> voice, double max_upload_s,
+                                         SpeechInput* input)
+    : voice_(std::move(voice)), max_upload_s_(max_upload_s), input_(input) {}
 
 Result<speech::Pcm> ServerSpeechService::decode_upload(std::string_view wav) const {
   speech::WavLimits limits;
@@ -21,12 +23,20 @@ Result<speech::Pcm> ServerSpeechService::decode_upload(std::string_view wav) con
 }
 
 Result<SpeechUtterance> ServerSpeechService::recognise_wav(std::string_view wav,
-                                                           const RecogniseRequest& /*request*/) {
+                                                           const RecogniseRequest& request) {
   auto pcm = decode_upload(wav);
   if (!pcm.ok()) return pcm.status();
-  // TODO(lead): recognise `*pcm` with perception's recogniser (request.mode; start = request
-  // .start, or now − the audio's length when 0) once the recogniser branch is merged.
-  return Status::Unavailable("speech recognition is not wired yet");
+  if (!input_) return Status::Unavailable("speech recognition is off (speech_recognition false)");
+  speech::RecognitionMode mode = speech::RecognitionMode::kDomain;
+  if (request.mode == "general")
+    mode = speech::RecognitionMode::kGeneral;
+  else if (request.mode != "domain" && !request.mode.empty())
+    return Status::InvalidArgument("mode must be domain or general", "/query/mode");
+  // An upload is an utterance that has just ended, unless the client says when it began.
+  const Micros start = request.start != 0
+                           ? request.start
+                           : now_micros() - static_cast<Micros>(pcm->duration_s() * 1e6);
+  return input_->recognise_now(pcm->samples, mode, start, request.source);
 }
 
 Result<std::string> ServerSpeechService::render(const RobotSay& say) {
@@ -36,15 +46,26 @@ Result<std::string> ServerSpeechService::render(const RobotSay& say) {
 
 Result<nlohmann::json> ServerSpeechService::train_word_map(
     const std::string& /*user_id*/, const std::vector<TrainingRecording>& recordings) {
+  std::vector<PromptRecording> decoded;
   for (size_t i = 0; i < recordings.size(); ++i) {
     auto pcm = decode_upload(recordings[i].wav);
     if (!pcm.ok())
       return pcm.status().with_context("recording " + std::to_string(i),
                                        "/recordings/" + std::to_string(i) + "/wav_base64");
+    decoded.push_back({recordings[i].prompt, std::to_string(i), std::move(pcm->samples)});
   }
-  // TODO(lead): recognise each recording and learn the entries with fusion's word-map learner;
-  // answer {"entries": [profile.word_map payloads], "report": {...}} (api/README.md "Speech").
-  return Status::Unavailable("speech recognition is not wired yet");
+  if (!input_) return Status::Unavailable("speech recognition is off (speech_recognition false)");
+  std::shared_ptr<speech::Recognizer> rec = input_->recogniser();
+  if (!rec) return Status::Unavailable("the speech recogniser is still loading; try again");
+  auto vocabulary = speech::Vocabulary::builtin();
+  if (!vocabulary.ok()) return vocabulary.status();
+  WordMapLearnOptions lo;
+  lo.trained_from = "api";
+  auto trained = hri::train_word_map(*rec, decoded, vocabulary_keywords(*vocabulary), lo);
+  if (!trained.ok()) return trained.status();
+  nlohmann::json entries = nlohmann::json::array();
+  for (const ProfileWordMap& e : trained->learning.entries) entries.push_back(e);
+  return nlohmann::json{{"entries", entries}, {"report", trained->report}};
 }
 
 SpeechWiring::SpeechWiring(EventLog& log, SpeechSettings settings)
@@ -67,7 +88,13 @@ Result<std::unique_ptr<SpeechWiring>> SpeechWiring::create(EventLog& log, const 
   } else {
     w->voice_ = std::move(*voice);
   }
-  w->service_ = std::make_shared<ServerSpeechService>(w->voice_, s.max_upload_s);
+  if (s.recognise) {
+    SpeechInputOptions io;
+    io.recogniser = s.recogniser;
+    w->input_ = std::make_unique<SpeechInput>(log, io);
+    w->input_->start();  // loads the recogniser on its own thread
+  }
+  w->service_ = std::make_shared<ServerSpeechService>(w->voice_, s.max_upload_s, w->input_.get());
 
   if (!s.speaker.empty()) {
     w->speaker_state_ = "idle";
@@ -78,9 +105,11 @@ Result<std::unique_ptr<SpeechWiring>> SpeechWiring::create(EventLog& log, const 
     MicOptions mo;
     mo.device = s.mic;
     SpeechWiring* self = w.get();
-    auto mic = AlsaMic::open(mo, [self](AudioClip) {
-      // TODO(lead): hand the clip to the recogniser and append its speech.utterance.
-      self->unrecognised_.fetch_add(1);
+    auto mic = AlsaMic::open(mo, [self](AudioClip clip) {
+      ClipOrigin origin;
+      origin.source = "microphone";
+      origin.session = "speech-mic";
+      (void)self->hear(std::move(clip), origin);
     });
     if (!mic.ok()) {
       w->mic_error_ = mic.status().message();
@@ -94,12 +123,23 @@ Result<std::unique_ptr<SpeechWiring>> SpeechWiring::create(EventLog& log, const 
 
 SpeechWiring::~SpeechWiring() { stop(); }
 
+Status SpeechWiring::hear(AudioClip clip, ClipOrigin origin) {
+  if (!input_) {
+    unrecognised_.fetch_add(1);
+    return Status::Unavailable("speech recognition is off");
+  }
+  Status s = input_->submit(std::move(clip), std::move(origin));
+  if (!s.ok()) unrecognised_.fetch_add(1);
+  return s;
+}
+
 void SpeechWiring::stop() {
   if (speaker_.joinable()) {
     speaker_.request_stop();
     speaker_.join();
   }
   if (mic_) mic_->stop();
+  if (input_) input_->stop();  // what was heard is recognised and appended first
 }
 
 void SpeechWiring::speak(std::stop_token st, std::int64_t after) {
@@ -195,7 +235,9 @@ nlohmann::json SpeechWiring::status_json() const {
     if (!mic_error_.empty()) mic["error"] = mic_error_;
   }
   mic["unrecognised"] = unrecognised_.load();
-  return {{"voice", voice}, {"speaker", speaker}, {"mic", mic}};
+  nlohmann::json recogniser =
+      input_ ? input_->status_json() : nlohmann::json{{"state", "off"}};
+  return {{"voice", voice}, {"speaker", speaker}, {"mic", mic}, {"recogniser", recogniser}};
 }
 
 }  // namespace hri

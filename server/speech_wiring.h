@@ -3,10 +3,11 @@
 // server runs is spoken on a local ALSA device, in log order, on its own thread) and the live
 // microphone (perception/sources/alsa_mic.h).
 //
-// Recognition is not wired here yet: recognise_wav and train_word_map check the audio (so a bad
-// upload gets its 4xx whatever the recogniser's state) and then answer Unavailable. TODO(lead):
-// at merge, hand them perception's recogniser and fusion's word-map learner, and feed the
-// microphone's utterances to the recogniser as speech.utterance (source "microphone").
+// Recognition: a SpeechInput (server/speech_input.h) holds the one recogniser. The microphone's
+// utterances and the source's audio (hear()) are queued to it and become speech.utterance events;
+// recognise_wav decodes the upload first (so a bad upload gets its 4xx whatever the recogniser's
+// state), then recognises it at once; train_word_map decodes each recording and learns with
+// fusion's word-map learner (server/speech_training.h).
 //
 // Thread-safety: create(), stop() and the destructor from main's thread; the service's methods
 // from any thread (the API's blocking-work thread); status_json() from any thread.
@@ -21,6 +22,8 @@
 #include <thread>
 
 #include "api/speech.h"
+#include "perception/source.h"
+#include "server/speech_input.h"
 #include "perception/speech/voice.h"
 #include "storage/events/status.h"
 
@@ -36,13 +39,16 @@ struct SpeechSettings {
   std::string speaker;       // ALSA playback device for robot.say ("" = off; config "speaker")
   std::string mic;           // ALSA capture device ("" = off; config "mic", flag --mic)
   double max_upload_s = 60;  // longest POST /api/v1/audio utterance (TooLarge past it)
+  bool recognise = true;     // load the recogniser (config "speech_recognition")
+  speech::RecognizerOptions recogniser;
 };
 
 // The SpeechService of the API. `voice` may be null (espeak-ng could not start): render then
-// answers Unavailable.
+// answers Unavailable. `input` may be null (recognition off): recognition answers Unavailable.
 class ServerSpeechService final : public SpeechService {
  public:
-  ServerSpeechService(std::shared_ptr<speech::Voice> voice, double max_upload_s);
+  ServerSpeechService(std::shared_ptr<speech::Voice> voice, double max_upload_s,
+                      SpeechInput* input);
   Result<SpeechUtterance> recognise_wav(std::string_view wav,
                                         const RecogniseRequest& request) override;
   Result<std::string> render(const RobotSay& say) override;
@@ -53,6 +59,7 @@ class ServerSpeechService final : public SpeechService {
   Result<speech::Pcm> decode_upload(std::string_view wav) const;
   std::shared_ptr<speech::Voice> voice_;
   double max_upload_s_;
+  SpeechInput* input_;  // not owned; may be null
 };
 
 class SpeechWiring {
@@ -67,9 +74,13 @@ class SpeechWiring {
   SpeechWiring& operator=(const SpeechWiring&) = delete;
 
   std::shared_ptr<SpeechService> service() const { return service_; }
+  // Queues audio a frame source captured or synthesised (the simulator's speech) for
+  // recognition. Any thread. Busy when the queue is full; Unavailable with recognition off.
+  Status hear(AudioClip clip, ClipOrigin origin);
   // Stops the speaker (an utterance being played is cut) and the microphone. Idempotent.
   void stop();
-  // For GET /api/v1/health: {"voice": {...}, "speaker": {...}, "mic": {...}}.
+  // For GET /api/v1/health: {"voice": {...}, "speaker": {...}, "mic": {...},
+  // "recogniser": SpeechInput::status_json() or {"state": "off"}}.
   nlohmann::json status_json() const;
 
  private:
@@ -80,6 +91,7 @@ class SpeechWiring {
   SpeechSettings settings_;
   std::shared_ptr<speech::Voice> voice_;  // null when espeak-ng could not start
   std::string voice_error_;
+  std::unique_ptr<SpeechInput> input_;  // null with recognition off
   std::shared_ptr<ServerSpeechService> service_;
 
   mutable std::mutex mutex_;
@@ -91,7 +103,7 @@ class SpeechWiring {
 
   std::unique_ptr<AlsaMic> mic_;
   std::string mic_error_;                      // why the microphone did not open
-  std::atomic<std::int64_t> unrecognised_{0};  // utterances heard with no recogniser to take them
+  std::atomic<std::int64_t> unrecognised_{0};  // clips heard with no recogniser to take them
 };
 
 }  // namespace hri

@@ -1,0 +1,265 @@
+#include "perception/speech/recognizer.h"
+
+#include <pocketsphinx.h>
+#include <sphinxbase/err.h>
+#include <sphinxbase/logmath.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+namespace hri::speech {
+namespace {
+
+constexpr const char* kDomain = "domain";
+constexpr const char* kGeneral = "general";
+constexpr const char* kPhones = "phones";
+constexpr int kFramesPerSecond = 100;  // pocketsphinx's default -frate
+// Acoustic scores in a search are in logmath units shifted right by SENSCR_SHIFT (10 bits).
+constexpr double kSenscrScale = 1 << 10;
+
+struct Segment {
+  std::string text;
+  int sf = 0, ef = 0;  // frames, inclusive
+  double ascr = 0;     // nats, acoustic score of the segment
+};
+
+bool is_filler(const std::string& w) {
+  return w.empty() || w == "(NULL)" || w[0] == '<' || w[0] == '[' || w[0] == '+' || w == "sil" || w == "SIL";
+}
+
+// "the(2)" → "the".
+std::string base_word(const char* w) {
+  std::string s(w ? w : "");
+  const auto p = s.find('(');
+  if (p != std::string::npos && p > 0 && s.back() == ')') s.resize(p);
+  return s;
+}
+
+std::vector<Segment> segments(ps_decoder_t* ps) {
+  std::vector<Segment> out;
+  logmath_t* lmath = ps_get_logmath(ps);
+  for (ps_seg_t* seg = ps_seg_iter(ps); seg; seg = ps_seg_next(seg)) {
+    Segment s;
+    s.text = base_word(ps_seg_word(seg));
+    ps_seg_frames(seg, &s.sf, &s.ef);
+    int32 ascr = 0, lscr = 0, lback = 0;
+    ps_seg_prob(seg, &ascr, &lscr, &lback);
+    s.ascr = logmath_log_to_ln(lmath, ascr) * kSenscrScale;
+    out.push_back(s);
+  }
+  return out;
+}
+
+// The phone loop's acoustic score over frames [sf, ef], each phone segment counted in
+// proportion to its overlap.
+double phone_score(const std::vector<Segment>& phones, int sf, int ef) {
+  double total = 0;
+  for (const auto& p : phones) {
+    const int lo = std::max(sf, p.sf), hi = std::min(ef, p.ef);
+    if (hi < lo) continue;
+    total += p.ascr * (hi - lo + 1) / static_cast<double>(p.ef - p.sf + 1);
+  }
+  return total;
+}
+
+}  // namespace
+
+const char* mode_name(RecognitionMode mode) {
+  return mode == RecognitionMode::kGeneral ? kGeneral : kDomain;
+}
+
+double ConfidenceModel::confidence(double llr_per_frame, double acoustic_per_frame) const {
+  return 1.0 /
+         (1.0 + std::exp(-(llr_weight * llr_per_frame + acoustic_weight * acoustic_per_frame +
+                           offset)));
+}
+
+std::vector<std::string> Recognition::accepted_text() const {
+  std::vector<std::string> out;
+  for (const auto& w : words) out.push_back(w.text);
+  return out;
+}
+
+struct Recognizer::Impl {
+  RecognizerOptions options;
+  cmd_ln_t* config = nullptr;
+  ps_decoder_t* ps = nullptr;
+  bool has_general = false;
+  std::string vocabulary_id;
+  std::vector<std::string> missing;
+
+  ~Impl() {
+    if (ps) ps_free(ps);
+    if (config) cmd_ln_free_r(config);
+  }
+
+  bool in_dictionary(const std::string& w) {
+    char* pron = ps_lookup_word(ps, w.c_str());
+    if (!pron) return false;
+    ckd_free(pron);
+    return true;
+  }
+
+  // Runs one whole utterance through search `name`; the segments of its best path.
+  Result<std::vector<Segment>> decode(const char* name, const std::vector<std::int16_t>& pcm) {
+    if (ps_set_search(ps, name) < 0)
+      return Status::Unavailable(std::string("pocketsphinx has no search '") + name + "'");
+    if (ps_start_utt(ps) < 0) return Status::Unavailable("pocketsphinx: ps_start_utt failed");
+    // One call with full_utt: batch CMN over the clip, so the result does not depend on what
+    // was decoded before (determinism; the event log is replayed).
+    if (ps_process_raw(ps, pcm.data(), pcm.size(), FALSE, TRUE) < 0) {
+      ps_end_utt(ps);
+      return Status::Unavailable("pocketsphinx: ps_process_raw failed");
+    }
+    if (ps_end_utt(ps) < 0) return Status::Unavailable("pocketsphinx: ps_end_utt failed");
+    return segments(ps);
+  }
+};
+
+Recognizer::Recognizer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Recognizer::~Recognizer() = default;
+
+Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& options,
+                                                     const Vocabulary& vocabulary) {
+  namespace fs = std::filesystem;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::error_code ec;
+  if (!fs::is_directory(options.hmm_dir, ec))
+    return Status::Unavailable("pocketsphinx acoustic model folder '" + options.hmm_dir +
+                               "' not found (Debian package pocketsphinx-en-us)");
+  for (const std::string* f : {&options.dict_path, &options.phone_lm_path, &options.lm_path})
+    if (!f->empty() && !fs::is_regular_file(*f, ec))
+      return Status::Unavailable("pocketsphinx model file '" + *f +
+                                 "' not found (Debian package pocketsphinx-en-us)");
+  if (!options.log) err_set_logfp(nullptr);  // also silences cmd_ln_init's listing
+  auto impl = std::make_unique<Impl>();
+  impl->options = options;
+  // Chosen on the Speech Commands clips (README "Speech recognition"): -allphone_ci yes (a
+  // context-independent phone loop: 0.06 s per clip instead of 7 s with triphones); -wip 1e-4,
+  // -fillprob 0.3 (fewer words inserted on noise); -remove_noise no.
+  // -remove_silence no: every frame is kept, so frame n is n/100 s into the clip.
+  // -compallsen yes: all senones scored each frame, so the word search and the phone loop share
+  // one per-frame normalisation and their acoustic scores can be compared.
+  std::vector<std::pair<std::string, std::string>> settings = {
+      {"-hmm", options.hmm_dir},
+      {"-dict", options.dict_path},
+      {"-remove_silence", "no"},
+      {"-dither", "no"},
+      {"-compallsen", "yes"},
+      {"-allphone_ci", "yes"},
+      {"-remove_noise", "no"},
+      {"-fillprob", "0.3"},
+      {"-wip", "1e-4"},
+      {"-logfn", options.log ? "/dev/stderr" : "/dev/null"}};
+  for (const auto& [k, v] : options.extra_args) {
+    auto it = std::find_if(settings.begin(), settings.end(),
+                           [&k](const auto& kv) { return kv.first == k; });
+    if (it != settings.end())
+      it->second = v;
+    else
+      settings.emplace_back(k, v);
+  }
+  std::vector<std::string> args;
+  for (const auto& [k, v] : settings) {
+    args.push_back(k);
+    args.push_back(v);
+  }
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  impl->config = cmd_ln_parse_r(nullptr, ps_args(), static_cast<int32>(argv.size()), argv.data(),
+                                TRUE);
+  if (!impl->config) return Status::Unavailable("pocketsphinx: bad configuration");
+  impl->ps = ps_init(impl->config);
+  if (!impl->ps)
+    return Status::Unavailable("pocketsphinx could not load the model in '" + options.hmm_dir +
+                               "' with dictionary '" + options.dict_path + "'");
+  if (ps_set_allphone_file(impl->ps, kPhones, options.phone_lm_path.c_str()) < 0)
+    return Status::Unavailable("pocketsphinx could not load the phone LM '" +
+                               options.phone_lm_path + "'");
+  if (!options.lm_path.empty()) {
+    if (ps_set_lm_file(impl->ps, kGeneral, options.lm_path.c_str()) < 0)
+      return Status::Unavailable("pocketsphinx could not load the LM '" + options.lm_path + "'");
+    impl->has_general = true;
+  }
+  std::unique_ptr<Recognizer> r(new Recognizer(std::move(impl)));
+  if (Status s = r->set_vocabulary(vocabulary); !s.ok()) return s;
+  r->load_seconds_ =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
+  std::lock_guard lock(mutex_);
+  std::vector<std::string> known, missing;
+  for (const auto& w : vocabulary.words())
+    (impl_->in_dictionary(w) ? known : missing).push_back(w);
+  if (known.empty())
+    return Status::InvalidArgument("no word of the vocabulary is in the dictionary '" +
+                                   impl_->options.dict_path + "'");
+  std::string jsgf = "#JSGF V1.0;\ngrammar hri;\npublic <utterance> = <word>+;\n<word> = ";
+  for (size_t i = 0; i < known.size(); ++i) jsgf += (i ? " | " : "") + known[i];
+  jsgf += ";\n";
+  if (ps_set_jsgf_string(impl_->ps, kDomain, jsgf.c_str()) < 0)
+    return Status::InvalidArgument("pocketsphinx rejected the generated grammar");
+  impl_->vocabulary_id = vocabulary.id();
+  impl_->missing = std::move(missing);
+  return Status::Ok();
+}
+
+std::vector<std::string> Recognizer::missing_words() const {
+  std::lock_guard lock(mutex_);
+  return impl_->missing;
+}
+
+std::string Recognizer::vocabulary_id() const {
+  std::lock_guard lock(mutex_);
+  return impl_->vocabulary_id;
+}
+
+void Recognizer::set_confidence(const ConfidenceModel& model) {
+  std::lock_guard lock(mutex_);
+  impl_->options.confidence = model;
+}
+
+ConfidenceModel Recognizer::confidence_model() const {
+  std::lock_guard lock(mutex_);
+  return impl_->options.confidence;
+}
+
+Result<Recognition> Recognizer::recognise(const std::vector<std::int16_t>& samples,
+                                          RecognitionMode mode) {
+  if (samples.empty()) return Status::InvalidArgument("empty audio: no samples to recognise");
+  if (samples.size() < 1600)
+    return Status::InvalidArgument("audio of " + std::to_string(samples.size()) +
+                                   " samples is shorter than 0.1 s");
+  std::lock_guard lock(mutex_);
+  if (mode == RecognitionMode::kGeneral && !impl_->has_general)
+    return Status::NotSupported("general mode needs an LM (RecognizerOptions::lm_path)");
+  auto words = impl_->decode(mode == RecognitionMode::kGeneral ? kGeneral : kDomain, samples);
+  if (!words.ok()) return words.status();
+  auto phones = impl_->decode(kPhones, samples);
+  if (!phones.ok()) return phones.status();
+  Recognition r;
+  r.mode = mode;
+  r.vocabulary_id = mode == RecognitionMode::kDomain ? impl_->vocabulary_id : "";
+  r.duration_s = static_cast<double>(samples.size()) / 16000.0;
+  const ConfidenceModel& cm = impl_->options.confidence;
+  for (const auto& s : *words) {
+    if (is_filler(s.text)) continue;
+    RecognisedWord w;
+    w.text = s.text;
+    w.start_s = static_cast<double>(s.sf) / kFramesPerSecond;
+    w.end_s = static_cast<double>(s.ef + 1) / kFramesPerSecond;
+    w.frames = s.ef - s.sf + 1;
+    w.llr_per_frame = (s.ascr - phone_score(*phones, s.sf, s.ef)) / std::max(1, w.frames);
+    w.acoustic_per_frame = s.ascr / std::max(1, w.frames);
+    w.confidence = cm.confidence(w.llr_per_frame, w.acoustic_per_frame);
+    (w.confidence >= cm.threshold ? r.words : r.rejected).push_back(w);
+  }
+  return r;
+}
+
+}  // namespace hri::speech

@@ -38,8 +38,8 @@ struct Config {
   std::string voice = "en-us";                // default espeak-ng voice of robot.say
   std::int64_t voice_rate_wpm = 160;          // default speaking rate, words a minute
   std::int64_t voice_cache_bytes = 16 << 20;  // rendered robot.say WAVs kept in memory
-  std::string speaker;  // ALSA playback device that speaks each robot.say ("" = off)
-  std::string mic;      // ALSA capture device of the live microphone ("" = off)
+  std::string speaker;             // ALSA playback device that speaks each robot.say ("" = off)
+  std::string mic;                 // ALSA capture device of the live microphone ("" = off)
   bool speech_recognition = true;  // load pocketsphinx: the source's and the mic's audio become
                                    // speech.utterance events, POST /api/v1/audio recognises
 

@@ -238,7 +238,9 @@ int cmd_serve(const std::vector<std::string>& args) {
     origin.source = plan->spec.rfind("sim:", 0) == 0 ? "simulator" : "microphone";
     origin.mode = plan->source->mode();
     origin.session = po.session;
-    po.on_audio = [w = speech->get(), origin](AudioClip clip) { (void)w->hear(std::move(clip), origin); };
+    po.on_audio = [w = speech->get(), origin](AudioClip clip) {
+      (void)w->hear(std::move(clip), origin);
+    };
     sensing = std::make_unique<Sensing>(**log);
     if (Status s = sensing->start(std::move(plan->source), po); !s.ok()) {
       (*speech)->stop();

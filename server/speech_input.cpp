@@ -45,9 +45,8 @@ constexpr char kRecogniserName[] = "pocketsphinx 5prealpha en-us";
 }  // namespace
 
 const std::vector<std::string>& VocabularyFold::types() {
-  static const std::vector<std::string> t = {"object.registered", "object.removed",
-                                             "place.defined",     "place.removed",
-                                             "user.enrolled",     "user.erased",
+  static const std::vector<std::string> t = {"object.registered", "object.removed", "place.defined",
+                                             "place.removed",     "user.enrolled",  "user.erased",
                                              kProfileWordMap};
   return t;
 }
@@ -188,8 +187,7 @@ Status SpeechInput::apply_vocabulary() {
   if (!rec) return Status::Ok();  // the worker applies it once loaded
   speech::Vocabulary v = fold_.compose(base_);
   vocabulary_dirty_ = false;
-  if (v.id() == rec->vocabulary_id()) return Status::Ok();
-  Status s = rec->set_vocabulary(v);
+  Status s = v.id() == rec->vocabulary_id() ? Status::Ok() : rec->set_vocabulary(v);
   vocabulary_words_ = static_cast<std::int64_t>(v.words().size());
   vocabulary_missing_ = static_cast<std::int64_t>(rec->missing_words().size());
   {
@@ -239,9 +237,8 @@ void SpeechInput::recognise_job(Job job) {
   SpeechUtterance u;
   if (clip.samples.empty()) {
     // The simulator's fast_speech mode: the script's words with estimated times, no audio.
-    const double duration = 0.25 + 0.4 * static_cast<double>(std::count(
-                                              clip.text.begin(), clip.text.end(), ' ') +
-                                                          1);
+    const double duration =
+        0.25 + 0.4 * static_cast<double>(std::count(clip.text.begin(), clip.text.end(), ' ') + 1);
     for (const sim::SpokenWord& w : sim::estimate_words(clip.text, duration)) {
       u.words.push_back({w.word, 1.0, clip.start_us + static_cast<Micros>(w.start_s * 1e6),
                          clip.start_us + static_cast<Micros>(w.end_s * 1e6)});

@@ -50,9 +50,9 @@ class VocabularyFold {
   struct Object {
     std::string type, colour;
   };
-  std::map<std::string, Object> objects_;              // object id → type and colour
-  std::set<std::string> places_;                       // place names
-  std::map<std::string, std::string> people_;          // user id → name
+  std::map<std::string, Object> objects_;               // object id → type and colour
+  std::set<std::string> places_;                        // place names
+  std::map<std::string, std::string> people_;           // user id → name
   std::map<std::string, std::set<std::string>> heard_;  // user id → heard words of their map
 };
 

@@ -151,8 +151,7 @@ int speech_command(const std::vector<std::string>& args) {
   lo.clear_first = replace;
   lo.trained_from = "prompts";
   std::fprintf(stderr, "speech train: decoding %zu recordings\n", recordings->size());
-  auto trained =
-      train_word_map(**recogniser, *recordings, vocabulary_keywords(*vocabulary), lo);
+  auto trained = train_word_map(**recogniser, *recordings, vocabulary_keywords(*vocabulary), lo);
   if (!trained.ok()) return fail(trained.status());
   const WordMapLearning& l = trained->learning;
   for (const TrainingPairReport& p : l.pairs) {
@@ -163,8 +162,7 @@ int speech_command(const std::vector<std::string>& args) {
   }
   for (const ProfileWordMap& e : l.entries) {
     if (e.op == "set")
-      std::printf("map %s -> %s (%d of %d)\n", e.heard.c_str(), e.intended.c_str(), e.count,
-                  e.of);
+      std::printf("map %s -> %s (%d of %d)\n", e.heard.c_str(), e.intended.c_str(), e.count, e.of);
   }
   std::printf("speech train: keywords=%d right_raw=%d right_mapped=%d entries=%zu\n", l.keywords,
               l.right_raw, l.right_mapped, l.entries.size());
@@ -190,8 +188,8 @@ int speech_command(const std::vector<std::string>& args) {
     if (!r.ok()) return fail(r.status());
   }
   (*log)->close();
-  std::printf("speech train: %zu profile.word_map events appended for %s to %s\n",
-              l.entries.size(), v["--user"].c_str(), lo_log.path.c_str());
+  std::printf("speech train: %zu profile.word_map events appended for %s to %s\n", l.entries.size(),
+              v["--user"].c_str(), lo_log.path.c_str());
   return 0;
 }
 

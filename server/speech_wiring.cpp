@@ -235,8 +235,7 @@ nlohmann::json SpeechWiring::status_json() const {
     if (!mic_error_.empty()) mic["error"] = mic_error_;
   }
   mic["unrecognised"] = unrecognised_.load();
-  nlohmann::json recogniser =
-      input_ ? input_->status_json() : nlohmann::json{{"state", "off"}};
+  nlohmann::json recogniser = input_ ? input_->status_json() : nlohmann::json{{"state", "off"}};
   return {{"voice", voice}, {"speaker", speaker}, {"mic", mic}, {"recogniser", recogniser}};
 }
 

@@ -23,8 +23,8 @@
 
 #include "api/speech.h"
 #include "perception/source.h"
-#include "server/speech_input.h"
 #include "perception/speech/voice.h"
+#include "server/speech_input.h"
 #include "storage/events/status.h"
 
 namespace hri {

@@ -5,6 +5,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <fstream>
+#include <thread>
 
 #include "perception/speech/wav.h"
 #include "storage/crypto.h"
@@ -58,6 +59,19 @@ std::string tone_wav(double seconds, int rate) {
   for (std::size_t i = 0; i < s.size(); ++i)
     s[i] = static_cast<std::int16_t>(8000 * std::sin(2 * 3.14159265 * 440 * i / rate));
   return speech::encode_wav(s, rate);
+}
+
+// Waits until /api/v1/health says the recogniser has loaded (it loads on its own thread).
+void wait_for_recogniser(std::uint16_t port) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  std::string state;
+  while (std::chrono::steady_clock::now() < deadline) {
+    state = json::parse(http_request("127.0.0.1", port, "GET", "/api/v1/health")
+                            .body)["speech"]["recogniser"]["state"];
+    if (state != "loading") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  REQUIRE(state == "ready");
 }
 
 void check_alive(std::uint16_t port) {
@@ -159,10 +173,13 @@ TEST_CASE("BadAudioUploadsGetTheir4xxAndTheServerKeepsRunning", "[integration][s
   r = post(port, "/api/v1/audio?append=maybe", tone_wav(0.5, 16000));
   CHECK(error_of(r)["field"] == "/query/append");
   CHECK(get(port, "/api/v1/audio").status == 405);
-  // A good WAV reaches the recogniser, which this branch does not wire yet: 503 that says so.
-  r = post(port, "/api/v1/audio?user=ann&mode=general", tone_wav(0.5, 16000));
-  CHECK(r.status == 503);
-  CHECK(error_of(r)["message"].get<std::string>().find("recognition") != std::string::npos);
+  // A good WAV reaches the recogniser; with append=false it only answers. A steady tone is not
+  // speech: nothing in it is accepted as a word.
+  wait_for_recogniser(port);
+  r = post(port, "/api/v1/audio?user=ann&mode=general&append=false", tone_wav(0.5, 16000));
+  REQUIRE(r.status == 200);
+  CHECK(json::parse(r.body)["utterance"]["words"].empty());
+  CHECK_FALSE(json::parse(r.body).contains("seq"));
   // Nothing was appended by any of it.
   auto events = json::parse(get(port, "/api/v1/events?type=speech.utterance").body);
   CHECK(events["events"].empty());
@@ -200,9 +217,6 @@ TEST_CASE("WordMapTrainingRequestsAreValidatedByField", "[integration][speech]")
   CHECK(field_of(
             json{{"recordings", {{{"prompt", "a"}, {"wav_base64", good}}}}, {"extra", 1}}.dump()) ==
         "/extra");
-  // Well formed: the learner is not wired on this branch yet.
-  auto r = post(port, path, json{{"recordings", {{{"prompt", "a"}, {"wav_base64", good}}}}}.dump());
-  CHECK(r.status == 503);
   CHECK(get(port, path).status == 405);
   CHECK(post(port, "/api/v1/users/ann/word_map/other", "{}").status == 404);
   check_alive(port);

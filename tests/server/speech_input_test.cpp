@@ -1,8 +1,8 @@
 // The recogniser's vocabulary follows the log: object types and colours, places, people's names
 // and the heard side of word maps join the bundled default, and leave with their events.
-#include <catch2/catch.hpp>
-
 #include "server/speech_input.h"
+
+#include <catch2/catch.hpp>
 
 using namespace hri;
 
@@ -32,8 +32,8 @@ TEST_CASE("VocabularyFold adds and removes what the world model and profiles nam
   const std::string id0 = fold.compose(*base).id();
   CHECK(id0 == base->id());
 
-  CHECK(fold.apply(event("object.registered", {{"id", "k1"}, {"type", "Kettle"},
-                                               {"colour", "teal"}})));
+  CHECK(fold.apply(
+      event("object.registered", {{"id", "k1"}, {"type", "Kettle"}, {"colour", "teal"}})));
   speech::Vocabulary v = fold.compose(*base);
   CHECK(has(v.objects, "kettle"));
   CHECK(has(v.colours, "teal"));
@@ -41,8 +41,8 @@ TEST_CASE("VocabularyFold adds and removes what the world model and profiles nam
 
   CHECK(fold.apply(event("place.defined", {{"name", "living room"}})));
   CHECK(fold.apply(event("user.enrolled", {{"name", "Anna"}}, "u-anna")));
-  CHECK(fold.apply(event(kProfileWordMap, {{"op", "set"}, {"heard", "cop"}, {"intended", "cup"}},
-                         "u-anna")));
+  CHECK(fold.apply(
+      event(kProfileWordMap, {{"op", "set"}, {"heard", "cop"}, {"intended", "cup"}}, "u-anna")));
   v = fold.compose(*base);
   CHECK(has(v.places, "living room"));
   CHECK(has(v.people, "anna"));

@@ -9,6 +9,7 @@
 #include "perception/hands/motion_eval.h"
 #include "perception/hands/posture_eval.h"
 #include "perception/presence_eval.h"
+#include "perception/speech/speech_eval.h"
 #include "perception/vision/vision_eval.h"
 
 namespace hri {
@@ -34,6 +35,8 @@ const std::vector<EvalTask>& eval_tasks() {
        "msr-action3d-skeleton or utkinect-action3d-joints", eval_motion},
       {"postures", "static hand postures by chamfer matching (thesis 4.4): confusion, accuracy",
        "ntu-kinect-hand-gestures (Image/, Depth/) or sign-language-digits (0..9/)", eval_postures},
+      {"speech", "pocketsphinx words with phone-loop confidence; espeak-ng command sentences",
+       "speech-commands-v0.01-mini (<word>/<file>.wav), or 'sentences'", speech::eval_speech},
   };
   return tasks;
 }

@@ -27,7 +27,8 @@ struct Segment {
 };
 
 bool is_filler(const std::string& w) {
-  return w.empty() || w == "(NULL)" || w[0] == '<' || w[0] == '[' || w[0] == '+' || w == "sil" || w == "SIL";
+  return w.empty() || w == "(NULL)" || w[0] == '<' || w[0] == '[' || w[0] == '+' || w == "sil" ||
+         w == "SIL";
 }
 
 // "the(2)" → "the".
@@ -72,9 +73,8 @@ const char* mode_name(RecognitionMode mode) {
 }
 
 double ConfidenceModel::confidence(double llr_per_frame, double acoustic_per_frame) const {
-  return 1.0 /
-         (1.0 + std::exp(-(llr_weight * llr_per_frame + acoustic_weight * acoustic_per_frame +
-                           offset)));
+  return 1.0 / (1.0 + std::exp(-(llr_weight * llr_per_frame + acoustic_weight * acoustic_per_frame +
+                                 offset)));
 }
 
 std::vector<std::string> Recognition::accepted_text() const {
@@ -144,16 +144,11 @@ Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& op
   // -compallsen yes: all senones scored each frame, so the word search and the phone loop share
   // one per-frame normalisation and their acoustic scores can be compared.
   std::vector<std::pair<std::string, std::string>> settings = {
-      {"-hmm", options.hmm_dir},
-      {"-dict", options.dict_path},
-      {"-remove_silence", "no"},
-      {"-dither", "no"},
-      {"-compallsen", "yes"},
-      {"-allphone_ci", "yes"},
-      {"-remove_noise", "no"},
-      {"-fillprob", "0.3"},
-      {"-wip", "1e-4"},
-      {"-logfn", options.log ? "/dev/stderr" : "/dev/null"}};
+      {"-hmm", options.hmm_dir}, {"-dict", options.dict_path},
+      {"-remove_silence", "no"}, {"-dither", "no"},
+      {"-compallsen", "yes"},    {"-allphone_ci", "yes"},
+      {"-remove_noise", "no"},   {"-fillprob", "0.3"},
+      {"-wip", "1e-4"},          {"-logfn", options.log ? "/dev/stderr" : "/dev/null"}};
   for (const auto& [k, v] : options.extra_args) {
     auto it = std::find_if(settings.begin(), settings.end(),
                            [&k](const auto& kv) { return kv.first == k; });
@@ -169,8 +164,8 @@ Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& op
   }
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
-  impl->config = cmd_ln_parse_r(nullptr, ps_args(), static_cast<int32>(argv.size()), argv.data(),
-                                TRUE);
+  impl->config =
+      cmd_ln_parse_r(nullptr, ps_args(), static_cast<int32>(argv.size()), argv.data(), TRUE);
   if (!impl->config) return Status::Unavailable("pocketsphinx: bad configuration");
   impl->ps = ps_init(impl->config);
   if (!impl->ps)
@@ -186,16 +181,14 @@ Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& op
   }
   std::unique_ptr<Recognizer> r(new Recognizer(std::move(impl)));
   if (Status s = r->set_vocabulary(vocabulary); !s.ok()) return s;
-  r->load_seconds_ =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  r->load_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }
 
 Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
   std::lock_guard lock(mutex_);
   std::vector<std::string> known, missing;
-  for (const auto& w : vocabulary.words())
-    (impl_->in_dictionary(w) ? known : missing).push_back(w);
+  for (const auto& w : vocabulary.words()) (impl_->in_dictionary(w) ? known : missing).push_back(w);
   if (known.empty())
     return Status::InvalidArgument("no word of the vocabulary is in the dictionary '" +
                                    impl_->options.dict_path + "'");

@@ -39,10 +39,11 @@ const char* mode_name(RecognitionMode mode);  // "domain" | "general"
 // a word is accepted when confidence >= threshold. Fitted by logistic regression (README
 // "Speech recognition" says on what).
 struct ConfidenceModel {
-  double llr_weight = 0.24;      // per nat per frame
-  double acoustic_weight = 0.59;  // per nat per frame
-  double offset = 4.1;
-  double threshold = 0.23;  // 0..1
+  // Defaults: `hri eval speech` seed 1, fitted on its FIT half of the Speech Commands speakers.
+  double llr_weight = 0.158;       // per nat per frame
+  double acoustic_weight = 1.129;  // per nat per frame
+  double offset = 7.403;
+  double threshold = 0.22;  // 0..1
   double confidence(double llr_per_frame, double acoustic_per_frame) const;
 };
 
@@ -58,12 +59,12 @@ struct RecognizerOptions {
 };
 
 struct RecognisedWord {
-  std::string text;             // as in the dictionary, lower case, alternates folded ("the")
-  double start_s = 0;           // from the first sample of the clip
-  double end_s = 0;             // end of the word's last frame
-  double confidence = 0;        // 0..1, ConfidenceModel of llr_per_frame
-  double llr_per_frame = 0;     // nats per frame against the phone loop (see the top comment)
-  int frames = 0;               // 10 ms frames of the word
+  std::string text;               // as in the dictionary, lower case, alternates folded ("the")
+  double start_s = 0;             // from the first sample of the clip
+  double end_s = 0;               // end of the word's last frame
+  double confidence = 0;          // 0..1, ConfidenceModel of llr_per_frame
+  double llr_per_frame = 0;       // nats per frame against the phone loop (see the top comment)
+  int frames = 0;                 // 10 ms frames of the word
   double acoustic_per_frame = 0;  // nats per frame, the word's own acoustic score
 };
 

@@ -60,9 +60,9 @@ std::vector<std::string>* Vocabulary::find_class(std::string_view name) {
 }
 
 const std::vector<std::string>* Vocabulary::find_class(std::string_view name) const {
-  const std::vector<std::string>* members[] = {
-      &actions, &objects, &colours, &places, &directions, &demonstratives,
-      &yes_no,  &digits,  &people,  &function_words,      &extra};
+  const std::vector<std::string>* members[] = {&actions,    &objects,        &colours, &places,
+                                               &directions, &demonstratives, &yes_no,  &digits,
+                                               &people,     &function_words, &extra};
   const auto& names = class_names();
   for (size_t i = 0; i < names.size(); ++i)
     if (names[i] == name) return members[i];

@@ -52,3 +52,8 @@ target_include_directories(bench_motion PRIVATE ${PROJECT_SOURCE_DIR})
 hri_add_bench(bench_postures)
 target_link_libraries(bench_postures PRIVATE hri_perception ${OpenCV_LIBS})
 target_include_directories(bench_postures PRIVATE ${PROJECT_SOURCE_DIR})
+# Speech benchmark: real-time factor of the pocketsphinx recogniser (domain and general modes) on
+# real Speech Commands clips and pocketsphinx's test recordings; the decoder is loaded once.
+hri_add_bench(bench_speech)
+target_link_libraries(bench_speech PRIVATE hri_perception)
+target_include_directories(bench_speech PRIVATE ${PROJECT_SOURCE_DIR})

@@ -1,0 +1,621 @@
+#include "perception/speech/speech_eval.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <set>
+#include <sstream>
+
+#include "perception/sim/speech.h"
+#include "perception/speech/recognizer.h"
+#include "perception/speech/wav.h"
+
+namespace hri::speech {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr const char* kDefaultCommands = "../shared/data/speech-commands-v0.01-mini";
+constexpr const char* kTestData = "/usr/share/pocketsphinx/test/data";
+const std::vector<std::string> kCommandWords = {
+    "left", "right", "stop", "go",    "up",   "down", "yes", "no",    "on",    "off",
+    "zero", "one",   "two",  "three", "four", "five", "six", "seven", "eight", "nine"};
+const std::vector<std::string> kVoices = {"en", "en-us", "en-gb-scotland", "en+f3", "en+m7"};
+const std::set<std::string> kMapperTrainVoices = {"en", "en-us", "en+f3"};
+const std::vector<int> kRates = {140, 175, 210};
+const std::vector<double> kSnrs = {20, 10, 5};
+
+std::string fmt(const char* f, ...) {
+  char buf[512];
+  va_list ap;
+  va_start(ap, f);
+  std::vsnprintf(buf, sizeof buf, f, ap);
+  va_end(ap);
+  return buf;
+}
+
+std::string ratio(int n, int m) {
+  return fmt("%.3f", m ? static_cast<double>(n) / m : 0.0) + fmt(" (%d/%d)", n, m);
+}
+
+// All hypothesised words of a recognition (accepted and rejected), in time order.
+std::vector<RecognisedWord> hypothesis(const Recognition& r) {
+  std::vector<RecognisedWord> all = r.words;
+  all.insert(all.end(), r.rejected.begin(), r.rejected.end());
+  std::stable_sort(all.begin(), all.end(),
+                   [](const auto& a, const auto& b) { return a.start_s < b.start_s; });
+  return all;
+}
+
+std::vector<std::string> accepted(const std::vector<RecognisedWord>& hyp,
+                                  const ConfidenceModel* model) {
+  std::vector<std::string> out;
+  for (const auto& w : hyp)
+    if (!model || model->confidence(w.llr_per_frame, w.acoustic_per_frame) >= model->threshold)
+      out.push_back(w.text);
+  return out;
+}
+
+std::vector<std::string> split_words(const std::string& text) {
+  std::istringstream in(text);
+  std::vector<std::string> out;
+  std::string w;
+  while (in >> w) out.push_back(w);
+  return out;
+}
+
+// ---- commands part --------------------------------------------------------------------------
+
+struct Clip {
+  std::string label, speaker, path;
+  std::vector<RecognisedWord> hyp;  // every hypothesised word
+};
+
+Result<std::vector<Clip>> list_clips(const std::string& root) {
+  std::error_code ec;
+  if (!fs::is_directory(root, ec))
+    return Status::NotFound("speech commands folder '" + root + "' not found");
+  std::vector<Clip> clips;
+  for (const auto& d : fs::directory_iterator(root, ec)) {
+    if (!d.is_directory()) continue;
+    const std::string label = d.path().filename().string();
+    if (label.empty() || label[0] == '_') continue;  // _background_noise_
+    for (const auto& f : fs::directory_iterator(d.path(), ec)) {
+      if (f.path().extension() != ".wav") continue;
+      const std::string name = f.path().filename().string();
+      const auto cut = name.find("_nohash_");
+      clips.push_back(
+          {label, cut == std::string::npos ? name : name.substr(0, cut), f.path().string(), {}});
+    }
+  }
+  if (clips.empty())
+    return Status::NotFound("no <word>/<file>.wav clips in '" + root +
+                            "' (Speech Commands layout)");
+  std::sort(clips.begin(), clips.end(),
+            [](const Clip& a, const Clip& b) { return a.path < b.path; });
+  return clips;
+}
+
+bool in_vocabulary(const std::string& w) {
+  return std::find(kCommandWords.begin(), kCommandWords.end(), w) != kCommandWords.end();
+}
+
+Status decode_clips(Recognizer& rec, std::vector<Clip>* clips, std::string* skipped) {
+  for (auto& c : *clips) {
+    auto pcm = read_audio_file(c.path);
+    if (!pcm.ok()) {
+      *skipped += "  skipped " + c.path + ": " + pcm.status().to_string() + "\n";
+      continue;
+    }
+    auto r = rec.recognise(pcm->samples, RecognitionMode::kDomain);
+    if (!r.ok()) {
+      *skipped += "  skipped " + c.path + ": " + r.status().to_string() + "\n";
+      continue;
+    }
+    c.hyp = hypothesis(*r);
+  }
+  return Status::Ok();
+}
+
+struct CommandScore {
+  int keywords = 0, in_vocab = 0, rejected = 0, oov = 0;
+  std::map<std::string, std::map<std::string, int>> confusion;  // label → outcome → count
+  double keyword_rate() const { return in_vocab ? static_cast<double>(keywords) / in_vocab : 0; }
+  double rejected_rate() const { return oov ? static_cast<double>(rejected) / oov : 0; }
+};
+
+CommandScore score_clips(const std::vector<const Clip*>& clips, const ConfidenceModel* model) {
+  CommandScore s;
+  for (const Clip* c : clips) {
+    const auto acc = accepted(c->hyp, model);
+    std::string outcome = acc.empty() ? "(nothing)" : acc.size() == 1 ? acc[0] : "(several)";
+    if (in_vocabulary(c->label)) {
+      ++s.in_vocab;
+      s.keywords += acc.size() == 1 && acc[0] == c->label;
+    } else {
+      ++s.oov;
+      s.rejected += acc.empty();
+      if (!acc.empty()) outcome = "(accepted)";
+    }
+    ++s.confusion[c->label][outcome];
+  }
+  return s;
+}
+
+// Logistic regression of "this hypothesised word is the clip's word" on (llr, acoustic), by
+// Newton's method with a small ridge; deterministic.
+ConfidenceModel fit_logistic(const std::vector<const Clip*>& clips) {
+  std::vector<std::array<double, 3>> x;
+  std::vector<double> y;
+  for (const Clip* c : clips) {
+    bool seen = false;
+    for (const auto& w : c->hyp) {
+      const bool right = !seen && w.text == c->label;
+      seen = seen || right;
+      x.push_back({w.llr_per_frame, w.acoustic_per_frame, 1.0});
+      y.push_back(right ? 1.0 : 0.0);
+    }
+  }
+  double th[3] = {0, 0, 0};
+  for (int it = 0; it < 30 && !x.empty(); ++it) {
+    double g[3] = {0, 0, 0}, h[3][3] = {{1e-3, 0, 0}, {0, 1e-3, 0}, {0, 0, 1e-3}};
+    for (size_t i = 0; i < x.size(); ++i) {
+      const double z = th[0] * x[i][0] + th[1] * x[i][1] + th[2] * x[i][2];
+      const double p = 1 / (1 + std::exp(-std::clamp(z, -30.0, 30.0)));
+      for (int a = 0; a < 3; ++a) {
+        g[a] += (p - y[i]) * x[i][a];
+        for (int b = 0; b < 3; ++b) h[a][b] += p * (1 - p) * x[i][a] * x[i][b];
+      }
+    }
+    for (int a = 0; a < 3; ++a) g[a] += 1e-3 * th[a];
+    // Solve h · d = g (3x3, Gaussian elimination with partial pivoting).
+    double m[3][4];
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) m[a][b] = h[a][b];
+      m[a][3] = g[a];
+    }
+    for (int col = 0; col < 3; ++col) {
+      int piv = col;
+      for (int r = col + 1; r < 3; ++r)
+        if (std::abs(m[r][col]) > std::abs(m[piv][col])) piv = r;
+      std::swap(m[col], m[piv]);
+      for (int r = 0; r < 3; ++r) {
+        if (r == col || m[col][col] == 0) continue;
+        const double f = m[r][col] / m[col][col];
+        for (int k = col; k < 4; ++k) m[r][k] -= f * m[col][k];
+      }
+    }
+    for (int a = 0; a < 3; ++a)
+      if (m[a][a] != 0) th[a] -= m[a][3] / m[a][a];
+  }
+  ConfidenceModel cm;
+  cm.llr_weight = th[0];
+  cm.acoustic_weight = th[1];
+  cm.offset = th[2];
+  double best = -1;
+  for (int t = 5; t <= 95; ++t) {
+    ConfidenceModel c = cm;
+    c.threshold = t / 100.0;
+    const auto s = score_clips(clips, &c);
+    const double v = std::min(s.keyword_rate() / 0.85, s.rejected_rate() / 0.60) +
+                     0.01 * (s.keyword_rate() + s.rejected_rate());
+    if (v > best) best = v, cm.threshold = c.threshold;
+  }
+  return cm;
+}
+
+std::string confusion_table(const CommandScore& s) {
+  std::string out = fmt("  %-8s %5s  %s\n", "word", "right", "outcomes (accepted words → count)");
+  for (const auto& [label, outcomes] : s.confusion) {
+    int n = 0, right = 0;
+    std::string list;
+    for (const auto& [o, k] : outcomes) {
+      n += k;
+      if (o == label || (!in_vocabulary(label) && o == "(nothing)")) right += k;
+      list += fmt(" %s:%d", o.c_str(), k);
+    }
+    out += fmt("  %-8s %2d/%-2d %s%s\n", label.c_str(), right, n, list.c_str(),
+               in_vocabulary(label) ? "" : "   [oov]");
+  }
+  return out;
+}
+
+struct CommandsResult {
+  bool ran = false;
+  CommandScore scored, baseline;
+  ConfidenceModel model;
+  std::string split;
+};
+
+Result<CommandsResult> run_commands(Recognizer& rec, const EvalArgs& args,
+                                    const std::string& data_dir, std::string* report,
+                                    nlohmann::json* details) {
+  CommandsResult res;
+  auto data = list_clips(data_dir);
+  if (!data.ok()) return data.status();
+  std::string skipped;
+  decode_clips(rec, &*data, &skipped);
+  std::vector<Clip> train_clips;
+  std::vector<const Clip*> fit, report_on;
+  if (args.train) {
+    auto t = list_clips(*args.train);
+    if (!t.ok()) return t.status();
+    train_clips = std::move(*t);
+    decode_clips(rec, &train_clips, &skipped);
+    for (const auto& c : train_clips) fit.push_back(&c);
+    for (const auto& c : *data) report_on.push_back(&c);
+    res.split = "fitted on --train " + *args.train + ", reported on all of " + data_dir;
+  } else {
+    std::vector<std::string> speakers;
+    for (const auto& c : *data) speakers.push_back(c.speaker);
+    std::sort(speakers.begin(), speakers.end());
+    speakers.erase(std::unique(speakers.begin(), speakers.end()), speakers.end());
+    std::mt19937_64 rng(args.seed);
+    for (size_t i = speakers.size(); i > 1; --i) std::swap(speakers[i - 1], speakers[rng() % i]);
+    const std::set<std::string> fit_speakers(speakers.begin(),
+                                             speakers.begin() + speakers.size() / 2);
+    for (const auto& c : *data) (fit_speakers.count(c.speaker) ? fit : report_on).push_back(&c);
+    res.split =
+        fmt("seeded speaker split (seed %llu): fitted on %zu clips of %zu speakers, "
+            "reported on %zu clips of the other %zu speakers",
+            static_cast<unsigned long long>(args.seed), fit.size(), fit_speakers.size(),
+            report_on.size(), speakers.size() - fit_speakers.size());
+  }
+  res.model = fit_logistic(fit);
+  res.scored = score_clips(report_on, &res.model);
+  res.baseline = score_clips(report_on, nullptr);
+  const CommandScore fit_scored = score_clips(fit, &res.model);
+  res.ran = true;
+  *report += "== Speech Commands: " + data_dir + "\n" + res.split + "\n" + skipped;
+  *report +=
+      fmt("confidence = logistic(%.3f·llr + %.3f·acoustic + %.3f), threshold %.2f\n",
+          res.model.llr_weight, res.model.acoustic_weight, res.model.offset, res.model.threshold);
+  *report += "  fit part:      keywords " + ratio(fit_scored.keywords, fit_scored.in_vocab) +
+             "  oov_rejected " + ratio(fit_scored.rejected, fit_scored.oov) + "\n";
+  *report += "  reported part: keywords " + ratio(res.scored.keywords, res.scored.in_vocab) +
+             "  oov_rejected " + ratio(res.scored.rejected, res.scored.oov) + "\n";
+  *report += "  baseline (plain grammar, every word accepted), same clips: keywords " +
+             ratio(res.baseline.keywords, res.baseline.in_vocab) + "  oov_rejected " +
+             ratio(res.baseline.rejected, res.baseline.oov) + "\n";
+  *report += "per word, reported part, with the confidence:\n" + confusion_table(res.scored);
+  *report += "per word, reported part, baseline:\n" + confusion_table(res.baseline);
+  nlohmann::json clips = nlohmann::json::array();
+  for (const Clip* c : report_on) {
+    nlohmann::json words = nlohmann::json::array();
+    for (const auto& w : c->hyp)
+      words.push_back(
+          {{"text", w.text},
+           {"start_s", w.start_s},
+           {"end_s", w.end_s},
+           {"llr", w.llr_per_frame},
+           {"acoustic", w.acoustic_per_frame},
+           {"confidence", res.model.confidence(w.llr_per_frame, w.acoustic_per_frame)}});
+    clips.push_back({{"path", c->path}, {"label", c->label}, {"words", words}});
+  }
+  (*details)["commands"] = {{"split", res.split},
+                            {"model",
+                             {{"llr_weight", res.model.llr_weight},
+                              {"acoustic_weight", res.model.acoustic_weight},
+                              {"offset", res.model.offset},
+                              {"threshold", res.model.threshold}}},
+                            {"keywords", res.scored.keyword_rate()},
+                            {"oov_rejected", res.scored.rejected_rate()},
+                            {"baseline_keywords", res.baseline.keyword_rate()},
+                            {"baseline_oov_rejected", res.baseline.rejected_rate()},
+                            {"clips", clips}};
+  return res;
+}
+
+// ---- testdata part --------------------------------------------------------------------------
+
+struct TestRecording {
+  std::string path, transcript;
+};
+
+// "<s> ten of clubs </s> (001)" lines → (id, words).
+std::map<std::string, std::string> read_transcription(const std::string& path) {
+  std::map<std::string, std::string> out;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    const auto open = line.rfind('('), close = line.rfind(')');
+    if (open == std::string::npos || close == std::string::npos || close < open) continue;
+    std::string words;
+    for (const auto& w : split_words(line.substr(0, open)))
+      if (w != "<s>" && w != "</s>") words += (words.empty() ? "" : " ") + w;
+    out[line.substr(open + 1, close - open - 1)] = words;
+  }
+  return out;
+}
+
+std::vector<TestRecording> test_recordings() {
+  std::vector<TestRecording> out;
+  const std::string root = kTestData;
+  std::error_code ec;
+  if (fs::is_regular_file(root + "/goforward.raw", ec))
+    out.push_back({root + "/goforward.raw", "go forward ten meters"});
+  for (const char* set : {"cards/cards.transcription", "librivox/transcription"})
+    for (const auto& [id, words] : read_transcription(root + "/" + set)) {
+      const std::string wav = (fs::path(root + "/" + set).parent_path() / (id + ".wav")).string();
+      if (fs::is_regular_file(wav, ec)) out.push_back({wav, words});
+    }
+  return out;
+}
+
+// ---- sentences part -------------------------------------------------------------------------
+
+struct Trial {
+  std::string prompt, voice;
+  int rate_wpm = 0;
+  double snr_db = 0, actual_snr_db = 0;
+  std::vector<std::string> prompt_words, keywords;
+  std::vector<RecognisedWord> heard;  // accepted
+};
+
+}  // namespace
+
+const std::vector<std::string>& default_sentences() {
+  static const std::vector<std::string> s = {"bring me that cup",
+                                             "pick up the red cup",
+                                             "turn left",
+                                             "turn right",
+                                             "go to the kitchen",
+                                             "put down the box",
+                                             "stop",
+                                             "yes",
+                                             "no",
+                                             "move the blue box to the table",
+                                             "give me the green bottle",
+                                             "pick up that book",
+                                             "go to the bedroom",
+                                             "put down the ball here",
+                                             "bring the plate to the table",
+                                             "turn around",
+                                             "go forward",
+                                             "go back",
+                                             "pick up cup number one",
+                                             "put down the mug there",
+                                             "move this chair to the door",
+                                             "bring me the yellow ball",
+                                             "pick up the white bowl",
+                                             "go to the living room",
+                                             "follow me",
+                                             "wait here",
+                                             "open the door",
+                                             "take the orange apple",
+                                             "find my phone",
+                                             "bring me the remote please",
+                                             "give me box number two",
+                                             "stop now"};
+  return s;
+}
+
+int aligned_matches(const std::vector<std::string>& want, const std::vector<std::string>& got) {
+  std::vector<std::vector<int>> l(want.size() + 1, std::vector<int>(got.size() + 1, 0));
+  for (size_t i = 1; i <= want.size(); ++i)
+    for (size_t j = 1; j <= got.size(); ++j)
+      l[i][j] =
+          want[i - 1] == got[j - 1] ? l[i - 1][j - 1] + 1 : std::max(l[i - 1][j], l[i][j - 1]);
+  return l[want.size()][got.size()];
+}
+
+int word_errors(const std::vector<std::string>& ref, const std::vector<std::string>& hyp) {
+  std::vector<std::vector<int>> d(ref.size() + 1, std::vector<int>(hyp.size() + 1, 0));
+  for (size_t i = 0; i <= ref.size(); ++i) d[i][0] = static_cast<int>(i);
+  for (size_t j = 0; j <= hyp.size(); ++j) d[0][j] = static_cast<int>(j);
+  for (size_t i = 1; i <= ref.size(); ++i)
+    for (size_t j = 1; j <= hyp.size(); ++j)
+      d[i][j] = std::min(
+          {d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (ref[i - 1] == hyp[j - 1] ? 0 : 1)});
+  return d[ref.size()][hyp.size()];
+}
+
+Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* mapper) {
+  const bool sentences_only = args.data && *args.data == "sentences";
+  const bool default_run = !args.data;
+  Vocabulary commands_vocab;
+  for (const auto& w : kCommandWords) (void)commands_vocab.add("directions", w);
+  auto opened = Recognizer::open(RecognizerOptions{}, commands_vocab);
+  if (!opened.ok()) return opened.status();
+  Recognizer& rec = **opened;
+  EvalOutcome out;
+  std::string report =
+      fmt("recogniser: pocketsphinx 5prealpha en-us, loaded in %.2f s\n", rec.load_seconds());
+  std::vector<std::pair<std::string, std::string>> metrics;
+  std::vector<std::pair<std::string, std::string>> tail;
+
+  // Commands.
+  CommandsResult commands;
+  if (!sentences_only) {
+    const std::string dir = args.data ? *args.data : kDefaultCommands;
+    auto r = run_commands(rec, args, dir, &report, &out.details);
+    if (!r.ok()) {
+      if (!default_run) return r.status();
+      report += "== Speech Commands: SKIPPED: " + r.status().to_string() + "\n";
+    } else {
+      commands = std::move(*r);
+      rec.set_confidence(commands.model);
+    }
+  }
+
+  // Testdata (general mode).
+  if (default_run) {
+    const auto recs = test_recordings();
+    if (recs.empty()) {
+      report += std::string(
+                    "== pocketsphinx-testdata: SKIPPED: no recordings with transcripts "
+                    "under ") +
+                kTestData + " (Debian package pocketsphinx-testdata)\n";
+    } else {
+      report += "== pocketsphinx-testdata, general mode (all hypothesised words)\n";
+      int n = 0, errors = 0;
+      nlohmann::json j = nlohmann::json::array();
+      for (const auto& t : recs) {
+        auto pcm = read_audio_file(t.path);
+        if (!pcm.ok()) {
+          report += "  skipped " + t.path + ": " + pcm.status().to_string() + "\n";
+          continue;
+        }
+        auto r = rec.recognise(pcm->samples, RecognitionMode::kGeneral);
+        if (!r.ok()) {
+          report += "  skipped " + t.path + ": " + r.status().to_string() + "\n";
+          continue;
+        }
+        std::vector<std::string> hyp;
+        for (const auto& w : hypothesis(*r)) hyp.push_back(w.text);
+        const auto ref = split_words(t.transcript);
+        const int e = word_errors(ref, hyp);
+        n += static_cast<int>(ref.size());
+        errors += e;
+        std::string hyp_text;
+        for (const auto& w : hyp) hyp_text += (hyp_text.empty() ? "" : " ") + w;
+        report += fmt("  %-48s errors %2d/%-2d  heard: %s\n",
+                      fs::path(t.path).filename().string().c_str(), e, static_cast<int>(ref.size()),
+                      hyp_text.c_str());
+        j.push_back({{"path", t.path}, {"reference", t.transcript}, {"heard", hyp_text}});
+      }
+      const double acc = n ? 1.0 - static_cast<double>(errors) / n : 0;
+      report += fmt("  word accuracy %.3f (%d errors in %d words)\n", acc, errors, n);
+      out.details["testdata"] = {{"recordings", j}, {"word_accuracy", acc}};
+      tail.emplace_back("testdata_word_accuracy", fmt("%.3f", acc));
+    }
+  }
+
+  // Sentences.
+  std::map<double, std::pair<int, int>> raw_by_snr, test_by_snr, mapped_by_snr;
+  if (default_run || sentences_only) {
+    auto vocab = Vocabulary::builtin();
+    if (!vocab.ok()) return vocab.status();
+    if (Status s = rec.set_vocabulary(*vocab); !s.ok()) return s;
+    const auto keyword_list = vocab->keywords();
+    const std::set<std::string> keywords(keyword_list.begin(), keyword_list.end());
+    std::vector<Trial> trials;
+    std::string synth_problems;
+    int index = 0;
+    for (size_t p = 0; p < default_sentences().size(); ++p)
+      for (size_t v = 0; v < kVoices.size(); ++v) {
+        const std::string& prompt = default_sentences()[p];
+        const int rate = kRates[(p + v) % kRates.size()];
+        auto speech = hri::sim::synthesize_speech(prompt, kVoices[v], rate);
+        if (!speech.ok()) {
+          synth_problems += "  " + kVoices[v] + ": " + speech.status().to_string() + "\n";
+          continue;
+        }
+        for (double snr : kSnrs) {
+          Trial t;
+          t.prompt = prompt;
+          t.voice = kVoices[v];
+          t.rate_wpm = rate;
+          t.snr_db = snr;
+          t.prompt_words = split_words(prompt);
+          for (const auto& w : t.prompt_words)
+            if (keywords.count(w)) t.keywords.push_back(w);
+          const auto noisy = hri::sim::mix_noise(speech->samples, snr, "white",
+                                                 args.seed * 100003 + index++, &t.actual_snr_db);
+          auto r = rec.recognise(noisy, RecognitionMode::kDomain);
+          if (!r.ok()) return r.status();
+          t.heard = r->words;
+          trials.push_back(std::move(t));
+        }
+      }
+    if (trials.empty())
+      return Status::Unavailable("espeak-ng synthesised no sentence:\n" + synth_problems);
+    auto heard_text = [](const Trial& t) {
+      std::vector<std::string> h;
+      for (const auto& w : t.heard) h.push_back(w.text);
+      return h;
+    };
+    if (mapper && mapper->train) {
+      std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>> pairs;
+      for (const auto& t : trials)
+        if (kMapperTrainVoices.count(t.voice)) pairs.emplace_back(t.prompt_words, heard_text(t));
+      mapper->train(pairs);
+    }
+    nlohmann::json jt = nlohmann::json::array();
+    for (const auto& t : trials) {
+      const auto heard = heard_text(t);
+      const int right = aligned_matches(t.keywords, heard);
+      const int n = static_cast<int>(t.keywords.size());
+      raw_by_snr[t.snr_db].first += right;
+      raw_by_snr[t.snr_db].second += n;
+      nlohmann::json words = nlohmann::json::array();
+      for (const auto& w : t.heard)
+        words.push_back({{"text", w.text},
+                         {"confidence", w.confidence},
+                         {"start_s", w.start_s},
+                         {"end_s", w.end_s}});
+      nlohmann::json rec_json = {{"prompt", t.prompt},
+                                 {"voice", t.voice},
+                                 {"rate_wpm", t.rate_wpm},
+                                 {"snr_db", t.snr_db},
+                                 {"actual_snr_db", t.actual_snr_db},
+                                 {"keywords", t.keywords},
+                                 {"heard", words},
+                                 {"keywords_right", right}};
+      if (!kMapperTrainVoices.count(t.voice)) {
+        test_by_snr[t.snr_db].first += right;
+        test_by_snr[t.snr_db].second += n;
+        if (mapper && mapper->apply) {
+          const auto mapped = mapper->apply(heard);
+          const int mr = aligned_matches(t.keywords, mapped);
+          mapped_by_snr[t.snr_db].first += mr;
+          mapped_by_snr[t.snr_db].second += n;
+          rec_json["mapped"] = mapped;
+          rec_json["keywords_right_mapped"] = mr;
+        }
+      }
+      jt.push_back(rec_json);
+    }
+    report +=
+        fmt("== Sentences: %zu prompts x %zu voices (rates cycled over 140/175/210 wpm) x "
+            "white noise at 20/10/5 dB SNR = %zu trials, domain mode, bundled vocabulary "
+            "%s\n",
+            default_sentences().size(), kVoices.size(), trials.size(), vocab->id().c_str());
+    if (!synth_problems.empty()) report += "  espeak-ng problems:\n" + synth_problems;
+    report += "  keyword accuracy (keywords reported in order, accepted words only):\n";
+    report += fmt("  %-8s %-22s %-22s %s\n", "snr_db", "all voices", "en-gb-scotland,en+m7",
+                  mapper ? "mapped (same voices)" : "");
+    for (double snr : kSnrs) {
+      const auto a = raw_by_snr[snr], b = test_by_snr[snr], c = mapped_by_snr[snr];
+      report +=
+          fmt("  %-8.0f %-22s %-22s %s\n", snr, ratio(a.first, a.second).c_str(),
+              ratio(b.first, b.second).c_str(), mapper ? ratio(c.first, c.second).c_str() : "");
+    }
+    if (mapper) report += "  word map trained on the voices en, en-us, en+f3\n";
+    out.details["sentences"] = {{"trials", jt}, {"vocabulary", vocab->id()}};
+    auto rate = [](std::pair<int, int> p) {
+      return fmt("%.3f", p.second ? static_cast<double>(p.first) / p.second : 0.0);
+    };
+    for (double snr : kSnrs)
+      tail.emplace_back(fmt("sentence_keywords_%.0fdb", snr), rate(raw_by_snr[snr]));
+    if (mapper) tail.emplace_back("sentence_keywords_mapped_10db", rate(mapped_by_snr[10]));
+    if (sentences_only) {
+      metrics.emplace_back("keywords", rate(raw_by_snr[10]));
+      if (mapper) metrics.emplace_back("keywords_mapped", rate(mapped_by_snr[10]));
+    }
+  }
+
+  if (commands.ran) {
+    metrics.emplace_back("keywords", fmt("%.3f", commands.scored.keyword_rate()));
+    if (mapper && default_run)
+      metrics.emplace_back("keywords_mapped", fmt("%.3f", [&] {
+                             const auto c = mapped_by_snr[10];
+                             return c.second ? static_cast<double>(c.first) / c.second : 0.0;
+                           }()));
+    metrics.emplace_back("oov_rejected", fmt("%.3f", commands.scored.rejected_rate()));
+    metrics.emplace_back("baseline_keywords", fmt("%.3f", commands.baseline.keyword_rate()));
+    metrics.emplace_back("baseline_oov_rejected", fmt("%.3f", commands.baseline.rejected_rate()));
+  }
+  metrics.insert(metrics.end(), tail.begin(), tail.end());
+  out.report = report;
+  out.metrics = metrics;
+  return out;
+}
+
+}  // namespace hri::speech

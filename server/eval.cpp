@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "fusion/word_map.h"
 #include "perception/hands/gestures_eval.h"
 #include "perception/hands/hands_eval.h"
 #include "perception/hands/motion_eval.h"
@@ -11,8 +12,25 @@
 #include "perception/presence_eval.h"
 #include "perception/speech/speech_eval.h"
 #include "perception/vision/vision_eval.h"
+#include "server/speech_training.h"
 
 namespace hri {
+namespace {
+
+// hri eval speech with fusion's word maps plugged into the sentence trials: learned on the
+// training voices (then the generic table), applied to the held-out voices.
+Result<EvalOutcome> eval_speech_mapped(const EvalArgs& args) {
+  auto vocabulary = speech::Vocabulary::builtin();
+  if (!vocabulary.ok()) return vocabulary.status();
+  LearnedWordMapper mapper(vocabulary_keywords(*vocabulary), {}, &builtin_generic_word_map());
+  speech::WordMapper wm{[&](const auto& pairs) { mapper.train(pairs); },
+                        [&](const auto& heard) { return mapper.apply(heard); }};
+  auto out = speech::eval_speech_with(args, &wm);
+  if (out.ok()) out->details["word_map"] = mapper.learning().to_json();
+  return out;
+}
+
+}  // namespace
 
 const std::vector<EvalTask>& eval_tasks() {
   // Each recogniser's issue adds its task here: {name, description, data format, function}.
@@ -36,7 +54,7 @@ const std::vector<EvalTask>& eval_tasks() {
       {"postures", "static hand postures by chamfer matching (thesis 4.4): confusion, accuracy",
        "ntu-kinect-hand-gestures (Image/, Depth/) or sign-language-digits (0..9/)", eval_postures},
       {"speech", "pocketsphinx words with phone-loop confidence; espeak-ng command sentences",
-       "speech-commands-v0.01-mini (<word>/<file>.wav), or 'sentences'", speech::eval_speech},
+       "speech-commands-v0.01-mini (<word>/<file>.wav), or 'sentences'", eval_speech_mapped},
   };
   return tasks;
 }

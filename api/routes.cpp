@@ -267,6 +267,18 @@ void Router::reject(const Request& request, const Status& status, Respond respon
   });
 }
 
+Result<nlohmann::json> parse_object_body(const Request& request) {
+  nlohmann::json body;
+  try {
+    body = nlohmann::json::parse(request.body);
+  } catch (const nlohmann::json::parse_error& e) {
+    return Status::InvalidArgument("malformed JSON: at byte " + std::to_string(e.byte) +
+                                   " of the request body");
+  }
+  if (!body.is_object()) return Status::InvalidArgument("the request body must be an object");
+  return body;
+}
+
 void Router::post_events(Request request, Respond respond) const {
   nlohmann::json doc;
   try {

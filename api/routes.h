@@ -60,6 +60,9 @@ Reply json_reply(int status, const nlohmann::json& body);
 // 405 naming the allowed methods, with an Allow header.
 Reply method_not_allowed(const Request& r, std::string_view path, std::string_view allowed);
 bool starts_with(std::string_view s, std::string_view prefix);
+// The request body parsed as a JSON object; InvalidArgument naming the byte for malformed JSON,
+// or saying the body must be an object.
+Result<nlohmann::json> parse_object_body(const Request& request);
 // JSON text that never throws: invalid UTF-8 in strings is replaced by U+FFFD.
 std::string dump_json(const nlohmann::json& j);
 

@@ -196,15 +196,9 @@ void Router::post_audio(Request request, const Target& t, Respond respond) const
 void Router::word_map_training(Request request, const Target& t, Respond respond) const {
   const std::string user(word_map_user(t.path));
   if (Status s = check_user(user, "/path/user"); !s.ok()) return respond(error_reply(s));
-  nlohmann::json body;
-  try {
-    body = nlohmann::json::parse(request.body);
-  } catch (const nlohmann::json::parse_error& e) {
-    return respond(error_reply(Status::InvalidArgument(
-        "malformed JSON: at byte " + std::to_string(e.byte) + " of the request body")));
-  }
-  if (!body.is_object())
-    return respond(error_reply(Status::InvalidArgument("the request body must be an object")));
+  auto parsed_body = parse_object_body(request);
+  if (!parsed_body.ok()) return respond(error_reply(parsed_body.status()));
+  nlohmann::json body = std::move(*parsed_body);
   for (auto it = body.begin(); it != body.end(); ++it)
     if (it.key() != "recordings" && it.key() != "replace")
       return respond(error_reply(

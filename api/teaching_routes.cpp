@@ -123,15 +123,9 @@ void Router::users(Request request, const Target& t, Respond respond) const {
   if (request.method != "POST" || !p.name.empty())
     return respond(method_not_allowed(request, t.path, p.name.empty() ? "GET, POST" : "DELETE"));
 
-  nlohmann::json body;
-  try {
-    body = nlohmann::json::parse(request.body);
-  } catch (const nlohmann::json::parse_error& e) {
-    return respond(error_reply(Status::InvalidArgument(
-        "malformed JSON: at byte " + std::to_string(e.byte) + " of the request body")));
-  }
-  if (!body.is_object())
-    return respond(error_reply(Status::InvalidArgument("the request body must be an object")));
+  auto parsed_body = parse_object_body(request);
+  if (!parsed_body.ok()) return respond(error_reply(parsed_body.status()));
+  nlohmann::json body = std::move(*parsed_body);
   if (!body.contains("name") || !body["name"].is_string())
     return respond(error_reply(Status::InvalidArgument("name must be a string", "/name")));
   const std::string name = body["name"].get<std::string>();

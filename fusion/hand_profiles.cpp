@@ -1,5 +1,6 @@
 #include "fusion/hand_profiles.h"
 
+#include "fusion/erased_user.h"
 #include "storage/events/hands_events.h"
 
 namespace hri {
@@ -30,11 +31,7 @@ void HandProfiles::apply(const Event& e, std::vector<Event>*) {
   if (!folds(e)) return;
   const std::string uid = e.user_id.value_or("");
   if (e.type == kUserErased) {
-    // user.erased names the person in its envelope (and, by the People issue's schema, maybe
-    // in its payload too).
-    std::string who = uid;
-    if (who.empty() && e.payload.is_object()) who = e.payload.value("user_id", "");
-    if (users_.erase(who) > 0) ++changes_;
+    if (users_.erase(erased_user_id(e)) > 0) ++changes_;
     return;
   }
   if (uid.empty()) {

@@ -270,7 +270,7 @@ void SpeechInput::recognise_job(Job job) {
     const double audio_s = r->duration_s > 0 ? r->duration_s : 1e-3;
     rtf_ = recognised_ == 0 ? secs / audio_s : 0.9 * rtf_ + 0.1 * secs / audio_s;
   }
-  u.person_id = clip.speaker;
+  // clip.speaker is the simulator's ground truth (a scenario id), not a tracked person: not used.
   Event e;
   e.type = kSpeechUtterance;
   e.source = options_.label;

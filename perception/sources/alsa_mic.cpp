@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <vector>
 
+#include "perception/speech/alsa_util.h"
 #include "storage/events/event.h"
 
 namespace hri {
@@ -21,21 +22,9 @@ namespace {
 
 constexpr std::int64_t kRedateUs = 20000;  // re-date the stream when it drifts this far
 
-// ALSA prints its own complaints on stderr (a missing card, an unknown PCM); the Status returned
-// says the same, once, where the caller reports it.
-void ignore_alsa_error(const char*, int, const char*, int, const char*, ...) {}
-
-void quiet_alsa_errors() {
-  static const bool once = [] {
-    snd_lib_error_set_handler(ignore_alsa_error);
-    return true;
-  }();
-  (void)once;
-}
-
 Result<std::unique_ptr<AlsaMic::Device>> open_device(const std::string& name, int rate,
                                                      int period_ms) {
-  quiet_alsa_errors();
+  speech::quiet_alsa_errors();
   auto d = std::make_unique<AlsaMic::Device>();
   int err = snd_pcm_open(&d->pcm, name.c_str(), SND_PCM_STREAM_CAPTURE, 0);
   if (err < 0) {

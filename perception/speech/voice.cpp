@@ -5,22 +5,11 @@
 #include <algorithm>
 #include <cctype>
 
+#include "perception/speech/alsa_util.h"
 #include "perception/speech/espeak.h"
 
 namespace hri::speech {
 namespace {
-
-// ALSA prints its own complaints on stderr (a missing card, an unknown PCM); the Status returned
-// says the same, once, where the caller reports it.
-void ignore_alsa_error(const char*, int, const char*, int, const char*, ...) {}
-
-void quiet_alsa_errors() {
-  static const bool once = [] {
-    snd_lib_error_set_handler(ignore_alsa_error);
-    return true;
-  }();
-  (void)once;
-}
 
 Status check_rate(int rate_wpm, const std::string& field) {
   if (rate_wpm < kMinRateWpm || rate_wpm > kMaxRateWpm)

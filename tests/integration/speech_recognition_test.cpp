@@ -118,6 +118,44 @@ TEST_CASE("AnUploadedRecordingIsRecognisedAndLogged", "[integration][speech]") {
   CHECK(g["mode"] == "general");
 }
 
+TEST_CASE("AnExternalRecognisersUtteranceIsAnInputEvent", "[integration][speech]") {
+  TempDir dir;
+  HriServer server({"--db", dir.file("hri.db")});
+  const auto port = server.port();
+  const Micros t = 1'700'000'000'000'000;
+  json e = {
+      {"type", "speech.utterance"},
+      {"source", "vosk-bridge"},
+      {"session", "s1"},
+      {"user_id", "ann"},
+      {"occurred_at", t},
+      {"payload",
+       {{"words",
+         {{{"text", "turn"}, {"confidence", 0.8}, {"start", t}, {"end", t + 300000}},
+          {{"text", "left"}, {"confidence", 0.6}, {"start", t + 300000}, {"end", t + 700000}}}},
+        {"start", t},
+        {"end", t + 800000},
+        {"source", "external"},
+        {"recogniser", "vosk 0.3"}}}};
+  auto r = http_request("127.0.0.1", port, "POST", "/api/v1/events", e.dump());
+  INFO(r.body);
+  REQUIRE(r.status / 100 == 2);
+  // A confidence out of range is refused, naming the field.
+  e["payload"]["words"][0]["confidence"] = 1.5;
+  r = http_request("127.0.0.1", port, "POST", "/api/v1/events", e.dump());
+  CHECK(r.status == 400);
+  CHECK(r.body.find("/payload/words/0/confidence") != std::string::npos);
+  // robot.say is derived: only the server's reducers may write it.
+  r = http_request("127.0.0.1", port, "POST", "/api/v1/events",
+                   json{{"type", "robot.say"},
+                        {"source", "x"},
+                        {"session", "s1"},
+                        {"occurred_at", t},
+                        {"payload", {{"text", "hello"}}}}
+                       .dump());
+  CHECK(r.status == 403);
+}
+
 TEST_CASE("WordMapTrainingLearnsAPersonsMishearingAndLogsIt", "[integration][speech]") {
   TempDir dir;
   HriServer server({"--db", dir.file("hri.db")});

@@ -3,6 +3,13 @@
 #include "server/speech_input.h"
 
 #include <catch2/catch.hpp>
+#include <chrono>
+#include <thread>
+
+#include "perception/sim/speech.h"
+#include "storage/event_log.h"
+#include "storage/events/catalogue.h"
+#include "tests/test_util.h"
 
 using namespace hri;
 
@@ -87,4 +94,89 @@ TEST_CASE("to_utterance puts word times on the world clock") {
   CHECK(u.mode == "domain");
   CHECK(u.vocabulary == "abc");
   CHECK(u.source == "upload");
+}
+
+TEST_CASE("SpeechInput regenerates the grammar when an object type is registered in the log") {
+  auto spoken = sim::synthesize_speech("pick up the kettle", "en-us", 175);
+  if (!spoken.ok()) {
+    WARN("SKIPPED: espeak-ng unavailable: " << spoken.status().to_string());
+    return;
+  }
+  // object.registered belongs to the Pointing issue; until its schema lands, this test's
+  // catalogue carries a minimal one so the event can be appended to a real log.
+  Catalogue cat = Catalogue::builtin();
+  REQUIRE(cat.add_schema("object.registered", 1,
+                         {{"type", "object"},
+                          {"x-owner", "Pointing"},
+                          {"properties",
+                           {{"id", {{"type", "string"}}},
+                            {"type", {{"type", "string"}}},
+                            {"colour", {{"type", "string"}}}}}})
+              .ok());
+  test::TempDir dir;
+  LogOptions lo;
+  lo.path = dir.file("hri.db");
+  auto log = EventLog::open(lo, cat);
+  REQUIRE(log.ok());
+  SpeechInput input(**log, {});
+  input.start();
+  auto wait_ready = [&] {
+    for (int i = 0; i < 600 && input.status_json()["state"] == "loading"; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    REQUIRE(input.status_json()["state"] == "ready");
+  };
+  wait_ready();
+  const auto noisy = sim::mix_noise(spoken->samples, 20, "white", 7, nullptr);
+  auto heard = [&] {
+    auto u = input.recognise_now(noisy, speech::RecognitionMode::kDomain, 1000, "file");
+    REQUIRE(u.ok());
+    std::vector<std::string> words;
+    for (const auto* part : {&u->words, &u->rejected})
+      for (const SpokenWordEvent& w : *part) words.push_back(w.text);
+    return words;
+  };
+  const std::string id_before = input.status_json()["vocabulary"]["id"];
+  CHECK_FALSE(has(heard(), "kettle"));
+
+  Event e;
+  e.type = "object.registered";
+  e.source = "test";
+  e.session = "test";
+  e.occurred_at = now_micros();
+  e.payload = {{"id", "obj-7"}, {"type", "kettle"}, {"colour", "white"}};
+  REQUIRE((*log)->append({e}).ok());
+  std::string id_after = id_before;
+  for (int i = 0; i < 100 && id_after == id_before; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    id_after = input.status_json()["vocabulary"]["id"];
+  }
+  CHECK(id_after != id_before);
+  CHECK(has(heard(), "kettle"));
+
+  // Clips queued to it become speech.utterance events in the log, with the clip's origin.
+  AudioClip clip;
+  clip.start_us = 5'000'000;
+  clip.samples = noisy;
+  ClipOrigin origin;
+  origin.source = "file";
+  origin.mode = Mode::kSimulated;
+  origin.session = "s1";
+  REQUIRE(input.submit(clip, origin).ok());
+  input.stop();
+  (*log)->close();
+  LogOptions ro = lo;
+  ro.read_only = true;
+  auto reread = EventLog::open(ro, cat);
+  REQUIRE(reread.ok());
+  Query q;
+  q.types = {kSpeechUtterance};
+  auto events = (*reread)->read(q);
+  REQUIRE(events.ok());
+  REQUIRE(events->size() == 1);
+  const Event& u = events->front();
+  CHECK(u.occurred_at == 5'000'000);
+  CHECK(u.mode == Mode::kSimulated);
+  CHECK(u.session == "s1");
+  CHECK(u.payload["source"] == "file");
+  CHECK(u.payload["vocabulary"] == id_after);
 }

@@ -145,4 +145,23 @@ bool has_voice(const std::string& voice) {
   return espeak_SetVoiceByName(voice.c_str()) == EE_OK;
 }
 
+Result<std::string> phonemes(const std::string& text, const std::string& voice) {
+  std::lock_guard<std::mutex> lock(espeak_mutex());
+  if (engine_rate_locked() < 0) return not_started();
+  if (espeak_SetVoiceByName(voice.c_str()) != EE_OK)
+    return Status::InvalidArgument("espeak-ng has no voice '" + voice + "'", "/voice");
+  std::string out;
+  const void* next = text.c_str();
+  // Each call translates one clause and advances `next`; null at the end of the text.
+  while (next != nullptr) {
+    const char* ph = espeak_TextToPhonemes(&next, espeakCHARS_UTF8, 0);
+    if (ph == nullptr) break;
+    if (*ph) {
+      if (!out.empty()) out += ' ';
+      out += ph;
+    }
+  }
+  return out;
+}
+
 }  // namespace hri::speech

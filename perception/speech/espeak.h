@@ -58,4 +58,9 @@ Result<std::vector<EspeakVoice>> voices();
 // True when espeak-ng accepts `voice` for synthesize() (the same check it makes there).
 bool has_voice(const std::string& voice);
 
+// espeak-ng's phonemes of `text` in its ASCII mnemonics ("k'Et#@L" for "kettle"), words separated
+// by spaces, as `voice` would say them. Unavailable when espeak-ng cannot start; InvalidArgument
+// for an unknown voice.
+Result<std::string> phonemes(const std::string& text, const std::string& voice);
+
 }  // namespace hri::speech

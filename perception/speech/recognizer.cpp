@@ -16,6 +16,7 @@ namespace {
 constexpr const char* kDomain = "domain";
 constexpr const char* kGeneral = "general";
 constexpr const char* kPhones = "phones";
+constexpr const char* kWord = "word";
 constexpr int kFramesPerSecond = 100;  // pocketsphinx's default -frate
 // Acoustic scores in a search are in logmath units shifted right by SENSCR_SHIFT (10 bits).
 constexpr double kSenscrScale = 1 << 10;
@@ -69,12 +70,29 @@ double phone_score(const std::vector<Segment>& phones, int sf, int ef) {
 }  // namespace
 
 const char* mode_name(RecognitionMode mode) {
-  return mode == RecognitionMode::kGeneral ? kGeneral : kDomain;
+  switch (mode) {
+    case RecognitionMode::kGeneral:
+      return kGeneral;
+    case RecognitionMode::kWord:
+      return kWord;
+    case RecognitionMode::kDomain:
+      break;
+  }
+  return kDomain;
 }
 
 double ConfidenceModel::confidence(double llr_per_frame, double acoustic_per_frame) const {
   return 1.0 / (1.0 + std::exp(-(llr_weight * llr_per_frame + acoustic_weight * acoustic_per_frame +
                                  offset)));
+}
+
+ConfidenceModel ConfidenceModel::word_mode() {
+  ConfidenceModel m;
+  m.llr_weight = 0.612;
+  m.acoustic_weight = 0.806;
+  m.offset = 7.032;
+  m.threshold = 0.23;
+  return m;
 }
 
 std::vector<std::string> Recognition::accepted_text() const {
@@ -90,6 +108,8 @@ struct Recognizer::Impl {
   bool has_general = false;
   std::string vocabulary_id;
   std::vector<std::string> missing;
+  std::vector<std::string> known;  // the vocabulary's words in the dictionary
+  std::string word_search_id;      // vocabulary_id the `word` search was built for ("" = none)
 
   ~Impl() {
     if (ps) ps_free(ps);
@@ -101,6 +121,19 @@ struct Recognizer::Impl {
     if (!pron) return false;
     ckd_free(pron);
     return true;
+  }
+
+  // The `word` search (one word of `known`, fillers around it), rebuilt when the vocabulary
+  // changed since it was last built.
+  Status ensure_word_search() {
+    if (word_search_id == vocabulary_id && !word_search_id.empty()) return Status::Ok();
+    std::string jsgf = "#JSGF V1.0;\ngrammar hri_word;\npublic <utterance> = <word>;\n<word> = ";
+    for (size_t i = 0; i < known.size(); ++i) jsgf += (i ? " | " : "") + known[i];
+    jsgf += ";\n";
+    if (ps_set_jsgf_string(ps, kWord, jsgf.c_str()) < 0)
+      return Status::Unavailable("pocketsphinx rejected the one-word grammar");
+    word_search_id = vocabulary_id;
+    return Status::Ok();
   }
 
   // Runs one whole utterance through search `name`; the segments of its best path.
@@ -199,6 +232,7 @@ Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
     return Status::InvalidArgument("pocketsphinx rejected the generated grammar");
   impl_->vocabulary_id = vocabulary.id();
   impl_->missing = std::move(missing);
+  impl_->known = std::move(known);  // for the `word` search (ensure_word_search)
   return Status::Ok();
 }
 
@@ -222,6 +256,16 @@ ConfidenceModel Recognizer::confidence_model() const {
   return impl_->options.confidence;
 }
 
+void Recognizer::set_word_confidence(const ConfidenceModel& model) {
+  std::lock_guard lock(mutex_);
+  impl_->options.word_confidence = model;
+}
+
+ConfidenceModel Recognizer::word_confidence_model() const {
+  std::lock_guard lock(mutex_);
+  return impl_->options.word_confidence;
+}
+
 Result<Recognition> Recognizer::recognise(const std::vector<std::int16_t>& samples,
                                           RecognitionMode mode) {
   if (samples.empty()) return Status::InvalidArgument("empty audio: no samples to recognise");
@@ -231,15 +275,18 @@ Result<Recognition> Recognizer::recognise(const std::vector<std::int16_t>& sampl
   std::lock_guard lock(mutex_);
   if (mode == RecognitionMode::kGeneral && !impl_->has_general)
     return Status::NotSupported("general mode needs an LM (RecognizerOptions::lm_path)");
-  auto words = impl_->decode(mode == RecognitionMode::kGeneral ? kGeneral : kDomain, samples);
+  if (mode == RecognitionMode::kWord)
+    if (Status s = impl_->ensure_word_search(); !s.ok()) return s;
+  auto words = impl_->decode(mode_name(mode), samples);
   if (!words.ok()) return words.status();
   auto phones = impl_->decode(kPhones, samples);
   if (!phones.ok()) return phones.status();
   Recognition r;
   r.mode = mode;
-  r.vocabulary_id = mode == RecognitionMode::kDomain ? impl_->vocabulary_id : "";
+  r.vocabulary_id = mode == RecognitionMode::kGeneral ? "" : impl_->vocabulary_id;
   r.duration_s = static_cast<double>(samples.size()) / 16000.0;
-  const ConfidenceModel& cm = impl_->options.confidence;
+  const ConfidenceModel& cm =
+      mode == RecognitionMode::kWord ? impl_->options.word_confidence : impl_->options.confidence;
   for (const auto& s : *words) {
     if (is_filler(s.text)) continue;
     RecognisedWord w;

@@ -106,14 +106,15 @@ bool in_vocabulary(const std::string& w) {
   return std::find(kCommandWords.begin(), kCommandWords.end(), w) != kCommandWords.end();
 }
 
-Status decode_clips(Recognizer& rec, std::vector<Clip>* clips, std::string* skipped) {
+Status decode_clips(Recognizer& rec, RecognitionMode mode, std::vector<Clip>* clips,
+                    std::string* skipped) {
   for (auto& c : *clips) {
     auto pcm = read_audio_file(c.path);
     if (!pcm.ok()) {
       *skipped += "  skipped " + c.path + ": " + pcm.status().to_string() + "\n";
       continue;
     }
-    auto r = rec.recognise(pcm->samples, RecognitionMode::kDomain);
+    auto r = rec.recognise(pcm->samples, mode);
     if (!r.ok()) {
       *skipped += "  skipped " + c.path + ": " + r.status().to_string() + "\n";
       continue;
@@ -228,8 +229,9 @@ std::string confusion_table(const CommandScore& s) {
 
 struct CommandsResult {
   bool ran = false;
-  CommandScore scored, baseline;
-  ConfidenceModel model;
+  CommandScore scored, baseline;            // word mode (one word per clip)
+  CommandScore loop_scored, loop_baseline;  // domain mode (the word loop), for comparison
+  ConfidenceModel model, loop_model;
   std::string split;
 };
 
@@ -239,17 +241,25 @@ Result<CommandsResult> run_commands(Recognizer& rec, const EvalArgs& args,
   CommandsResult res;
   auto data = list_clips(data_dir);
   if (!data.ok()) return data.status();
-  std::string skipped;
-  decode_clips(rec, &*data, &skipped);
-  std::vector<Clip> train_clips;
-  std::vector<const Clip*> fit, report_on;
+  std::string skipped, loop_skipped;
+  // Every clip in word mode (what is scored) and in domain mode (the word loop, the issue's
+  // plain-grammar baseline, scored the same way for comparison).
+  std::vector<Clip> loop_data = *data;
+  decode_clips(rec, RecognitionMode::kWord, &*data, &skipped);
+  decode_clips(rec, RecognitionMode::kDomain, &loop_data, &loop_skipped);
+  std::vector<Clip> train_clips, loop_train;
+  std::vector<const Clip*> fit, report_on, loop_fit, loop_report_on;
   if (args.train) {
     auto t = list_clips(*args.train);
     if (!t.ok()) return t.status();
     train_clips = std::move(*t);
-    decode_clips(rec, &train_clips, &skipped);
+    loop_train = train_clips;
+    decode_clips(rec, RecognitionMode::kWord, &train_clips, &skipped);
+    decode_clips(rec, RecognitionMode::kDomain, &loop_train, &loop_skipped);
     for (const auto& c : train_clips) fit.push_back(&c);
+    for (const auto& c : loop_train) loop_fit.push_back(&c);
     for (const auto& c : *data) report_on.push_back(&c);
+    for (const auto& c : loop_data) loop_report_on.push_back(&c);
     res.split = "fitted on --train " + *args.train + ", reported on all of " + data_dir;
   } else {
     std::vector<std::string> speakers;
@@ -261,6 +271,8 @@ Result<CommandsResult> run_commands(Recognizer& rec, const EvalArgs& args,
     const std::set<std::string> fit_speakers(speakers.begin(),
                                              speakers.begin() + speakers.size() / 2);
     for (const auto& c : *data) (fit_speakers.count(c.speaker) ? fit : report_on).push_back(&c);
+    for (const auto& c : loop_data)
+      (fit_speakers.count(c.speaker) ? loop_fit : loop_report_on).push_back(&c);
     res.split =
         fmt("seeded speaker split (seed %llu): fitted on %zu clips of %zu speakers, "
             "reported on %zu clips of the other %zu speakers",
@@ -271,18 +283,33 @@ Result<CommandsResult> run_commands(Recognizer& rec, const EvalArgs& args,
   res.scored = score_clips(report_on, &res.model);
   res.baseline = score_clips(report_on, nullptr);
   const CommandScore fit_scored = score_clips(fit, &res.model);
+  res.loop_model = fit_logistic(loop_fit);
+  res.loop_scored = score_clips(loop_report_on, &res.loop_model);
+  res.loop_baseline = score_clips(loop_report_on, nullptr);
   res.ran = true;
+  if (!loop_skipped.empty()) skipped += "  in domain mode:\n" + loop_skipped;
   *report += "== Speech Commands: " + data_dir + "\n" + res.split + "\n" + skipped;
   *report +=
-      fmt("confidence = logistic(%.3f·llr + %.3f·acoustic + %.3f), threshold %.2f\n",
+      fmt("word mode (one word per clip), confidence = logistic(%.3f·llr + %.3f·acoustic + %.3f), "
+          "threshold %.2f\n",
           res.model.llr_weight, res.model.acoustic_weight, res.model.offset, res.model.threshold);
   *report += "  fit part:      keywords " + ratio(fit_scored.keywords, fit_scored.in_vocab) +
              "  oov_rejected " + ratio(fit_scored.rejected, fit_scored.oov) + "\n";
   *report += "  reported part: keywords " + ratio(res.scored.keywords, res.scored.in_vocab) +
              "  oov_rejected " + ratio(res.scored.rejected, res.scored.oov) + "\n";
-  *report += "  baseline (plain grammar, every word accepted), same clips: keywords " +
+  *report += "  baseline (one-word grammar, every word accepted), same clips: keywords " +
              ratio(res.baseline.keywords, res.baseline.in_vocab) + "  oov_rejected " +
              ratio(res.baseline.rejected, res.baseline.oov) + "\n";
+  *report += fmt("domain mode (word loop) for comparison, confidence fitted the same way "
+                 "(logistic(%.3f·llr + %.3f·acoustic + %.3f), threshold %.2f):\n",
+                 res.loop_model.llr_weight, res.loop_model.acoustic_weight, res.loop_model.offset,
+                 res.loop_model.threshold) +
+             "  reported part: keywords " +
+             ratio(res.loop_scored.keywords, res.loop_scored.in_vocab) + "  oov_rejected " +
+             ratio(res.loop_scored.rejected, res.loop_scored.oov) + "\n" +
+             "  baseline (plain loop grammar, every word accepted): keywords " +
+             ratio(res.loop_baseline.keywords, res.loop_baseline.in_vocab) + "  oov_rejected " +
+             ratio(res.loop_baseline.rejected, res.loop_baseline.oov) + "\n";
   *report += "per word, reported part, with the confidence:\n" + confusion_table(res.scored);
   *report += "per word, reported part, baseline:\n" + confusion_table(res.baseline);
   nlohmann::json clips = nlohmann::json::array();
@@ -308,6 +335,9 @@ Result<CommandsResult> run_commands(Recognizer& rec, const EvalArgs& args,
                             {"oov_rejected", res.scored.rejected_rate()},
                             {"baseline_keywords", res.baseline.keyword_rate()},
                             {"baseline_oov_rejected", res.baseline.rejected_rate()},
+                            {"loop_keywords", res.loop_scored.keyword_rate()},
+                            {"loop_oov_rejected", res.loop_scored.rejected_rate()},
+                            {"loop_baseline_keywords", res.loop_baseline.keyword_rate()},
                             {"clips", clips}};
   return res;
 }
@@ -440,7 +470,8 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
       report += "== Speech Commands: SKIPPED: " + r.status().to_string() + "\n";
     } else {
       commands = std::move(*r);
-      rec.set_confidence(commands.model);
+      rec.set_word_confidence(commands.model);
+      rec.set_confidence(commands.loop_model);  // the sentences are decoded in domain mode
     }
   }
 
@@ -611,6 +642,8 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
     metrics.emplace_back("oov_rejected", fmt("%.3f", commands.scored.rejected_rate()));
     metrics.emplace_back("baseline_keywords", fmt("%.3f", commands.baseline.keyword_rate()));
     metrics.emplace_back("baseline_oov_rejected", fmt("%.3f", commands.baseline.rejected_rate()));
+    metrics.emplace_back("loop_keywords", fmt("%.3f", commands.loop_scored.keyword_rate()));
+    metrics.emplace_back("loop_oov_rejected", fmt("%.3f", commands.loop_scored.rejected_rate()));
   }
   metrics.insert(metrics.end(), tail.begin(), tail.end());
   out.report = report;

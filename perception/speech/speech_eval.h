@@ -5,7 +5,8 @@
 //   commands   --data DIR in the Speech Commands layout (<word>/<speaker>_nohash_<k>.wav;
 //              default ../shared/data/speech-commands-v0.01-mini). Vocabulary: left right stop go
 //              up down yes no on off and the digits zero..nine (the other folders are out of
-//              vocabulary). Every clip is decoded once in domain mode with that vocabulary; the
+//              vocabulary). Every clip is decoded in word mode (RecognitionMode::kWord: one
+//              word of that vocabulary) and, for comparison, in domain mode (the word loop); the
 //              confidence (ConfidenceModel: logistic regression of the hypothesised words' llr
 //              and acoustic score, labels = "this word is the clip's word") and its threshold
 //              are fitted on --train when given, else on the FIT half of a seeded split of the
@@ -16,7 +17,10 @@
 //                keywords      in-vocabulary clips whose accepted words are exactly [the word]
 //                oov_rejected  out-of-vocabulary clips with no accepted word
 //              The baseline (every hypothesised word accepted: a plain grammar) is scored on the
-//              same clips.
+//              same clips. The domain-mode figures (fitted the same way) are reported beside
+//              them (loop_keywords, loop_oov_rejected); the word-mode model becomes the
+//              recogniser's word confidence and the domain-mode one its confidence for the
+//              sentence part.
 //   testdata   Debian's pocketsphinx-testdata recordings with transcripts (goforward.raw,
 //              cards/, librivox/) in general mode: word accuracy 1 − (S+D+I)/N over all.
 //   sentences  ~30 robot commands (default_sentences()) spoken by espeak-ng in 5 voices, each

@@ -181,3 +181,71 @@ TEST_CASE("Vocabulary words missing from the dictionary are reported and left ou
   REQUIRE_FALSE(none.ok());
   CHECK(none.status().message().find("/nonexistent/model") != std::string::npos);
 }
+
+TEST_CASE("Word mode gives at most one vocabulary word, scored by the word-mode confidence",
+          "[speech][recognizer]") {
+  // Picked: the seed-1 word-mode confidence accepts this "stop" (0.92) and rejects this "bird"
+  // (its one hypothesis, "three", scores 0.01).
+  const std::string stop = kCommands + "/stop/988e2f9a_nohash_0.wav";
+  const std::string bird = kCommands + "/bird/65f2531f_nohash_1.wav";
+  if (!std::filesystem::exists(stop) || !std::filesystem::exists(bird) ||
+      !std::filesystem::exists(kTestData + "/goforward.raw")) {
+    WARN("SKIPPED: Speech Commands clips under " << kCommands << " or " << kTestData
+                                                 << "/goforward.raw missing");
+    return;
+  }
+  Recognizer* rec = shared_recognizer();
+  const auto word_model = rec->word_confidence_model();
+  CHECK(word_model.llr_weight != rec->confidence_model().llr_weight);  // fitted apart
+
+  auto s = hri::speech::read_audio_file(stop);
+  REQUIRE(s.ok());
+  auto rs = rec->recognise(s->samples, RecognitionMode::kWord);
+  REQUIRE(rs.ok());
+  REQUIRE(rs->accepted_text() == std::vector<std::string>{"stop"});
+  CHECK(rs->rejected.empty());
+  CHECK(rs->mode == RecognitionMode::kWord);
+  CHECK(std::string(hri::speech::mode_name(rs->mode)) == "word");
+  CHECK(rs->vocabulary_id == command_words().id());
+  const auto& w = rs->words[0];
+  CHECK(w.confidence == word_model.confidence(w.llr_per_frame, w.acoustic_per_frame));
+  CHECK(w.confidence >= word_model.threshold);
+  CHECK(w.start_s > 0);  // the silence before the word is a filler, not part of it
+  CHECK(w.end_s <= s->duration_s() + 0.011);
+
+  auto b = hri::speech::read_audio_file(bird);
+  REQUIRE(b.ok());
+  auto rb = rec->recognise(b->samples, RecognitionMode::kWord);
+  REQUIRE(rb.ok());
+  CHECK(rb->words.empty());
+  REQUIRE(rb->rejected.size() == 1);
+  CHECK(rb->rejected[0].confidence < word_model.threshold);
+
+  // Four spoken words: still one hypothesis (the word loop would give several).
+  auto g = hri::speech::read_audio_file(kTestData + "/goforward.raw");
+  REQUIRE(g.ok());
+  Vocabulary v;
+  for (const char* word : {"go", "forward", "ten", "meters"})
+    REQUIRE(v.add("directions", word).ok());
+  auto opened = Recognizer::open({}, v);
+  REQUIRE(opened.ok());
+  auto loop = (*opened)->recognise(g->samples, RecognitionMode::kDomain);
+  REQUIRE(loop.ok());
+  CHECK(all_words(*loop).size() > 1);
+  auto one = (*opened)->recognise(g->samples, RecognitionMode::kWord);
+  REQUIRE(one.ok());
+  CHECK(all_words(*one).size() == 1);
+
+  SECTION("the word search follows set_vocabulary") {
+    Vocabulary yes_no;
+    REQUIRE(yes_no.add("yes_no", "yes").ok());
+    REQUIRE(yes_no.add("yes_no", "no").ok());
+    REQUIRE((*opened)->set_vocabulary(yes_no).ok());
+    auto again = (*opened)->recognise(g->samples, RecognitionMode::kWord);
+    REQUIRE(again.ok());
+    const auto words = all_words(*again);
+    REQUIRE(words.size() == 1);
+    CHECK((words[0] == "yes" || words[0] == "no"));
+    CHECK(again->vocabulary_id == yes_no.id());
+  }
+}

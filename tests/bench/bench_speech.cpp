@@ -6,6 +6,7 @@
 // (2-14 s). RTF = decode time / audio duration per clip (a decode is the word search plus the
 // phone loop of the confidence); medians per mode and clip set:
 //   domain   the bundled vocabulary's word-loop grammar
+//   word     one word of the bundled vocabulary (RecognitionMode::kWord)
 //   general  en-us.lm.bin
 // Goal: domain RTF <= 0.2. Flags: --quick (every 6th Speech Commands clip).
 #include <algorithm>
@@ -90,8 +91,8 @@ int main(int argc, char** argv) {
   double domain_rtf = -1;
   for (const auto& set : sets) {
     if (set.paths.empty()) continue;
-    for (auto mode :
-         {hri::speech::RecognitionMode::kDomain, hri::speech::RecognitionMode::kGeneral}) {
+    for (auto mode : {hri::speech::RecognitionMode::kDomain, hri::speech::RecognitionMode::kWord,
+                      hri::speech::RecognitionMode::kGeneral}) {
       std::vector<double> rtf;
       double audio = 0;
       for (const auto& p : set.paths) {

@@ -90,7 +90,7 @@ ConfidenceModel ConfidenceModel::word_mode() {
   ConfidenceModel m;
   m.llr_weight = 0.612;
   m.acoustic_weight = 0.806;
-  m.offset = 7.032;
+  m.offset = 7.034;
   m.threshold = 0.23;
   return m;
 }

@@ -2,8 +2,9 @@
 // perception implements them and server/ hands the implementation in).
 //
 //   POST /api/v1/audio                  a WAV utterance (16 kHz mono 16-bit PCM) as the body;
-//                                       ?mode=domain|general &user=ID &person=ID &append=true|false
-//                                       → 200 {"utterance": speech.utterance payload, "seq"?}
+//                                       ?mode=domain|general|word &user=ID &person=ID
+//                                       &append=true|false → 200 {"utterance": speech.utterance
+//                                       payload, "seq"?}
 //   GET  /api/v1/utterances/{seq}.wav   the robot.say event at seq, spoken by espeak-ng
 //   POST /api/v1/users/{id}/word_map/training   prompts + recordings → profile.word_map events
 //
@@ -22,7 +23,7 @@
 namespace hri {
 
 struct RecogniseRequest {
-  std::string mode = "domain";  // domain | general
+  std::string mode = "domain";  // domain | general | word (one word of the vocabulary)
   Micros start = 0;             // world time of the first sample (0: the server's clock now)
   std::string source = "upload";
 };

@@ -30,8 +30,10 @@ Result<SpeechUtterance> ServerSpeechService::recognise_wav(std::string_view wav,
   speech::RecognitionMode mode = speech::RecognitionMode::kDomain;
   if (request.mode == "general")
     mode = speech::RecognitionMode::kGeneral;
+  else if (request.mode == "word")
+    mode = speech::RecognitionMode::kWord;  // one word of the vocabulary: an answer, a name
   else if (request.mode != "domain" && !request.mode.empty())
-    return Status::InvalidArgument("mode must be domain or general", "/query/mode");
+    return Status::InvalidArgument("mode must be domain, general or word", "/query/mode");
   // An upload is an utterance that has just ended, unless the client says when it began.
   const Micros start = request.start != 0
                            ? request.start

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 namespace hri::speech {
@@ -64,6 +65,22 @@ double phone_score(const std::vector<Segment>& phones, int sf, int ef) {
     total += p.ascr * (hi - lo + 1) / static_cast<double>(p.ef - p.sf + 1);
   }
   return total;
+}
+
+// The clip plus a seeded dither of -1/0/+1 LSB. Synthetic and gated audio has runs of exact
+// zeros whose log energy (−∞, floored) throws off batch CMN: clean espeak-ng "pick up the red
+// cup" decoded as "open" without it. pocketsphinx's own -dither reseeds only at ps_init, so the
+// same clip would decode differently each time; this one starts from the same seed per clip
+// (determinism, top of recognizer.h).
+std::vector<std::int16_t> dithered(const std::vector<std::int16_t>& pcm) {
+  std::vector<std::int16_t> out(pcm);
+  std::uint32_t state = 0x9e3779b9u;
+  for (auto& s : out) {
+    state = state * 1664525u + 1013904223u;  // LCG (Numerical Recipes)
+    const int d = static_cast<int>(state >> 30) % 3 - 1;
+    s = static_cast<std::int16_t>(std::clamp(s + d, -32768, 32767));
+  }
+  return out;
 }
 
 }  // namespace
@@ -192,11 +209,24 @@ Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
   if (known.empty())
     return Status::InvalidArgument("no word of the vocabulary is in the dictionary '" +
                                    impl_->options.dict_path + "'");
-  std::string jsgf = "#JSGF V1.0;\ngrammar hri;\npublic <utterance> = <word>+;\n<word> = ";
-  for (size_t i = 0; i < known.size(); ++i) jsgf += (i ? " | " : "") + known[i];
-  jsgf += ";\n";
-  if (ps_set_jsgf_string(impl_->ps, kDomain, jsgf.c_str()) < 0)
-    return Status::InvalidArgument("pocketsphinx rejected the generated grammar");
+  // The command grammar (vocabulary.h), words missing from the dictionary left out.
+  auto jsgf = vocabulary.grammar_jsgf(
+      [&known](const std::string& w) { return std::binary_search(known.begin(), known.end(), w); });
+  if (!jsgf.ok()) return jsgf.status();
+  // The domain search reads its settings from the config when it is created (5prealpha
+  // fsg_search_init and jsgf_build_fsg): the grammar's own decoder settings are set just for
+  // that, then the previous values come back (the other searches keep the one-word settings).
+  std::vector<std::pair<std::string, double>> saved;
+  for (const auto& [k, v] : vocabulary.grammar.decoder) {
+    saved.emplace_back(k, cmd_ln_float_r(impl_->config, k.c_str()));
+    cmd_ln_set_float_r(impl_->config, k.c_str(), std::strtod(v.c_str(), nullptr));
+  }
+  const int rc = ps_set_jsgf_string(impl_->ps, kDomain, jsgf->c_str());
+  for (auto it = saved.rbegin(); it != saved.rend(); ++it)
+    cmd_ln_set_float_r(impl_->config, it->first.c_str(), it->second);
+  if (rc < 0)
+    return Status::InvalidArgument("pocketsphinx rejected the generated grammar (vocabulary " +
+                                   vocabulary.id() + ")");
   impl_->vocabulary_id = vocabulary.id();
   impl_->missing = std::move(missing);
   return Status::Ok();
@@ -231,9 +261,10 @@ Result<Recognition> Recognizer::recognise(const std::vector<std::int16_t>& sampl
   std::lock_guard lock(mutex_);
   if (mode == RecognitionMode::kGeneral && !impl_->has_general)
     return Status::NotSupported("general mode needs an LM (RecognizerOptions::lm_path)");
-  auto words = impl_->decode(mode == RecognitionMode::kGeneral ? kGeneral : kDomain, samples);
+  const auto pcm = dithered(samples);
+  auto words = impl_->decode(mode == RecognitionMode::kGeneral ? kGeneral : kDomain, pcm);
   if (!words.ok()) return words.status();
-  auto phones = impl_->decode(kPhones, samples);
+  auto phones = impl_->decode(kPhones, pcm);
   if (!phones.ok()) return phones.status();
   Recognition r;
   r.mode = mode;

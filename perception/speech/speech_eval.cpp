@@ -355,7 +355,8 @@ struct Trial {
   int rate_wpm = 0;
   double snr_db = 0, actual_snr_db = 0;
   std::vector<std::string> prompt_words, keywords;
-  std::vector<RecognisedWord> heard;  // accepted
+  std::vector<RecognisedWord> heard;      // accepted
+  std::vector<std::string> hypothesised;  // accepted and rejected, in time order
 };
 
 }  // namespace
@@ -488,7 +489,7 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
   }
 
   // Sentences.
-  std::map<double, std::pair<int, int>> raw_by_snr, test_by_snr, mapped_by_snr;
+  std::map<double, std::pair<int, int>> raw_by_snr, test_by_snr, mapped_by_snr, unthresholded;
   if (default_run || sentences_only) {
     auto vocab = Vocabulary::builtin();
     if (!vocab.ok()) return vocab.status();
@@ -521,6 +522,7 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
           auto r = rec.recognise(noisy, RecognitionMode::kDomain);
           if (!r.ok()) return r.status();
           t.heard = r->words;
+          for (const auto& w : hypothesis(*r)) t.hypothesised.push_back(w.text);
           trials.push_back(std::move(t));
         }
       }
@@ -561,6 +563,11 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
       if (!kMapperTrainVoices.count(t.voice)) {
         test_by_snr[t.snr_db].first += right;
         test_by_snr[t.snr_db].second += n;
+        // What the threshold (fitted on single words) costs in sentences.
+        const int all_right = aligned_matches(t.keywords, t.hypothesised);
+        unthresholded[t.snr_db].first += all_right;
+        unthresholded[t.snr_db].second += n;
+        rec_json["keywords_right_unthresholded"] = all_right;
         if (mapper && mapper->apply) {
           const auto mapped = mapper->apply(heard);
           const int mr = aligned_matches(t.keywords, mapped);
@@ -575,18 +582,24 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
     report +=
         fmt("== Sentences: %zu prompts x %zu voices (rates cycled over 140/175/210 wpm) x "
             "white noise at 20/10/5 dB SNR = %zu trials, domain mode, bundled vocabulary "
-            "%s\n",
-            default_sentences().size(), kVoices.size(), trials.size(), vocab->id().c_str());
+            "%s (%s)\n",
+            default_sentences().size(), kVoices.size(), trials.size(), vocab->id().c_str(),
+            vocab->grammar.empty() ? "free word loop" : "command grammar");
     if (!synth_problems.empty()) report += "  espeak-ng problems:\n" + synth_problems;
     report += "  keyword accuracy (keywords reported in order, accepted words only):\n";
-    report += fmt("  %-8s %-22s %-22s %s\n", "snr_db", "all voices", "en-gb-scotland,en+m7",
-                  mapper ? "mapped (same voices)" : "");
+    report += fmt("  %-8s %-22s %-22s %-22s %s\n", "snr_db", "all voices", "en-gb-scotland,en+m7",
+                  mapper ? "mapped (same voices)" : "", "same, threshold off");
     for (double snr : kSnrs) {
-      const auto a = raw_by_snr[snr], b = test_by_snr[snr], c = mapped_by_snr[snr];
+      const auto a = raw_by_snr[snr], b = test_by_snr[snr], c = mapped_by_snr[snr],
+                 d = unthresholded[snr];
       report +=
-          fmt("  %-8.0f %-22s %-22s %s\n", snr, ratio(a.first, a.second).c_str(),
-              ratio(b.first, b.second).c_str(), mapper ? ratio(c.first, c.second).c_str() : "");
+          fmt("  %-8.0f %-22s %-22s %-22s %s\n", snr, ratio(a.first, a.second).c_str(),
+              ratio(b.first, b.second).c_str(), mapper ? ratio(c.first, c.second).c_str() : "",
+              ratio(d.first, d.second).c_str());
     }
+    report +=
+        "  (threshold off: every hypothesised word, accepted or rejected by the confidence fitted "
+        "on single words; not what a deployed system reports)\n";
     if (mapper) report += "  word map trained on the voices en, en-us, en+f3\n";
     out.details["sentences"] = {{"trials", jt}, {"vocabulary", vocab->id()}};
     auto rate = [](std::pair<int, int> p) {
@@ -594,7 +607,10 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
     };
     for (double snr : kSnrs)
       tail.emplace_back(fmt("sentence_keywords_%.0fdb", snr), rate(raw_by_snr[snr]));
+    for (double snr : kSnrs)
+      tail.emplace_back(fmt("sentence_keywords_test_%.0fdb", snr), rate(test_by_snr[snr]));
     if (mapper) tail.emplace_back("sentence_keywords_mapped_10db", rate(mapped_by_snr[10]));
+    tail.emplace_back("sentence_keywords_test_unthresholded_10db", rate(unthresholded[10]));
     if (sentences_only) {
       metrics.emplace_back("keywords", rate(raw_by_snr[10]));
       if (mapper) metrics.emplace_back("keywords_mapped", rate(mapped_by_snr[10]));

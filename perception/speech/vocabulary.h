@@ -7,16 +7,45 @@
 // Entries are lower case; an entry may be a phrase ("pick up", "go to"): the grammar is built of
 // its words. `id()` is a short hash of the sorted content, recorded in each utterance
 // (SpeechUtterance::vocabulary) so a log says which vocabulary a word was decoded with.
+//
+// Command grammar (thesis 6.2.4.1, Table 6-1): `grammar` holds the command TEMPLATES as data
+// ("bring [me] <object> [<location>]") whose slots are the classes above (<objects>, <places>,
+// ...) or named rules built of them (<object> = "[<determiner>] [<colours>] <objects> ..."), so
+// adding an object type or a place extends every template. grammar_jsgf() turns it into the
+// domain search's JSGF: the templates and verb-less fragments ("the red cup", "left"), wrapped
+// in politeness words, and optionally the free loop over every word as a second alternative (so
+// a sentence outside the templates still gives its words; off by default, see `loop`). Template
+// syntax (a JSGF subset): lower-case words, <name> (a class or a rule), [optional], (grouping),
+// a | b, and * or + after a <name> or a ( ) group.
 // Plain value type; no shared state, any thread.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "storage/events/status.h"
 
 namespace hri::speech {
+
+struct CommandGrammar {
+  // The whole utterance over the rules <command> (= any of `commands`) and <fragment> (= any of
+  // `fragments`), e.g. "[<polite>] (<command> | <fragment>) [<thanks>]".
+  std::string sentence;
+  std::vector<std::pair<std::string, std::string>> rules;  // name → template, in file order
+  std::vector<std::string> commands;                       // templates with a verb
+  std::vector<std::string> fragments;                      // templates without one
+  // The free word loop as a second alternative of the utterance. Off in the bundled file: it
+  // costs sentences dearly and sphinxbase 5prealpha's FSG ignores JSGF weights (/0.05/ and
+  // /1e-12/ decode the same), so it cannot be made a low-weight fallback (README "Speech").
+  bool loop = false;
+  // pocketsphinx options of the domain search alone ({"-wip", "0.01"}); floating-point
+  // options only: -wip -pip -lw -fillprob -silprob -beam -wbeam -pbeam.
+  std::vector<std::pair<std::string, std::string>> decoder;
+  bool empty() const { return commands.empty() && fragments.empty(); }
+};
 
 struct Vocabulary {
   std::vector<std::string> actions;         // verbs and phrases of Table 6-1 ("pick up", "stop")
@@ -30,6 +59,7 @@ struct Vocabulary {
   std::vector<std::string> people;          // names of known people
   std::vector<std::string> function_words;  // "me", "the", "please": decoded, never keywords
   std::vector<std::string> extra;  // heard sides of word maps ("cop"), so they can be heard
+  CommandGrammar grammar;          // empty: the domain search is the free word loop alone
 
   // The class names, in the order of the members above (the JSON keys).
   static const std::vector<std::string>& class_names();
@@ -49,15 +79,25 @@ struct Vocabulary {
   // InvalidArgument for an unknown class or an entry with other characters than letters,
   // apostrophes and spaces.
   Status add(std::string_view cls, std::string_view entry);
-  // Adds every entry of `other` to the same class here.
+  // Adds every entry of `other` to the same class here; takes other's grammar when this has
+  // none.
   void merge(const Vocabulary& other);
 
-  // Every distinct word of every entry (phrases split), sorted.
+  // The JSGF of the domain search (grammar "hri", public rule <utterance>). Without templates:
+  // the free loop over words() alone. Words for which `known` is false (not in the decoder's
+  // dictionary) are left out; an alternative that needs a left-out word or an empty class is
+  // dropped, an optional part that does is dropped. InvalidArgument for a template that does
+  // not parse or names an unknown rule, or when no word is left.
+  Result<std::string> grammar_jsgf(
+      const std::function<bool(const std::string&)>& known = nullptr) const;
+
+  // Every distinct word of every entry (phrases split) and of the grammar's templates, sorted.
   std::vector<std::string> words() const;
   // The words that carry meaning for fusion (every class but function_words and extra): the
   // keywords of the sentence evaluation.
   std::vector<std::string> keywords() const;
-  // 12 hex digits: FNV-1a 64 of "class:entry\n" lines, sorted. Equal content → equal id.
+  // 12 hex digits: FNV-1a 64 of "class:entry\n" lines (and "grammar:…" lines), sorted. Equal
+  // content → equal id.
   std::string id() const;
 };
 

@@ -211,6 +211,10 @@ class JsgfEmitter {
       if (it->second.empty()) return std::optional<std::string>();
       return std::optional<std::string>("<c_" + name + ">");
     }
+    // An empty template list is an empty rule (a sentence over <command> with no commands).
+    if ((name == "command" && v_.grammar.commands.empty()) ||
+        (name == "fragment" && v_.grammar.fragments.empty()))
+      return std::optional<std::string>();
     auto t = templates_.find(name);
     if (t == templates_.end())
       return Status::InvalidArgument("grammar: unknown rule or class <" + name + ">");

@@ -119,6 +119,16 @@ TEST_CASE("Unknown words drop what needs them; bad templates are clear errors",
   CHECK(contains(opt.status().message(), "-hmm"));
 }
 
+TEST_CASE("An empty template list is an empty rule, not an unknown one", "[speech][grammar]") {
+  auto v = Vocabulary::builtin();
+  REQUIRE(v.ok());
+  v->grammar.commands.clear();
+  auto jsgf = v->grammar_jsgf();
+  REQUIRE(jsgf.ok());
+  CHECK_FALSE(contains(*jsgf, "r_command"));
+  CHECK(contains(*jsgf, "<sentence> = [<r_polite>] (<r_fragment>) [<r_thanks>];"));
+}
+
 TEST_CASE("The grammar round-trips through JSON", "[speech][grammar]") {
   auto v = Vocabulary::builtin();
   REQUIRE(v.ok());

@@ -10,6 +10,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
+
+#include "perception/speech/pronounce.h"
 
 namespace hri::speech {
 namespace {
@@ -125,8 +128,9 @@ struct Recognizer::Impl {
   bool has_general = false;
   std::string vocabulary_id;
   std::vector<std::string> missing;
-  std::vector<std::string> known;  // the vocabulary's words in the dictionary
-  std::string word_search_id;      // vocabulary_id the `word` search was built for ("" = none)
+  std::vector<std::string> known;  // the vocabulary's words in the dictionary, sorted
+  std::map<std::string, std::string> pronounced;  // words added from espeak-ng → their phones
+  std::string word_search_id;  // vocabulary_id the `word` search was built for ("" = none)
 
   ~Impl() {
     if (ps) ps_free(ps);
@@ -238,7 +242,22 @@ Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& op
 Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
   std::lock_guard lock(mutex_);
   std::vector<std::string> known, missing;
-  for (const auto& w : vocabulary.words()) (impl_->in_dictionary(w) ? known : missing).push_back(w);
+  for (const auto& w : vocabulary.words()) {
+    if (impl_->in_dictionary(w)) {
+      known.push_back(w);
+      continue;
+    }
+    // A word cmudict lacks (a name, a new object type): espeak-ng's pronunciation, in CMU phones,
+    // added to the decoder's dictionary (pronounce.h). Only when even that fails is it left out.
+    auto phones = cmu_pronunciation(w);
+    if (phones.ok() && ps_add_word(impl_->ps, w.c_str(), phones->c_str(), FALSE) >= 0) {
+      impl_->pronounced[w] = *phones;
+      known.push_back(w);
+    } else {
+      missing.push_back(w);
+    }
+  }
+  std::sort(known.begin(), known.end());
   if (known.empty())
     return Status::InvalidArgument("no word of the vocabulary is in the dictionary '" +
                                    impl_->options.dict_path + "'");
@@ -269,6 +288,11 @@ Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
 std::vector<std::string> Recognizer::missing_words() const {
   std::lock_guard lock(mutex_);
   return impl_->missing;
+}
+
+std::map<std::string, std::string> Recognizer::pronounced_words() const {
+  std::lock_guard lock(mutex_);
+  return impl_->pronounced;
 }
 
 std::string Recognizer::vocabulary_id() const {

@@ -25,6 +25,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -97,12 +98,15 @@ class Recognizer {
   Recognizer(const Recognizer&) = delete;
   Recognizer& operator=(const Recognizer&) = delete;
 
-  // Rebuilds the domain grammar from `vocabulary` (the acoustic model stays loaded). Words not
-  // in the dictionary are left out and listed by missing_words(); InvalidArgument when none is
-  // left, and then the previous grammar stays.
+  // Rebuilds the domain grammar from `vocabulary` (the acoustic model stays loaded). A word the
+  // dictionary lacks gets espeak-ng's pronunciation (pronounce.h; listed by pronounced_words());
+  // one that cannot be pronounced either is left out and listed by missing_words().
+  // InvalidArgument when no word is left, and then the previous grammar stays.
   Status set_vocabulary(const Vocabulary& vocabulary);
-  // Words of the current vocabulary that the dictionary lacks (left out of the grammar).
+  // Words of the current vocabulary left out of the grammar (no pronunciation).
   std::vector<std::string> missing_words() const;
+  // Words added to the dictionary from espeak-ng, with their CMU phones.
+  std::map<std::string, std::string> pronounced_words() const;
   std::string vocabulary_id() const;
 
   // The model of domain and general mode, and that of kWord mode (its words are scored on other

@@ -1,7 +1,11 @@
 // Pronunciations for words cmudict lacks, from espeak-ng's phonemes mapped to ARPAbet.
 #include "perception/speech/pronounce.h"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
+
+#include "perception/sim/speech.h"
+#include "perception/speech/recognizer.h"
 
 using namespace hri::speech;
 
@@ -33,4 +37,33 @@ TEST_CASE("cmu_pronunciation asks espeak-ng", "[speech][pronounce]") {
   auto kettle = cmu_pronunciation("kettle");
   REQUIRE(kettle.ok());
   CHECK(kettle.value() == "K EH T AH L");
+}
+
+TEST_CASE("A name cmudict lacks joins the grammar with espeak-ng's pronunciation",
+          "[speech][pronounce]") {
+  auto base = Vocabulary::builtin();
+  REQUIRE(base.ok());
+  auto rec = Recognizer::open({}, *base);
+  if (!rec.ok() && rec.status().code() == hri::Status::Code::kUnavailable) {
+    WARN("SKIPPED: pocketsphinx's en-us model is missing: " << rec.status().to_string());
+    return;
+  }
+  REQUIRE(rec.ok());
+  Vocabulary v = *base;
+  REQUIRE(v.add("people", "aoife").ok());  // not in cmudict-en-us
+  REQUIRE((*rec)->set_vocabulary(v).ok());
+  const auto missing = (*rec)->missing_words();
+  CHECK(std::find(missing.begin(), missing.end(), "aoife") == missing.end());
+  const auto pronounced = (*rec)->pronounced_words();
+  REQUIRE(pronounced.count("aoife") == 1);
+  CHECK(pronounced.at("aoife") == "IY F AH");
+  // Said alone, the name is heard as itself in word mode (one word of the vocabulary).
+  auto said = hri::sim::synthesize_speech("aoife", "en-us", 150);
+  REQUIRE(said.ok());
+  auto r = (*rec)->recognise(said->samples, RecognitionMode::kWord);
+  REQUIRE(r.ok());
+  std::vector<std::string> heard;
+  for (const auto* part : {&r->words, &r->rejected})
+    for (const auto& w : *part) heard.push_back(w.text);
+  CHECK(std::find(heard.begin(), heard.end(), "aoife") != heard.end());
 }

@@ -162,19 +162,20 @@ TEST_CASE("Bad input gets a clear error and the recogniser keeps working", "[spe
   CHECK(rec->recognise(std::vector<std::int16_t>(16000, 0), RecognitionMode::kDomain).ok());
 }
 
-TEST_CASE("Vocabulary words missing from the dictionary are reported and left out",
+TEST_CASE("Vocabulary words missing from the dictionary are pronounced by espeak-ng",
           "[speech][recognizer]") {
   Vocabulary v = command_words();
   REQUIRE(v.add("objects", "zyxquorp").ok());
   auto opened = Recognizer::open({}, v);
   REQUIRE(opened.ok());
-  CHECK((*opened)->missing_words() == std::vector<std::string>{"zyxquorp"});
-  Vocabulary only_unknown;
-  REQUIRE(only_unknown.add("objects", "zyxquorp").ok());
+  // Not in cmudict: espeak-ng's letter-to-sound rules give it phones, so it joins the grammar.
+  CHECK((*opened)->missing_words().empty());
+  CHECK((*opened)->pronounced_words().count("zyxquorp") == 1);
+  // A vocabulary with no word at all is refused, and the previous grammar stays.
   const auto id = (*opened)->vocabulary_id();
-  const auto s = (*opened)->set_vocabulary(only_unknown);
+  const auto s = (*opened)->set_vocabulary(Vocabulary{});
   CHECK(s.code() == hri::Status::Code::kInvalidArgument);
-  CHECK((*opened)->vocabulary_id() == id);  // the previous grammar stays
+  CHECK((*opened)->vocabulary_id() == id);
   hri::speech::RecognizerOptions bad;
   bad.hmm_dir = "/nonexistent/model";
   auto none = Recognizer::open(bad, v);

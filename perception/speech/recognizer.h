@@ -45,12 +45,15 @@ const char* mode_name(RecognitionMode mode);  // "domain" | "general" | "word"
 // a word is accepted when confidence >= threshold. Fitted by logistic regression (README
 // "Speech recognition" says on what).
 struct ConfidenceModel {
-  // Defaults: `hri eval speech` seed 1, fitted on its FIT half of the Speech Commands speakers
-  // decoded in domain mode (the word loop); word_mode() is the same fit in kWord mode.
-  double llr_weight = 0.158;       // per nat per frame
-  double acoustic_weight = 1.129;  // per nat per frame
-  double offset = 7.403;
-  double threshold = 0.22;  // 0..1
+  // Defaults (the domain mode, which hears sentences): `hri eval speech --data sentences`
+  // seed 1, fitted on the sentences of its training voices (en, en-us, en+f3) with the command
+  // grammar; the threshold is the best F1 of accepted words there. In sentences these features
+  // hardly separate right from wrong words, so the fit accepts nearly every hypothesised word.
+  // word_mode() is the fit on single words (the Speech Commands fit half) in kWord mode.
+  double llr_weight = 0.040;       // per nat per frame
+  double acoustic_weight = 0.056;  // per nat per frame
+  double offset = 0.960;
+  double threshold = 0.54;  // 0..1
   double confidence(double llr_per_frame, double acoustic_per_frame) const;
   static ConfidenceModel word_mode();
 };

@@ -149,20 +149,10 @@ CommandScore score_clips(const std::vector<const Clip*>& clips, const Confidence
   return s;
 }
 
-// Logistic regression of "this hypothesised word is the clip's word" on (llr, acoustic), by
-// Newton's method with a small ridge; deterministic.
-ConfidenceModel fit_logistic(const std::vector<const Clip*>& clips) {
-  std::vector<std::array<double, 3>> x;
-  std::vector<double> y;
-  for (const Clip* c : clips) {
-    bool seen = false;
-    for (const auto& w : c->hyp) {
-      const bool right = !seen && w.text == c->label;
-      seen = seen || right;
-      x.push_back({w.llr_per_frame, w.acoustic_per_frame, 1.0});
-      y.push_back(right ? 1.0 : 0.0);
-    }
-  }
+// Logistic regression of y (0/1) on x = (llr, acoustic, 1), by Newton's method with a small
+// ridge; deterministic. Returns the three weights.
+std::array<double, 3> newton_logistic(const std::vector<std::array<double, 3>>& x,
+                                      const std::vector<double>& y) {
   double th[3] = {0, 0, 0};
   for (int it = 0; it < 30 && !x.empty(); ++it) {
     double g[3] = {0, 0, 0}, h[3][3] = {{1e-3, 0, 0}, {0, 1e-3, 0}, {0, 0, 1e-3}};
@@ -195,6 +185,24 @@ ConfidenceModel fit_logistic(const std::vector<const Clip*>& clips) {
     for (int a = 0; a < 3; ++a)
       if (m[a][a] != 0) th[a] -= m[a][3] / m[a][a];
   }
+  return {th[0], th[1], th[2]};
+}
+
+// Logistic regression of "this hypothesised word is the clip's word" on (llr, acoustic), with
+// the threshold that best meets both goals on the same clips.
+ConfidenceModel fit_logistic(const std::vector<const Clip*>& clips) {
+  std::vector<std::array<double, 3>> x;
+  std::vector<double> y;
+  for (const Clip* c : clips) {
+    bool seen = false;
+    for (const auto& w : c->hyp) {
+      const bool right = !seen && w.text == c->label;
+      seen = seen || right;
+      x.push_back({w.llr_per_frame, w.acoustic_per_frame, 1.0});
+      y.push_back(right ? 1.0 : 0.0);
+    }
+  }
+  const auto th = newton_logistic(x, y);
   ConfidenceModel cm;
   cm.llr_weight = th[0];
   cm.acoustic_weight = th[1];
@@ -386,8 +394,69 @@ struct Trial {
   double snr_db = 0, actual_snr_db = 0;
   std::vector<std::string> prompt_words, keywords;
   std::vector<RecognisedWord> heard;      // accepted
-  std::vector<std::string> hypothesised;  // accepted and rejected, in time order
+  std::vector<RecognisedWord> hyp;        // accepted and rejected, in time order
+  std::vector<std::string> hypothesised;  // their texts
 };
+
+// Which of `got` line up with a word of `want` in a longest common subsequence.
+std::vector<bool> lcs_matched(const std::vector<std::string>& want,
+                              const std::vector<std::string>& got) {
+  std::vector<std::vector<int>> l(want.size() + 1, std::vector<int>(got.size() + 1, 0));
+  for (size_t i = 1; i <= want.size(); ++i)
+    for (size_t j = 1; j <= got.size(); ++j)
+      l[i][j] =
+          want[i - 1] == got[j - 1] ? l[i - 1][j - 1] + 1 : std::max(l[i - 1][j], l[i][j - 1]);
+  std::vector<bool> out(got.size(), false);
+  for (size_t i = want.size(), j = got.size(); i > 0 && j > 0;) {
+    if (want[i - 1] == got[j - 1]) {
+      out[j - 1] = true;
+      --i, --j;
+    } else if (l[i - 1][j] >= l[i][j - 1]) {
+      --i;
+    } else {
+      --j;
+    }
+  }
+  return out;
+}
+
+// The domain search's confidence fitted on sentence trials (a hypothesised word is right when it
+// lines up with a prompt word), its threshold the one with the best F1 of the accepted words
+// against the prompts, both on `fit` alone.
+ConfidenceModel fit_sentence_confidence(const std::vector<const Trial*>& fit) {
+  std::vector<std::array<double, 3>> x;
+  std::vector<double> y;
+  for (const Trial* t : fit) {
+    const auto right = lcs_matched(t->prompt_words, t->hypothesised);
+    for (size_t i = 0; i < t->hyp.size(); ++i) {
+      x.push_back({t->hyp[i].llr_per_frame, t->hyp[i].acoustic_per_frame, 1.0});
+      y.push_back(right[i] ? 1.0 : 0.0);
+    }
+  }
+  const auto th = newton_logistic(x, y);
+  ConfidenceModel cm;
+  cm.llr_weight = th[0];
+  cm.acoustic_weight = th[1];
+  cm.offset = th[2];
+  double best = -1;
+  for (int k = 5; k <= 95; ++k) {
+    ConfidenceModel c = cm;
+    c.threshold = k / 100.0;
+    int matched = 0, accepted = 0, wanted = 0;
+    for (const Trial* t : fit) {
+      std::vector<std::string> got;
+      for (const auto& w : t->hyp)
+        if (c.confidence(w.llr_per_frame, w.acoustic_per_frame) >= c.threshold)
+          got.push_back(w.text);
+      matched += aligned_matches(t->prompt_words, got);
+      accepted += static_cast<int>(got.size());
+      wanted += static_cast<int>(t->prompt_words.size());
+    }
+    const double f1 = accepted + wanted ? 2.0 * matched / (accepted + wanted) : 0;
+    if (f1 > best) best = f1, cm.threshold = c.threshold;
+  }
+  return cm;
+}
 
 }  // namespace
 
@@ -552,13 +621,31 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
                                                  args.seed * 100003 + index++, &t.actual_snr_db);
           auto r = rec.recognise(noisy, RecognitionMode::kDomain);
           if (!r.ok()) return r.status();
-          t.heard = r->words;
-          for (const auto& w : hypothesis(*r)) t.hypothesised.push_back(w.text);
+          t.hyp = hypothesis(*r);
+          for (const auto& w : t.hyp) t.hypothesised.push_back(w.text);
           trials.push_back(std::move(t));
         }
       }
     if (trials.empty())
       return Status::Unavailable("espeak-ng synthesised no sentence:\n" + synth_problems);
+    // Sentences are decoded in the domain mode, whose confidence is fitted here on the training
+    // voices' sentences (the word map's training voices too); the test voices never take part.
+    std::vector<const Trial*> fit_trials;
+    for (const auto& t : trials)
+      if (kMapperTrainVoices.count(t.voice)) fit_trials.push_back(&t);
+    const ConfidenceModel sentence_model = fit_sentence_confidence(fit_trials);
+    for (auto& t : trials) {
+      t.heard.clear();
+      for (RecognisedWord w : t.hyp) {
+        w.confidence = sentence_model.confidence(w.llr_per_frame, w.acoustic_per_frame);
+        if (w.confidence >= sentence_model.threshold) t.heard.push_back(w);
+      }
+    }
+    rec.set_confidence(sentence_model);
+    out.details["sentence_confidence"] = {{"llr_weight", sentence_model.llr_weight},
+                                          {"acoustic_weight", sentence_model.acoustic_weight},
+                                          {"offset", sentence_model.offset},
+                                          {"threshold", sentence_model.threshold}};
     auto heard_text = [](const Trial& t) {
       std::vector<std::string> h;
       for (const auto& w : t.heard) h.push_back(w.text);
@@ -594,7 +681,7 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
       if (!kMapperTrainVoices.count(t.voice)) {
         test_by_snr[t.snr_db].first += right;
         test_by_snr[t.snr_db].second += n;
-        // What the threshold (fitted on single words) costs in sentences.
+        // What the confidence threshold costs in sentences.
         const int all_right = aligned_matches(t.keywords, t.hypothesised);
         unthresholded[t.snr_db].first += all_right;
         unthresholded[t.snr_db].second += n;
@@ -617,6 +704,11 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
             default_sentences().size(), kVoices.size(), trials.size(), vocab->id().c_str(),
             vocab->grammar.empty() ? "free word loop" : "command grammar");
     if (!synth_problems.empty()) report += "  espeak-ng problems:\n" + synth_problems;
+    report +=
+        fmt("  domain confidence fitted on the voices en, en-us, en+f3: logistic(%.3f llr + %.3f "
+            "acoustic + %.3f) >= %.2f\n",
+            sentence_model.llr_weight, sentence_model.acoustic_weight, sentence_model.offset,
+            sentence_model.threshold);
     report += "  keyword accuracy (keywords reported in order, accepted words only):\n";
     report += fmt("  %-8s %-22s %-22s %-22s %s\n", "snr_db", "all voices", "en-gb-scotland,en+m7",
                   mapper ? "mapped (same voices)" : "", "same, threshold off");
@@ -629,8 +721,8 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
               ratio(d.first, d.second).c_str());
     }
     report +=
-        "  (threshold off: every hypothesised word, accepted or rejected by the confidence fitted "
-        "on single words; not what a deployed system reports)\n";
+        "  (threshold off: every hypothesised word, accepted or not; not what a deployed system "
+        "reports)\n";
     if (mapper) report += "  word map trained on the voices en, en-us, en+f3\n";
     out.details["sentences"] = {{"trials", jt}, {"vocabulary", vocab->id()}};
     auto rate = [](std::pair<int, int> p) {

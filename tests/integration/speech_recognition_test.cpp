@@ -1,7 +1,7 @@
 // Speech recognition through the real `hri serve` over loopback HTTP, with the real pocketsphinx
 // and its en-us model: an uploaded recording of "stop" becomes a speech.utterance with the word,
 // its world-time span and the uploader's user id; a word-map training session learns that this
-// person's "cup" comes out as "up" and logs the profile.word_map entry; the simulator's scripted
+// person's "cup" comes out as "box" and logs the profile.word_map entry; the simulator's scripted
 // speech reaches the log as utterances.
 #include <catch2/catch.hpp>
 #include <filesystem>
@@ -161,12 +161,12 @@ TEST_CASE("WordMapTrainingLearnsAPersonsMishearingAndLogsIt", "[integration][spe
   HriServer server({"--db", dir.file("hri.db")});
   const auto port = server.port();
   wait_for_recogniser(port);
-  // Ann's "cup" comes out as "up" (here: she is recorded saying "up" while reading "cup"),
-  // three times; "turn left" is heard right.
+  // Ann's "cup" comes out as "box" (here: she is recorded saying "box" while reading "cup"), three
+  // times; "turn left" she says as written.
   json recordings = json::array();
   for (int rate : {150, 170, 190})
-    recordings.push_back(
-        {{"prompt", "cup"}, {"wav_base64", crypto::to_base64(spoken_wav("up", rate))}});
+    recordings.push_back({{"prompt", "pick up the cup"},
+                          {"wav_base64", crypto::to_base64(spoken_wav("pick up the box", rate))}});
   recordings.push_back(
       {{"prompt", "turn left"}, {"wav_base64", crypto::to_base64(spoken_wav("turn left", 160))}});
   auto r = http_request("127.0.0.1", port, "POST", "/api/v1/users/ann/word_map/training",
@@ -177,7 +177,7 @@ TEST_CASE("WordMapTrainingLearnsAPersonsMishearingAndLogsIt", "[integration][spe
   REQUIRE(body["report"]["recordings"].size() == 4);
   bool learned = false;
   for (const json& entry : body["entries"])
-    learned |= entry["op"] == "set" && entry["heard"] == "up" && entry["intended"] == "cup";
+    learned |= entry["op"] == "set" && entry["heard"] == "box" && entry["intended"] == "cup";
   CHECK(learned);
   // Each entry is a profile.word_map event of Ann's, and the projection has her map.
   CHECK(body["seqs"].size() == body["entries"].size());
@@ -190,10 +190,9 @@ TEST_CASE("WordMapTrainingLearnsAPersonsMishearingAndLogsIt", "[integration][spe
   REQUIRE(maps["state"]["users"].contains("ann"));
   bool mapped = false;
   for (const json& entry : maps["state"]["users"]["ann"]["entries"])
-    mapped |= entry["heard"] == "up" && entry["intended"] == "cup";
+    mapped |= entry["heard"] == "box" && entry["intended"] == "cup";
   CHECK(mapped);
-  // "up" now belongs to the recogniser's vocabulary as a heard word; the vocabulary was
-  // regenerated when the map arrived.
+  // The recogniser's vocabulary was regenerated when the map arrived (box is a heard word now).
   const json vocab = get_json(port, "/api/v1/health")["speech"]["recogniser"]["vocabulary"];
   CHECK(vocab["words"].get<int>() > 0);
 }

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <random>
 #include <set>
@@ -150,9 +151,9 @@ CommandScore score_clips(const std::vector<const Clip*>& clips, const Confidence
 }
 
 // Logistic regression of y (0/1) on x = (llr, acoustic, 1), by Newton's method with a small
-// ridge; deterministic. Returns the three weights.
-std::array<double, 3> newton_logistic(const std::vector<std::array<double, 3>>& x,
-                                      const std::vector<double>& y) {
+// ridge; deterministic. The model's threshold is left at its default.
+ConfidenceModel newton_logistic(const std::vector<std::array<double, 3>>& x,
+                                const std::vector<double>& y) {
   double th[3] = {0, 0, 0};
   for (int it = 0; it < 30 && !x.empty(); ++it) {
     double g[3] = {0, 0, 0}, h[3][3] = {{1e-3, 0, 0}, {0, 1e-3, 0}, {0, 0, 1e-3}};
@@ -185,7 +186,24 @@ std::array<double, 3> newton_logistic(const std::vector<std::array<double, 3>>& 
     for (int a = 0; a < 3; ++a)
       if (m[a][a] != 0) th[a] -= m[a][3] / m[a][a];
   }
-  return {th[0], th[1], th[2]};
+  ConfidenceModel cm;
+  cm.llr_weight = th[0];
+  cm.acoustic_weight = th[1];
+  cm.offset = th[2];
+  return cm;
+}
+
+// `cm` with the threshold in 0.05..0.95 (steps of 0.01) that scores best, the first on ties.
+ConfidenceModel best_threshold(ConfidenceModel cm,
+                               const std::function<double(const ConfidenceModel&)>& score) {
+  double best = -1;
+  ConfidenceModel c = cm;
+  for (int k = 5; k <= 95; ++k) {
+    c.threshold = k / 100.0;
+    const double v = score(c);
+    if (v > best) best = v, cm.threshold = c.threshold;
+  }
+  return cm;
 }
 
 // Logistic regression of "this hypothesised word is the clip's word" on (llr, acoustic), with
@@ -202,21 +220,11 @@ ConfidenceModel fit_logistic(const std::vector<const Clip*>& clips) {
       y.push_back(right ? 1.0 : 0.0);
     }
   }
-  const auto th = newton_logistic(x, y);
-  ConfidenceModel cm;
-  cm.llr_weight = th[0];
-  cm.acoustic_weight = th[1];
-  cm.offset = th[2];
-  double best = -1;
-  for (int t = 5; t <= 95; ++t) {
-    ConfidenceModel c = cm;
-    c.threshold = t / 100.0;
+  return best_threshold(newton_logistic(x, y), [&](const ConfidenceModel& c) {
     const auto s = score_clips(clips, &c);
-    const double v = std::min(s.keyword_rate() / 0.85, s.rejected_rate() / 0.60) +
-                     0.01 * (s.keyword_rate() + s.rejected_rate());
-    if (v > best) best = v, cm.threshold = c.threshold;
-  }
-  return cm;
+    return std::min(s.keyword_rate() / 0.85, s.rejected_rate() / 0.60) +
+           0.01 * (s.keyword_rate() + s.rejected_rate());
+  });
 }
 
 std::string confusion_table(const CommandScore& s) {
@@ -433,15 +441,7 @@ ConfidenceModel fit_sentence_confidence(const std::vector<const Trial*>& fit) {
       y.push_back(right[i] ? 1.0 : 0.0);
     }
   }
-  const auto th = newton_logistic(x, y);
-  ConfidenceModel cm;
-  cm.llr_weight = th[0];
-  cm.acoustic_weight = th[1];
-  cm.offset = th[2];
-  double best = -1;
-  for (int k = 5; k <= 95; ++k) {
-    ConfidenceModel c = cm;
-    c.threshold = k / 100.0;
+  return best_threshold(newton_logistic(x, y), [&](const ConfidenceModel& c) {
     int matched = 0, accepted = 0, wanted = 0;
     for (const Trial* t : fit) {
       std::vector<std::string> got;
@@ -452,10 +452,8 @@ ConfidenceModel fit_sentence_confidence(const std::vector<const Trial*>& fit) {
       accepted += static_cast<int>(got.size());
       wanted += static_cast<int>(t->prompt_words.size());
     }
-    const double f1 = accepted + wanted ? 2.0 * matched / (accepted + wanted) : 0;
-    if (f1 > best) best = f1, cm.threshold = c.threshold;
-  }
-  return cm;
+    return accepted + wanted ? 2.0 * matched / (accepted + wanted) : 0.0;
+  });
 }
 
 }  // namespace

@@ -5,7 +5,7 @@
 // loudly when absent) and pocketsphinx-testdata's goforward.raw, cards/*.wav and librivox/*.wav
 // (2-14 s). RTF = decode time / audio duration per clip (a decode is the word search plus the
 // phone loop of the confidence); medians per mode and clip set:
-//   domain   the bundled vocabulary's word-loop grammar
+//   domain   the bundled vocabulary's command grammar (Vocabulary::grammar_jsgf)
 //   word     one word of the bundled vocabulary (RecognitionMode::kWord)
 //   general  en-us.lm.bin
 // Goal: domain RTF <= 0.2. Flags: --quick (every 6th Speech Commands clip).

@@ -1,5 +1,6 @@
 #include "server/speech_input.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 

@@ -162,6 +162,12 @@ TEST_CASE("SpeechInput regenerates the grammar when an object type is registered
   origin.mode = Mode::kSimulated;
   origin.session = "s1";
   REQUIRE(input.submit(clip, origin).ok());
+  // The simulator's fast_speech clips carry the scripted text and no audio: its words, timed
+  // from the clip's start.
+  AudioClip scripted;
+  scripted.start_us = 9'000'000;
+  scripted.text = "turn left";
+  REQUIRE(input.submit(scripted, origin).ok());
   input.stop();
   (*log)->close();
   LogOptions ro = lo;
@@ -172,11 +178,19 @@ TEST_CASE("SpeechInput regenerates the grammar when an object type is registered
   q.types = {kSpeechUtterance};
   auto events = (*reread)->read(q);
   REQUIRE(events.ok());
-  REQUIRE(events->size() == 1);
+  REQUIRE(events->size() == 2);
   const Event& u = events->front();
   CHECK(u.occurred_at == 5'000'000);
   CHECK(u.mode == Mode::kSimulated);
   CHECK(u.session == "s1");
   CHECK(u.payload["source"] == "file");
   CHECK(u.payload["vocabulary"] == id_after);
+  const Event& s = events->back();
+  CHECK(s.occurred_at == 9'000'000);
+  REQUIRE(s.payload["words"].size() == 2);
+  CHECK(s.payload["words"][0]["text"] == "turn");
+  CHECK(s.payload["words"][1]["text"] == "left");
+  CHECK(s.payload["words"][0]["start"].get<Micros>() >= 9'000'000);
+  CHECK(s.payload["words"][1]["start"].get<Micros>() >
+        s.payload["words"][0]["start"].get<Micros>());
 }

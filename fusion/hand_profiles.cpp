@@ -1,6 +1,6 @@
 #include "fusion/hand_profiles.h"
 
-#include "fusion/erased_user.h"
+#include "fusion/event_user.h"
 #include "storage/events/hands_events.h"
 
 namespace hri {
@@ -31,7 +31,7 @@ void HandProfiles::apply(const Event& e, std::vector<Event>*) {
   if (!folds(e)) return;
   const std::string uid = e.user_id.value_or("");
   if (e.type == kUserErased) {
-    if (users_.erase(erased_user_id(e)) > 0) ++changes_;
+    if (users_.erase(event_user_id(e)) > 0) ++changes_;
     return;
   }
   if (uid.empty()) {

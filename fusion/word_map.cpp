@@ -6,7 +6,7 @@
 #include <stdexcept>
 #include <utility>
 
-#include "fusion/erased_user.h"
+#include "fusion/event_user.h"
 #include "storage/events/embedded_file.h"
 
 namespace hri {
@@ -501,7 +501,7 @@ void WordMaps::apply(const Event& e, std::vector<Event>*) {
   if (!folds(e)) return;
   const std::string uid = e.user_id.value_or("");
   if (e.type == kUserErased) {
-    if (users_.erase(erased_user_id(e)) > 0) ++changes_;
+    if (users_.erase(event_user_id(e)) > 0) ++changes_;
     return;
   }
   if (uid.empty()) {

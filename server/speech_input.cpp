@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 
+#include "fusion/event_user.h"
 #include "perception/sim/speech.h"
 #include "storage/event_log.h"
 
@@ -71,29 +72,20 @@ bool VocabularyFold::apply(const Event& e) {
   if (e.type == "place.removed") return places_.erase(first_field(p, {"name"})) > 0;
   if (e.type == "user.enrolled") {
     const std::string name = first_field(p, {"name"});
-    const std::string user = e.user_id ? *e.user_id : first_field(p, {"user_id"});
+    const std::string user = event_user_id(e);
     if (name.empty() || user.empty()) return false;
     people_[user] = name;
     return true;
   }
-  if (e.type == "user.erased") {
-    const std::string user = e.user_id ? *e.user_id : first_field(p, {"user_id"});
-    const bool changed = people_.erase(user) + heard_.erase(user) > 0;
-    return changed;
+  bool changed = false;
+  if (e.type == "user.erased") changed = people_.erase(event_user_id(e)) > 0;
+  if (WordMaps::folds(e)) {
+    const std::int64_t before = maps_.changes();
+    std::vector<Event> unused;
+    maps_.apply(e, &unused);
+    changed |= maps_.changes() != before;
   }
-  if (e.type == kProfileWordMap && e.user_id) {
-    const std::string op = first_field(p, {"op"});
-    const std::string heard = first_field(p, {"heard"});
-    auto& words = heard_[*e.user_id];
-    if (op == "clear") {
-      const bool had = !words.empty();
-      words.clear();
-      return had;
-    }
-    if (op == "set") return !heard.empty() && words.insert(heard).second;
-    if (op == "remove") return words.erase(heard) > 0;
-  }
-  return false;
+  return changed;
 }
 
 speech::Vocabulary VocabularyFold::compose(const speech::Vocabulary& base) const {
@@ -104,8 +96,8 @@ speech::Vocabulary VocabularyFold::compose(const speech::Vocabulary& base) const
   }
   for (const std::string& p : places_) add_quietly(&v, "places", p);
   for (const auto& [user, name] : people_) add_quietly(&v, "people", name);
-  for (const auto& [user, words] : heard_)
-    for (const std::string& w : words) add_quietly(&v, "extra", w);
+  for (const auto& [user, map] : maps_.users())
+    for (const auto& [heard, entry] : map) add_quietly(&v, "extra", heard);
   return v;
 }
 

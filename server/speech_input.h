@@ -24,6 +24,7 @@
 #include <thread>
 #include <vector>
 
+#include "fusion/word_map.h"
 #include "perception/source.h"
 #include "perception/speech/recognizer.h"
 #include "perception/speech/vocabulary.h"
@@ -37,8 +38,8 @@ class EventLog;
 
 // The vocabulary the log implies. Reads the payload fields the owning issues define
 // (object.registered {id, type, colour}, object.removed {id}, place.defined / place.removed
-// {name}, user.enrolled {name}, user.erased, profile.word_map {op, heard}) leniently: an event
-// without the field adds nothing.
+// {name}, user.enrolled {name}) leniently: an event without the field adds nothing. Word maps
+// (profile.word_map, user.erased) are folded by fusion's WordMaps.
 class VocabularyFold {
  public:
   static const std::vector<std::string>& types();  // the event types it reads
@@ -50,10 +51,10 @@ class VocabularyFold {
   struct Object {
     std::string type, colour;
   };
-  std::map<std::string, Object> objects_;               // object id → type and colour
-  std::set<std::string> places_;                        // place names
-  std::map<std::string, std::string> people_;           // user id → name
-  std::map<std::string, std::set<std::string>> heard_;  // user id → heard words of their map
+  std::map<std::string, Object> objects_;      // object id → type and colour
+  std::set<std::string> places_;               // place names
+  std::map<std::string, std::string> people_;  // user id → name
+  WordMaps maps_{WordMap{}};  // every person's word map (fusion's fold; no generic table)
 };
 
 // Where a clip came from, for its event.

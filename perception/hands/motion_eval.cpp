@@ -250,17 +250,9 @@ Result<std::vector<GestureDefinition>> learn_wave(
   }
   if (centres.size() < 2)
     return Status::InvalidArgument("learning a periodic wave: fewer than 2 raised demonstrations");
-  Vec3 mean, sq;
-  for (const auto& c : centres) {
-    mean = mean + c;
-    sq = sq + Vec3{c.x * c.x, c.y * c.y, c.z * c.z};
-  }
-  const double n = static_cast<double>(centres.size());
-  mean = (1.0 / n) * mean;
-  sq = (1.0 / n) * sq;
-  auto thr = [&](double m, double s2) {
-    return std::max(t.learn.floor_m, t.learn.spread_k * std::sqrt(std::max(0.0, s2 - m * m)));
-  };
+  // Where the strokes are centred: y and z thresholds from the people's spread; x from the swing.
+  const GestureStateDef spread = state_from_points(centres, t.learn);
+  const Vec3 mean = spread.centre_m;
   const double a = std::max(0.03, percentile(amps, 0.5));
   std::vector<GestureDefinition> out;
   for (int first : {-1, 1}) {
@@ -270,8 +262,8 @@ Result<std::vector<GestureDefinition>> learn_wave(
     g.cycle_from = 0;
     for (int i = 0; i < t.wave_states; ++i) {
       const double side = (i % 2 == 0) ? first : -first;
-      g.states.push_back(
-          {mean + Vec3{side * a, 0, 0}, {t.wave_x_k * a, thr(mean.y, sq.y), thr(mean.z, sq.z)}});
+      g.states.push_back({mean + Vec3{side * a, 0, 0},
+                          {t.wave_x_k * a, spread.threshold_m.y, spread.threshold_m.z}});
     }
     out.push_back(std::move(g));
   }

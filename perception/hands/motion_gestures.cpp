@@ -618,6 +618,21 @@ Result<GestureDefinition> learn_from_paths(std::vector<std::vector<Vec3>> paths,
 
 }  // namespace
 
+GestureStateDef state_from_points(const std::vector<Vec3>& points, const LearnOptions& o) {
+  Vec3 mean, sq;
+  for (const Vec3& q : points) {
+    mean = mean + q;
+    sq = sq + Vec3{q.x * q.x, q.y * q.y, q.z * q.z};
+  }
+  const double n = static_cast<double>(points.size());
+  mean = (1.0 / n) * mean;
+  sq = (1.0 / n) * sq;
+  auto thr = [&](double m, double s2) {
+    return std::max(o.floor_m, o.spread_k * std::sqrt(std::max(0.0, s2 - m * m)));
+  };
+  return {mean, {thr(mean.x, sq.x), thr(mean.y, sq.y), thr(mean.z, sq.z)}};
+}
+
 Result<GestureDefinition> learn_gesture_definition(
     const std::vector<std::vector<TimedPosition>>& demonstrations, const std::string& name,
     const std::string& owner, const LearnOptions& o) {
@@ -686,19 +701,9 @@ Result<GestureDefinition> learn_from_paths(std::vector<std::vector<Vec3>> paths,
   def.name = name;
   def.owner = owner;
   for (double f : fractions) {
-    Vec3 mean, sq;
-    for (const auto& p : paths) {
-      const Vec3 q = at_fraction(p, f);
-      mean = mean + q;
-      sq = sq + Vec3{q.x * q.x, q.y * q.y, q.z * q.z};
-    }
-    const double n = static_cast<double>(paths.size());
-    mean = (1.0 / n) * mean;
-    sq = (1.0 / n) * sq;
-    auto thr = [&](double m, double s2) {
-      return std::max(o.floor_m, o.spread_k * std::sqrt(std::max(0.0, s2 - m * m)));
-    };
-    def.states.push_back({mean, {thr(mean.x, sq.x), thr(mean.y, sq.y), thr(mean.z, sq.z)}});
+    std::vector<Vec3> at;
+    for (const auto& p : paths) at.push_back(at_fraction(p, f));
+    def.states.push_back(state_from_points(at, o));
   }
   // The hand at a state's centre must be clearly outside the previous state, or 4.12 could never
   // move on without overshooting. With dtw_align a state that close to the previous one is

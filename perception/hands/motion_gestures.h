@@ -235,6 +235,10 @@ struct LearnOptions {
   double final_threshold_scale = 1.0;
 };
 
+// One state from where the demonstrations put the hand: the centre is the points' mean, each
+// axis's threshold max(floor_m, spread_k * the points' standard deviation). `points` not empty.
+GestureStateDef state_from_points(const std::vector<Vec3>& points, const LearnOptions& options);
+
 // Learns a definition from one or more demonstrations (gesture frame; each taken relative to its
 // first position, where the hand paused): smoothed, trimmed of the rest at both ends, resampled
 // by arc length; states at the turning points of the first demonstration and evenly between them

@@ -18,11 +18,7 @@ using namespace hri;
 
 namespace {
 
-double cpu_ms() {
-  timespec t{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return t.tv_sec * 1e3 + t.tv_nsec / 1e6;
-}
+using hri::bench::cpu_ms;
 
 Frame shifted(const Frame& f, int dx, int i) {
   Frame g = f;

@@ -21,36 +21,22 @@
 #include "perception/hands/hand_tracker.h"
 #include "perception/source_kinds.h"
 #include "perception/vision/skin_model.h"
+#include "tests/bench/bench_stats.h"
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using hri::bench::Clock;
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[v.size() / 2];
-}
+using hri::bench::median;
 
-double ms_since(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
+using hri::bench::ms_since;
 
 }  // namespace
 
 int main(int argc, char** argv) {
   int frames = 300, reps = 3;
-  for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--frames") && i + 1 < argc)
-      frames = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--reps") && i + 1 < argc)
-      reps = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--quick"))
-      frames = 60, reps = 1;
-    else {
-      std::printf("usage: bench_hands [--frames N] [--reps N] [--quick]\n");
-      return std::strcmp(argv[i], "--help") ? 2 : 0;
-    }
-  }
+  if (int rc = hri::bench::parse_frame_flags(argc, argv, "bench_hands", &frames, &reps); rc >= 0)
+    return rc;
   hri::SourceOptions so;
   so.realtime = false;
   so.fast_speech = true;

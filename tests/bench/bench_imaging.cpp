@@ -25,6 +25,7 @@
 
 #include "perception/imaging.h"
 #include "perception/source_kinds.h"
+#include "tests/bench/bench_stats.h"
 #include "tests/perception/sources/fakenect_dump.h"
 #include "tests/test_util.h"
 
@@ -39,10 +40,7 @@ constexpr char kUsage[] =
 
 constexpr int W = 640, H = 480;
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
+using hri::bench::median;
 
 std::vector<std::uint16_t> scene_disparity(std::uint32_t seed) {
   std::mt19937 rng(seed);

@@ -9,15 +9,13 @@
 #include <vector>
 
 #include "perception/hands/motion_gestures.h"
+#include "tests/bench/bench_stats.h"
 
 using namespace hri;
 
 namespace {
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
+using hri::bench::median;
 
 std::vector<TimedPosition> track(int n) {
   std::vector<TimedPosition> t;

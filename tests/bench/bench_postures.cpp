@@ -11,20 +11,13 @@
 #include "perception/hands/hand_depth.h"
 #include "perception/hands/postures.h"
 #include "perception/vision/ntu_dataset.h"
+#include "tests/bench/bench_stats.h"
 
 using namespace hri;
 
 namespace {
-double cpu_ms() {
-  timespec t{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return t.tv_sec * 1e3 + t.tv_nsec / 1e6;
-}
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
+using hri::bench::cpu_ms;
+using hri::bench::median;
 }  // namespace
 
 int main() {

@@ -19,15 +19,13 @@
 
 #include "perception/frame.h"
 #include "perception/sim/sim_source.h"
+#include "tests/bench/bench_stats.h"
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using hri::bench::Clock;
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[v.size() / 2];
-}
+using hri::bench::median;
 
 struct Case {
   std::string name;
@@ -42,7 +40,7 @@ double time_frames(const std::function<void()>& step, int skip, int frames) {
   for (int i = 0; i < frames; ++i) {
     const auto t0 = Clock::now();
     step();
-    ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    ms.push_back(hri::bench::ms_since(t0));
   }
   return median(ms);
 }
@@ -64,18 +62,8 @@ std::unique_ptr<hri::sim::SimSource> open(const std::string& name, bool loop) {
 
 int main(int argc, char** argv) {
   int frames = 300, reps = 3;
-  for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--frames") && i + 1 < argc)
-      frames = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--reps") && i + 1 < argc)
-      reps = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--quick"))
-      frames = 60, reps = 1;
-    else {
-      std::printf("usage: bench_sim [--frames N] [--reps N] [--quick]\n");
-      return std::strcmp(argv[i], "--help") ? 2 : 0;
-    }
-  }
+  if (int rc = hri::bench::parse_frame_flags(argc, argv, "bench_sim", &frames, &reps); rc >= 0)
+    return rc;
   std::vector<Case> cases = {
       {"alloc+clear", {}}, {"empty room", {}}, {"one person", {}}, {"two people", {}}};
   // The empty room: the demo's room and camera with nobody in it.

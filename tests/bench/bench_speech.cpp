@@ -19,16 +19,14 @@
 
 #include "perception/speech/recognizer.h"
 #include "perception/speech/wav.h"
+#include "tests/bench/bench_stats.h"
 
 namespace {
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
+using hri::bench::Clock;
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[v.size() / 2];
-}
+using hri::bench::median;
 
 }  // namespace
 

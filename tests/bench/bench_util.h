@@ -1,5 +1,5 @@
-// Small helpers shared by the API benchmarks: percentiles, medians, a temp folder, and an
-// in-process log + API server on an ephemeral loopback port.
+// Small helpers shared by the API benchmarks (percentiles and medians: bench_stats.h), a temp
+// folder, and an in-process log + API server on an ephemeral loopback port.
 #pragma once
 
 #include <algorithm>
@@ -11,17 +11,10 @@
 
 #include "api/api_server.h"
 #include "storage/event_log.h"
+#include "tests/bench/bench_stats.h"
 #include "tests/test_util.h"
 
 namespace hri::bench {
-
-inline double percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  size_t i = static_cast<size_t>(p / 100.0 * static_cast<double>(v.size() - 1) + 0.5);
-  return v[std::min(i, v.size() - 1)];
-}
-inline double median(std::vector<double> v) { return percentile(std::move(v), 50); }
 
 // A log on a fresh temp file with an API server in front of it (threads: API I/O threads).
 struct Stack {

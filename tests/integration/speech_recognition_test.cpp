@@ -161,6 +161,8 @@ TEST_CASE("WordMapTrainingLearnsAPersonsMishearingAndLogsIt", "[integration][spe
   HriServer server({"--db", dir.file("hri.db")});
   const auto port = server.port();
   wait_for_recogniser(port);
+  const std::string vocabulary_before =
+      get_json(port, "/api/v1/health")["speech"]["recogniser"]["vocabulary"]["id"];
   // Ann's "cup" comes out as "box" (here: she is recorded saying "box" while reading "cup"), three
   // times; "turn left" she says as written.
   json recordings = json::array();
@@ -193,8 +195,12 @@ TEST_CASE("WordMapTrainingLearnsAPersonsMishearingAndLogsIt", "[integration][spe
     mapped |= entry["heard"] == "box" && entry["intended"] == "cup";
   CHECK(mapped);
   // The recogniser's vocabulary was regenerated when the map arrived (box is a heard word now).
-  const json vocab = get_json(port, "/api/v1/health")["speech"]["recogniser"]["vocabulary"];
-  CHECK(vocab["words"].get<int>() > 0);
+  std::string vocabulary_after = vocabulary_before;
+  for (int i = 0; i < 50 && vocabulary_after == vocabulary_before; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    vocabulary_after = get_json(port, "/api/v1/health")["speech"]["recogniser"]["vocabulary"]["id"];
+  }
+  CHECK(vocabulary_after != vocabulary_before);
 }
 
 TEST_CASE("TheSimulatorsScriptedSpeechBecomesUtterances", "[integration][speech]") {

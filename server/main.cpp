@@ -14,9 +14,6 @@
 #include <vector>
 
 #include "api/api_server.h"
-#include "fusion/event_counts.h"
-#include "fusion/hand_profiles.h"
-#include "fusion/word_map.h"
 #include "perception/hands/posture_eval.h"
 #include "perception/pipeline.h"
 #include "perception/sources/freenect_capture.h"
@@ -25,6 +22,7 @@
 #include "server/config.h"
 #include "server/eval.h"
 #include "server/hands_wiring.h"
+#include "server/reducers.h"
 #include "server/sensing.h"
 #include "server/speech_training.h"
 #include "server/speech_wiring.h"
@@ -207,9 +205,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   ReducerHostOptions ho;
   ho.checkpoint_every = cfg.reducer_checkpoint_every;
   ReducerHost host(**log, ho);
-  host.add(std::make_unique<EventCounts>());
-  host.add(std::make_unique<HandProfiles>());
-  host.add(std::make_unique<WordMaps>());
+  for (auto& r : make_reducers(cfg)) host.add(std::move(r));
   if (Status s = host.start(); !s.ok()) return fail(s, "serve");
 
   // The robot's voice (robot.say audio for the API, and the speaker when configured), the

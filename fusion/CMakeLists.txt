@@ -1,5 +1,6 @@
-# hri_fusion: reducers and projections (alignment, fusion, dialogue: later issues).
-add_library(hri_fusion event_counts.cpp hand_profiles.cpp word_map.cpp)
+# hri_fusion: reducers and projections (alignment, PRS and fusion, the dialogue manager, word maps).
+add_library(hri_fusion alignment.cpp command_table.cpp dialogue.cpp event_counts.cpp hand_profiles.cpp prs.cpp
+  word_map.cpp)
 target_include_directories(hri_fusion PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_fusion PUBLIC hri_events)
 # Bundled tables (the generic word map), compiled in so an installation without the source tree

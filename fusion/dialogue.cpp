@@ -1,0 +1,1225 @@
+#include "fusion/dialogue.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "fusion/event_user.h"
+#include "fusion/prs.h"
+#include "storage/events/dialogue_events.h"
+#include "storage/events/foundation_events.h"
+#include "storage/events/hands_events.h"
+#include "storage/events/speech_events.h"
+
+namespace hri {
+
+namespace {
+
+using nlohmann::json;
+
+constexpr char kUserIdentified[] = "user.identified";  // the People issue's type
+constexpr char kUserErased[] = "user.erased";
+constexpr Micros kSecond = 1000000;
+
+Micros micros(double s) { return Micros(std::llround(s * 1e6)); }
+
+// A deictic or hand gesture kept for alignment.
+struct Buffered {
+  std::int64_t seq = 0;
+  std::string type;
+  Micros at = 0;  // occurrence time
+  json payload;
+};
+void to_json(json& j, const Buffered& b) {
+  j = {{"seq", b.seq}, {"type", b.type}, {"at", b.at}, {"payload", b.payload}};
+}
+void from_json(const json& j, Buffered& b) {
+  b.seq = j.at("seq").get<std::int64_t>();
+  b.type = j.at("type").get<std::string>();
+  b.at = j.at("at").get<Micros>();
+  b.payload = j.at("payload");
+}
+
+// An utterance waiting for late gestures (or several, merged).
+struct Waiting {
+  std::vector<std::int64_t> seqs;
+  std::vector<SpokenWordEvent> words;
+  std::vector<SpokenWordEvent> rejected;
+  std::string person, user;
+  Micros start = 0, end = 0, deadline = 0;
+};
+void to_json(json& j, const Waiting& w) {
+  j = {{"seqs", w.seqs}, {"words", w.words}, {"rejected", w.rejected}, {"person", w.person},
+       {"user", w.user}, {"start", w.start}, {"end", w.end},           {"deadline", w.deadline}};
+}
+void from_json(const json& j, Waiting& w) {
+  w.seqs = j.at("seqs").get<std::vector<std::int64_t>>();
+  w.words = j.at("words").get<std::vector<SpokenWordEvent>>();
+  w.rejected = j.at("rejected").get<std::vector<SpokenWordEvent>>();
+  w.person = j.at("person").get<std::string>();
+  w.user = j.at("user").get<std::string>();
+  w.start = j.at("start").get<Micros>();
+  w.end = j.at("end").get<Micros>();
+  w.deadline = j.at("deadline").get<Micros>();
+}
+
+struct PlaceValue {
+  std::string kind;  // "" none | place | spot
+  std::string name;  // place name
+  double x = 0, y = 0, yaw_deg = 0;
+};
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(PlaceValue, kind, name, x, y, yaw_deg)
+
+// The command being built over one or more turns of dialogue.
+struct Pending {
+  std::string turn;
+  std::string action, how;  // how: spoken | posture | motion | inferred | robot_state
+  std::string object;
+  PlaceValue place;
+  std::string direction;
+  std::string awaiting;                 // "" | yes_no | object | place | direction | action
+  std::vector<std::string> candidates;  // awaiting a choice among these
+  std::string person, user;
+  std::vector<std::int64_t> causes;
+  std::vector<Buffered> gesture;  // the pointing gesture that chose the object (for learning)
+  Micros asked_at = 0, deadline = 0;
+  bool active() const { return !turn.empty(); }
+};
+void to_json(json& j, const Pending& p) {
+  j = {{"turn", p.turn},         {"action", p.action},         {"how", p.how},
+       {"object", p.object},     {"place", p.place},           {"direction", p.direction},
+       {"awaiting", p.awaiting}, {"candidates", p.candidates}, {"person", p.person},
+       {"user", p.user},         {"causes", p.causes},         {"gesture", p.gesture},
+       {"asked_at", p.asked_at}, {"deadline", p.deadline}};
+}
+void from_json(const json& j, Pending& p) {
+  p.turn = j.at("turn").get<std::string>();
+  p.action = j.at("action").get<std::string>();
+  p.how = j.at("how").get<std::string>();
+  p.object = j.at("object").get<std::string>();
+  p.place = j.at("place").get<PlaceValue>();
+  p.direction = j.at("direction").get<std::string>();
+  p.awaiting = j.at("awaiting").get<std::string>();
+  p.candidates = j.at("candidates").get<std::vector<std::string>>();
+  p.person = j.at("person").get<std::string>();
+  p.user = j.at("user").get<std::string>();
+  p.causes = j.at("causes").get<std::vector<std::int64_t>>();
+  p.gesture = j.at("gesture").get<std::vector<Buffered>>();
+  p.asked_at = j.at("asked_at").get<Micros>();
+  p.deadline = j.at("deadline").get<Micros>();
+}
+
+// The command the robot is working on.
+struct Running {
+  std::string id, action, object;
+  std::string status;  // issued | accepted | in_progress ("" when none runs)
+  std::vector<CommandStep> steps;
+};
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(Running, id, action, object, status, steps)
+
+std::string join(const std::vector<std::string>& v, const std::string& sep) {
+  std::string s;
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? sep : "") + v[i];
+  return s;
+}
+
+std::string fmt2(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", v);
+  return b;
+}
+
+}  // namespace
+
+struct Dialogue::State {
+  WorldState world;
+  PointingProfiles prefs;
+  WordMaps word_maps;
+  std::map<std::string, std::string> person_user;    // tracked person → user id
+  std::map<std::string, AlignmentPattern> patterns;  // user → alignment pattern
+  std::vector<Buffered> deictic;                     // pointing.vector, attention.vector
+  std::vector<Buffered> hand;                        // gesture.posture, gesture.motion
+  std::map<std::string, std::pair<std::string, Micros>> last_posture;  // person → (name, at)
+  std::optional<Waiting> waiting;
+  Pending pending;
+  Running running;
+  std::string holding;
+  Micros now = 0;  // event time: the largest occurred_at seen
+  std::int64_t decisions = 0;
+};
+
+Dialogue::Dialogue(std::shared_ptr<const CommandTable> table, DialogueOptions options)
+    : table_(table ? std::move(table)
+                   : std::shared_ptr<const CommandTable>(&CommandTable::builtin(),
+                                                         [](const CommandTable*) {})),
+      options_(options),
+      s_(std::make_unique<State>()) {}
+
+Dialogue::~Dialogue() = default;
+
+std::optional<Micros> Dialogue::wake_at() const {
+  std::optional<Micros> w;
+  if (s_->waiting) w = s_->waiting->deadline;
+  if (s_->pending.active() && s_->pending.deadline > 0)
+    w = w ? std::min(*w, s_->pending.deadline) : s_->pending.deadline;
+  return w;
+}
+
+// ---- The decision procedure -------------------------------------------------------------------
+
+namespace {
+
+// What one decision works from.
+struct Evidence {
+  std::vector<InterpretedWord> words;
+  std::vector<std::string> ignored;
+  Interpretation interpretation;
+  std::string person, user, trigger;
+  Micros start = 0, end = 0;  // the utterance's span (or the gesture's time)
+  std::vector<std::int64_t> causes;
+  bool answer_only_gesture = false;  // a pointing with no words, answering a question
+};
+
+struct Decision {
+  ClassDecision action, object, place, direction;
+  PlaceValue spot;  // the coupled floor spot, when one
+  json alignment = json::array();
+  std::vector<Buffered> object_gesture;
+  bool yes = false, no = false;
+  bool object_mentioned = false, place_mentioned = false, direction_mentioned = false;
+};
+
+class DialogueImpl {
+ public:
+  DialogueImpl(const CommandTable& t, const DialogueOptions& o, Dialogue::State& s,
+               std::vector<Event>* out, const Event& e)
+      : table_(t), o_(o), s_(s), out_(out), e_(e) {}
+
+  void run();
+
+ private:
+  // Inputs.
+  void on_utterance();
+  void on_hand_gesture();
+  void on_deictic_answer();
+  void on_lifecycle();
+  void check_deadlines();
+
+  // Deciding.
+  std::set<std::string> keywords() const;
+  Evidence evidence_from(const Waiting& w);
+  Decision fuse(const Evidence& ev, const Pending* answering);
+  void decide(const Evidence& ev);
+  void advance(Decision& d, const Evidence& ev, const std::string& rule_in);
+  std::vector<std::vector<Buffered>> pointing_gestures(const std::string& person) const;
+
+  // Outputs.
+  void emit(const std::string& type, json payload, std::vector<std::int64_t> causes = {},
+            const std::string& user = "");
+  void say(const std::string& text, const std::string& kind, const std::vector<std::int64_t>& c);
+  void prompt(const std::string& kind, const std::string& awaits, const std::string& cls,
+              const std::vector<std::string>& candidates, const std::string& text,
+              const std::string& reason);
+  void status(const std::string& state, const std::string& text, bool speak);
+  void stop(const std::string& mode, const std::string& trigger, double confidence);
+  void issue(bool confirmed);
+  void result(const Decision& d, const Evidence& ev, const std::string& outcome,
+              const std::string& rule, const std::string& summary);
+
+  // Words.
+  std::string describe_object(const std::string& id) const;
+  std::string describe_place(const PlaceValue& p) const;
+  std::string command_text(const ActionDef& a) const;
+  std::string question_for(const ActionDef& a, CommandClass c) const;
+
+  std::string user_of(const std::string& person, const std::string& user) const {
+    if (!user.empty()) return user;
+    auto it = s_.person_user.find(person);
+    return it == s_.person_user.end() ? "" : it->second;
+  }
+  bool running() const { return !s_.running.status.empty(); }
+
+  const CommandTable& table_;
+  const DialogueOptions& o_;
+  Dialogue::State& s_;
+  std::vector<Event>* out_;
+  const Event& e_;
+};
+
+}  // namespace
+
+void Dialogue::apply(const Event& e, std::vector<Event>* out) {
+  DialogueImpl(*table_, options_, *s_, out, e).run();
+}
+
+void DialogueImpl::run() {
+  s_.now = std::max(s_.now, e_.occurred_at);
+  // Folds that only change state.
+  s_.world.apply(e_);
+  s_.prefs.apply(e_);
+  if (WordMaps::folds(e_)) {
+    std::vector<Event> none;
+    s_.word_maps.apply(e_, &none);
+  }
+  const json& p = e_.payload;
+  if (e_.type == kUserIdentified && p.is_object()) {
+    const std::string person = p.value("person_id", "");
+    const std::string user = event_user_id(e_);
+    if (!person.empty()) {
+      if (user.empty() || user == "unknown")
+        s_.person_user.erase(person);
+      else
+        s_.person_user[person] = user;
+    }
+  }
+  if (e_.type == kUserErased) {
+    const std::string user = event_user_id(e_);
+    s_.patterns.erase(user);
+    for (auto it = s_.person_user.begin(); it != s_.person_user.end();)
+      it = it->second == user ? s_.person_user.erase(it) : std::next(it);
+  }
+  if (e_.type == kProfileAlignment && p.is_object()) {
+    const std::string user = event_user_id(e_);
+    if (!user.empty()) {
+      AlignmentPattern a;
+      a.pattern = p.value("pattern", "simultaneous");
+      a.lag_s = p.value("lag_ms", 0.0) / 1000.0;
+      s_.patterns[user] = a;
+    }
+  }
+  if (e_.type == kServerStarted) {  // a restart forgets the conversation, not the robot's state
+    s_.waiting.reset();
+    s_.pending = Pending{};
+  }
+
+  // Gestures are buffered first: one that pushes event time past a deadline is still evidence.
+  const bool deictic = e_.type == kPointingVector || e_.type == kAttentionVector;
+  if (deictic && p.is_object()) s_.deictic.push_back({e_.seq, e_.type, e_.occurred_at, p});
+  const bool hand = e_.type == kGesturePosture || e_.type == kGestureMotion;
+
+  check_deadlines();
+
+  if (e_.type == kSpeechUtterance) on_utterance();
+  if (hand && p.is_object()) on_hand_gesture();
+  if (deictic && e_.type == kPointingVector) on_deictic_answer();
+  if (e_.type == kCommandAccepted || e_.type == kCommandProgress || e_.type == kCommandDone ||
+      e_.type == kCommandFailed || e_.type == kCommandCancelled)
+    on_lifecycle();
+
+  // Forget what no decision can use any more.
+  const Micros horizon = s_.now - micros(o_.buffer_s);
+  auto old = [&](const Buffered& b) { return b.at < horizon; };
+  s_.deictic.erase(std::remove_if(s_.deictic.begin(), s_.deictic.end(), old), s_.deictic.end());
+  s_.hand.erase(std::remove_if(s_.hand.begin(), s_.hand.end(), old), s_.hand.end());
+}
+
+void DialogueImpl::check_deadlines() {
+  if (s_.waiting && s_.now >= s_.waiting->deadline) {
+    Waiting w = std::move(*s_.waiting);
+    s_.waiting.reset();
+    decide(evidence_from(w));
+  }
+  if (s_.pending.active() && s_.pending.deadline > 0 && s_.now >= s_.pending.deadline &&
+      !s_.waiting) {
+    const std::vector<std::int64_t> causes = s_.pending.causes;
+    const std::string awaited = s_.pending.awaiting;
+    s_.pending = Pending{};
+    emit(kRobotStatus,
+         RobotStatus{"waiting", s_.running.id, s_.holding,
+                     "no answer to the question about " + awaited + "; waiting for a command"},
+         causes);
+  }
+}
+
+std::set<std::string> DialogueImpl::keywords() const {
+  std::set<std::string> k = default_keywords();
+  const auto t = table_.words();
+  k.insert(t.begin(), t.end());
+  for (const auto& [id, o] : s_.world.objects()) {
+    if (!o.type.empty()) {
+      k.insert(o.type);
+      k.insert(o.type + "s");
+    }
+    if (!o.colour.empty()) k.insert(o.colour);
+  }
+  for (const auto& [name, pl] : s_.world.places()) k.insert(name);
+  return k;
+}
+
+static std::vector<SpokenWordEvent> words_of(const json& p, const char* key) {
+  std::vector<SpokenWordEvent> w;
+  if (!p.contains(key) || !p.at(key).is_array()) return w;  // absent, or erased
+  for (const auto& x : p.at(key)) {
+    if (!x.is_object()) continue;
+    SpokenWordEvent s;
+    s.text = normalize_word(x.value("text", ""));
+    s.confidence = x.value("confidence", 0.0);
+    s.start = x.value("start", Micros{0});
+    s.end = x.value("end", Micros{0});
+    if (!s.text.empty()) w.push_back(s);
+  }
+  return w;
+}
+
+void DialogueImpl::on_utterance() {
+  const json& p = e_.payload;
+  if (!p.is_object()) return;
+  Waiting w;
+  w.seqs = {e_.seq};
+  w.words = words_of(p, "words");
+  w.rejected = words_of(p, "rejected");
+  w.person = p.value("person_id", "");
+  w.user = user_of(w.person, event_user_id(e_));
+  w.start = p.value("start", e_.occurred_at);
+  w.end = p.value("end", e_.occurred_at);
+
+  // Stop wins from any word at any confidence, heard or rejected (6.2.4).
+  if (const ActionDef* st = table_.stop_action()) {
+    for (const auto* list : {&w.words, &w.rejected})
+      for (const auto& word : *list)
+        for (const auto& ph : st->phrases)
+          if (ph.size() == 1 && ph[0] == word.text) {
+            stop("speech", word.text, word.confidence);
+            return;
+          }
+  }
+  // An utterance soon after one still waiting continues it ("pick up … that cup").
+  if (s_.waiting && w.start - s_.waiting->end <= micros(o_.merge_s)) {
+    Waiting& old = *s_.waiting;
+    old.seqs.push_back(e_.seq);
+    old.words.insert(old.words.end(), w.words.begin(), w.words.end());
+    old.rejected.insert(old.rejected.end(), w.rejected.begin(), w.rejected.end());
+    old.end = std::max(old.end, w.end);
+    w = std::move(old);
+    s_.waiting.reset();
+  } else if (s_.waiting) {
+    Waiting older = std::move(*s_.waiting);
+    s_.waiting.reset();
+    decide(evidence_from(older));
+  }
+  // Wait for late gestures when a word wants one.
+  Interpretation in = s_.word_maps.interpret(w.user, w.words, keywords());
+  Micros last_deictic = 0;
+  for (const auto& iw : in.words)
+    if (table_.is_object_deictic(iw.text) || table_.is_place_deictic(iw.text) ||
+        is_object_word(iw.text, s_.world))
+      last_deictic = std::max(last_deictic, std::max(iw.end, iw.start));
+  if (last_deictic > 0) {
+    double lag = 0;
+    if (auto it = s_.patterns.find(w.user); it != s_.patterns.end())
+      lag = std::max(0.0, -it->second.lag_s);  // gestures after the word: wait that much longer
+    w.deadline = std::max(last_deictic, w.end) + micros(o_.wait_s + lag);
+    if (w.deadline > s_.now) {
+      s_.waiting = std::move(w);
+      return;
+    }
+  }
+  decide(evidence_from(w));
+}
+
+Evidence DialogueImpl::evidence_from(const Waiting& w) {
+  Evidence ev;
+  ev.person = w.person;
+  ev.user = w.user;
+  ev.start = w.start;
+  ev.end = w.end;
+  ev.causes = w.seqs;
+  ev.trigger = kSpeechUtterance;
+  ev.interpretation = s_.word_maps.interpret(w.user, w.words, keywords());
+  ev.words = ev.interpretation.words;
+  for (const auto& ig : ev.interpretation.ignored) ev.ignored.push_back(ig.text);
+  return ev;
+}
+
+void DialogueImpl::on_hand_gesture() {
+  const json& p = e_.payload;
+  const std::string person = p.value("person_id", "");
+  const std::string owner = p.value("owner", "");
+  const std::string name = p.value("name", "");
+  const std::string user = user_of(person, event_user_id(e_));
+  // A person's own template or definition means something only for that person.
+  if (!owner.empty() && owner != user) return;
+  const GestureMeaning* meaning = table_.gesture(name);
+  if (e_.type == kGesturePosture) {
+    auto it = s_.last_posture.find(person);
+    const bool repeat = it != s_.last_posture.end() && it->second.first == name &&
+                        e_.occurred_at - it->second.second <= micros(o_.posture_repeat_s);
+    s_.last_posture[person] = {name, e_.occurred_at};
+    if (repeat) return;  // held: the same gesture again
+  }
+  s_.hand.push_back({e_.seq, e_.type, e_.occurred_at, p});
+  if (!meaning) return;
+  const ActionDef* a = meaning->action.empty() ? nullptr : table_.action(meaning->action);
+  if (a && a->stop) {
+    double conf = 1;
+    if (e_.type == kGestureMotion) conf = p.value("prs", 1.0);
+    stop(e_.type == kGesturePosture ? "posture" : "motion", name, std::clamp(conf, 0.0, 1.0));
+    return;
+  }
+  if (s_.waiting) return;  // evidence for the utterance that is waiting
+  if (!meaning->answer.empty() && s_.pending.awaiting != "yes_no") return;
+  Evidence ev;
+  ev.person = person;
+  ev.user = user;
+  ev.start = ev.end = e_.occurred_at;
+  ev.causes = {e_.seq};
+  ev.trigger = e_.type;
+  decide(ev);
+}
+
+void DialogueImpl::on_deictic_answer() {
+  // A pointing gesture answers a question about an object or a place when no utterance waits.
+  if (s_.waiting || !s_.pending.active()) return;
+  if (s_.pending.awaiting != "object" && s_.pending.awaiting != "place") return;
+  if (e_.occurred_at + micros(1.0) < s_.pending.asked_at) return;  // from before the question
+  Evidence ev;
+  ev.person = e_.payload.value("person_id", "");
+  ev.user = user_of(ev.person, event_user_id(e_));
+  ev.start = ev.end = e_.occurred_at;
+  ev.causes = {e_.seq};
+  ev.trigger = kPointingVector;
+  ev.answer_only_gesture = true;
+  decide(ev);
+}
+
+void DialogueImpl::on_lifecycle() {
+  const json& p = e_.payload;
+  const std::string id = p.is_object() ? p.value("command_id", "") : "";
+  if (id.empty() || id != s_.running.id || !running()) return;
+  if (e_.type == kCommandAccepted) {
+    s_.running.status = "accepted";
+    status("working", "working on the task", false);
+  } else if (e_.type == kCommandProgress) {
+    s_.running.status = "in_progress";
+  } else if (e_.type == kCommandDone) {
+    for (const auto& st : s_.running.steps) {
+      if (st.op == "grasp") s_.holding = st.target;
+      if (st.op == "release" || st.op == "place") s_.holding.clear();
+    }
+    s_.running.status.clear();
+    status("finished", "task finished", true);
+  } else if (e_.type == kCommandFailed) {
+    s_.running.status.clear();
+    status("failed", "task failed", true);
+  } else if (e_.type == kCommandCancelled) {
+    s_.running.status.clear();
+    status("waiting", "task cancelled; waiting for a command", true);
+  }
+}
+
+std::vector<std::vector<Buffered>> DialogueImpl::pointing_gestures(
+    const std::string& person) const {
+  // Vectors of one gesture (one per method) arrive together: group those close in time.
+  std::vector<std::vector<Buffered>> g;
+  for (const auto& b : s_.deictic) {
+    if (b.type != kPointingVector) continue;
+    const std::string who = b.payload.value("person_id", "");
+    if (!person.empty() && !who.empty() && who != person) continue;
+    bool joined = false;
+    for (auto& grp : g) {
+      const auto& f = grp.front();
+      if (std::llabs(f.at - b.at) <= micros(o_.gesture_group_s) &&
+          f.payload.value("method", "") != b.payload.value("method", "") &&
+          f.payload.value("hand", "") == b.payload.value("hand", "") && grp.size() < 2) {
+        grp.push_back(b);
+        joined = true;
+        break;
+      }
+    }
+    if (!joined) g.push_back({b});
+  }
+  return g;
+}
+
+static GestureRef gesture_ref(const std::vector<Buffered>& g) {
+  GestureRef r;
+  r.seq = g.front().seq;
+  Micros sum = 0;
+  for (const auto& b : g) {
+    r.quality = std::max(r.quality, b.payload.value("quality", 0.0));
+    sum += b.at;
+  }
+  r.at = sum / Micros(g.size());
+  return r;
+}
+
+Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
+  Decision d;
+  const FusionWeights& w = table_.weights();
+  const double margin = table_.tie_margin();
+  AlignmentParams ap = o_.alignment;
+  if (auto it = s_.patterns.find(ev.user); it != s_.patterns.end()) ap.lag_s = it->second.lag_s;
+
+  // Hand gestures near the utterance (or the gesture that triggered this).
+  Scores posture, motion;
+  for (const auto& h : s_.hand) {
+    if (std::llabs(h.at - ev.start) > micros(o_.gesture_window_s) &&
+        std::llabs(h.at - ev.end) > micros(o_.gesture_window_s))
+      continue;
+    const std::string who = h.payload.value("person_id", "");
+    if (!ev.person.empty() && !who.empty() && who != ev.person) continue;
+    if (h.type == kGesturePosture) {
+      auto gp = h.payload.get<GesturePosture>();
+      Scores sc = gp.scores.empty() ? Scores{{gp.name, 1.0}} : posture_prs(gp.scores);
+      // Only the recognised posture speaks; the rest of its list is how close others came.
+      for (const auto& [k, v] : sc)
+        if (k == gp.name) posture[k] = std::max(posture[k], v);
+    } else {
+      auto gm = h.payload.get<GestureMotion>();
+      Scores sc = motion_prs(gm.candidates);
+      if (sc.empty()) sc[gm.name] = gm.prs;
+      for (const auto& [k, v] : sc)
+        if (k == gm.name) motion[k] = std::max(motion[k], v);
+    }
+  }
+  for (const auto& word : ev.words) {
+    d.yes = d.yes || table_.is_yes(word.text);
+    d.no = d.no || table_.is_no(word.text);
+  }
+  for (const auto& [name, v] : posture)
+    if (const GestureMeaning* m = table_.gesture(name); m && m->answer == "yes") d.yes = true;
+
+  // Action.
+  d.action = combine({{"speech", w.speech, speech_action_prs(ev.words, table_)},
+                      {"posture", w.posture, gesture_actions(posture, table_)},
+                      {"motion", w.motion, gesture_actions(motion, table_)}},
+                     margin);
+  // Direction.
+  d.direction = combine({{"speech", w.speech, speech_direction_prs(ev.words, table_)},
+                         {"posture", w.posture, gesture_directions(posture, table_)}},
+                        margin);
+  d.direction_mentioned = !d.direction.empty();
+
+  // Object: speech 6.4, the pointing gesture aligned with the object keywords (6.3, 5.6), the
+  // attention aligned with the demonstrative or, without one, with the pointing (6.2).
+  std::vector<Micros> object_anchors, demonstratives, place_anchors;
+  for (const auto& word : ev.words) {
+    if (table_.is_object_deictic(word.text)) demonstratives.push_back(word.start);
+    if (table_.is_object_deictic(word.text) || is_object_word(word.text, s_.world))
+      object_anchors.push_back(word.start);
+    if (table_.is_place_deictic(word.text)) place_anchors.push_back(word.start);
+  }
+  const Scores speech_objects = speech_object_prs(ev.words, s_.world, table_);
+  d.object_mentioned = !speech_objects.empty() || !demonstratives.empty();
+  d.place_mentioned = !place_anchors.empty();
+
+  const auto gestures = pointing_gestures(ev.person);
+  std::vector<GestureRef> refs;
+  for (const auto& g : gestures) refs.push_back(gesture_ref(g));
+  auto best_for = [&](const std::vector<Micros>& anchors, const char* word_kind) {
+    int best = -1;
+    double best_p = 0;
+    for (Micros a : anchors) {
+      Coupling c = couple(refs, a, ap);
+      for (size_t i = 0; i < refs.size(); ++i) {
+        if (c.all[i] <= 0) continue;
+        d.alignment.push_back({{"word", word_kind},
+                               {"word_at", a},
+                               {"kind", "pointing"},
+                               {"seq", refs[i].seq},
+                               {"prs", c.all[i]},
+                               {"dt_ms", (a - refs[i].at) / 1000},
+                               {"quality", refs[i].quality},
+                               {"chosen", int(i) == c.index}});
+      }
+      if (c.index >= 0 && c.prs > best_p) {
+        best_p = c.prs;
+        best = c.index;
+      }
+    }
+    return best;
+  };
+  int obj_g = best_for(object_anchors, "object");
+  int place_g = best_for(place_anchors, "place");
+  if (ev.answer_only_gesture) {
+    // The pointing that answers the question is the event itself.
+    for (size_t i = 0; i < refs.size(); ++i)
+      for (const auto& b : gestures[i])
+        if (b.seq == e_.seq) {
+          if (answering && answering->awaiting == "object") obj_g = int(i);
+          if (answering && answering->awaiting == "place") place_g = int(i);
+        }
+    d.object_mentioned = d.object_mentioned || obj_g >= 0;
+    d.place_mentioned = d.place_mentioned || place_g >= 0;
+  }
+  Scores pointing_objects;
+  if (obj_g >= 0) {
+    std::vector<PointingVector> vs;
+    for (const auto& b : gestures[obj_g]) vs.push_back(b.payload.get<PointingVector>());
+    d.object_gesture = gestures[obj_g];
+    Point3 person_at = vs.front().eye;
+    const PreferenceCounts& prefs = s_.prefs.counts_for(ev.user);
+    SelectionResult sel = pointing_prs(vs, s_.world, person_at, prefs, o_.selection);
+    for (const auto& c : sel.all)
+      if (c.prs > 0) pointing_objects[c.object_id] = c.prs;
+  }
+  // Attention: aligned with the demonstrative; without one, with the chosen pointing gesture;
+  // without either, with the object words.
+  std::vector<Micros> attention_anchors = demonstratives;
+  if (attention_anchors.empty() && obj_g >= 0) attention_anchors.push_back(refs[obj_g].at);
+  if (attention_anchors.empty()) attention_anchors = object_anchors;
+  Scores attention_objects;
+  if (d.object_mentioned && !attention_anchors.empty()) {
+    std::vector<GestureRef> arefs;
+    std::vector<const Buffered*> abuf;
+    for (const auto& b : s_.deictic) {
+      if (b.type != kAttentionVector) continue;
+      const std::string who = b.payload.value("person_id", "");
+      if (!ev.person.empty() && !who.empty() && who != ev.person) continue;
+      arefs.push_back({b.seq, b.at, b.payload.value("quality", 0.0)});
+      abuf.push_back(&b);
+    }
+    int best = -1;
+    double best_p = 0;
+    for (Micros a : attention_anchors) {
+      Coupling c = couple(arefs, a, ap);
+      if (c.index >= 0 && c.prs > best_p) {
+        best_p = c.prs;
+        best = c.index;
+      }
+    }
+    if (best >= 0) {
+      d.alignment.push_back({{"word", demonstratives.empty() ? "pointing" : "object"},
+                             {"word_at", attention_anchors.front()},
+                             {"kind", "attention"},
+                             {"seq", arefs[best].seq},
+                             {"prs", best_p},
+                             {"dt_ms", (attention_anchors.front() - arefs[best].at) / 1000},
+                             {"quality", arefs[best].quality},
+                             {"chosen", true}});
+      SelectionResult sel =
+          attention_prs(abuf[best]->payload.get<AttentionVector>(), s_.world, o_.selection);
+      for (const auto& c : sel.all)
+        if (c.prs > 0) attention_objects[c.object_id] = c.prs;
+    }
+  }
+  std::vector<std::string> restrict;
+  if (answering && answering->awaiting == "object") restrict = answering->candidates;
+  if (d.object_mentioned || !restrict.empty())
+    d.object = combine({{"speech", w.speech, speech_objects},
+                        {"pointing", w.pointing, pointing_objects},
+                        {"attention", w.gaze, attention_objects}},
+                       margin, restrict);
+
+  // Place: a named place by speech, or the floor spot of the pointing aligned with here/there.
+  Scores speech_places = speech_place_prs(ev.words, s_.world);
+  d.place_mentioned = d.place_mentioned || !speech_places.empty();
+  Scores pointing_places;
+  if (place_g >= 0) {
+    for (const auto& b : gestures[place_g]) {
+      auto v = b.payload.get<PointingVector>();
+      if (!v.floor) continue;
+      d.spot = {"spot", "", v.floor->x, v.floor->y, 0};
+      pointing_places["spot"] = std::max(pointing_places["spot"], v.quality);
+    }
+  }
+  if (d.place_mentioned)
+    d.place = combine(
+        {{"speech", w.speech, speech_places}, {"pointing", w.pointing, pointing_places}}, margin);
+  return d;
+}
+
+void DialogueImpl::decide(const Evidence& ev) {
+  ++s_.decisions;
+  const bool answering = s_.pending.active() && !s_.pending.awaiting.empty();
+  Decision d = fuse(ev, answering ? &s_.pending : nullptr);
+  std::vector<std::int64_t> causes = ev.causes;
+  for (const auto& b : d.object_gesture) causes.push_back(b.seq);
+
+  // A yes or no answers a confirmation.
+  if (answering && s_.pending.awaiting == "yes_no" && (d.yes || d.no) && !d.action.decided) {
+    s_.pending.causes.insert(s_.pending.causes.end(), causes.begin(), causes.end());
+    if (d.yes && !d.no) {
+      result(d, ev, "yes", "confirmed: issue", "the person confirmed: issuing the command");
+      issue(true);
+    } else {
+      const std::string turn = s_.pending.turn;
+      result(d, ev, "no", "declined: ask again", "the person said no: asking again");
+      s_.pending = Pending{};
+      s_.pending.turn = turn;
+      s_.pending.person = ev.person;
+      s_.pending.user = ev.user;
+      s_.pending.causes = causes;
+      prompt("ask_missing", "action", "action", {}, "What do you want me to do?",
+             "the confirmation was declined");
+    }
+    return;
+  }
+  const bool new_command = d.action.decided && (!answering || s_.pending.action.empty() ||
+                                                d.action.value != s_.pending.action);
+  if (!answering || new_command) {
+    s_.pending = Pending{};
+    s_.pending.turn = "turn-" + std::to_string(ev.causes.empty() ? e_.seq : ev.causes.front());
+    s_.pending.person = ev.person;
+    s_.pending.user = ev.user;
+  }
+  s_.pending.causes.insert(s_.pending.causes.end(), causes.begin(), causes.end());
+  advance(d, ev, answering && !new_command ? "answer" : "new");
+}
+
+void DialogueImpl::advance(Decision& d, const Evidence& ev, const std::string& rule_in) {
+  Pending& pd = s_.pending;
+  std::vector<std::string> missing, ambiguous;
+  // Fill the classes this decision settled.
+  if (d.action.decided && pd.action.empty()) {
+    pd.action = d.action.value;
+    const auto& c = d.action.candidates.front().modes;
+    pd.how = c.count("speech") ? "spoken" : c.count("posture") ? "posture" : "motion";
+  }
+  // put down / put down at, and the like: tied actions resolved by what the person gave.
+  if (!d.action.decided && d.action.ambiguous() && pd.action.empty()) {
+    const ActionDef* best = nullptr;
+    int best_score = -1;
+    for (const auto& name : d.action.tied) {
+      const ActionDef* a = table_.action(name);
+      if (!a) continue;
+      int score = 0;
+      bool complete = true;
+      for (CommandClass c : a->needs) {
+        const bool have =
+            (c == CommandClass::kObject && (d.object.decided || d.object.ambiguous())) ||
+            (c == CommandClass::kPlace && (d.place.decided || d.place.ambiguous())) ||
+            (c == CommandClass::kDirection && d.direction.decided);
+        complete = complete && have;
+        score += have ? 2 : 0;
+      }
+      if (complete) score += 10;
+      if (a->when_holding && s_.holding.empty()) score -= 5;
+      if (score > best_score) {
+        best_score = score;
+        best = a;
+      }
+    }
+    if (best) {
+      pd.action = best->name;
+      pd.how = "spoken";
+    }
+  }
+  if (d.object.decided) pd.object = d.object.value;
+  if (d.direction.decided) pd.direction = d.direction.value;
+  if (d.place.decided) {
+    if (d.place.value == "spot") {
+      pd.place = d.spot;
+    } else if (const WorldPlace* wp = s_.world.place(d.place.value)) {
+      pd.place = {"place", wp->name, wp->x, wp->y, wp->yaw_deg};
+    }
+  }
+  if (d.object.decided && !d.object_gesture.empty()) pd.gesture = d.object_gesture;
+
+  // No action: infer one from the classes given and the robot's state (6.2.5).
+  bool inferred = false;
+  if (pd.action.empty()) {
+    std::set<CommandClass> given;
+    if (!pd.object.empty() || d.object.ambiguous()) given.insert(CommandClass::kObject);
+    if (!pd.place.kind.empty() || d.place.ambiguous()) given.insert(CommandClass::kPlace);
+    if (!pd.direction.empty()) given.insert(CommandClass::kDirection);
+    std::vector<const ActionDef*> fits;
+    for (const auto& a : table_.actions()) {
+      if (a.stop || a.needs.empty()) continue;
+      std::set<CommandClass> needs(a.needs.begin(), a.needs.end());
+      if (needs == given) fits.push_back(&a);
+    }
+    const ActionDef* chosen = nullptr;
+    std::string how = "inferred";
+    // Holding one of several objects that tie ("the cup"): the one in the hand is meant.
+    if (pd.object.empty() && d.object.ambiguous() && !s_.holding.empty() &&
+        std::find(d.object.tied.begin(), d.object.tied.end(), s_.holding) != d.object.tied.end())
+      pd.object = s_.holding;
+    if (!pd.object.empty() && pd.object == s_.holding) {
+      for (const auto* a : fits)
+        if (a->when_holding) chosen = a, how = "robot_state";
+    } else {
+      fits.erase(std::remove_if(fits.begin(), fits.end(),
+                                [](const ActionDef* a) { return a->when_holding; }),
+                 fits.end());
+      if (fits.size() == 1) chosen = fits.front();
+    }
+    if (chosen) {
+      pd.action = chosen->name;
+      pd.how = how;
+      inferred = true;
+    } else if (!given.empty() || rule_in == "answer") {
+      std::string what = pd.object.empty() ? "" : " with " + describe_object(pd.object);
+      if (d.object.ambiguous() && pd.object.empty()) what = "";
+      result(d, ev, "ask_missing", "no action: several fit, ask",
+             "no action was recognised and " + std::to_string(fits.size()) +
+                 " actions fit what was given: asking what to do");
+      prompt("ask_missing", "action", "action", {}, "What do you want me to do" + what + "?",
+             "no action recognised");
+      return;
+    } else {
+      result(d, ev, "ignored", "nothing understood",
+             ev.words.empty() ? "no keyword and no gesture meaning a command"
+                              : "no action and no class recognised in the keywords");
+      if (rule_in != "answer") s_.pending = Pending{};
+      return;
+    }
+  }
+
+  const ActionDef* a = table_.action(pd.action);
+  if (!a) {
+    result(d, ev, "ignored", "unknown action", "action '" + pd.action + "' is not in the table");
+    s_.pending = Pending{};
+    return;
+  }
+  // Every class the action needs: decided, ambiguous (ask which) or missing (ask for it).
+  for (CommandClass c : a->needs) {
+    if (c == CommandClass::kObject && pd.object.empty()) {
+      if (d.object.ambiguous()) {
+        std::vector<std::string> tied = d.object.tied;
+        std::string type;
+        for (const auto& id : tied)
+          if (const WorldObject* o = s_.world.object(id))
+            type = type.empty() || type == o->type ? o->type : "object";
+        if (type.empty()) type = "object";
+        std::vector<std::string> named;
+        for (const auto& id : tied) named.push_back(id);
+        result(d, ev, "ask_which", "ambiguous object: ask which",
+               "asked which " + type + ": " + join(named, " and ") + " tie at " +
+                   fmt2(d.object.candidates.front().prs));
+        std::string q = question_for(*a, c);
+        prompt("ask_which", "object", "object", tied,
+               "Which " + type + " do you want me to " + q + "?",
+               join(named, " and ") + " tie at " + fmt2(d.object.candidates.front().prs));
+      } else {
+        result(d, ev, "ask_missing", "missing object: ask", "no object recognised for " + a->name);
+        prompt("ask_missing", "object", "object", {},
+               "What do you want me to " + question_for(*a, c) + "?", "the object is missing");
+      }
+      return;
+    }
+    if (c == CommandClass::kPlace && pd.place.kind.empty()) {
+      const bool amb = d.place.ambiguous();
+      result(d, ev, amb ? "ask_which" : "ask_missing",
+             amb ? "ambiguous place: ask which" : "missing place: ask",
+             amb ? "asked which place: " + join(d.place.tied, " and ") + " tie"
+                 : "no place recognised for " + a->name);
+      prompt(amb ? "ask_which" : "ask_missing", "place", "place",
+             amb ? d.place.tied : std::vector<std::string>{},
+             "Where do you want me to " + question_for(*a, c) + "?",
+             amb ? "places tie" : "the place is missing");
+      return;
+    }
+    if (c == CommandClass::kDirection && pd.direction.empty()) {
+      result(d, ev, "ask_missing", "missing direction: ask", "no direction recognised");
+      prompt("ask_missing", "direction", "direction", {},
+             "Which way do you want me to " + question_for(*a, c) + "?",
+             "the direction is missing");
+      return;
+    }
+  }
+  // Complete.
+  if (running()) {
+    result(d, ev, "busy", "one command at a time",
+           "complete, but " + s_.running.id + " is still running");
+    say("I am still working on the task.", "status", pd.causes);
+    s_.pending = Pending{};
+    return;
+  }
+  if (inferred || table_.must_confirm(*a)) {
+    const std::string why = inferred ? "the action was inferred (" + pd.how + ")"
+                                     : "the action is confirmed before it runs";
+    result(d, ev, "confirm", inferred ? "complete, action inferred: confirm" : "complete: confirm",
+           "understood '" + command_text(*a) + "': " + why);
+    prompt("confirm", "yes_no", "", {}, "Do you want me to " + command_text(*a) + "?", why);
+    return;
+  }
+  result(d, ev, "issue", "complete: issue", "understood '" + command_text(*a) + "': issuing it");
+  issue(false);
+}
+
+// ---- Outputs ----------------------------------------------------------------------------------
+
+void DialogueImpl::emit(const std::string& type, json payload, std::vector<std::int64_t> causes,
+                        const std::string& user) {
+  Event d;
+  d.type = type;
+  d.payload = std::move(payload);
+  if (!user.empty()) d.user_id = user;
+  std::sort(causes.begin(), causes.end());
+  causes.erase(std::unique(causes.begin(), causes.end()), causes.end());
+  if (std::find(causes.begin(), causes.end(), e_.seq) == causes.end() && e_.seq > 0)
+    causes.push_back(e_.seq);
+  d.caused_by = causes;
+  d.occurred_at = e_.occurred_at;
+  out_->push_back(std::move(d));
+}
+
+void DialogueImpl::say(const std::string& text, const std::string& kind,
+                       const std::vector<std::int64_t>& c) {
+  emit(kRobotSay, RobotSay{text, kind, "", 0}, c);
+}
+
+void DialogueImpl::prompt(const std::string& kind, const std::string& awaits,
+                          const std::string& cls, const std::vector<std::string>& candidates,
+                          const std::string& text, const std::string& reason) {
+  Pending& pd = s_.pending;
+  pd.awaiting = awaits;
+  pd.candidates = candidates;
+  pd.asked_at = e_.occurred_at;
+  pd.deadline = e_.occurred_at + micros(o_.answer_timeout_s);
+  json pending = {{"action", pd.action},
+                  {"object", pd.object},
+                  {"place", pd.place},
+                  {"direction", pd.direction}};
+  emit(kDialoguePrompt,
+       {{"turn", pd.turn},
+        {"kind", kind},
+        {"awaits", awaits},
+        {"action", pd.action},
+        {"class", cls},
+        {"candidates", candidates},
+        {"text", text},
+        {"reason", reason},
+        {"pending", pending}},
+       pd.causes);
+  say(text, kind == "confirm" ? "confirmation" : "question", pd.causes);
+  emit(kRobotStatus, RobotStatus{"asking", s_.running.id, s_.holding, text}, pd.causes);
+}
+
+void DialogueImpl::status(const std::string& state, const std::string& text, bool speak) {
+  emit(kRobotStatus, RobotStatus{state, s_.running.id, s_.holding, text});
+  if (speak) {
+    std::string t = text;
+    if (!t.empty()) t[0] = char(std::toupper(static_cast<unsigned char>(t[0])));
+    say(t + ".", "status", {});
+  }
+}
+
+void DialogueImpl::stop(const std::string& mode, const std::string& trigger, double confidence) {
+  CommandStop st;
+  st.command_id = "stop-" + std::to_string(e_.seq);
+  if (running()) st.stops.push_back(s_.running.id);
+  st.mode = mode;
+  st.trigger = trigger;
+  st.confidence = std::clamp(confidence, 0.0, 1.0);
+  emit(kCommandStop, st, {e_.seq});
+  s_.running.status.clear();
+  s_.waiting.reset();
+  s_.pending = Pending{};
+  emit(kRobotStatus, RobotStatus{"stopped", st.command_id, s_.holding, "stopped"}, {e_.seq});
+  say("Stopping.", "status", {e_.seq});
+}
+
+void DialogueImpl::issue(bool confirmed) {
+  Pending& pd = s_.pending;
+  const ActionDef* a = table_.action(pd.action);
+  if (!a) return;
+  CommandIssued c;
+  c.command_id = "cmd-" + std::to_string(e_.seq);
+  c.action = a->name;
+  c.turn = pd.turn;
+  c.confirmed = confirmed;
+  c.text = command_text(*a);
+  for (CommandClass k : a->needs) {
+    CommandTarget t;
+    t.kind = std::string(to_string(k));
+    if (k == CommandClass::kObject) {
+      t.id = pd.object;
+      if (const WorldObject* o = s_.world.object(pd.object)) {
+        t.x = o->position.x;
+        t.y = o->position.y;
+        t.z = o->position.z;
+      }
+    } else if (k == CommandClass::kPlace) {
+      t.kind = pd.place.kind == "spot" ? "spot" : "place";
+      t.id = pd.place.name;
+      t.x = pd.place.x;
+      t.y = pd.place.y;
+      t.yaw_deg = pd.place.yaw_deg;
+    } else {
+      t.id = pd.direction;
+    }
+    c.targets.push_back(t);
+  }
+  for (const auto& st : a->steps) {
+    std::string target = st.target;
+    if (target == "object") target = pd.object;
+    if (target == "place") target = pd.place.kind == "spot" ? "spot" : pd.place.name;
+    if (target == "direction") target = pd.direction;
+    c.steps.push_back({st.op, target});
+  }
+  emit(kCommandIssued, c, pd.causes, pd.user);
+  // What a confirmed pointing selection teaches about the person's pointing (5.3-5.4).
+  if (confirmed && !pd.user.empty() && !pd.gesture.empty() && !pd.object.empty()) {
+    std::vector<PointingVector> vs;
+    for (const auto& b : pd.gesture) vs.push_back(b.payload.get<PointingVector>());
+    for (const auto& lp : learn_from_confirmation(vs, s_.world, vs.front().eye, pd.object))
+      emit(kProfilePointing, lp, pd.causes, pd.user);
+  }
+  s_.running = Running{c.command_id, c.action, pd.object, "issued", c.steps};
+  emit(kRobotStatus, RobotStatus{"working", c.command_id, s_.holding, "working on the task"},
+       pd.causes);
+  s_.pending = Pending{};
+}
+
+void DialogueImpl::result(const Decision& d, const Evidence& ev, const std::string& outcome,
+                          const std::string& rule, const std::string& summary) {
+  json words = json::array();
+  for (const auto& w : ev.words)
+    words.push_back({{"text", w.text},
+                     {"heard", w.mapped_from.empty() ? w.text : w.mapped_from},
+                     {"confidence", w.confidence},
+                     {"at", w.start},
+                     {"map", w.map}});
+  const Pending& pd = s_.pending;
+  auto cls = [](const ClassDecision& c, bool needed) {
+    json j = c.to_json();
+    j["needed"] = needed;
+    return j;
+  };
+  const ActionDef* a = table_.action(pd.action);
+  json action = d.action.to_json();
+  action["value"] = pd.action;
+  action["how"] = pd.action.empty() ? "none" : pd.how;
+  action["prs"] = d.action.candidates.empty() ? 0.0 : d.action.candidates.front().prs;
+  json missing = json::array(), ambiguous = json::array();
+  if (a)
+    for (CommandClass c : a->needs) {
+      const bool have = (c == CommandClass::kObject && !pd.object.empty()) ||
+                        (c == CommandClass::kPlace && !pd.place.kind.empty()) ||
+                        (c == CommandClass::kDirection && !pd.direction.empty());
+      if (have) continue;
+      const bool amb = (c == CommandClass::kObject && d.object.ambiguous()) ||
+                       (c == CommandClass::kPlace && d.place.ambiguous());
+      (amb ? ambiguous : missing).push_back(std::string(to_string(c)));
+    }
+  const FusionWeights& w = table_.weights();
+  json payload = {
+      {"turn", pd.turn.empty() ? "turn-" + std::to_string(e_.seq) : pd.turn},
+      {"trigger", ev.trigger},
+      {"person_id", ev.person},
+      {"words", words},
+      {"ignored", ev.ignored},
+      {"action", action},
+      {"classes",
+       {{"object", cls(d.object, a && a->needs_class(CommandClass::kObject))},
+        {"place", cls(d.place, a && a->needs_class(CommandClass::kPlace))},
+        {"direction", cls(d.direction, a && a->needs_class(CommandClass::kDirection))}}},
+      {"alignment", d.alignment},
+      {"weights",
+       {{"speech", w.speech},
+        {"pointing", w.pointing},
+        {"gaze", w.gaze},
+        {"posture", w.posture},
+        {"motion", w.motion}}},
+      {"missing", missing},
+      {"ambiguous", ambiguous},
+      {"outcome", outcome},
+      {"rule", rule},
+      {"summary", summary},
+      {"pending",
+       {{"action", pd.action},
+        {"object", pd.object},
+        {"place", pd.place},
+        {"direction", pd.direction}}}};
+  std::vector<std::int64_t> causes = pd.causes;
+  causes.insert(causes.end(), ev.causes.begin(), ev.causes.end());
+  emit(kFusionResult, std::move(payload), causes, ev.user);
+}
+
+// ---- Words ------------------------------------------------------------------------------------
+
+std::string DialogueImpl::describe_object(const std::string& id) const {
+  const WorldObject* o = s_.world.object(id);
+  if (!o) return id;
+  std::string d = "the " + (o->colour.empty() ? "" : o->colour + " ") + o->type;
+  bool twin = false;
+  for (const auto& [oid, other] : s_.world.objects())
+    twin = twin || (oid != id && other.type == o->type && other.colour == o->colour);
+  if (twin) {
+    size_t k = id.size();
+    while (k > 0 && std::isdigit(static_cast<unsigned char>(id[k - 1]))) --k;
+    d += k < id.size() ? " number " + id.substr(k) : " " + id;
+  }
+  return d;
+}
+
+std::string DialogueImpl::describe_place(const PlaceValue& p) const {
+  if (p.kind == "spot") return "that spot";
+  return "the " + p.name;
+}
+
+std::string DialogueImpl::command_text(const ActionDef& a) const {
+  std::string t = a.text;
+  auto fill = [&](const std::string& key, const std::string& value) {
+    for (size_t at = t.find(key); at != std::string::npos; at = t.find(key))
+      t.replace(at, key.size(), value);
+  };
+  fill("{object}", describe_object(s_.pending.object));
+  fill("{place}", describe_place(s_.pending.place));
+  fill("{direction}", s_.pending.direction);
+  return t;
+}
+
+std::string DialogueImpl::question_for(const ActionDef& a, CommandClass c) const {
+  // "pick up {object}" asked for its object: "pick up"; "go to {place}": "go to".
+  std::string t = a.text;
+  const std::string key = "{" + std::string(to_string(c)) + "}";
+  if (auto at = t.find(key); at != std::string::npos) {
+    t.erase(at, key.size());
+    while (t.find("  ") != std::string::npos) t.erase(t.find("  "), 1);
+  }
+  while (!t.empty() && t.back() == ' ') t.pop_back();
+  auto fill = [&](const std::string& k, const std::string& value) {
+    for (size_t at = t.find(k); at != std::string::npos; at = t.find(k))
+      t.replace(at, k.size(), value);
+  };
+  fill("{object}", describe_object(s_.pending.object));
+  fill("{place}", describe_place(s_.pending.place));
+  fill("{direction}", s_.pending.direction);
+  return t;
+}
+
+// ---- Snapshot ---------------------------------------------------------------------------------
+
+nlohmann::json Dialogue::snapshot() const {
+  json j = {{"world", s_->world.to_json()},
+            {"prefs", s_->prefs.to_json()},
+            {"word_maps", s_->word_maps.snapshot()},
+            {"person_user", s_->person_user},
+            {"deictic", s_->deictic},
+            {"hand", s_->hand},
+            {"pending", s_->pending},
+            {"running", s_->running},
+            {"holding", s_->holding},
+            {"now", s_->now},
+            {"decisions", s_->decisions}};
+  json patterns = json::object();
+  for (const auto& [u, p] : s_->patterns)
+    patterns[u] = {{"pattern", p.pattern}, {"lag_s", p.lag_s}};
+  j["patterns"] = patterns;
+  json last = json::object();
+  for (const auto& [person, v] : s_->last_posture) last[person] = {v.first, v.second};
+  j["last_posture"] = last;
+  j["waiting"] = s_->waiting ? json(*s_->waiting) : json(nullptr);
+  return j;
+}
+
+Status Dialogue::restore(const nlohmann::json& j) {
+  try {
+    auto s = std::make_unique<State>();
+    if (Status st = s->world.from_json(j.at("world")); !st.ok()) return st;
+    if (Status st = s->prefs.from_json(j.at("prefs")); !st.ok()) return st;
+    if (Status st = s->word_maps.restore(j.at("word_maps")); !st.ok()) return st;
+    s->person_user = j.at("person_user").get<std::map<std::string, std::string>>();
+    s->deictic = j.at("deictic").get<std::vector<Buffered>>();
+    s->hand = j.at("hand").get<std::vector<Buffered>>();
+    s->pending = j.at("pending").get<Pending>();
+    s->running = j.at("running").get<Running>();
+    s->holding = j.at("holding").get<std::string>();
+    s->now = j.at("now").get<Micros>();
+    s->decisions = j.at("decisions").get<std::int64_t>();
+    for (auto it = j.at("patterns").begin(); it != j.at("patterns").end(); ++it)
+      s->patterns[it.key()] = {it->at("pattern").get<std::string>(), it->at("lag_s").get<double>()};
+    for (auto it = j.at("last_posture").begin(); it != j.at("last_posture").end(); ++it)
+      s->last_posture[it.key()] = {it->at(0).get<std::string>(), it->at(1).get<Micros>()};
+    if (!j.at("waiting").is_null()) s->waiting = j.at("waiting").get<Waiting>();
+    s_ = std::move(s);
+    return Status::Ok();
+  } catch (const std::exception& e) {
+    return Status::Corruption(std::string("dialogue snapshot: ") + e.what());
+  }
+}
+
+}  // namespace hri

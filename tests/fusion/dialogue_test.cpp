@@ -1,0 +1,422 @@
+// The dialogue reducer on scripted event streams (issue 7 "Tests"): ambiguity → question →
+// pointing resolves it; action inference from the classes and from the robot's state; stop from a
+// low-confidence word and from a posture while a command runs; waiting in event time for a late
+// gesture; a person's own posture; and a snapshot taken mid-dialogue giving the same decisions.
+#include "fusion/dialogue.h"
+
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "storage/events/catalogue.h"
+#include "storage/events/dialogue_events.h"
+#include "storage/events/foundation_events.h"
+#include "storage/events/hands_events.h"
+#include "storage/events/pointing_events.h"
+#include "storage/events/speech_events.h"
+
+using namespace hri;
+
+namespace {
+
+constexpr Micros kBase = 1'700'000'000'000'000;
+Micros at(double s) { return kBase + Micros(std::llround(s * 1e6)); }
+
+const Point3 kEye{2.3, 0.0, 1.6};
+const Point3 kHand{1.95, -0.15, 1.3};
+
+Point3 unit_towards(Point3 from, Point3 to) {
+  Point3 d{to.x - from.x, to.y - from.y, to.z - from.z};
+  const double n = std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+  return {d.x / n, d.y / n, d.z / n};
+}
+
+// Feeds events to one Dialogue as the log would: each gets the next seq, and what the reducer
+// derives goes into the log (and back through the reducer) right after it.
+class Harness {
+ public:
+  explicit Harness(DialogueOptions o = {}) : d_(nullptr, o) {}
+
+  std::vector<Event> feed(Event e) {
+    e.seq = ++seq_;
+    e.id = "e" + std::to_string(e.seq);
+    if (e.source.empty()) e.source = "test";
+    e.session = "s";
+    log_.push_back(e);
+    std::vector<Event> out;
+    d_.apply(e, &out);
+    for (auto& o : out) {
+      o.seq = ++seq_;
+      o.id = "d" + std::to_string(o.seq);
+      o.source = "reducer:dialogue";
+      o.session = "s";
+      Status valid = Catalogue::builtin().validate(o);
+      INFO(o.type << " " << o.payload.dump());
+      CHECK(valid.ok());
+      log_.push_back(o);
+      std::vector<Event> again;
+      d_.apply(o, &again);
+      CHECK(again.empty());
+    }
+    return out;
+  }
+  std::vector<Event> event(const std::string& type, const nlohmann::json& payload, double t,
+                           const std::string& user = "") {
+    Event e;
+    e.type = type;
+    e.payload = payload;
+    e.occurred_at = at(t);
+    if (!user.empty()) e.user_id = user;
+    return feed(e);
+  }
+  // Words spoken from t, 0.3 s apart; "~word" is rejected by the recogniser.
+  std::vector<Event> say(double t, std::vector<std::pair<std::string, double>> words) {
+    SpeechUtterance u;
+    double w_at = t;
+    for (const auto& [text, conf] : words) {
+      SpokenWordEvent w{text, conf, at(w_at), at(w_at + 0.28)};
+      if (!text.empty() && text[0] == '~') {
+        w.text = text.substr(1);
+        u.rejected.push_back(w);
+      } else {
+        u.words.push_back(w);
+      }
+      w_at += 0.3;
+    }
+    u.start = at(t);
+    u.end = at(w_at);
+    u.source = "simulator";
+    u.mode = "domain";
+    u.person_id = "p1";
+    return event(kSpeechUtterance, u, t);
+  }
+  // A pointing gesture held from t for `hold` s, towards `target` (the output comes later).
+  std::vector<Event> point(double t, Point3 target, double quality = 0.9, double hold = 1.2,
+                           const std::string& method = "eye_hand") {
+    PointingVector v;
+    v.person_id = "p1";
+    v.method = method;
+    v.hand = "right";
+    v.origin = kHand;
+    v.eye = kEye;
+    v.direction = unit_towards(method == "eye_hand" ? kEye : kHand, target);
+    v.duration_s = hold;
+    v.quality = quality;
+    v.output_at = at(t + hold);
+    if (v.direction.z < 0) {
+      const Point3& o = method == "eye_hand" ? kEye : kHand;
+      const double k = -o.z / v.direction.z;
+      v.floor = FloorSpot{o.x + k * v.direction.x, o.y + k * v.direction.y};
+    }
+    return event(kPointingVector, v, t);
+  }
+  std::vector<Event> tick(double t) { return event(kClockTick, ClockTick{at(t), {"dialogue"}}, t); }
+  std::vector<Event> report(const std::string& kind, const std::string& id, double t) {
+    return event("command." + kind, CommandReport{id, "", 0, 0}, t);
+  }
+  std::vector<Event> posture(double t, const std::string& name, const std::string& owner = "") {
+    GesturePosture g;
+    g.person_id = "p1";
+    g.hand = "right";
+    g.name = name;
+    g.owner = owner;
+    g.stable_frames = 4;
+    g.scores = {{name, "", owner, 8.0, 1.0}, {"five", "", "", 12.0, 8.0 / 12.0}};
+    return event(kGesturePosture, g, t);
+  }
+  void object(const std::string& id, const std::string& type, const std::string& colour, Point3 p) {
+    ObjectRegistered o;
+    o.object_id = id;
+    o.type = type;
+    o.colour = colour;
+    o.position = p;
+    o.size = {0.08, 0.08, 0.1};
+    event(kObjectRegistered, o, 0);
+  }
+  void two_red_cups() {
+    object("cup1", "cup", "red", kCup1);
+    object("cup2", "cup", "red", kCup2);
+  }
+  Dialogue& dialogue() { return d_; }
+  const std::vector<Event>& log() const { return log_; }
+
+  static constexpr Point3 kCup1{1.0, 0.5, 0.72};
+  static constexpr Point3 kCup2{1.0, -0.5, 0.72};
+  static Point3 centre(Point3 p) { return {p.x, p.y, p.z + 0.05}; }
+
+ private:
+  Dialogue d_;
+  std::int64_t seq_ = 0;
+  std::vector<Event> log_;
+};
+
+const Event* find(const std::vector<Event>& v, const std::string& type) {
+  for (const auto& e : v)
+    if (e.type == type) return &e;
+  return nullptr;
+}
+
+std::string text_of(const std::vector<Event>& v) {
+  const Event* s = find(v, kRobotSay);
+  return s ? s->payload.value("text", "") : "";
+}
+
+}  // namespace
+
+TEST_CASE("BringMeThatCupWithPointingPicksTheRightOfTwoIdenticalCups", "[dialogue]") {
+  Harness h;
+  h.two_red_cups();
+  // The words come first; the pointing (held from 10.2 s) is reported after the sentence.
+  auto out = h.say(10.0, {{"bring", 0.9}, {"me", 0.7}, {"that", 0.8}, {"cup", 0.9}});
+  CHECK(out.empty());  // waiting in event time for a late gesture
+  REQUIRE(h.dialogue().wake_at());
+  CHECK(*h.dialogue().wake_at() == at(11.2 + 1.5));  // the sentence's end + wait_s
+  CHECK(h.point(10.2, Harness::centre(Harness::kCup2)).empty());
+  CHECK(h.tick(12.0).empty());  // not yet
+  out = h.tick(12.7);
+  const Event* r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["outcome"] == "confirm");
+  CHECK(r->payload["classes"]["object"]["value"] == "cup2");
+  CHECK(r->payload["classes"]["object"]["candidates"][0]["modes"].contains("pointing"));
+  bool chosen = false;
+  for (const auto& a : r->payload["alignment"]) chosen = chosen || a.value("chosen", false);
+  CHECK(chosen);
+  CHECK(text_of(out) == "Do you want me to bring the red cup number 2 to you?");
+  const Event* p = find(out, kDialoguePrompt);
+  REQUIRE(p);
+  CHECK(p->payload["awaits"] == "yes_no");
+  // The causes are the utterance, the pointing and the tick.
+  CHECK(r->caused_by.size() == 3);
+
+  out = h.say(15.0, {{"yes", 0.9}});
+  const Event* c = find(out, kCommandIssued);
+  REQUIRE(c);
+  auto cmd = c->payload.get<CommandIssued>();
+  CHECK(cmd.action == "bring");
+  CHECK(cmd.confirmed);
+  REQUIRE(cmd.targets.size() == 1);
+  CHECK(cmd.targets[0].id == "cup2");
+  REQUIRE(cmd.steps.size() == 3);
+  CHECK(cmd.steps[0].op == "localise");
+  CHECK(cmd.steps[0].target == "cup2");
+  CHECK(cmd.steps[1].op == "grasp");
+  CHECK(cmd.steps[2].op == "go_to_user");
+  const Event* st = find(out, kRobotStatus);
+  REQUIRE(st);
+  CHECK(st->payload["state"] == "working");
+
+  // The navigation stack's reports move the robot's state.
+  h.report("accepted", cmd.command_id, 16);
+  out = h.report("done", cmd.command_id, 30);
+  st = find(out, kRobotStatus);
+  REQUIRE(st);
+  CHECK(st->payload["state"] == "finished");
+  CHECK(st->payload["holding"] == "cup2");
+  CHECK(text_of(out) == "Task finished.");
+
+  // Holding cup2 and hearing "the cup" with the verb missed: put it down (6.2.5).
+  out = h.say(40.0, {{"cup", 0.8}});
+  CHECK(out.empty());  // an object word waits for a gesture
+  out = h.tick(42.0);
+  r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["action"]["value"] == "put_down");
+  CHECK(r->payload["action"]["how"] == "robot_state");
+  CHECK(text_of(out) == "Do you want me to put down the red cup number 2?");
+}
+
+TEST_CASE("PickUpTheCupWithTwoCupsAsksWhichAndAPointingSettlesIt", "[dialogue]") {
+  Harness h;
+  h.two_red_cups();
+  h.say(10.0, {{"pick", 0.8}, {"up", 0.8}, {"the", 0.5}, {"cup", 0.9}});
+  auto out = h.tick(13.0);
+  const Event* r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["outcome"] == "ask_which");
+  CHECK(r->payload["summary"] == "asked which cup: cup1 and cup2 tie at 0.25");
+  CHECK(r->payload["ambiguous"] == nlohmann::json::array({"object"}));
+  CHECK(text_of(out) == "Which cup do you want me to pick up?");
+  const Event* p = find(out, kDialoguePrompt);
+  REQUIRE(p);
+  CHECK(p->payload["candidates"] == nlohmann::json::array({"cup1", "cup2"}));
+
+  // Snapshot mid-dialogue: a restored reducer decides the answer the same way.
+  Dialogue copy;
+  REQUIRE(copy.restore(h.dialogue().snapshot()).ok());
+  CHECK(copy.snapshot() == h.dialogue().snapshot());
+
+  out = h.point(14.5, Harness::centre(Harness::kCup1));
+  r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["classes"]["object"]["value"] == "cup1");
+  CHECK(text_of(out) == "Do you want me to pick up the red cup number 1?");
+
+  Event again = h.log()[h.log().size() - out.size() - 1];  // the pointing, as fed
+  std::vector<Event> out2;
+  copy.apply(again, &out2);
+  REQUIRE(out2.size() == out.size());
+  for (size_t i = 0; i < out.size(); ++i) {
+    CHECK(out2[i].type == out[i].type);
+    CHECK(out2[i].payload == out[i].payload);
+    CHECK(out2[i].caused_by == out[i].caused_by);
+  }
+
+  out = h.say(17.0, {{"yes", 0.95}});
+  const Event* c = find(out, kCommandIssued);
+  REQUIRE(c);
+  CHECK(c->payload["action"] == "pick_up");
+  CHECK(c->payload["targets"][0]["id"] == "cup1");
+}
+
+TEST_CASE("TurnLeftWithTheVerbMissedIsInferredAndConfirmed", "[dialogue]") {
+  Harness h;
+  auto out = h.say(5.0, {{"left", 0.7}});
+  const Event* r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["action"]["value"] == "turn");
+  CHECK(r->payload["action"]["how"] == "inferred");
+  CHECK(r->payload["outcome"] == "confirm");
+  CHECK(text_of(out) == "Do you want me to turn left?");
+  out = h.say(8.0, {{"yes", 0.9}});
+  const Event* c = find(out, kCommandIssued);
+  REQUIRE(c);
+  CHECK(c->payload["action"] == "turn");
+  CHECK(c->payload["targets"][0]["kind"] == "direction");
+  CHECK(c->payload["targets"][0]["id"] == "left");
+  // Turning is not risky: spoken whole, it runs without a question.
+  h.report("done", c->payload["command_id"], 9);
+  out = h.say(12.0, {{"turn", 0.9}, {"right", 0.8}});
+  CHECK(find(out, kDialoguePrompt) == nullptr);
+  c = find(out, kCommandIssued);
+  REQUIRE(c);
+  CHECK(c->payload["targets"][0]["id"] == "right");
+  CHECK_FALSE(c->payload["confirmed"].get<bool>());
+}
+
+TEST_CASE("GoThereTakesThePointedFloorSpotAndGoToTheKitchenThePlace", "[dialogue]") {
+  Harness h;
+  h.event(kPlaceDefined, PlaceDefined{"kitchen", 4.0, -2.0, 90}, 0);
+  h.say(10.0, {{"go", 0.9}, {"there", 0.8}});
+  h.point(10.1, {1.0, 1.0, 0.0});
+  auto out = h.tick(12.5);
+  CHECK(text_of(out) == "Do you want me to go to that spot?");
+  out = h.say(14.0, {{"yes", 0.9}});
+  const Event* c = find(out, kCommandIssued);
+  REQUIRE(c);
+  auto cmd = c->payload.get<CommandIssued>();
+  REQUIRE(cmd.targets.size() == 1);
+  CHECK(cmd.targets[0].kind == "spot");
+  CHECK(cmd.targets[0].x == Approx(1.0).margin(1e-6));
+  CHECK(cmd.targets[0].y == Approx(1.0).margin(1e-6));
+  h.report("done", cmd.command_id, 20);
+
+  out = h.say(30.0, {{"go", 0.9}, {"to", 0.8}, {"the", 0.5}, {"kitchen", 0.85}});
+  CHECK(text_of(out) == "Do you want me to go to the kitchen?");
+  out = h.say(33.0, {{"yes", 0.9}});
+  c = find(out, kCommandIssued);
+  REQUIRE(c);
+  cmd = c->payload.get<CommandIssued>();
+  CHECK(cmd.targets[0].kind == "place");
+  CHECK(cmd.targets[0].id == "kitchen");
+  CHECK(cmd.targets[0].x == 4.0);
+  CHECK(cmd.steps[0].op == "go_to");
+  CHECK(cmd.steps[0].target == "kitchen");
+}
+
+TEST_CASE("StopFromALowConfidenceWordPreemptsTheRunningCommand", "[dialogue][stop]") {
+  Harness h;
+  h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+  const Event* c = find(h.log(), kCommandIssued);
+  REQUIRE(c);
+  const std::string id = c->payload["command_id"];
+  h.report("accepted", id, 2);
+  // The recogniser rejected "stop" at 0.12: stop wins anyway, derived from that event at once.
+  auto out = h.say(3.0, {{"please", 0.6}, {"~stop", 0.12}});
+  REQUIRE_FALSE(out.empty());
+  CHECK(out.front().type == kCommandStop);
+  auto st = out.front().payload.get<CommandStop>();
+  CHECK(st.stops == std::vector<std::string>{id});
+  CHECK(st.mode == "speech");
+  CHECK(st.confidence == Approx(0.12));
+  CHECK(out.front().caused_by == std::vector<std::int64_t>{h.log()[h.log().size() - 4].seq});
+  CHECK(find(out, kRobotStatus)->payload["state"] == "stopped");
+  // Nothing runs now: a new command is not "busy".
+  out = h.say(6.0, {{"turn", 0.9}, {"right", 0.9}});
+  CHECK(find(out, kCommandIssued));
+}
+
+TEST_CASE("StopFromAPostureWhileACommandRunsAndOnlyAPersonsOwnPostureForThem", "[dialogue][stop]") {
+  Harness h;
+  h.event("user.identified", {{"person_id", "p1"}, {"user_id", "bob"}}, 0.5);
+  h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+  const std::string id = find(h.log(), kCommandIssued)->payload["command_id"];
+  // Anna's own "stop" shape from Bob means nothing.
+  CHECK(h.posture(2.0, "stop", "anna").empty());
+  // Bob's own does.
+  auto out = h.posture(3.0, "stop", "bob");
+  REQUIRE_FALSE(out.empty());
+  CHECK(out.front().type == kCommandStop);
+  CHECK(out.front().payload["mode"] == "posture");
+  CHECK(out.front().payload["stops"] == nlohmann::json::array({id}));
+  // Held: the same posture a second later is the same gesture.
+  CHECK(h.posture(4.0, "stop", "bob").empty());
+  // The generic stop works for everyone.
+  out = h.posture(9.0, "stop");
+  REQUIRE_FALSE(out.empty());
+  CHECK(out.front().type == kCommandStop);
+}
+
+TEST_CASE("APostureMeaningTurnLeftIsACompleteCommand", "[dialogue]") {
+  Harness h;
+  auto out = h.posture(2.0, "turn_left");
+  const Event* c = find(out, kCommandIssued);
+  REQUIRE(c);
+  CHECK(c->payload["action"] == "turn");
+  CHECK(c->payload["targets"][0]["id"] == "left");
+  const Event* r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["action"]["how"] == "posture");
+}
+
+TEST_CASE("AFarPointingIsFilteredOutAndTheQuestionTimesOut", "[dialogue]") {
+  Harness h;
+  h.two_red_cups();
+  h.point(3.0, Harness::centre(Harness::kCup2));  // 7 s before the word: filtered (Figure 6-5)
+  h.say(10.0, {{"bring", 0.9}, {"that", 0.8}, {"cup", 0.9}});
+  auto out = h.tick(13.0);
+  const Event* r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["outcome"] == "ask_which");
+  CHECK(r->payload["alignment"].empty());
+  // Nobody answers: the question is dropped after 20 s of event time.
+  CHECK(h.dialogue().wake_at() == at(13.0 + 20));
+  out = h.tick(33.0);
+  const Event* s = find(out, kRobotStatus);
+  REQUIRE(s);
+  CHECK(s->payload["state"] == "waiting");
+  CHECK_FALSE(h.dialogue().wake_at());
+}
+
+TEST_CASE("ANoAsksAgainAndABusyRobotSaysSo", "[dialogue]") {
+  Harness h;
+  h.say(1.0, {{"left", 0.8}});
+  auto out = h.say(3.0, {{"no", 0.9}});
+  CHECK(text_of(out) == "What do you want me to do?");
+  CHECK(find(out, kFusionResult)->payload["outcome"] == "no");
+  out = h.say(5.0, {{"turn", 0.9}, {"right", 0.9}});
+  REQUIRE(find(out, kCommandIssued));
+  out = h.say(7.0, {{"turn", 0.9}, {"left", 0.9}});
+  CHECK(find(out, kCommandIssued) == nullptr);
+  CHECK(find(out, kFusionResult)->payload["outcome"] == "busy");
+  CHECK(text_of(out) == "I am still working on the task.");
+}
+
+TEST_CASE("WordsWithoutMeaningAreIgnoredButExplained", "[dialogue]") {
+  Harness h;
+  auto out = h.say(1.0, {{"hello", 0.9}, {"please", 0.8}});
+  const Event* r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["outcome"] == "ignored");
+  CHECK(r->payload["ignored"] == nlohmann::json::array({"hello", "please"}));
+  CHECK(find(out, kRobotSay) == nullptr);
+}

@@ -5,7 +5,10 @@
 //
 // Angles: p(obj | m) = N(x) = exp(−x²/2)/√(2π) (5.8) with x the angle between the hand-object
 // line and the vector divided by the method's angular scale (SelectionParams), so that one scale
-// unit of error costs what one σ costs; 6.2 likewise with the eye-object line.
+// unit of error costs what one σ costs; 6.2 likewise with the eye-object line. An object is
+// aimed at by its centre (WorldObject::centre(): its base position raised by half its height),
+// which also gives its height level; its distance level is the horizontal distance between that
+// centre and the person.
 //
 // Thread: PointingProfiles belongs to its owner's thread (the fusion thread for reducers).
 #pragma once
@@ -20,6 +23,7 @@
 
 #include "fusion/world.h"
 #include "storage/events/pointing_events.h"
+#include "storage/events/reducer.h"
 
 namespace hri {
 
@@ -86,27 +90,50 @@ SelectionResult pointing_prs(const std::vector<PointingVector>& gesture, const W
 SelectionResult attention_prs(const AttentionVector& attention, const WorldState& world,
                               const SelectionParams& params = {});
 
-// The angle (degrees) between `direction` and the line from `from` to `to`.
+// The angle (degrees, 0..180) between `direction` and the line from `from` to `to`; 180 for a
+// zero direction, 0 when `to` is `from`. `direction` need not be unit length.
 double angle_to_deg(const Point3& from, const Point3& direction, const Point3& to);
 
 // What a confirmed selection teaches (5.3-5.4): for each vector of the gesture whose smallest
 // angle was to the confirmed object, one profile.pointing "count" at that object's levels
-// (learned_from "confirmation"). Empty when no vector picked it.
+// (learned_from "confirmation"). A vector whose smallest angle ties between the confirmed object
+// and another counts. Empty when no vector picked it, or when the object is not in `world`.
+// Vectors of an unknown method are skipped (as in pointing_prs).
 std::vector<ProfilePointing> learn_from_confirmation(const std::vector<PointingVector>& gesture,
                                                      const WorldState& world, const Point3& person,
                                                      std::string_view confirmed_object);
 
-// Per-person counts folded from profile.pointing (count / clear), dropped on user.erased.
+// Per-person counts folded from profile.pointing (count / clear), dropped on user.erased. A
+// profile.pointing without a user_id, with an unknown method / level or a count <= 0 changes
+// nothing (apply returns false).
 class PointingProfiles {
  public:
   bool apply(const Event& e);  // true when it changed
   // The person's counts; generic_preferences() for "" or a person without counts.
   const PreferenceCounts& counts_for(std::string_view user_id) const;
+  const std::map<std::string, PreferenceCounts, std::less<>>& users() const { return users_; }
+  // {"users": {uid: {"counts": [{"method","height","distance","correct"}, ...]}}} (non-zero
+  // cells only); from_json(to_json()) gives equal counts. Corruption for a bad snapshot (the
+  // state is then unchanged).
   nlohmann::json to_json() const;
   Status from_json(const nlohmann::json& j);
 
  private:
   std::map<std::string, PreferenceCounts, std::less<>> users_;
+};
+
+// The projection "pointing_profiles" (GET /api/v1/projections/pointing_profiles): PointingProfiles
+// as a reducer; derives nothing.
+class PointingProfilesModel final : public Reducer {
+ public:
+  std::string_view name() const override { return "pointing_profiles"; }
+  void apply(const Event& e, std::vector<Event>*) override { profiles_.apply(e); }
+  nlohmann::json snapshot() const override { return profiles_.to_json(); }
+  Status restore(const nlohmann::json& j) override { return profiles_.from_json(j); }
+  const PointingProfiles& profiles() const { return profiles_; }
+
+ private:
+  PointingProfiles profiles_;
 };
 
 }  // namespace hri

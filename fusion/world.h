@@ -6,11 +6,19 @@
 // GET /api/v1/projections/world and read by the /api/v1/objects and /api/v1/places routes.
 //
 // Camera pose: the camera is mounted on the robot. camera_pose_at(t) composes the robot's pose at
-// t (the latest robot.pose at or before t; the first one before any) with the camera mount.
+// t (the latest robot.pose at or before t; the first one before any) with the camera mount: the
+// mount's (x, y) offset is rotated by the robot's yaw and added to the robot's position, the yaw
+// is the sum wrapped to (-180, 180], height and tilt are the mount's.
+//
+// Folding: object.registered adds or replaces; object.moved of an unknown id is ignored (apply
+// returns false); object.removed / place.removed of an unknown id change nothing; robot.pose is
+// kept in occurred_at order, the last kMaxPoses of them (a pose older than all kept ones when the
+// history is full is dropped).
 //
 // Thread: a WorldState belongs to its owner's thread (the fusion thread for reducers).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -33,6 +41,8 @@ struct WorldObject {
   std::string place;
   Point3 centre() const { return {position.x, position.y, position.z + size.z / 2}; }
 };
+// JSON as the object.registered payload: {"object_id", "type", "colour", "position", "size",
+// "movable", "place"} (from_json: object_id, type and position required, the rest default).
 void to_json(nlohmann::json& j, const WorldObject& o);
 void from_json(const nlohmann::json& j, WorldObject& o);
 
@@ -55,6 +65,8 @@ struct CameraPose {
 
 class WorldState {
  public:
+  static constexpr size_t kMaxPoses = 1000;  // robot.pose history kept (100 s at 10 Hz)
+
   // The event types this fold reads.
   static bool reads(std::string_view type);
   // Folds one event; returns true when the world changed. Events of other types are ignored.
@@ -69,13 +81,16 @@ class WorldState {
   std::optional<RobotPose> robot_pose_at(Micros t) const;
   CameraPose camera_pose_at(Micros t, const CameraMount& mount) const;
 
-  nlohmann::json to_json() const;  // {"objects":[...],"places":[...],"robot":{...}|null}
+  // {"objects":[...],"places":[...],"robot":{x,y,yaw_deg,at}|null (the latest by time),
+  //  "poses":[[at_us,x,y,yaw_deg],...]}; from_json(to_json()) gives an equal state. Corruption
+  // for a snapshot that does not decode (the state is then unchanged).
+  nlohmann::json to_json() const;
   Status from_json(const nlohmann::json& j);
 
  private:
   std::map<std::string, WorldObject> objects_;
   std::map<std::string, WorldPlace> places_;
-  std::vector<std::pair<Micros, RobotPose>> poses_;  // time order; the last kMaxPoses kept
+  std::vector<std::pair<Micros, RobotPose>> poses_;  // occurred_at order; at most kMaxPoses
 };
 
 // The projection "world".

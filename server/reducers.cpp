@@ -2,7 +2,9 @@
 
 #include "fusion/event_counts.h"
 #include "fusion/hand_profiles.h"
+#include "fusion/selection.h"
 #include "fusion/word_map.h"
+#include "fusion/world.h"
 
 namespace hri {
 
@@ -11,6 +13,8 @@ std::vector<std::unique_ptr<Reducer>> make_reducers(const Config& /*cfg*/) {
   r.push_back(std::make_unique<EventCounts>());
   r.push_back(std::make_unique<HandProfiles>());
   r.push_back(std::make_unique<WordMaps>());
+  r.push_back(std::make_unique<WorldModel>());
+  r.push_back(std::make_unique<PointingProfilesModel>());
   return r;
 }
 

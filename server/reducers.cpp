@@ -3,7 +3,9 @@
 #include "fusion/dialogue.h"
 #include "fusion/event_counts.h"
 #include "fusion/hand_profiles.h"
+#include "fusion/selection.h"
 #include "fusion/word_map.h"
+#include "fusion/world.h"
 
 namespace hri {
 
@@ -12,6 +14,8 @@ std::vector<std::unique_ptr<Reducer>> make_reducers(const Config& /*cfg*/) {
   r.push_back(std::make_unique<EventCounts>());
   r.push_back(std::make_unique<HandProfiles>());
   r.push_back(std::make_unique<WordMaps>());
+  r.push_back(std::make_unique<WorldModel>());
+  r.push_back(std::make_unique<PointingProfilesModel>());
   r.push_back(std::make_unique<Dialogue>());
   return r;
 }

@@ -68,6 +68,7 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "speaker", &c.speaker)).ok()) return s;
   if (!(s = take(j, "mic", &c.mic)).ok()) return s;
   if (!(s = take(j, "speech_recognition", &c.speech_recognition)).ok()) return s;
+  if (!(s = take(j, "command_table", &c.command_table)).ok()) return s;
   if (c.voice.empty())
     return Status::InvalidArgument("voice must name an espeak-ng voice", "/voice");
   if (c.voice_rate_wpm < 80 || c.voice_rate_wpm > 450)
@@ -139,7 +140,8 @@ nlohmann::json Config::to_json() const {
           {"voice_cache_bytes", voice_cache_bytes},
           {"speaker", speaker},
           {"mic", mic},
-          {"speech_recognition", speech_recognition}};
+          {"speech_recognition", speech_recognition},
+          {"command_table", command_table}};
 }
 
 std::string Config::hash() const {

@@ -42,6 +42,9 @@ struct Config {
   std::string mic;                 // ALSA capture device of the live microphone ("" = off)
   bool speech_recognition = true;  // load pocketsphinx: the source's and the mic's audio become
                                    // speech.utterance events, POST /api/v1/audio recognises
+  // Understanding and dialogue (fusion/dialogue.h): the command table (thesis Table 6-1 and the
+  // fusion weights), format hri-command-table/1; "" = the bundled fusion/models/command_table.json.
+  std::string command_table;
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

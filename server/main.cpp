@@ -185,6 +185,14 @@ int cmd_serve(const std::vector<std::string>& args) {
   lo.max_group_events = static_cast<size_t>(cfg.max_group_events);
   lo.checkpoint_every = cfg.checkpoint_every;
   lo.subscription_buffer = static_cast<size_t>(cfg.ws_queue_limit);
+  // The reducers first: a command table that cannot work stops the server before it writes.
+  std::vector<std::unique_ptr<Reducer>> reducers;
+  try {
+    reducers = make_reducers(cfg);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hri serve: %s\n", e.what());
+    return 1;
+  }
   auto log = EventLog::open(lo, *cat);
   if (!log.ok()) return fail(log.status(), "serve");
 
@@ -205,7 +213,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   ReducerHostOptions ho;
   ho.checkpoint_every = cfg.reducer_checkpoint_every;
   ReducerHost host(**log, ho);
-  for (auto& r : make_reducers(cfg)) host.add(std::move(r));
+  for (auto& r : reducers) host.add(std::move(r));
   if (Status s = host.start(); !s.ok()) return fail(s, "serve");
 
   // The robot's voice (robot.say audio for the API, and the speaker when configured), the

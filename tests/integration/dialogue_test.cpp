@@ -1,0 +1,143 @@
+// The dialogue reducer inside the real `hri serve`, driven over real loopback HTTP with posted
+// input events (the Pointing and Speech issues' recognisers are not needed for this): the host's
+// live clock.tick ends the wait for a late gesture, a question is asked, a pointing answers it, a
+// yes issues the command; derived types stay unwritable through the API.
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <thread>
+
+#include "storage/events/event.h"
+#include "tests/integration/hri_process.h"
+#include "tests/support/api_client.h"
+#include "tests/test_util.h"
+
+using namespace hri;
+using namespace hri::test;
+
+namespace {
+
+nlohmann::json event(const std::string& type, Micros at, nlohmann::json payload) {
+  return {{"type", type},
+          {"occurred_at", at},
+          {"source", "it"},
+          {"session", "it"},
+          {"payload", std::move(payload)}};
+}
+
+nlohmann::json utterance(Micros start, const std::vector<std::string>& words) {
+  nlohmann::json w = nlohmann::json::array();
+  Micros t = start;
+  for (const auto& text : words) {
+    w.push_back({{"text", text}, {"confidence", 0.9}, {"start", t}, {"end", t + 280000}});
+    t += 300000;
+  }
+  return event(
+      "speech.utterance", start,
+      {{"words", w}, {"start", start}, {"end", t}, {"source", "external"}, {"person_id", "p1"}});
+}
+
+int post(std::uint16_t port, const nlohmann::json& e) {
+  return http_request("127.0.0.1", port, "POST", "/api/v1/events", e.dump()).status;
+}
+
+// Waits for the next event of `type` on the stream; its payload, or null on timeout.
+nlohmann::json next_of(WsClient& ws, const std::string& type,
+                       std::chrono::milliseconds timeout = std::chrono::seconds(10)) {
+  const auto until = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < until) {
+    auto m = ws.read(std::chrono::milliseconds(200));
+    if (!m) continue;
+    auto e = nlohmann::json::parse(*m);
+    if (e.value("type", "") == type) return e;
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+TEST_CASE("AskWhichThenPointThenYesIssuesTheCommandOverHttp", "[integration][dialogue]") {
+  TempDir dir;
+  HriServer server({"--db", dir.file("hri.db")});
+  const std::uint16_t port = server.port();
+  WsClient ws("127.0.0.1", port, "/api/v1/stream?after=0");
+
+  const Micros now = now_micros();
+  for (auto [id, y] : {std::pair{"cup1", 0.5}, std::pair{"cup2", -0.5}})
+    REQUIRE(post(port, event("object.registered", now - 5'000'000,
+                             {{"object_id", id},
+                              {"type", "cup"},
+                              {"colour", "red"},
+                              {"position", {{"x", 1.0}, {"y", y}, {"z", 0.72}}}})) == 201);
+  // "pick up the cup" ended 0.3 s ago: the reducer waits 1.5 s of event time for a gesture, and
+  // the host's clock.tick ends the wait when nothing else arrives.
+  REQUIRE(post(port, utterance(now - 1'500'000, {"pick", "up", "the", "cup"})) == 201);
+  auto tick = next_of(ws, "clock.tick");
+  REQUIRE_FALSE(tick.is_null());
+  auto ask = next_of(ws, "dialogue.prompt");
+  REQUIRE_FALSE(ask.is_null());
+  CHECK(ask["payload"]["kind"] == "ask_which");
+  CHECK(ask["payload"]["text"] == "Which cup do you want me to pick up?");
+  CHECK(ask["payload"]["candidates"] == nlohmann::json::array({"cup1", "cup2"}));
+  CHECK(ask["source"] == "reducer:dialogue");
+  auto asked = next_of(ws, "robot.say");  // the question, spoken
+  REQUIRE_FALSE(asked.is_null());
+  CHECK(asked["payload"]["kind"] == "question");
+
+  // Point at cup1 (from the eyes at 2.3, 0, 1.6 to its centre).
+  const double dx = 1.0 - 2.3, dy = 0.5, dz = 0.77 - 1.6;
+  const double n = std::sqrt(dx * dx + dy * dy + dz * dz);
+  const Micros pointed = now_micros();
+  REQUIRE(post(port, event("pointing.vector", pointed,
+                           {{"person_id", "p1"},
+                            {"method", "eye_hand"},
+                            {"hand", "right"},
+                            {"origin", {{"x", 1.95}, {"y", 0.13}, {"z", 1.38}}},
+                            {"eye", {{"x", 2.3}, {"y", 0.0}, {"z", 1.6}}},
+                            {"direction", {{"x", dx / n}, {"y", dy / n}, {"z", dz / n}}},
+                            {"duration_s", 1.2},
+                            {"quality", 0.9},
+                            {"output_at", pointed + 1'200'000}})) == 201);
+  auto confirm = next_of(ws, "robot.say");
+  REQUIRE_FALSE(confirm.is_null());
+  CHECK(confirm["payload"]["text"] == "Do you want me to pick up the red cup number 1?");
+
+  REQUIRE(post(port, utterance(now_micros(), {"yes"})) == 201);
+  auto issued = next_of(ws, "command.issued");
+  REQUIRE_FALSE(issued.is_null());
+  CHECK(issued["payload"]["action"] == "pick_up");
+  CHECK(issued["payload"]["targets"][0]["id"] == "cup1");
+  CHECK(issued["payload"]["confirmed"] == true);
+  CHECK_FALSE(issued["caused_by"].empty());
+
+  // The decisions are derived: nobody may post them.
+  auto forged = issued;
+  forged.erase("seq");
+  forged.erase("id");
+  forged.erase("hash");
+  forged.erase("recorded_at");
+  CHECK(post(port, forged) == 403);
+  CHECK(server.stop_with(SIGTERM) == 0);
+}
+
+TEST_CASE("ServeRefusesACommandTableNamingAnUnknownClass", "[integration][dialogue][cli]") {
+  TempDir dir;
+  const std::string table = dir.file("table.json");
+  {
+    std::ofstream out(table);
+    out << R"({"format":"hri-command-table/1","actions":[{"name":"fly","words":["fly"],"needs":["sky"]}]})";
+  }
+  const std::string config = dir.file("config.json");
+  {
+    std::ofstream out(config);
+    out << nlohmann::json{{"command_table", table}}.dump();
+  }
+  auto r = run_hri(
+      {"serve", "--db", dir.file("hri.db"), "--source", "none", "--port", "0", "--config", config},
+      std::chrono::seconds(30));
+  CHECK(r.exit_code == 1);
+  CHECK(r.out.find("/actions/0/needs/0") != std::string::npos);
+  CHECK(r.out.find("unknown class") != std::string::npos);
+  CHECK(r.out.find("table.json") != std::string::npos);
+}

@@ -400,10 +400,23 @@ void DialogueImpl::on_utterance() {
   // Wait for late gestures when a word wants one.
   Interpretation in = s_.word_maps.interpret(w.user, w.words, keywords());
   Micros last_deictic = 0;
-  for (const auto& iw : in.words)
-    if (table_.is_object_deictic(iw.text) || table_.is_place_deictic(iw.text) ||
-        is_object_word(iw.text, s_.world))
-      last_deictic = std::max(last_deictic, std::max(iw.end, iw.start));
+  const Scores actions = speech_action_prs(in.words, table_);
+  const bool place_named = !speech_place_prs(in.words, s_.world).empty();
+  for (const auto& iw : in.words) {
+    bool wants = table_.is_object_deictic(iw.text) || table_.is_place_deictic(iw.text) ||
+                 is_object_word(iw.text, s_.world);
+    // An action word that needs an object or a place: a gesture may give it.
+    for (const auto& [name, prs] : actions) {
+      const ActionDef* a = table_.action(name);
+      if (!a || a->stop) continue;
+      for (const auto& ph : a->phrases)
+        if (!ph.empty() && ph[0] == iw.text &&
+            (a->needs_class(CommandClass::kObject) ||
+             (a->needs_class(CommandClass::kPlace) && !place_named)))
+          wants = true;
+    }
+    if (wants) last_deictic = std::max(last_deictic, std::max(iw.end, iw.start));
+  }
   if (last_deictic > 0) {
     double lag = 0;
     if (auto it = s_.patterns.find(w.user); it != s_.patterns.end())
@@ -599,6 +612,18 @@ Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
       object_anchors.push_back(word.start);
     if (table_.is_place_deictic(word.text)) place_anchors.push_back(word.start);
   }
+  // A spoken action that needs an object or a place, with no word naming one (a missed "that"
+  // or "cup"): a pointing gesture near any of the keywords may still give it, so the keywords
+  // anchor the gesture (beyond the thesis, whose alignment needs the deictic word itself).
+  const std::string action_hint =
+      d.action.decided ? d.action.value : (answering ? answering->action : "");
+  if (const ActionDef* a = table_.action(action_hint)) {
+    if (a->needs_class(CommandClass::kObject) && object_anchors.empty())
+      for (const auto& word : ev.words) object_anchors.push_back(word.start);
+    if (a->needs_class(CommandClass::kPlace) && place_anchors.empty() &&
+        speech_place_prs(ev.words, s_.world).empty())
+      for (const auto& word : ev.words) place_anchors.push_back(word.start);
+  }
   const Scores speech_objects = speech_object_prs(ev.words, s_.world, table_);
   d.object_mentioned = !speech_objects.empty() || !demonstratives.empty();
   d.place_mentioned = !place_anchors.empty();
@@ -631,6 +656,8 @@ Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
   };
   int obj_g = best_for(object_anchors, "object");
   int place_g = best_for(place_anchors, "place");
+  if (obj_g >= 0) d.object_mentioned = true;
+  if (place_g >= 0) d.place_mentioned = true;
   if (ev.answer_only_gesture) {
     // The pointing that answers the question is the event itself.
     for (size_t i = 0; i < refs.size(); ++i)

@@ -420,3 +420,21 @@ TEST_CASE("WordsWithoutMeaningAreIgnoredButExplained", "[dialogue]") {
   CHECK(r->payload["ignored"] == nlohmann::json::array({"hello", "please"}));
   CHECK(find(out, kRobotSay) == nullptr);
 }
+
+TEST_CASE("APointingGivesTheObjectWhenTheObjectWordsWereMissed", "[dialogue]") {
+  Harness h;
+  h.two_red_cups();
+  // "give me that cup" with "that cup" lost by the recogniser: the action needs an object, so
+  // the pointing near its words still gives it.
+  auto out = h.say(10.0, {{"give", 0.8}, {"me", 0.6}});
+  CHECK(out.empty());  // waits: an action that needs an object may get it from a gesture
+  h.point(9.8, Harness::centre(Harness::kCup2));
+  out = h.tick(13.0);
+  CHECK(text_of(out) == "Do you want me to bring the red cup number 2 to you?");
+  // "go" with "there" lost: the pointing's floor spot.
+  h.say(15.0, {{"no", 0.9}});
+  h.say(20.0, {{"go", 0.9}});
+  h.point(20.1, {1.0, 1.0, 0.0});
+  out = h.tick(23.0);
+  CHECK(text_of(out) == "Do you want me to go to that spot?");
+}

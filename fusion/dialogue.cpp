@@ -290,6 +290,8 @@ void DialogueImpl::run() {
   if (e_.type == kServerStarted) {  // a restart forgets the conversation, not the robot's state
     s_.waiting.reset();
     s_.pending = Pending{};
+    emit(kRobotStatus, RobotStatus{running() ? "working" : "waiting", s_.running.id, s_.holding,
+                                   running() ? "working on the task" : "waiting for a command"});
   }
 
   // Gestures are buffered first: one that pushes event time past a deadline is still evidence.

@@ -438,3 +438,16 @@ TEST_CASE("APointingGivesTheObjectWhenTheObjectWordsWereMissed", "[dialogue]") {
   out = h.tick(23.0);
   CHECK(text_of(out) == "Do you want me to go to that spot?");
 }
+
+TEST_CASE("AServerStartReportsTheRobotWaitingAndForgetsTheQuestion", "[dialogue]") {
+  Harness h;
+  h.say(1.0, {{"left", 0.8}});  // asks to confirm
+  REQUIRE(h.dialogue().wake_at());
+  auto out = h.event(kServerStarted, {{"version", "t"}}, 5);
+  const Event* s = find(out, kRobotStatus);
+  REQUIRE(s);
+  CHECK(s->payload["state"] == "waiting");
+  CHECK_FALSE(h.dialogue().wake_at());
+  out = h.say(6.0, {{"yes", 0.9}});  // nothing to confirm any more
+  CHECK(find(out, kCommandIssued) == nullptr);
+}

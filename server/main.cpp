@@ -23,6 +23,7 @@
 #include "server/eval.h"
 #include "server/hands_wiring.h"
 #include "server/reducers.h"
+#include "server/replay.h"
 #include "server/sensing.h"
 #include "server/speech_training.h"
 #include "server/speech_wiring.h"
@@ -56,6 +57,9 @@ constexpr char kUsage[] =
     "events'\n"
     "  export  --db PATH [--from SEQ] [--to SEQ] --out FILE\n"
     "          write a self-contained log of a seq range that 'hri verify' accepts\n"
+    "  replay  --db PATH [--from SEQ] [--to SEQ] [--config FILE] [--json]\n"
+    "          re-derive every decision of a log or export and compare it with the recorded one;\n"
+    "          last line 'replay: N decisions, M differ' (exit 1 when M > 0, 2 on an error)\n"
     "  eval    TASK [--train DIR] [--data DIR] [--json]   measure a recogniser (hri eval list)\n"
     "  speech  train --user U --prompts FILE --audio DIR [--db PATH] [--replace] [--dry-run]\n"
     "          learn a person's word map from prompts they read (profile.word_map events)\n"
@@ -364,6 +368,85 @@ int cmd_export(const std::vector<std::string>& args) {
   return 0;
 }
 
+// Exit 2: the replay could not run (1 means it ran and found differences).
+int replay_error(const Status& s) {
+  fail(s, "replay");
+  return 2;
+}
+
+int cmd_replay(const std::vector<std::string>& args) {
+  std::vector<std::string> rest;
+  bool json = false;
+  for (const auto& a : args) {
+    if (a == "--json")
+      json = true;
+    else
+      rest.push_back(a);
+  }
+  Flags f = parse_flags(rest, {"--db", "--from", "--to", "--config"});
+  constexpr char kReplayUsage[] =
+      "usage: hri replay --db PATH [--from SEQ] [--to SEQ] [--config FILE] [--json]\n";
+  if (!f.error.empty() || !f.values.count("--db")) {
+    std::fprintf(stderr, "hri replay: %s\n%s",
+                 f.error.empty() ? "--db is required" : f.error.c_str(), kReplayUsage);
+    return 2;
+  }
+  ReplayOptions o;
+  if (f.values.count("--config")) {
+    auto c = Config::from_file(f.values["--config"]);
+    if (!c.ok()) return replay_error(c.status());
+    o.cfg = *c;
+  }
+  for (auto [flag, dst] : {std::pair{"--from", &o.from_seq}, {"--to", &o.to_seq}}) {
+    if (!f.values.count(flag)) continue;
+    auto v = to_int(flag, f.values[flag]);
+    if (!v.ok() || *v < 1) {
+      std::fprintf(stderr, "hri replay: %s takes a seq >= 1\n", flag);
+      return 2;
+    }
+    *dst = *v;
+  }
+  auto cat = load_catalogue(o.cfg.schema_dir);
+  if (!cat.ok()) return replay_error(cat.status());
+  o.catalogue = &*cat;
+  // A progress line on stderr at most every ~5% (the replay reports every ~1% or 100 ms).
+  std::int64_t shown = -1;
+  auto progress = [&shown](const ReplayProgress& p) {
+    if (p.total < 10000) return;
+    const std::int64_t pct = p.applied * 100 / p.total;
+    if (pct / 5 == shown / 5 && pct != 100) return;
+    shown = pct;
+    std::fprintf(stderr, "replay: %lld / %lld events (%lld%%)\n", static_cast<long long>(p.applied),
+                 static_cast<long long>(p.total), static_cast<long long>(pct));
+  };
+  auto r = replay_log(f.values["--db"], o, progress);
+  if (!r.ok()) return replay_error(r.status());
+  const ReplayReport& rep = *r;
+  if (json) {
+    std::printf("%s\n", to_json(rep).dump(2).c_str());
+  } else {
+    for (const auto& d : rep.differences) {
+      std::printf("%-7s seq %lld  %s  %s\n", std::string(to_string(d.kind)).c_str(),
+                  static_cast<long long>(d.seq), d.type.c_str(), d.id.c_str());
+      for (const auto& line : describe_difference(d)) std::printf("    %s\n", line.c_str());
+    }
+    if (static_cast<std::int64_t>(rep.differences.size()) < rep.mismatches())
+      std::printf("(%lld more differences not shown)\n",
+                  static_cast<long long>(rep.mismatches() - rep.differences.size()));
+    std::printf(
+        "%s %s, seqs %lld..%lld: %lld events applied; %lld same, %lld differ, %lld missing, "
+        "%lld extra, %lld erased (%.2f s)\n",
+        rep.kind.c_str(), rep.path.c_str(), static_cast<long long>(rep.from_seq),
+        static_cast<long long>(rep.to_seq), static_cast<long long>(rep.events),
+        static_cast<long long>(rep.same), static_cast<long long>(rep.differ),
+        static_cast<long long>(rep.missing), static_cast<long long>(rep.extra),
+        static_cast<long long>(rep.erased), rep.seconds);
+  }
+  std::printf("replay: %lld decisions, %lld differ\n", static_cast<long long>(rep.decisions),
+              static_cast<long long>(rep.mismatches()));
+  return rep.mismatches() > 0 ? 1 : 0;
+}
+
 }  // namespace
 }  // namespace hri
 
@@ -378,6 +461,7 @@ int main(int argc, char** argv) {
   if (cmd == "serve") return hri::cmd_serve(args);
   if (cmd == "verify") return hri::cmd_verify(args);
   if (cmd == "export") return hri::cmd_export(args);
+  if (cmd == "replay") return hri::cmd_replay(args);
   if (cmd == "eval") return hri::run_eval_command(args);
   if (cmd == "record") return hri::record_command(args);
   if (cmd == "speech") return hri::speech_command(args);

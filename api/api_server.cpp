@@ -33,6 +33,7 @@
 #include <utility>
 #include <vector>
 
+#include "api/replay.h"
 #include "api/routes.h"
 
 namespace hri {
@@ -142,11 +143,63 @@ class Session {
 };
 
 // ---------------------------------------------------------------------------------------------
-// WebSocket stream: catch-up then live events, one text message each.
+// What a WebSocket session sends: the events of a log subscription, or the messages of a replay
+// job's feed. The consumer is the session's strand; set_notify's hook runs on the producer.
+
+class WsSource {
+ public:
+  virtual ~WsSource() = default;
+  // Up to `max` ready messages; Busy (fell behind) or Unavailable (closed) as Subscription.
+  virtual Result<std::vector<std::string>> poll(size_t max) = 0;
+  // True while history is read at the client's pace.
+  virtual bool catching_up() const = 0;
+  // Nothing more will come: the session closes normally once everything polled is sent.
+  virtual bool done() const = 0;
+  virtual void set_notify(std::function<void()> fn) = 0;
+  virtual void close() = 0;
+};
+
+// WS /api/v1/stream: catch-up then live events, one text message each.
+class SubscriptionSource final : public WsSource {
+ public:
+  explicit SubscriptionSource(std::unique_ptr<Subscription> sub) : sub_(std::move(sub)) {}
+  Result<std::vector<std::string>> poll(size_t max) override {
+    auto ready = sub_->poll(max);
+    if (!ready.ok()) return ready.status();
+    std::vector<std::string> out;
+    out.reserve(ready->size());
+    for (const EventPtr& e : *ready) out.push_back(api::dump_json(to_json(*e)));
+    return out;
+  }
+  bool catching_up() const override { return sub_->catching_up(); }
+  bool done() const override { return false; }
+  void set_notify(std::function<void()> fn) override { sub_->set_notify(std::move(fn)); }
+  void close() override { sub_->close(); }
+
+ private:
+  std::unique_ptr<Subscription> sub_;
+};
+
+// WS /api/v1/replays/{id}/stream: a replay job's state, progress and result messages.
+class FeedSource final : public WsSource {
+ public:
+  explicit FeedSource(std::shared_ptr<ReplayFeed> feed) : feed_(std::move(feed)) {}
+  Result<std::vector<std::string>> poll(size_t max) override { return feed_->poll(max); }
+  bool catching_up() const override { return false; }
+  bool done() const override { return feed_->done(); }
+  void set_notify(std::function<void()> fn) override { feed_->set_notify(std::move(fn)); }
+  void close() override { feed_->close(); }
+
+ private:
+  std::shared_ptr<ReplayFeed> feed_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// WebSocket session: sends its source's messages, one text message each.
 
 class WsSession final : public Session, public std::enable_shared_from_this<WsSession> {
  public:
-  WsSession(beast::tcp_stream&& stream, std::unique_ptr<Subscription> sub, Shared& shared)
+  WsSession(beast::tcp_stream&& stream, std::unique_ptr<WsSource> sub, Shared& shared)
       : Session(shared),
         ws_(std::move(stream)),
         ex_(ws_.get_executor()),
@@ -222,7 +275,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
       if (want == 0) break;  // on_write resumes
       auto ready = sub_->poll(want);
       if (!ready.ok()) return on_subscription_error(ready.status());
-      for (const EventPtr& e : *ready) queue_.push_back(api::dump_json(to_json(*e)));
+      for (std::string& m : *ready) queue_.push_back(std::move(m));
       if (queue_.size() > limit) {
         return begin_close(
             websocket::close_code::policy_error,
@@ -234,6 +287,9 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
         asio::post(ex_, [self = shared_from_this()] { self->drain(); });
       }
     }
+    // A finished source (a replay's result was the last message) closes once all is sent.
+    if (queue_.empty() && !writing_ && sub_->done())
+      return begin_close(websocket::close_code::normal, "done");
     do_write();
   }
 
@@ -303,7 +359,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
 
   websocket::stream<beast::tcp_stream> ws_;
   const asio::any_io_executor ex_;  // our strand
-  std::unique_ptr<Subscription> sub_;
+  std::unique_ptr<WsSource> sub_;
   const std::shared_ptr<std::atomic<bool>> drain_posted_ =
       std::make_shared<std::atomic<bool>>(false);
   http::request<http::string_body> req_;  // the upgrade request, alive during async_accept
@@ -428,9 +484,12 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     const std::string raw_target(req.target());
     auto target = api::parse_target(raw_target);
     if (!target.ok()) return write_reply(api::error_reply(target.status()));
+    if (const std::string job = api::Router::replay_stream_id(target->path); !job.empty())
+      return upgrade_replay(std::move(req), job);
     if (!api::Router::is_stream_path(target->path))
       return write_reply(api::error_reply(
-          Status::NotFound("no WebSocket endpoint at " + target->path + " (use /api/v1/stream)")));
+          Status::NotFound("no WebSocket endpoint at " + target->path +
+                           " (use /api/v1/stream or /api/v1/replays/{id}/stream)")));
     auto options = shared_.router.stream_options(raw_target);
     if (!options.ok()) return write_reply(api::error_reply(options.status()));
     if (shared_.stopping.load())
@@ -439,8 +498,26 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     if (!sub) return write_reply(api::error_reply(Status::Unavailable("the event log is closed")));
     upgraded_ = true;
     deadline_.cancel();
-    std::make_shared<WsSession>(std::move(stream_), std::move(sub), shared_)->run(std::move(req));
+    std::make_shared<WsSession>(std::move(stream_),
+                                std::make_unique<SubscriptionSource>(std::move(sub)), shared_)
+        ->run(std::move(req));
     // This session has no operation left and ends here; the stream lives on in the WsSession.
+  }
+
+  void upgrade_replay(http::request<http::string_body> req, const std::string& job) {
+    const auto& service = shared_.router.replay_service();
+    if (!service)
+      return write_reply(api::error_reply(Status::Unavailable(
+          "replay is not available: this server runs without a replay service")));
+    if (shared_.stopping.load())
+      return write_reply(api::error_reply(Status::Unavailable("server shutting down")));
+    auto feed = service->watch(job);
+    if (!feed.ok()) return write_reply(api::error_reply(feed.status()));
+    upgraded_ = true;
+    deadline_.cancel();
+    std::make_shared<WsSession>(std::move(stream_), std::make_unique<FeedSource>(std::move(*feed)),
+                                shared_)
+        ->run(std::move(req));
   }
 
   // The router's answer, on our strand. A reply for an older request (after its deadline) is

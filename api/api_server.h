@@ -9,6 +9,8 @@
 //   GET  /api/v1/utterances/{seq}.wav      a robot.say spoken (api/speech.h, api/README.md)
 //   POST /api/v1/audio                     recognise a WAV utterance
 //   POST /api/v1/users/{id}/word_map/training   learn a person's word map from read prompts
+//   POST /api/v1/replays, GET /api/v1/replays[/{id}]   replay jobs (api/replay.h)
+//   WS   /api/v1/replays/{id}/stream       a replay job's progress, then its result
 //   GET  /…                                static files of the dashboard (web/)
 //
 // Errors are JSON: {"error":{"code":…,"message":…,"field":…}}.
@@ -29,6 +31,7 @@
 
 namespace hri {
 class HandTeacher;
+class ReplayService;
 class SpeechService;
 }  // namespace hri
 
@@ -53,6 +56,8 @@ struct ApiOptions {
   // Renders robot.say audio and recognises uploaded utterances for the speech routes
   // (api/speech.h). Unset: those routes answer 503.
   std::shared_ptr<SpeechService> speech;
+  // Runs replay jobs for the replay routes (api/replay.h). Unset: those routes answer 503.
+  std::shared_ptr<ReplayService> replay;
 };
 
 class ApiServer {

@@ -79,6 +79,10 @@ class Router {
   // The subscription a WS upgrade on `target` asks for (?after=&type=&user=), with
   // fail_when_behind set. InvalidArgument naming "/query/<name>" for a bad parameter.
   Result<EventLog::SubscribeOptions> stream_options(std::string_view target) const;
+  // The job id of a WS /api/v1/replays/{id}/stream path, or "" for any other path.
+  static std::string replay_stream_id(std::string_view path);
+  // The replay service handed in through ApiOptions (may be null).
+  const std::shared_ptr<ReplayService>& replay_service() const { return options_.replay; }
 
  private:
   void post_events(Request request, Respond respond) const;
@@ -95,6 +99,10 @@ class Router {
   void utterance_wav(const Request& request, const Target& t, Respond respond) const;
   void post_audio(Request request, const Target& t, Respond respond) const;
   void word_map_training(Request request, const Target& t, Respond respond) const;
+  // The replay routes (replay_routes.cpp): /api/v1/replays and /api/v1/replays/{id}.
+  static bool is_replay_path(std::string_view path);
+  void replays(Request request, const Target& t, Respond respond) const;
+
   // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.
   void reject(const Request& request, const Status& status, Respond respond) const;
 

@@ -269,6 +269,9 @@ int cmd_serve(const std::vector<std::string>& args) {
   // demonstrations need the hands stage.
   ao.teacher = std::make_shared<PerceptionTeacher>(
       sensing && sensing->perception() ? sensing->perception()->hands() : nullptr);
+  // Replay jobs of the API (server/replay.h) over this log and its reducers.
+  auto replays = std::make_shared<ReplayJobs>(cfg, *cat, **log, &host);
+  ao.replay = replays;
   ApiServer api(ao, **log, &host);
   if (Status s = api.start(); !s.ok()) {
     if (sensing) sensing->stop();
@@ -290,6 +293,7 @@ int cmd_serve(const std::vector<std::string>& args) {
 
   if (sensing) sensing->stop();
   api.stop();
+  replays->stop();
   (*speech)->stop();
   host.stop();
   Event stopped;

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
 #include <unordered_map>
@@ -29,6 +30,10 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 constexpr auto kProgressEvery = std::chrono::milliseconds(100);
+constexpr std::int64_t kCancelCheckEvery = 256;  // events between looks at ReplayOptions::cancel
+
+// Thrown by the Observer out of ReducerHost::run_until when the replay is cancelled.
+struct Cancelled {};
 
 // A fresh folder for the scratch copy, removed with everything in it.
 class Scratch {
@@ -138,8 +143,9 @@ bool is_derived(const Event& e) { return e.source.rfind("reducer:", 0) == 0; }
 class Observer final : public Reducer {
  public:
   Observer(std::int64_t from, std::int64_t to, std::int64_t total,
-           const std::function<void(const ReplayProgress&)>& progress)
-      : from_(from), to_(to), progress_(progress), last_report_(Clock::now()) {
+           const std::function<void(const ReplayProgress&)>& progress,
+           const std::atomic<bool>* cancel)
+      : from_(from), to_(to), progress_(progress), cancel_(cancel), last_report_(Clock::now()) {
     p_.total = total;
     every_ = std::max<std::int64_t>(1, total / 100);
   }
@@ -151,6 +157,7 @@ class Observer final : public Reducer {
     if (is_derived(e) && e.seq >= from_ && e.seq <= to_) recorded_.push_back(e);
     ++p_.applied;
     p_.seq = e.seq;
+    if (cancel_ && p_.applied % kCancelCheckEvery == 0 && cancel_->load()) throw Cancelled{};
     if (!progress_) return;
     if (p_.applied % every_ == 0 || Clock::now() - last_report_ >= kProgressEvery) {
       last_report_ = Clock::now();
@@ -167,6 +174,7 @@ class Observer final : public Reducer {
  private:
   std::int64_t from_, to_;
   const std::function<void(const ReplayProgress&)>& progress_;
+  const std::atomic<bool>* cancel_;
   ReplayProgress p_;
   std::int64_t every_ = 1;
   Clock::time_point last_report_;
@@ -315,7 +323,8 @@ Result<ReplayReport> replay_log(const std::string& path, const ReplayOptions& op
 
   const std::int64_t total = rep.first_seq == 0 ? 0 : rep.to_seq - rep.first_seq + 1;
   std::unordered_map<std::string, std::int64_t> trigger;
-  auto observer_owned = std::make_unique<Observer>(rep.from_seq, rep.to_seq, total, progress);
+  auto observer_owned =
+      std::make_unique<Observer>(rep.from_seq, rep.to_seq, total, progress, options.cancel);
   Observer* observer = observer_owned.get();
   ReducerHostOptions ho;
   ho.append_derived = false;
@@ -328,7 +337,12 @@ Result<ReplayReport> replay_log(const std::string& path, const ReplayOptions& op
     host.add(std::make_unique<Stamp>(std::move(r), &trigger));
   }
   if (rep.to_seq > 0) {
-    if (Status s = host.run_until(rep.to_seq); !s.ok()) return s.with_context("replaying " + path);
+    try {
+      if (Status s = host.run_until(rep.to_seq); !s.ok())
+        return s.with_context("replaying " + path);
+    } catch (const Cancelled&) {
+      return Status::Unavailable("the replay of " + path + " was cancelled");
+    }
   }
   rep.events = observer->progress().applied;
   if (progress) progress(observer->progress());
@@ -490,6 +504,260 @@ std::vector<std::string> describe_difference(const ReplayDifference& d, size_t w
                     cut(field_text(*d.replayed, f), width));
   }
   return lines;
+}
+
+// ---------------------------------------------------------------------------------------------
+// ReplayJobs
+
+struct ReplayJobs::Job {
+  std::string id;
+  std::string state = "queued";  // queued | running | done | failed
+  ReplayJobRequest request;      // the upload's bytes are dropped once written
+  size_t upload_bytes = 0;
+  Micros created_at = 0, started_at = 0, finished_at = 0;
+  ReplayProgress progress;
+  std::optional<nlohmann::json> result;  // to_json(ReplayReport)
+  std::string error;
+  std::vector<std::shared_ptr<ReplayFeed>> feeds;  // watchers of a queued or running job
+};
+
+ReplayJobs::ReplayJobs(Config cfg, const Catalogue& catalogue, EventLog& log, ReducerHost* host,
+                       size_t max_queued, size_t keep)
+    : cfg_(std::move(cfg)),
+      catalogue_(catalogue),
+      log_(log),
+      host_(host),
+      max_queued_(max_queued),
+      keep_(std::max<size_t>(keep, 1)) {
+  worker_ = std::thread([this] { loop(); });
+}
+
+ReplayJobs::~ReplayJobs() { stop(); }
+
+void ReplayJobs::stop() {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    if (stopping_ && !worker_.joinable()) return;
+    stopping_ = true;
+  }
+  cancel_ = true;
+  cv_.notify_all();
+  if (worker_.joinable()) worker_.join();
+  std::lock_guard<std::mutex> l(mu_);
+  for (const std::string& id : queue_) {
+    Job& j = *jobs_.at(id);
+    j.state = "failed";
+    j.error = "the server stopped before the replay ran";
+    broadcast(j, payload_text({{"type", "result"}, {"job", job_json(j, true)}}));
+    for (auto& f : j.feeds) f->finish();
+    j.feeds.clear();
+  }
+  queue_.clear();
+}
+
+Result<nlohmann::json> ReplayJobs::start(ReplayJobRequest request) {
+  const bool upload = !request.upload.empty();
+  if (!upload) {
+    const std::int64_t last = log_.last_seq();
+    if (request.to == 0) request.to = last;
+    if (request.to > last)
+      return Status::InvalidArgument("to (" + std::to_string(request.to) +
+                                         ") is after the log's last seq " + std::to_string(last),
+                                     "/to");
+    if (request.from > request.to)
+      return Status::InvalidArgument("from (" + std::to_string(request.from) + ") is after to (" +
+                                         std::to_string(request.to) + ")",
+                                     "/from");
+  }
+  std::lock_guard<std::mutex> l(mu_);
+  if (stopping_) return Status::Unavailable("the server is stopping: no new replays");
+  if (queue_.size() >= max_queued_)
+    return Status::Busy(std::to_string(queue_.size()) +
+                        " replays are waiting behind the running one; try again later");
+  auto job = std::make_unique<Job>();
+  job->id = new_uuid_v7();
+  job->created_at = now_micros();
+  job->upload_bytes = request.upload.size();
+  job->request = std::move(request);
+  const std::string id = job->id;
+  nlohmann::json out = {{"id", id}, {"state", job->state}};
+  jobs_.emplace(id, std::move(job));
+  queue_.push_back(id);
+  cv_.notify_all();
+  return out;
+}
+
+Result<nlohmann::json> ReplayJobs::job(const std::string& id) const {
+  std::lock_guard<std::mutex> l(mu_);
+  auto it = jobs_.find(id);
+  if (it == jobs_.end()) return Status::NotFound("no replay job " + id);
+  return job_json(*it->second, true);
+}
+
+nlohmann::json ReplayJobs::jobs() const {
+  std::lock_guard<std::mutex> l(mu_);
+  nlohmann::json list = nlohmann::json::array();
+  // Ids are time-ordered UUIDs: reverse map order is newest first.
+  for (auto it = jobs_.rbegin(); it != jobs_.rend(); ++it)
+    list.push_back(job_json(*it->second, false));
+  return {{"replays", list}};
+}
+
+Result<std::shared_ptr<ReplayFeed>> ReplayJobs::watch(const std::string& id) {
+  std::lock_guard<std::mutex> l(mu_);
+  auto it = jobs_.find(id);
+  if (it == jobs_.end()) return Status::NotFound("no replay job " + id);
+  Job& j = *it->second;
+  auto feed = std::make_shared<ReplayFeed>();
+  feed->push(payload_text({{"type", "state"}, {"job", job_json(j, false)}}));
+  if (j.state == "done" || j.state == "failed") {
+    feed->push(payload_text({{"type", "result"}, {"job", job_json(j, true)}}));
+    feed->finish();
+  } else {
+    j.feeds.push_back(feed);
+  }
+  return feed;
+}
+
+void ReplayJobs::loop() {
+  for (;;) {
+    Job* job = nullptr;
+    {
+      std::unique_lock<std::mutex> l(mu_);
+      cv_.wait(l, [&] { return stopping_ || !queue_.empty(); });
+      if (stopping_) return;
+      job = jobs_.at(queue_.front()).get();
+      queue_.pop_front();
+      job->state = "running";
+      job->started_at = now_micros();
+      broadcast(*job, payload_text({{"type", "state"}, {"job", job_json(*job, false)}}));
+    }
+    run(*job);
+  }
+}
+
+void ReplayJobs::wait_for_live_reducers() {
+  if (!host_) return;
+  const auto deadline = Clock::now() + std::chrono::seconds(5);
+  while (Clock::now() < deadline) {
+    const std::int64_t last = log_.last_seq();
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+    if (!host_->wait_applied(last, left)) return;
+    // The host appends an event's derived events just after it counts the event as applied.
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (log_.last_seq() == last) return;
+  }
+}
+
+void ReplayJobs::run(Job& job) {
+  // `job` stays in jobs_ while it runs: only finished jobs are trimmed.
+  std::unique_ptr<Scratch> upload_dir;
+  std::string path;
+  Status failure;
+  ReplayOptions o;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    o.from_seq = job.request.from;
+    o.to_seq = job.request.to;
+  }
+  if (job.upload_bytes > 0) {
+    auto dir = Scratch::make("");
+    if (!dir.ok()) {
+      failure = dir.status();
+    } else {
+      upload_dir = std::move(*dir);
+      path = upload_dir->file("upload.db");
+      std::string bytes;
+      {
+        std::lock_guard<std::mutex> l(mu_);
+        bytes = std::exchange(job.request.upload, {});
+      }
+      std::ofstream out(path, std::ios::binary);
+      out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+      if (!out.flush()) failure = Status::IoError("cannot write the upload to " + path);
+    }
+  } else {
+    wait_for_live_reducers();
+    path = log_.options().path;
+  }
+  Result<ReplayReport> report = failure.ok() ? Status::Unavailable("not run") : failure;
+  if (failure.ok()) {
+    o.cfg = cfg_;
+    o.catalogue = &catalogue_;
+    o.verify = true;
+    o.cancel = &cancel_;
+    report = replay_log(path, o, [this, &job](const ReplayProgress& p) {
+      std::lock_guard<std::mutex> l(mu_);
+      job.progress = p;
+      broadcast(job, payload_text({{"type", "progress"},
+                                   {"id", job.id},
+                                   {"applied", p.applied},
+                                   {"total", p.total},
+                                   {"seq", p.seq}}));
+    });
+  }
+  std::lock_guard<std::mutex> l(mu_);
+  job.finished_at = now_micros();
+  if (report.ok()) {
+    nlohmann::json r = to_json(*report);
+    // An upload's scratch path means nothing to the client.
+    if (job.upload_bytes > 0) r["path"] = "upload";
+    job.result = std::move(r);
+    job.state = "done";
+  } else {
+    std::string msg = report.status().to_string();
+    if (job.upload_bytes > 0)
+      for (size_t at; (at = msg.find(path)) != std::string::npos;)
+        msg.replace(at, path.size(), "the uploaded file");
+    job.error = msg;
+    job.state = "failed";
+  }
+  broadcast(job, payload_text({{"type", "result"}, {"job", job_json(job, true)}}));
+  for (auto& f : job.feeds) f->finish();
+  job.feeds.clear();
+  finished_.push_back(job.id);
+  while (finished_.size() > keep_) {
+    jobs_.erase(finished_.front());
+    finished_.pop_front();
+  }
+}
+
+void ReplayJobs::broadcast(Job& j, const std::string& message) {
+  j.feeds.erase(std::remove_if(j.feeds.begin(), j.feeds.end(),
+                               [](const std::shared_ptr<ReplayFeed>& f) { return f->closed(); }),
+                j.feeds.end());
+  for (auto& f : j.feeds) f->push(message);
+}
+
+nlohmann::json ReplayJobs::job_json(const Job& j, bool with_result) const {
+  nlohmann::json out = {
+      {"id", j.id},
+      {"state", j.state},
+      {"source", j.upload_bytes > 0 ? "upload" : "live"},
+      {"from", j.request.from},
+      {"to", j.request.to},
+      {"created_at", j.created_at},
+      {"started_at", j.started_at},
+      {"finished_at", j.finished_at},
+      {"progress",
+       {{"applied", j.progress.applied}, {"total", j.progress.total}, {"seq", j.progress.seq}}},
+      {"error", j.error.empty() ? nlohmann::json() : nlohmann::json(j.error)}};
+  if (j.upload_bytes > 0) out["upload_bytes"] = j.upload_bytes;
+  if (j.result) {
+    const nlohmann::json& r = *j.result;
+    nlohmann::json counts = nlohmann::json::object();
+    for (const char* k :
+         {"decisions", "same", "differ", "missing", "extra", "erased", "mismatches", "events"})
+      counts[k] = r.at(k);
+    out["counts"] = counts;
+    out["verify"] = r.at("verify");
+    if (with_result) out["result"] = r;
+  } else {
+    out["counts"] = nullptr;
+    out["verify"] = nullptr;
+  }
+  return out;
 }
 
 }  // namespace hri

@@ -22,14 +22,21 @@
 // (each call has its own scratch copy); `progress` is called on that thread.
 #pragma once
 
+#include <atomic>
+#include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <functional>
+#include <map>
 #include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
+#include "api/replay.h"
 #include "server/config.h"
 #include "storage/chain.h"
 #include "storage/events/catalogue.h"
@@ -50,7 +57,8 @@ struct ReplayOptions {
   const Catalogue* catalogue = nullptr;  // event types (unset: Catalogue::builtin())
   std::string scratch_dir;  // where the scratch copy goes (unset: $TMPDIR or /tmp); removed after
   bool verify = false;      // also run verify_log over the copy (ReplayReport::verify)
-  size_t max_differences = 1000;  // differences kept in the report (all are counted)
+  size_t max_differences = 1000;              // differences kept in the report (all are counted)
+  const std::atomic<bool>* cancel = nullptr;  // set: the replay stops soon with Unavailable
 };
 
 struct ReplayProgress {
@@ -108,5 +116,54 @@ nlohmann::json to_json(const VerifyReport& v);
 
 // "field: recorded → replayed" lines of what differs, each side cut to `width` characters.
 std::vector<std::string> describe_difference(const ReplayDifference& d, size_t width = 60);
+
+class EventLog;
+class ReducerHost;
+
+// The replay API's jobs (api/replay.h): one worker thread runs them one at a time, in order; at
+// most `max_queued` wait behind the running one (more: Busy). A live-log job waits (up to 5 s)
+// for the live reducers to catch up with the log, so decisions still being derived are not
+// reported as extra, then replays a snapshot copy of the log file. An upload is written to a
+// scratch file first. The last `keep` finished jobs are kept in memory.
+//
+// Thread: every method from any thread. `log` and `host` must outlive it; call stop() (or
+// destroy it) before they stop.
+class ReplayJobs final : public ReplayService {
+ public:
+  ReplayJobs(Config cfg, const Catalogue& catalogue, EventLog& log, ReducerHost* host,
+             size_t max_queued = 4, size_t keep = 20);
+  ~ReplayJobs() override;  // stop()
+
+  Result<nlohmann::json> start(ReplayJobRequest request) override;
+  Result<nlohmann::json> job(const std::string& id) const override;
+  nlohmann::json jobs() const override;
+  Result<std::shared_ptr<ReplayFeed>> watch(const std::string& id) override;
+
+  // Cancels the running job, fails the queued ones, joins the worker. Idempotent.
+  void stop();
+
+  struct Job;
+
+ private:
+  void loop();
+  void run(Job& job);
+  void wait_for_live_reducers();
+  nlohmann::json job_json(const Job& j, bool with_result) const;  // under mu_
+  void broadcast(Job& j, const std::string& message);             // under mu_
+
+  const Config cfg_;
+  const Catalogue& catalogue_;
+  EventLog& log_;
+  ReducerHost* host_;
+  const size_t max_queued_, keep_;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  std::map<std::string, std::unique_ptr<Job>> jobs_;  // GUARDED_BY(mu_)
+  std::deque<std::string> queue_;                     // GUARDED_BY(mu_) ids waiting
+  std::deque<std::string> finished_;                  // GUARDED_BY(mu_) ids, oldest first
+  bool stopping_ = false;                             // GUARDED_BY(mu_)
+  std::atomic<bool> cancel_{false};
+  std::thread worker_;
+};
 
 }  // namespace hri

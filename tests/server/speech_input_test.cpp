@@ -102,17 +102,7 @@ TEST_CASE("SpeechInput regenerates the grammar when an object type is registered
     WARN("SKIPPED: espeak-ng unavailable: " << spoken.status().to_string());
     return;
   }
-  // object.registered belongs to the Pointing issue; until its schema lands, this test's
-  // catalogue carries a minimal one so the event can be appended to a real log.
-  Catalogue cat = Catalogue::builtin();
-  REQUIRE(cat.add_schema("object.registered", 1,
-                         {{"type", "object"},
-                          {"x-owner", "Pointing"},
-                          {"properties",
-                           {{"id", {{"type", "string"}}},
-                            {"type", {{"type", "string"}}},
-                            {"colour", {{"type", "string"}}}}}})
-              .ok());
+  const Catalogue& cat = Catalogue::builtin();
   test::TempDir dir;
   LogOptions lo;
   lo.path = dir.file("hri.db");
@@ -143,7 +133,10 @@ TEST_CASE("SpeechInput regenerates the grammar when an object type is registered
   e.source = "test";
   e.session = "test";
   e.occurred_at = now_micros();
-  e.payload = {{"id", "obj-7"}, {"type", "kettle"}, {"colour", "white"}};
+  e.payload = {{"object_id", "obj-7"},
+               {"type", "kettle"},
+               {"colour", "white"},
+               {"position", {{"x", 1.0}, {"y", 0.0}, {"z", 0.9}}}};
   REQUIRE((*log)->append({e}).ok());
   std::string id_after = id_before;
   for (int i = 0; i < 100 && id_after == id_before; ++i) {

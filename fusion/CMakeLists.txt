@@ -1,5 +1,5 @@
 # hri_fusion: reducers and projections (alignment, fusion, dialogue: later issues).
-add_library(hri_fusion event_counts.cpp hand_profiles.cpp word_map.cpp)
+add_library(hri_fusion commands.cpp event_counts.cpp hand_profiles.cpp word_map.cpp)
 target_include_directories(hri_fusion PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_fusion PUBLIC hri_events)
 # Bundled tables (the generic word map), compiled in so an installation without the source tree

@@ -1,4 +1,4 @@
 hri_add_tests(fusion_tests
-  SOURCES event_counts_test.cpp hand_profiles_test.cpp word_map_test.cpp
+  SOURCES commands_test.cpp event_counts_test.cpp hand_profiles_test.cpp word_map_test.cpp
   LIBS hri_fusion)
 target_include_directories(fusion_tests PRIVATE ${PROJECT_SOURCE_DIR})

@@ -146,11 +146,13 @@ class Session {
 
 class WsSession final : public Session, public std::enable_shared_from_this<WsSession> {
  public:
-  WsSession(beast::tcp_stream&& stream, std::unique_ptr<Subscription> sub, Shared& shared)
+  WsSession(beast::tcp_stream&& stream, std::unique_ptr<Subscription> sub, api::StreamSpec spec,
+            Shared& shared)
       : Session(shared),
         ws_(std::move(stream)),
         ex_(ws_.get_executor()),
         sub_(std::move(sub)),
+        spec_(std::move(spec)),
         close_timer_(ex_) {}
 
   ~WsSession() override { detach_subscription(); }
@@ -222,7 +224,8 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
       if (want == 0) break;  // on_write resumes
       auto ready = sub_->poll(want);
       if (!ready.ok()) return on_subscription_error(ready.status());
-      for (const EventPtr& e : *ready) queue_.push_back(api::dump_json(to_json(*e)));
+      for (const EventPtr& e : *ready)
+        if (spec_.passes(*e)) queue_.push_back(api::dump_json(to_json(*e)));
       if (queue_.size() > limit) {
         return begin_close(
             websocket::close_code::policy_error,
@@ -304,6 +307,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
   websocket::stream<beast::tcp_stream> ws_;
   const asio::any_io_executor ex_;  // our strand
   std::unique_ptr<Subscription> sub_;
+  const api::StreamSpec spec_;  // which modes pass (the subscription filters the types)
   const std::shared_ptr<std::atomic<bool>> drain_posted_ =
       std::make_shared<std::atomic<bool>>(false);
   http::request<http::string_body> req_;  // the upgrade request, alive during async_accept
@@ -429,17 +433,20 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     auto target = api::parse_target(raw_target);
     if (!target.ok()) return write_reply(api::error_reply(target.status()));
     if (!api::Router::is_stream_path(target->path))
-      return write_reply(api::error_reply(
-          Status::NotFound("no WebSocket endpoint at " + target->path + " (use /api/v1/stream)")));
-    auto options = shared_.router.stream_options(raw_target);
-    if (!options.ok()) return write_reply(api::error_reply(options.status()));
+      return write_reply(
+          api::error_reply(Status::NotFound("no WebSocket endpoint at " + target->path +
+                                            " (use /api/v1/stream or /api/v1/commands/stream)")));
+    auto spec = shared_.router.stream_spec(raw_target);
+    if (!spec.ok()) return write_reply(api::error_reply(spec.status()));
     if (shared_.stopping.load())
       return write_reply(api::error_reply(Status::Unavailable("server shutting down")));
-    auto sub = shared_.log.subscribe(*options);
+    auto sub = shared_.log.subscribe(spec->subscribe);
     if (!sub) return write_reply(api::error_reply(Status::Unavailable("the event log is closed")));
     upgraded_ = true;
     deadline_.cancel();
-    std::make_shared<WsSession>(std::move(stream_), std::move(sub), shared_)->run(std::move(req));
+    std::make_shared<WsSession>(std::move(stream_), std::move(sub), std::move(spec).value(),
+                                shared_)
+        ->run(std::move(req));
     // This session has no operation left and ends here; the stream lives on in the WsSession.
   }
 

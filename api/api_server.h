@@ -9,6 +9,11 @@
 //   GET  /api/v1/utterances/{seq}.wav      a robot.say spoken (api/speech.h, api/README.md)
 //   POST /api/v1/audio                     recognise a WAV utterance
 //   POST /api/v1/users/{id}/word_map/training   learn a person's word map from read prompts
+//   GET  /api/v1/commands?status=&mode=&limit=   commands, newest first ("commands" projection)
+//   GET  /api/v1/commands/{id}             one command with its lifecycle reports
+//   POST /api/v1/commands/{id}/accepted|progress|done|failed|cancelled   a lifecycle report
+//   WS   /api/v1/commands/stream?after=SEQ&mode=live&reports=0   commands for a navigation stack
+//   GET  /api/v1/decisions/{seq}           a decision with its causes and a readable explanation
 //   GET  /…                                static files of the dashboard (web/)
 //
 // Errors are JSON: {"error":{"code":…,"message":…,"field":…}}.

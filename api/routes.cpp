@@ -194,9 +194,28 @@ Reply method_not_allowed(const Request& r, std::string_view path, std::string_vi
 
 Router::Router(const ApiOptions& options, EventLog& log, ReducerHost* host,
                RunBlocking run_blocking)
-    : options_(options), log_(log), host_(host), run_blocking_(std::move(run_blocking)) {}
+    : options_(options),
+      log_(log),
+      host_(host),
+      run_blocking_(std::move(run_blocking)),
+      desk_(make_command_desk(log, host)) {}
 
-bool Router::is_stream_path(std::string_view path) { return path == kStreamPath; }
+bool Router::is_stream_path(std::string_view path) {
+  return path == kStreamPath || path == kCommandStreamPath;
+}
+
+bool StreamSpec::passes(const Event& e) const {
+  return modes.empty() || std::find(modes.begin(), modes.end(), e.mode) != modes.end();
+}
+
+Result<StreamSpec> Router::stream_spec(std::string_view target) const {
+  auto t = parse_target(target);
+  if (!t.ok()) return t.status();
+  if (t->path == kCommandStreamPath) return command_stream_spec(*t);
+  auto o = stream_options(target);
+  if (!o.ok()) return o.status();
+  return StreamSpec{std::move(o).value(), {}};
+}
 
 void Router::handle(Request request, Respond respond) const {
   respond = once(std::move(respond));
@@ -237,6 +256,7 @@ void Router::handle(Request request, Respond respond) const {
       return respond(
           projection(std::string_view(path).substr(std::strlen("/api/v1/projections/"))));
     }
+    if (is_command_path(path)) return commands(std::move(request), *target, std::move(respond));
     if (is_speech_path(path)) return speech(std::move(request), *target, std::move(respond));
     if (starts_with(path, "/api/v1/users/"))
       return users(std::move(request), *target, std::move(respond));

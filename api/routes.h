@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
@@ -50,6 +51,21 @@ struct Target {
 // InvalidArgument for a malformed target (not starting with "/", bad %-escape).
 Result<Target> parse_target(std::string_view target);
 
+// What a WebSocket stream sends: a log subscription, and the modes of the events it passes
+// (empty: every mode). WS /api/v1/stream passes every mode; WS /api/v1/commands/stream only the
+// command types and the asked modes (live by default: DESIGN "Every session has a mode").
+struct StreamSpec {
+  EventLog::SubscribeOptions subscribe;
+  std::vector<Mode> modes;
+  bool passes(const Event& e) const;
+};
+
+// Serialises the navigation stack's lifecycle reports (command_routes.cpp): check against the
+// "commands" projection, then append, one report at a time on its own thread.
+class CommandDesk;
+std::shared_ptr<CommandDesk> make_command_desk(EventLog& log, ReducerHost* host);
+inline constexpr std::string_view kCommandStreamPath = "/api/v1/commands/stream";
+
 // The HTTP status for a failed Status (InvalidArgument 400, NotFound 404, PermissionDenied 403,
 // TooLarge 413, Busy and Unavailable 503, IoError and Corruption 500, NotSupported 400).
 int http_status(const Status& s);
@@ -74,11 +90,15 @@ class Router {
   // before handle() returns or later from another thread. Never throws.
   void handle(Request request, Respond respond) const;
 
-  // True for the WebSocket stream's path.
+  // True for the WebSocket streams' paths (/api/v1/stream, /api/v1/commands/stream).
   static bool is_stream_path(std::string_view path);
-  // The subscription a WS upgrade on `target` asks for (?after=&type=&user=), with
+  // The subscription a WS upgrade on /api/v1/stream asks for (?after=&type=&user=), with
   // fail_when_behind set. InvalidArgument naming "/query/<name>" for a bad parameter.
   Result<EventLog::SubscribeOptions> stream_options(std::string_view target) const;
+  // The stream a WS upgrade on either stream path asks for: stream_options() for /api/v1/stream;
+  // for /api/v1/commands/stream (?after=&mode=&reports=, command_routes.cpp) the command types
+  // and the asked modes.
+  Result<StreamSpec> stream_spec(std::string_view target) const;
 
  private:
   void post_events(Request request, Respond respond) const;
@@ -95,6 +115,14 @@ class Router {
   void utterance_wav(const Request& request, const Target& t, Respond respond) const;
   void post_audio(Request request, const Target& t, Respond respond) const;
   void word_map_training(Request request, const Target& t, Respond respond) const;
+  // The command routes (command_routes.cpp): /api/v1/commands..., /api/v1/decisions/{seq}.
+  static bool is_command_path(std::string_view path);
+  void commands(Request request, const Target& t, Respond respond) const;
+  Reply list_commands(const Target& t) const;
+  Reply get_command(std::string_view id) const;
+  void post_report(Request request, std::string id, std::string kind, Respond respond) const;
+  Reply decision(std::string_view seq_text) const;
+  Result<StreamSpec> command_stream_spec(const Target& t) const;
   // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.
   void reject(const Request& request, const Status& status, Respond respond) const;
 
@@ -102,6 +130,7 @@ class Router {
   EventLog& log_;
   ReducerHost* host_;  // may be null: no projections
   RunBlocking run_blocking_;
+  std::shared_ptr<CommandDesk> desk_;  // the reports' thread; shared by copies of the Router
 };
 
 }  // namespace hri::api

@@ -5,7 +5,8 @@ add_library(hri_api
   routes.cpp
   teaching_routes.cpp
   speech_routes.cpp
-  command_routes.cpp)
+  command_routes.cpp
+  nav_client.cpp)
 target_include_directories(hri_api PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_api
   PUBLIC hri_storage hri_fusion

@@ -1,8 +1,8 @@
 # The `hri` executable: main, configuration, wiring, and the command line.
-add_library(hri_server_lib STATIC config.cpp eval.cpp hands_wiring.cpp reducers.cpp sensing.cpp speech_input.cpp
+add_library(hri_server_lib STATIC command_webhook.cpp config.cpp eval.cpp hands_wiring.cpp reducers.cpp sensing.cpp speech_input.cpp
   speech_training.cpp speech_wiring.cpp)
 target_include_directories(hri_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(hri_server_lib PUBLIC hri_events hri_perception hri_storage hri_fusion PRIVATE OpenSSL::Crypto)
+target_link_libraries(hri_server_lib PUBLIC hri_events hri_perception hri_storage hri_fusion hri_api PRIVATE OpenSSL::Crypto)
 
 add_executable(hri main.cpp)
 target_compile_definitions(hri PRIVATE HRI_VERSION="${PROJECT_VERSION}" HRI_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -68,6 +68,13 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "speaker", &c.speaker)).ok()) return s;
   if (!(s = take(j, "mic", &c.mic)).ok()) return s;
   if (!(s = take(j, "speech_recognition", &c.speech_recognition)).ok()) return s;
+  if (!(s = take(j, "command_webhook", &c.command_webhook)).ok()) return s;
+  if (c.command_webhook.rfind("https://", 0) == 0)
+    return Status::InvalidArgument(
+        "command_webhook: https is not supported, use http://host:port/path", "/command_webhook");
+  if (!c.command_webhook.empty() && c.command_webhook.rfind("http://", 0) != 0)
+    return Status::InvalidArgument("command_webhook must be an http://host:port/path URL",
+                                   "/command_webhook");
   if (c.voice.empty())
     return Status::InvalidArgument("voice must name an espeak-ng voice", "/voice");
   if (c.voice_rate_wpm < 80 || c.voice_rate_wpm > 450)
@@ -139,7 +146,8 @@ nlohmann::json Config::to_json() const {
           {"voice_cache_bytes", voice_cache_bytes},
           {"speaker", speaker},
           {"mic", mic},
-          {"speech_recognition", speech_recognition}};
+          {"speech_recognition", speech_recognition},
+          {"command_webhook", command_webhook}};
 }
 
 std::string Config::hash() const {

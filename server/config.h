@@ -42,6 +42,9 @@ struct Config {
   std::string mic;                 // ALSA capture device of the live microphone ("" = off)
   bool speech_recognition = true;  // load pocketsphinx: the source's and the mic's audio become
                                    // speech.utterance events, POST /api/v1/audio recognises
+  // Commands (server/command_webhook.h): POST each live command.issued / command.stop envelope
+  // to this URL, http://host:port/path ("" = off; https is refused at start-up).
+  std::string command_webhook;
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

@@ -9,16 +9,20 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <mutex>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "api/api_server.h"
+#include "api/nav_client.h"
 #include "perception/hands/posture_eval.h"
 #include "perception/pipeline.h"
 #include "perception/sources/freenect_capture.h"
 #include "perception/sources/record_command.h"
 #include "perception/vision/vision_eval.h"
+#include "server/command_webhook.h"
 #include "server/config.h"
 #include "server/eval.h"
 #include "server/hands_wiring.h"
@@ -62,6 +66,9 @@ constexpr char kUsage[] =
     "  posture-templates --out FILE   render the generic hand posture templates (simulator)\n"
     "  record  --source SPEC --out DIR [--frames N | --seconds S] [--fast]\n"
     "          copy frames from a source (kinect, fakenect:DIR, ...) into a recorded folder\n"
+    "  nav-client [--url http://127.0.0.1:8080] [--mode live|simulated]... [--step-ms 300]\n"
+    "          [--fail ACTION]... [--after SEQ] [--once]\n"
+    "          the reference navigation stack: execute streamed commands, report their lifecycle\n"
     "  version print the version\n";
 
 std::string build_description() {
@@ -245,6 +252,19 @@ int cmd_serve(const std::vector<std::string>& args) {
     }
   }
 
+  // The command webhook: its own thread reading the log, never in the fusion thread's way.
+  std::unique_ptr<CommandWebhook> webhook;
+  if (!cfg.command_webhook.empty()) {
+    auto w = CommandWebhook::start(**log, WebhookOptions{cfg.command_webhook});
+    if (!w.ok()) {
+      if (sensing) sensing->stop();
+      (*speech)->stop();
+      host.stop();
+      return fail(w.status(), "serve");
+    }
+    webhook = std::move(w).value();
+  }
+
   ApiOptions ao;
   ao.bind = cfg.bind;
   ao.port = static_cast<std::uint16_t>(cfg.port);
@@ -256,9 +276,11 @@ int cmd_serve(const std::vector<std::string>& args) {
   ao.version = HRI_VERSION;
   Sensing* sensing_ptr = sensing.get();
   SpeechWiring* speech_ptr = speech->get();
-  ao.health_extra = [sensing_ptr, speech_ptr]() -> nlohmann::json {
+  CommandWebhook* webhook_ptr = webhook.get();
+  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr]() -> nlohmann::json {
     return {{"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
-            {"speech", speech_ptr->status_json()}};
+            {"speech", speech_ptr->status_json()},
+            {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()}};
   };
   ao.speech = (*speech)->service();
   // Teaching from uploaded frames, recordings and trajectories works without a camera; live
@@ -286,6 +308,7 @@ int cmd_serve(const std::vector<std::string>& args) {
 
   if (sensing) sensing->stop();
   api.stop();
+  if (webhook) webhook->stop();
   (*speech)->stop();
   host.stop();
   Event stopped;
@@ -364,6 +387,81 @@ int cmd_export(const std::vector<std::string>& args) {
   return 0;
 }
 
+// hri nav-client: the reference navigation stack (api/nav_client.h) until SIGINT/SIGTERM (or,
+// with --once, the first command finished).
+int cmd_nav_client(const std::vector<std::string>& args) {
+  NavClientOptions o;
+  std::vector<std::string> modes;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--once") {
+      o.once = true;
+      continue;
+    }
+    if (a != "--url" && a != "--mode" && a != "--step-ms" && a != "--fail" && a != "--after") {
+      std::fprintf(stderr, "hri nav-client: unknown option '%s'\n%s", a.c_str(), kUsage);
+      return 2;
+    }
+    if (i + 1 >= args.size()) {
+      std::fprintf(stderr, "hri nav-client: %s needs a value\n", a.c_str());
+      return 2;
+    }
+    const std::string& v = args[++i];
+    if (a == "--url") {
+      o.url = v;
+    } else if (a == "--mode") {
+      if (!parse_mode(v)) {
+        std::fprintf(stderr, "hri nav-client: --mode takes live, simulated or replay\n");
+        return 2;
+      }
+      modes.push_back(v);
+    } else if (a == "--fail") {
+      o.fail_actions.push_back(v);
+    } else {
+      auto n = to_int(a, v);
+      if (!n.ok() || *n < 0) {
+        std::fprintf(stderr, "hri nav-client: %s takes a whole number >= 0\n", a.c_str());
+        return 2;
+      }
+      if (a == "--step-ms")
+        o.step = std::chrono::milliseconds(*n);
+      else
+        o.after = *n;
+    }
+  }
+  if (!modes.empty()) o.modes = modes;
+  NavClient client(o);
+  client.on_log = [](const std::string& line) {
+    std::printf("nav-client: %s\n", line.c_str());
+    std::fflush(stdout);
+  };
+  // SIGINT/SIGTERM are taken by a waiting thread (not a handler: stop() locks and posts).
+  sigset_t sigs;
+  sigemptyset(&sigs);
+  sigaddset(&sigs, SIGINT);
+  sigaddset(&sigs, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
+  static std::mutex client_mu;
+  static NavClient* running = nullptr;
+  {
+    std::lock_guard lock(client_mu);
+    running = &client;
+  }
+  std::thread([sigs] {
+    int sig = 0;
+    sigwait(&sigs, &sig);
+    std::lock_guard lock(client_mu);
+    if (running) running->stop();
+  }).detach();
+  Status s = client.run();
+  {
+    std::lock_guard lock(client_mu);
+    running = nullptr;
+  }
+  if (!s.ok()) return fail(s, "nav-client");
+  return 0;
+}
+
 }  // namespace
 }  // namespace hri
 
@@ -381,6 +479,7 @@ int main(int argc, char** argv) {
   if (cmd == "eval") return hri::run_eval_command(args);
   if (cmd == "record") return hri::record_command(args);
   if (cmd == "speech") return hri::speech_command(args);
+  if (cmd == "nav-client") return hri::cmd_nav_client(args);
   if (cmd == "_freenect-capture") return hri::freenect_capture_main(args);  // the sources' child
   if (cmd == "skin-model") return hri::skin_model_command(args);  // rebuilds the skin model
   if (cmd == "posture-templates") return hri::posture_templates_command(args);  // generic set

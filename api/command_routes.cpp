@@ -267,6 +267,13 @@ bool is_decision_type(std::string_view type) {
          type == kCommandStop;
 }
 
+// The reducer's state in a host snapshot ({"name","applied_seq","state"}).
+const nlohmann::json& state_of(const nlohmann::json& snapshot) {
+  static const nlohmann::json kEmpty = {{"commands", nlohmann::json::array()}, {"last_seq", 0}};
+  auto it = snapshot.find("state");
+  return it == snapshot.end() || !it->is_object() ? kEmpty : *it;
+}
+
 // A list item: the command without its reports (GET /commands/{id} has them).
 nlohmann::json list_item(const nlohmann::json& c) {
   nlohmann::json out = c;
@@ -343,7 +350,7 @@ class CommandDesk {
     auto snap = host_->snapshot(CommandsProjection::kName);
     if (!snap.ok())
       return error_reply(Status::Unavailable("no commands projection on this server"));
-    auto book = CommandBook::from_json(*snap);
+    auto book = CommandBook::from_json(state_of(*snap));
     if (!book.ok()) return error_reply(book.status());
     Status check = book->check_report(job.kind, job.id);
     if (check.code() == Status::Code::kInvalidArgument) return error_reply(check, 409);
@@ -488,7 +495,8 @@ Reply Router::list_commands(const Target& t) const {
   if (!host_) return error_reply(Status::Unavailable("no commands projection on this server"));
   auto snap = host_->snapshot(CommandsProjection::kName);
   if (!snap.ok()) return error_reply(Status::Unavailable("no commands projection on this server"));
-  const nlohmann::json& all = (*snap)["commands"];
+  const nlohmann::json& state = state_of(*snap);
+  const nlohmann::json& all = state.at("commands");
   nlohmann::json out = nlohmann::json::array();
   for (auto it = all.rbegin(); it != all.rend() && out.size() < limit; ++it) {
     const std::string status = (*it)["status"].get<std::string>();
@@ -509,7 +517,7 @@ Reply Router::get_command(std::string_view id) const {
   if (!host_) return error_reply(Status::Unavailable("no commands projection on this server"));
   auto snap = host_->snapshot(CommandsProjection::kName);
   if (!snap.ok()) return error_reply(Status::Unavailable("no commands projection on this server"));
-  for (const nlohmann::json& c : (*snap)["commands"])
+  for (const nlohmann::json& c : state_of(*snap).at("commands"))
     if (c["id"] == id) return json_reply(200, c);
   return error_reply(Status::NotFound("no command with id '" + std::string(id) + "'"));
 }

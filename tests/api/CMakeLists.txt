@@ -4,3 +4,9 @@ hri_add_tests(api_tests
   SOURCES api_server_test.cpp routes_test.cpp
   LIBS hri_api hri_test_support SQLite::SQLite3)
 target_include_directories(api_tests PRIVATE ${PROJECT_SOURCE_DIR})
+# The command stream, lifecycle reports, decisions, the reference navigation client and the
+# command webhook, over real loopback HTTP/WebSocket.
+hri_add_tests(command_api_tests
+  SOURCES command_routes_test.cpp
+  LIBS hri_api hri_server_lib hri_test_support SQLite::SQLite3)
+target_include_directories(command_api_tests PRIVATE ${PROJECT_SOURCE_DIR})

@@ -510,7 +510,7 @@ Reply Router::list_commands(const Target& t) const {
   }
   return json_reply(
       200,
-      {{"commands", std::move(out)}, {"total", all.size()}, {"last_seq", (*snap)["last_seq"]}});
+      {{"commands", std::move(out)}, {"total", all.size()}, {"last_seq", state.at("last_seq")}});
 }
 
 Reply Router::get_command(std::string_view id) const {

@@ -180,6 +180,7 @@ TEST_CASE("The reference client executes a command over the stream and reports i
   s.settle();
   auto list = json::parse(s.get("/api/v1/commands").body);
   REQUIRE(list["commands"].size() == 1);
+  CHECK(list["last_seq"] == s.log().last_seq());
   CHECK(list["commands"][0]["status"] == "done");
   CHECK(list["commands"][0]["reports_count"] == 4);
   auto one = s.get("/api/v1/commands/cmd-1");
@@ -214,8 +215,6 @@ TEST_CASE("A report for an unknown command is 404, an out-of-order one 409, neit
   const std::int64_t before = s.log().last_seq();
 
   auto unknown = s.post("/api/v1/commands/cmd-9/accepted");
-  INFO(unknown.body);
-  INFO(s.get("/api/v1/projections/commands").body);
   CHECK(unknown.status == 404);
   CHECK(unknown.body.find("cmd-9") != std::string::npos);
 

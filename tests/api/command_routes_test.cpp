@@ -8,6 +8,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <catch2/catch.hpp>
 #include <chrono>
@@ -571,4 +572,23 @@ TEST_CASE("decisions/{seq} explains a fusion.result with its causes and tables")
   json sd = json::parse(s.get("/api/v1/decisions/" + std::to_string(stop_seq)).body);
   CHECK(sd["explanation"]["summary"].get<std::string>().find("preempting nothing") !=
         std::string::npos);
+}
+
+// Not a check (hidden, run by name): the time from appending a command.stop to its arrival on a
+// live command stream, for the figures in the issue note. The lead's benchmark supersedes it.
+TEST_CASE("Stop append to command-stream delivery latency", "[.latency]") {
+  Server s;
+  test::WsClient ws("127.0.0.1", s.port(), "/api/v1/commands/stream");
+  std::vector<double> ms;
+  for (int i = 0; i < 200; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    s.append(stop_event("stop-" + std::to_string(i), {}));
+    auto m = ws.read(5s);
+    REQUIRE(m);
+    ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  WARN("stop append→delivery over 200 stops: p50 " << ms[100] << " ms, p99 " << ms[197]
+                                                   << " ms, max " << ms.back() << " ms");
 }

@@ -159,16 +159,19 @@ class WsSource {
   virtual void close() = 0;
 };
 
-// WS /api/v1/stream: catch-up then live events, one text message each.
+// WS /api/v1/stream and /api/v1/commands/stream: catch-up then live events, one text message
+// each; the subscription filters the types, the spec the modes.
 class SubscriptionSource final : public WsSource {
  public:
-  explicit SubscriptionSource(std::unique_ptr<Subscription> sub) : sub_(std::move(sub)) {}
+  SubscriptionSource(std::unique_ptr<Subscription> sub, api::StreamSpec spec)
+      : sub_(std::move(sub)), spec_(std::move(spec)) {}
   Result<std::vector<std::string>> poll(size_t max) override {
     auto ready = sub_->poll(max);
     if (!ready.ok()) return ready.status();
     std::vector<std::string> out;
     out.reserve(ready->size());
-    for (const EventPtr& e : *ready) out.push_back(api::dump_json(to_json(*e)));
+    for (const EventPtr& e : *ready)
+      if (spec_.passes(*e)) out.push_back(api::dump_json(to_json(*e)));
     return out;
   }
   bool catching_up() const override { return sub_->catching_up(); }
@@ -178,6 +181,7 @@ class SubscriptionSource final : public WsSource {
 
  private:
   std::unique_ptr<Subscription> sub_;
+  const api::StreamSpec spec_;  // which modes pass
 };
 
 // WS /api/v1/replays/{id}/stream: a replay job's state, progress and result messages.
@@ -487,19 +491,20 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     if (const std::string job = api::Router::replay_stream_id(target->path); !job.empty())
       return upgrade_replay(std::move(req), job);
     if (!api::Router::is_stream_path(target->path))
-      return write_reply(api::error_reply(
-          Status::NotFound("no WebSocket endpoint at " + target->path +
-                           " (use /api/v1/stream or /api/v1/replays/{id}/stream)")));
-    auto options = shared_.router.stream_options(raw_target);
-    if (!options.ok()) return write_reply(api::error_reply(options.status()));
+      return write_reply(api::error_reply(Status::NotFound(
+          "no WebSocket endpoint at " + target->path +
+          " (use /api/v1/stream, /api/v1/commands/stream or /api/v1/replays/{id}/stream)")));
+    auto spec = shared_.router.stream_spec(raw_target);
+    if (!spec.ok()) return write_reply(api::error_reply(spec.status()));
     if (shared_.stopping.load())
       return write_reply(api::error_reply(Status::Unavailable("server shutting down")));
-    auto sub = shared_.log.subscribe(*options);
+    auto sub = shared_.log.subscribe(spec->subscribe);
     if (!sub) return write_reply(api::error_reply(Status::Unavailable("the event log is closed")));
     upgraded_ = true;
     deadline_.cancel();
-    std::make_shared<WsSession>(std::move(stream_),
-                                std::make_unique<SubscriptionSource>(std::move(sub)), shared_)
+    std::make_shared<WsSession>(
+        std::move(stream_),
+        std::make_unique<SubscriptionSource>(std::move(sub), std::move(spec).value()), shared_)
         ->run(std::move(req));
     // This session has no operation left and ends here; the stream lives on in the WsSession.
   }

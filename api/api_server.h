@@ -11,6 +11,11 @@
 //   POST /api/v1/users/{id}/word_map/training   learn a person's word map from read prompts
 //   POST /api/v1/replays, GET /api/v1/replays[/{id}]   replay jobs (api/replay.h)
 //   WS   /api/v1/replays/{id}/stream       a replay job's progress, then its result
+//   GET  /api/v1/commands?status=&mode=&limit=   commands, newest first ("commands" projection)
+//   GET  /api/v1/commands/{id}             one command with its lifecycle reports
+//   POST /api/v1/commands/{id}/accepted|progress|done|failed|cancelled   a lifecycle report
+//   WS   /api/v1/commands/stream?after=SEQ&mode=live&reports=0   commands for a navigation stack
+//   GET  /api/v1/decisions/{seq}           a decision with its causes and a readable explanation
 //   GET  /…                                static files of the dashboard (web/)
 //
 // Errors are JSON: {"error":{"code":…,"message":…,"field":…}}.

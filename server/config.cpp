@@ -69,6 +69,13 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "mic", &c.mic)).ok()) return s;
   if (!(s = take(j, "speech_recognition", &c.speech_recognition)).ok()) return s;
   if (!(s = take(j, "command_table", &c.command_table)).ok()) return s;
+  if (!(s = take(j, "command_webhook", &c.command_webhook)).ok()) return s;
+  if (c.command_webhook.rfind("https://", 0) == 0)
+    return Status::InvalidArgument(
+        "command_webhook: https is not supported, use http://host:port/path", "/command_webhook");
+  if (!c.command_webhook.empty() && c.command_webhook.rfind("http://", 0) != 0)
+    return Status::InvalidArgument("command_webhook must be an http://host:port/path URL",
+                                   "/command_webhook");
   if (c.voice.empty())
     return Status::InvalidArgument("voice must name an espeak-ng voice", "/voice");
   if (c.voice_rate_wpm < 80 || c.voice_rate_wpm > 450)
@@ -141,7 +148,8 @@ nlohmann::json Config::to_json() const {
           {"speaker", speaker},
           {"mic", mic},
           {"speech_recognition", speech_recognition},
-          {"command_table", command_table}};
+          {"command_table", command_table},
+          {"command_webhook", command_webhook}};
 }
 
 std::string Config::hash() const {

@@ -45,6 +45,9 @@ struct Config {
   // Understanding and dialogue (fusion/dialogue.h): the command table (thesis Table 6-1 and the
   // fusion weights), format hri-command-table/1; "" = the bundled fusion/models/command_table.json.
   std::string command_table;
+  // Commands (server/command_webhook.h): POST each live command.issued / command.stop envelope
+  // to this URL, http://host:port/path ("" = off; https is refused at start-up).
+  std::string command_webhook;
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "fusion/command_table.h"
+#include "fusion/commands.h"
 #include "fusion/dialogue.h"
 #include "fusion/event_counts.h"
 #include "fusion/hand_profiles.h"
@@ -37,6 +38,7 @@ std::vector<std::unique_ptr<Reducer>> make_reducers(const Config& cfg) {
   r.push_back(std::make_unique<WordMaps>());
   r.push_back(std::make_unique<WorldModel>());
   r.push_back(std::make_unique<PointingProfilesModel>());
+  r.push_back(std::make_unique<CommandsProjection>());  // fusion/commands.h
   r.push_back(std::make_unique<Dialogue>(table));
   return r;
 }

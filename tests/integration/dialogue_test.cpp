@@ -8,6 +8,8 @@
 #include <fstream>
 #include <thread>
 
+#include <sys/wait.h>
+
 #include "storage/events/event.h"
 #include "tests/integration/hri_process.h"
 #include "tests/support/api_client.h"
@@ -103,6 +105,16 @@ TEST_CASE("AskWhichThenPointThenYesIssuesTheCommandOverHttp", "[integration][dia
   REQUIRE_FALSE(confirm.is_null());
   CHECK(confirm["payload"]["text"] == "Do you want me to pick up the red cup number 1?");
 
+  // The reference navigation stack, as its own process: it performs the first command it gets.
+  int fds[2];
+  REQUIRE(pipe(fds) == 0);
+  const pid_t nav = detail::spawn({"nav-client", "--url", "http://127.0.0.1:" + std::to_string(port),
+                                   "--once", "--step-ms", "50"},
+                                  fds[1]);
+  close(fds[1]);
+  std::string nav_out;
+  detail::read_some(fds[0], &nav_out, std::chrono::milliseconds(500));  // let it connect
+
   REQUIRE(post(port, utterance(now_micros(), {"yes"})) == 201);
   auto issued = next_of(ws, "command.issued");
   REQUIRE_FALSE(issued.is_null());
@@ -110,6 +122,37 @@ TEST_CASE("AskWhichThenPointThenYesIssuesTheCommandOverHttp", "[integration][dia
   CHECK(issued["payload"]["targets"][0]["id"] == "cup1");
   CHECK(issued["payload"]["confirmed"] == true);
   CHECK_FALSE(issued["caused_by"].empty());
+
+  // It reports accepted, a progress per step, done; the robot holds the cup afterwards.
+  auto done = next_of(ws, "command.done");
+  REQUIRE_FALSE(done.is_null());
+  CHECK(done["payload"]["command_id"] == issued["payload"]["command_id"]);
+  nlohmann::json finished;
+  for (int i = 0; i < 5 && finished.is_null(); ++i) {
+    auto st = next_of(ws, "robot.status");
+    if (!st.is_null() && st["payload"]["state"] == "finished") finished = st;
+  }
+  REQUIRE_FALSE(finished.is_null());
+  CHECK(finished["payload"]["holding"] == "cup1");
+  int status = 0;
+  for (int i = 0; i < 100 && waitpid(nav, &status, WNOHANG) == 0; ++i)
+    detail::read_some(fds[0], &nav_out, std::chrono::milliseconds(100));
+  while (detail::read_some(fds[0], &nav_out, std::chrono::milliseconds(50))) {
+  }
+  close(fds[0]);
+  INFO(nav_out);
+  CHECK(WIFEXITED(status));
+  CHECK(nav_out.find("done") != std::string::npos);
+  auto cmd = http_request("127.0.0.1", port, "GET",
+                          "/api/v1/commands/" + issued["payload"]["command_id"].get<std::string>());
+  REQUIRE(cmd.status == 200);
+  CHECK(nlohmann::json::parse(cmd.body)["status"] == "done");
+
+  // The decision explains itself.
+  auto why = http_request("127.0.0.1", port, "GET",
+                          "/api/v1/decisions/" + std::to_string(ask["seq"].get<std::int64_t>()));
+  REQUIRE(why.status == 200);
+  CHECK(why.body.find("Which cup") != std::string::npos);
 
   // The decisions are derived: nobody may post them.
   auto forged = issued;
@@ -119,6 +162,15 @@ TEST_CASE("AskWhichThenPointThenYesIssuesTheCommandOverHttp", "[integration][dia
   forged.erase("recorded_at");
   CHECK(post(port, forged) == 403);
   CHECK(server.stop_with(SIGTERM) == 0);
+
+  // Replaying the recorded session re-derives every decision byte for byte.
+  auto replay = run_hri({"replay", "--db", dir.file("hri.db")});
+  INFO(replay.out);
+  CHECK(replay.exit_code == 0);
+  const std::string last = replay.last_line();
+  CHECK(last.rfind("replay: ", 0) == 0);
+  CHECK(last.find(" decisions, 0 differ") != std::string::npos);
+  CHECK(std::stoi(last.substr(8)) >= 10);
 }
 
 TEST_CASE("ServeRefusesACommandTableNamingAnUnknownClass", "[integration][dialogue][cli]") {

@@ -163,7 +163,8 @@ TEST_CASE("ReplayCliPrintsEachDifferenceAndExitsOneWhenADecisionDiffers", "[inte
   auto same = run_hri({"replay", "--db", db, "--config", dir.file("cfg.json")});
   INFO(same.out);
   CHECK(same.exit_code == 0);
-  CHECK(same.last_line() == "replay: 0 decisions, 0 differ");
+  // The one decision is the dialogue's robot.status at server.started.
+  CHECK(same.last_line() == "replay: 1 decisions, 0 differ");
 
   // A decision in the log that no reducer derives (as if the log had been written by another
   // reducer set): recorded, not re-derived.
@@ -187,7 +188,7 @@ TEST_CASE("ReplayCliPrintsEachDifferenceAndExitsOneWhenADecisionDiffers", "[inte
   auto differs = run_hri({"replay", "--db", db, "--config", dir.file("cfg.json")});
   INFO(differs.out);
   CHECK(differs.exit_code == 1);
-  CHECK(differs.last_line() == "replay: 1 decisions, 1 differ");
+  CHECK(differs.last_line() == "replay: 2 decisions, 1 differ");
   CHECK_THAT(differs.out,
              Catch::Contains("missing seq " + std::to_string(ghost_seq) + "  test.decision"));
   CHECK_THAT(differs.out, Catch::Contains("recorded, not re-derived: payload {\"count\":7}"));
@@ -195,7 +196,7 @@ TEST_CASE("ReplayCliPrintsEachDifferenceAndExitsOneWhenADecisionDiffers", "[inte
   // --to before it: out of range.
   auto before = run_hri({"replay", "--db", db, "--to", std::to_string(ghost_seq - 1)});
   CHECK(before.exit_code == 0);
-  CHECK(before.last_line() == "replay: 0 decisions, 0 differ");
+  CHECK(before.last_line() == "replay: 1 decisions, 0 differ");
 
   auto json = run_hri({"replay", "--db", db, "--from", std::to_string(ghost_seq), "--json"});
   CHECK(json.exit_code == 1);

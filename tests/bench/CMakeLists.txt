@@ -23,6 +23,9 @@ hri_add_api_bench(bench_http)
 hri_add_api_bench(bench_stream)
 hri_add_api_bench(bench_rss)
 add_dependencies(bench_rss hri)
+# The stop path through every reducer serve runs (server/reducers.h) to the command stream.
+hri_add_api_bench(bench_stop)
+target_link_libraries(bench_stop PRIVATE hri_server_lib)
 
 # Imaging and the fakenect path (perception/imaging.h, perception/sources): per-frame costs and a
 # 30 fps replay through the real fakenect library.

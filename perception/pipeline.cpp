@@ -28,17 +28,24 @@ Result<std::unique_ptr<Perception>> Perception::create(std::unique_ptr<FrameSour
     if (!h.ok()) return h.status().with_context("hands");
     hands = std::move(*h);
   }
-  return std::unique_ptr<Perception>(
-      new Perception(std::move(source), std::move(*faces), std::move(hands), sink, options));
+  std::unique_ptr<PointingStage> pointing;
+  if (hands && options.pointing.enabled) {
+    auto pt = PointingStage::create(options.pointing);
+    if (!pt.ok()) return pt.status().with_context("pointing");
+    pointing = std::move(*pt);
+  }
+  return std::unique_ptr<Perception>(new Perception(
+      std::move(source), std::move(*faces), std::move(hands), std::move(pointing), sink, options));
 }
 
 Perception::Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
-                       std::unique_ptr<HandsStage> hands, EventSink& sink,
-                       const PerceptionOptions& options)
+                       std::unique_ptr<HandsStage> hands, std::unique_ptr<PointingStage> pointing,
+                       EventSink& sink, const PerceptionOptions& options)
     : source_(std::move(source)),
       faces_(std::move(faces)),
       presence_(options.presence),
       hands_(std::move(hands)),
+      pointing_(std::move(pointing)),
       sink_(sink),
       options_(options),
       source_name_(source_->name()),
@@ -47,6 +54,13 @@ Perception::Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<Face
 }
 
 Perception::~Perception() { stop(); }
+
+std::vector<Event> Perception::flush_stages(Micros at) {
+  std::vector<Event> batch = hands_ ? hands_->flush(at) : std::vector<Event>();
+  if (pointing_)
+    for (Event& e : pointing_->flush(at)) batch.push_back(std::move(e));
+  return batch;
+}
 
 void Perception::start() {
   if (thread_.joinable() || stopped_) return;
@@ -67,7 +81,7 @@ void Perception::stop() {
   }
   if (!finished_.load()) {
     const Micros at = now_micros();
-    std::vector<Event> batch = hands_ ? hands_->flush(at) : std::vector<Event>();
+    std::vector<Event> batch = flush_stages(at);
     for (Event& e : presence_.leave_all(at, "source_ended")) batch.push_back(std::move(e));
     batch.push_back(status_event("stopped", "perception stopped", at));
     emit(std::move(batch));
@@ -130,7 +144,7 @@ void Perception::run(std::stop_token stop) {
   auto last_error_event = Clock::now() - std::chrono::hours(1);
   auto window_start = Clock::now();
   std::int64_t window_frames = 0;
-  double window_face_ms = 0, window_hands_ms = 0;
+  double window_face_ms = 0, window_hands_ms = 0, window_pointing_ms = 0;
   bool stalled = false, lost = false;
   Micros last_frame_time = 0;
 
@@ -188,11 +202,18 @@ void Perception::run(std::stop_token stop) {
         continue;
       }
       std::vector<Event> events = presence_.update(frame, *faces);
-      double hands_ms = 0;
+      double hands_ms = 0, pointing_ms = 0;
       if (hands_) {
+        const auto people = presence_.people();
         const auto t1 = Clock::now();
-        for (Event& e : hands_->process(*r, presence_.people())) events.push_back(std::move(e));
+        for (Event& e : hands_->process(*r, people)) events.push_back(std::move(e));
         hands_ms = seconds_since(t1) * 1e3;
+        if (pointing_) {
+          const auto t2 = Clock::now();
+          for (Event& e : pointing_->process(frame, people, hands_->latest_hands()))
+            events.push_back(std::move(e));
+          pointing_ms = seconds_since(t2) * 1e3;
+        }
       }
       last_frame_time = frame.time_us;
       emit(std::move(events));
@@ -207,6 +228,7 @@ void Perception::run(std::stop_token stop) {
       ++window_frames;
       window_face_ms += face_ms;
       window_hands_ms += hands_ms;
+      window_pointing_ms += pointing_ms;
       std::lock_guard lock(mu_);
       ++stats_.frames;
       const double window = seconds_since(window_start);
@@ -214,10 +236,12 @@ void Perception::run(std::stop_token stop) {
         stats_.fps = window_frames / window;
         stats_.face_ms = window_face_ms / window_frames;
         stats_.hands_ms = window_hands_ms / window_frames;
+        stats_.pointing_ms = window_pointing_ms / window_frames;
         window_start = Clock::now();
         window_frames = 0;
         window_face_ms = 0;
         window_hands_ms = 0;
+        window_pointing_ms = 0;
       }
       continue;
     }
@@ -236,7 +260,7 @@ void Perception::run(std::stop_token stop) {
         break;
       case Status::Code::kNotFound: {
         const Micros at = last_frame_time ? last_frame_time : now_micros();
-        std::vector<Event> batch = hands_ ? hands_->flush(at) : std::vector<Event>();
+        std::vector<Event> batch = flush_stages(at);
         for (Event& e : presence_.leave_all(at, "source_ended")) batch.push_back(std::move(e));
         // An unpaced simulation runs ahead of the wall clock: the end is after its last frame.
         batch.push_back(status_event("ended", s.message(), std::max(now_micros(), at)));
@@ -249,7 +273,7 @@ void Perception::run(std::stop_token stop) {
         lost = true;
         last_reopen = Clock::now();
         set_state("lost");
-        std::vector<Event> batch = hands_ ? hands_->flush(now_micros()) : std::vector<Event>();
+        std::vector<Event> batch = flush_stages(now_micros());
         for (Event& e : presence_.leave_all(now_micros(), "source_lost"))
           batch.push_back(std::move(e));
         batch.push_back(status_event("lost", s.message(), now_micros()));

@@ -20,6 +20,7 @@
 
 #include "perception/event_sink.h"
 #include "perception/hands/hands_stage.h"
+#include "perception/pointing/pointing_stage.h"
 #include "perception/presence.h"
 #include "perception/source.h"
 #include "perception/vision/face_tracker.h"
@@ -33,7 +34,8 @@ struct PerceptionOptions {
   double reopen_every_s = 1.0;         // retry period for a lost device
   FaceTrackerOptions face;
   PresenceOptions presence;
-  HandsOptions hands;  // hands.enabled = false: no hand tracking or gestures
+  HandsOptions hands;        // hands.enabled = false: no hand tracking or gestures
+  PointingOptions pointing;  // pointing.enabled = false (or no hands): no pointing vectors
   // Audio the source captured or synthesised (the simulator's speech); called on the perception
   // thread. Unset: clips are counted and dropped (stats().audio_dropped says how many).
   std::function<void(AudioClip)> on_audio;
@@ -50,6 +52,7 @@ struct PerceptionStats {
   double fps = 0;                  // frames per second over the last ~2 s
   double face_ms = 0;              // mean face stage cost per frame over the last ~2 s
   double hands_ms = 0;             // mean hands stage cost per frame over the last ~2 s
+  double pointing_ms = 0;          // mean pointing stage cost per frame over the last ~2 s
 };
 
 // Thread-safe: start/stop from the owning thread; observe() and stats() from any thread.
@@ -77,18 +80,24 @@ class Perception {
   // The hands stage, for the sets it matches against and live teaching captures (its set_* and
   // capture() are thread-safe). Null when hands are disabled.
   HandsStage* hands() { return hands_.get(); }
+  // The pointing stage, for gaze samples from the log (observe_gaze() is thread-safe). Null when
+  // pointing or hands are disabled.
+  PointingStage* pointing() { return pointing_.get(); }
 
  private:
   Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
-             std::unique_ptr<HandsStage> hands, EventSink& sink, const PerceptionOptions& options);
+             std::unique_ptr<HandsStage> hands, std::unique_ptr<PointingStage> pointing,
+             EventSink& sink, const PerceptionOptions& options);
+  std::vector<Event> flush_stages(Micros at);
   void run(std::stop_token stop);
   void emit(std::vector<Event> batch);
   Event status_event(const std::string& state, const std::string& message, Micros at);
 
-  std::unique_ptr<FrameSource> source_;  // perception thread only, after start()
-  std::unique_ptr<FaceTracker> faces_;   // perception thread only
-  PresenceTracker presence_;             // perception thread only
-  std::unique_ptr<HandsStage> hands_;    // process() on the perception thread only
+  std::unique_ptr<FrameSource> source_;      // perception thread only, after start()
+  std::unique_ptr<FaceTracker> faces_;       // perception thread only
+  PresenceTracker presence_;                 // perception thread only
+  std::unique_ptr<HandsStage> hands_;        // process() on the perception thread only
+  std::unique_ptr<PointingStage> pointing_;  // process() on the perception thread only
   EventSink& sink_;
   PerceptionOptions options_;
   std::string source_name_;

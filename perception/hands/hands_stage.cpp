@@ -69,6 +69,7 @@ struct HandsStage::Person {
   std::array<std::int64_t, 2> posture_emit_us{kNever, kNever};
   std::array<std::string, 2> run_key;  // the result of the current run of frames
   std::array<std::int64_t, 2> run_start_us{0, 0};
+  std::array<HandState, 2> latest{};  // the last process()'s estimates
 };
 
 struct HandsStage::Capture {
@@ -276,6 +277,7 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
     auto hands = p.tracker->update(frame, in);
     tracker_ms += ms_since(t0);
     if (!hands.ok()) continue;  // a frame of the wrong shape: presence has already said so
+    p.latest = *hands;
 
     std::array<bool, 2> raised{false, false};
     for (int side = 0; side < 2; ++side) {
@@ -386,6 +388,12 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
   stats_.gestures += gestures;
   stats_.tracker_ms += (tracker_ms - stats_.tracker_ms) / n;
   stats_.posture_ms += (posture_ms - stats_.posture_ms) / n;
+  return out;
+}
+
+std::map<std::string, std::array<HandState, 2>> HandsStage::latest_hands() const {
+  std::map<std::string, std::array<HandState, 2>> out;
+  for (const auto& [person_id, p] : people_) out[person_id] = p->latest;
   return out;
 }
 

@@ -86,6 +86,9 @@ class HandsStage {
                              const std::map<std::string, PersonState>& people);
   // The stream ended: gestures still open are finished.
   std::vector<Event> flush(std::int64_t at_us);
+  // Both hands of every person of the last process() ([0] left, [1] right), for the stages that
+  // build on hand tracks (pointing). Perception thread only.
+  std::map<std::string, std::array<HandState, 2>> latest_hands() const;
 
   // Records the nearest person's hands for `duration_s` seconds of frames. Resolves with
   // Unavailable when nobody was in view, or when the stage is destroyed first.

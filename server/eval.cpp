@@ -9,6 +9,7 @@
 #include "perception/hands/hands_eval.h"
 #include "perception/hands/motion_eval.h"
 #include "perception/hands/posture_eval.h"
+#include "perception/pointing/pointing_eval.h"
 #include "perception/presence_eval.h"
 #include "perception/speech/speech_eval.h"
 #include "perception/vision/vision_eval.h"
@@ -29,6 +30,11 @@ Result<EvalOutcome> eval_speech_mapped(const EvalArgs& args) {
   if (out.ok()) out->details["word_map"] = mapper.learning().to_json();
   return out;
 }
+
+// hri eval pointing. The 5.6 column needs fusion's selection (fusion/selection.h: pointing_prs
+// with the person's preferences learned from their confirmed gestures); until fusion implements
+// it, no selector is handed in and the report says it used the nearest-angle rule instead.
+Result<EvalOutcome> eval_pointing_task(const EvalArgs& args) { return eval_pointing(args); }
 
 }  // namespace
 
@@ -53,6 +59,11 @@ const std::vector<EvalTask>& eval_tasks() {
        "msr-action3d-skeleton or utkinect-action3d-joints", eval_motion},
       {"postures", "static hand postures by chamfer matching (thesis 4.4): confusion, accuracy",
        "ntu-kinect-hand-gestures (Image/, Depth/) or sign-language-digits (0..9/)", eval_postures},
+      {"pointing",
+       "pointing vectors (eye/face-hand line, forearm by PCA + RANSAC) on the simulated 5.5 "
+       "protocol: correct / false selections, missed detections, angular error",
+       "a folder of hri-scenario/1 files with point_at actions (default: generated, --seed)",
+       eval_pointing_task},
       {"speech", "pocketsphinx words with phone-loop confidence; espeak-ng command sentences",
        "speech-commands-v0.01-mini (<word>/<file>.wav), or 'sentences'", eval_speech_mapped},
   };

@@ -231,7 +231,9 @@ std::vector<json> pointing_protocol(std::uint64_t seed) {
   std::mt19937_64 rng(seed * 7919 + 17);
   auto uni = [&](double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); };
   const char* skins[] = {"light", "medium", "dark", "light_medium", "medium_dark", "medium"};
-  const char* shirts[] = {"blue", "green", "grey", "navy", "purple", "brown"};
+  // No skin-like shirt colours: the hand tracker's colour cue (README "Hand tracking") is measured
+  // by `hri eval hands`; here a brown long-sleeved shirt hid both hands for a whole person.
+  const char* shirts[] = {"blue", "green", "grey", "navy", "purple", "cyan"};
   json furniture = json::array({
       {{"id", "desk"},
        {"kind", "table"},

@@ -46,7 +46,7 @@ struct PointingOptions {
   // centre is where the face box's centre meets the depth surface, between the eyes and the
   // mouth; the eyes are eye_up_m above it. Fitted in `hri eval pointing` on seeds 1-3 (the mean
   // vertical offset truth eyes − tracked face centre over the gestures' frames); see README.
-  double eye_up_m = 0.03;
+  double eye_up_m = 0.05;
   double min_hand_face_m = 0.2;  // a hand nearer the eyes than this gives no eye-hand line
   double gaze_fresh_s = 0.5;     // a gaze sample's eyes are used this long after it occurred
   bool forearm_enabled = true;

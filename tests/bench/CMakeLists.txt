@@ -57,3 +57,7 @@ target_include_directories(bench_postures PRIVATE ${PROJECT_SOURCE_DIR})
 hri_add_bench(bench_speech)
 target_link_libraries(bench_speech PRIVATE hri_perception)
 target_include_directories(bench_speech PRIVATE ${PROJECT_SOURCE_DIR})
+# Pointing benchmark: the pointing stage per frame on the simulator's `pointing` scenario.
+hri_add_bench(bench_pointing)
+target_link_libraries(bench_pointing PRIVATE hri_perception)
+target_include_directories(bench_pointing PRIVATE ${PROJECT_SOURCE_DIR})

@@ -39,9 +39,12 @@ struct PointingOptions {
   StabilityOptions stability;
   ForearmOptions forearm;
   RansacOptions ransac;
-  // λ1/λ2 below this: the cloud has no distinct trend (5.2.2; the thesis gives no value). A
-  // 0.26 m forearm seen as a 7 cm wide surface gives ~15-40; a blob of hand and sleeve ~1-3.
-  double min_eigen_ratio = 5;
+  // λ1/λ2 below this: the cloud has no distinct trend (5.2.2; the thesis gives no value). The
+  // ratio is taken on the RANSAC inliers, and the inlier cylinder (inlier_m) cut out of a round
+  // blob is itself elongated: a 4 cm Gaussian blob gives ~5.6 (the test), so 5 let blobs
+  // through; a 0.26 m forearm with the hand seen across gives ~12 and more. A forearm aimed at
+  // the camera is foreshortened into a blob and is rightly rejected.
+  double min_eigen_ratio = 8;
   // Eye position from the face centre (the thesis's face-hand fallback, 5.2.1): the tracked face
   // centre is where the face box's centre meets the depth surface, between the eyes and the
   // mouth; the eyes are eye_up_m above it. Fitted in `hri eval pointing` on seeds 1-3 (the mean

@@ -7,7 +7,8 @@
 //            (0.9 m) and a high shelf (2.0 m), and 14 objects spread as the thesis's were: on the
 //            floor, on the desk, on the small table, on the counter, on the shelf, two hanging
 //            near the ceiling (2.3 m), near the person and up to 3.9 m away; heights low 6,
-//            medium 4, high 4 and distances near 5, middle 5, far 4 (levels of 5.4).
+//            medium 4, high 4 and, from a person at (2.6, 0), distances near 6, middle 5,
+//            far 3 (levels of 5.4).
 //   people   six simulated people, one scenario each, with their own way of pointing:
 //              ann    always eye_hand, arm outstretched
 //              ben    always forearm, outstretched

@@ -47,8 +47,8 @@ struct PointingOptions {
   double min_eigen_ratio = 8;
   // Eye position from the face centre (the thesis's face-hand fallback, 5.2.1): the tracked face
   // centre is where the face box's centre meets the depth surface, between the eyes and the
-  // mouth; the eyes are eye_up_m above it. Fitted in `hri eval pointing` on seeds 1-3 (the mean
-  // vertical offset truth eyes − tracked face centre over the gestures' frames); see README.
+  // mouth; the eyes are eye_up_m above it. Fitted in `hri eval pointing --seed 1` (the mean
+  // vertical offset truth eyes − tracked face centre: 0.049 m over 11 580 frames); README.
   double eye_up_m = 0.05;
   double min_hand_face_m = 0.2;  // a hand nearer the eyes than this gives no eye-hand line
   double gaze_fresh_s = 0.5;     // a gaze sample's eyes are used this long after it occurred

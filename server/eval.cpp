@@ -12,6 +12,7 @@
 #include "perception/presence_eval.h"
 #include "perception/speech/speech_eval.h"
 #include "perception/vision/vision_eval.h"
+#include "server/multimodal_eval.h"
 #include "server/speech_training.h"
 
 namespace hri {
@@ -55,6 +56,11 @@ const std::vector<EvalTask>& eval_tasks() {
        "ntu-kinect-hand-gestures (Image/, Depth/) or sign-language-digits (0..9/)", eval_postures},
       {"speech", "pocketsphinx words with phone-loop confidence; espeak-ng command sentences",
        "speech-commands-v0.01-mini (<word>/<file>.wav), or 'sentences'", eval_speech_mapped},
+      {"multimodal",
+       "first-cycle command understanding in the three conditions of thesis 6.3 (--fast: "
+       "event-level error injection)",
+       "a folder of hri-multimodal-trials/1 files (default: tests/data/multimodal)",
+       eval_multimodal},
   };
   return tasks;
 }
@@ -74,7 +80,7 @@ static void usage(std::FILE* f) {
       f,
       "usage: hri eval TASK [--train DIR] [--data DIR] [--train-subjects LIST] [--data-subjects "
       "LIST]\n"
-      "                     [--json] [--seed N]\n"
+      "                     [--json] [--seed N] [--fast]\n"
       "       hri eval list\n"
       "--train is where templates, definitions or models are fitted; without it the task uses\n"
       "its documented seeded split of --data. --train-subjects / --data-subjects "
@@ -109,6 +115,8 @@ int run_eval_command(const std::vector<std::string>& args) {
     };
     if (f == "--json") {
       a.json = true;
+    } else if (f == "--fast") {
+      a.fast = true;
     } else if (f == "--train") {
       if (!(a.train = value("--train"))) return 2;
     } else if (f == "--data") {

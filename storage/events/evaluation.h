@@ -22,6 +22,7 @@ struct EvalArgs {
   std::vector<std::string> train_subjects, data_subjects;
   bool json = false;       // machine-readable output
   std::uint64_t seed = 1;  // seed of the documented split and of any simulation
+  bool fast = false;       // --fast: a task's quick test mode (multimodal: event-level errors)
 };
 
 struct EvalOutcome {

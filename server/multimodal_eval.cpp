@@ -1,0 +1,743 @@
+#include "server/multimodal_eval.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <set>
+#include <sstream>
+
+#include "fusion/command_table.h"
+#include "fusion/word_map.h"
+#include "perception/sim/body.h"
+#include "perception/sim/scenario.h"
+#include "perception/sim/script.h"
+#include "server/reducers.h"
+#include "storage/event_log.h"
+#include "storage/events/dialogue_events.h"
+#include "storage/events/foundation_events.h"
+#include "storage/events/hands_events.h"
+#include "storage/events/pointing_events.h"
+#include "storage/events/speech_events.h"
+#include "storage/reducer_host.h"
+
+namespace hri {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+constexpr char kDefaultData[] = "tests/data/multimodal";
+constexpr std::int64_t kStartUs = 1'700'000'000'000'000;  // scenario time 0 of every trial
+constexpr double kFps = 30.0;
+constexpr double kPi = 3.14159265358979323846;
+
+// ---- The --fast recogniser models (server/README.md "hri eval multimodal") --------------------
+
+// Speech (6.3.2.1): 437 of 594 keywords right after word mapping.
+constexpr double kKeywordRight = 437.0 / 594.0;
+constexpr double kWrongReplaced = 0.35;   // a wrong keyword with a confusable one: replaced
+constexpr double kDroppedRejected = 0.5;  // a dropped keyword still shows as rejected
+constexpr double kFunctionKept = 0.7;     // a non-keyword is heard (it is ignored anyway)
+// Confidences, uniform in [lo, hi].
+constexpr double kRightConf[2] = {0.45, 0.98}, kReplacedConf[2] = {0.30, 0.80},
+                 kRejectedConf[2] = {0.05, 0.35}, kFunctionConf[2] = {0.30, 0.90};
+// Keywords that sound like other keywords (the ASR's consistent confusions the word map cannot
+// undo are replaced by these).
+const std::map<std::string, std::vector<std::string>>& confusable() {
+  static const std::map<std::string, std::vector<std::string>> k = {
+      {"cup", {"can"}},     {"can", {"cup"}},    {"bowl", {"ball"}},   {"ball", {"bowl"}},
+      {"box", {"book"}},    {"book", {"box"}},   {"plate", {"place"}}, {"white", {"right"}},
+      {"right", {"white"}}, {"give", {"five"}},  {"go", {"no"}},       {"floor", {"door", "four"}},
+      {"door", {"floor"}},  {"here", {"there"}}, {"there", {"here"}},  {"black", {"back"}},
+      {"brown", {"down"}},  {"pick", {"pink"}},  {"blue", {"two"}},    {"red", {"bed"}},
+      {"that", {"this"}},   {"this", {"that"}},  {"take", {"table"}},  {"left", {"lift"}},
+  };
+  return k;
+}
+
+// Pointing (Table 5-2, Kinect): mean angular error 12° (eye/face-hand) and 20° (forearm); missed
+// 6/90 and 10/90. The error is a 2-D Gaussian about the true line, so its mean is σ·sqrt(π/2).
+struct MethodModel {
+  const char* method;
+  double mean_error_deg;
+  double missed;
+};
+constexpr MethodModel kMethods[2] = {{"eye_hand", 12.0, 6.0 / 90.0},
+                                     {"forearm", 20.0, 10.0 / 90.0}};
+constexpr double kMaxDurationS = 2.0;      // MAX_D of 5.5
+constexpr double kMinVarianceRad2 = 3e-4;  // MIN_v of 5.5 (about (1°)²)
+// Attention (6.2.2, faceLAB-like tracker): mean error 8°, missed 10%, stable after 1 s.
+constexpr double kGazeMeanErrorDeg = 8.0, kGazeMissed = 0.10, kGazeStableS = 1.0;
+// Hand postures (4.4) in the deliberate condition: recognised 85% of the time, after the raise
+// and four stable frames.
+constexpr double kPostureRecognised = 0.85;
+
+double sigma_from_mean_deg(double mean_deg) { return mean_deg / std::sqrt(kPi / 2) * kPi / 180; }
+
+std::uint64_t fnv1a(const std::string& s, std::uint64_t h = 1469598103934665603ull) {
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+
+Point3 to_point(Vec3 v) { return {v.x, v.y, v.z}; }
+Vec3 unit(Vec3 v) {
+  const double n = norm(v);
+  return n > 0 ? (1.0 / n) * v : Vec3{1, 0, 0};
+}
+
+Status bad(const std::string& path, const std::string& pointer, const std::string& msg) {
+  return Status::InvalidArgument(pointer + ": " + msg + " (in " + path + ")");
+}
+
+}  // namespace
+
+// ---- Trial files --------------------------------------------------------------------------------
+
+Result<TrialSet> parse_trial_set(const std::string& json_text, const std::string& path) {
+  json doc;
+  try {
+    doc = json::parse(json_text);
+  } catch (const json::exception& e) {
+    return Status::InvalidArgument(path + ": not JSON: " + e.what());
+  }
+  if (!doc.is_object()) return bad(path, "", "expected an object");
+  if (doc.value("format", "") != kMultimodalTrialsFormat)
+    return bad(path, "/format", std::string("expected \"") + kMultimodalTrialsFormat + "\"");
+  TrialSet set;
+  set.path = path;
+  set.condition = doc.value("condition", "");
+  if (set.condition != "speech" && set.condition != "natural" && set.condition != "deliberate")
+    return bad(path, "/condition", "expected speech, natural or deliberate");
+  if (!doc.contains("scenes") || !doc["scenes"].is_object())
+    return bad(path, "/scenes", "expected an object of scenes by id");
+  if (!doc.contains("trials") || !doc["trials"].is_array())
+    return bad(path, "/trials", "expected an array");
+  set.scenes = doc["scenes"];
+  set.trials = doc["trials"];
+  std::set<std::string> ids;
+  for (size_t i = 0; i < set.trials.size(); ++i) {
+    const json& t = set.trials[i];
+    const std::string at = "/trials/" + std::to_string(i);
+    if (!t.is_object()) return bad(path, at, "expected an object");
+    for (const char* k : {"id", "scene", "kind"})
+      if (!t.contains(k) || !t[k].is_string()) return bad(path, at + "/" + k, "expected a string");
+    if (!ids.insert(t["id"].get<std::string>()).second)
+      return bad(path, at + "/id", "duplicate trial id");
+    if (!set.scenes.contains(t["scene"].get<std::string>()))
+      return bad(path, at + "/scene", "unknown scene '" + t["scene"].get<std::string>() + "'");
+    if (t.value("condition", set.condition) != set.condition)
+      return bad(path, at + "/condition", "differs from the file's condition");
+    if (t["kind"] != "object" && t["kind"] != "navigation")
+      return bad(path, at + "/kind", "expected object or navigation");
+    if (!t.contains("script") || !t["script"].is_array())
+      return bad(path, at + "/script", "expected an array");
+    const json* ex = t.contains("expect") ? &t["expect"] : nullptr;
+    if (!ex || !ex->is_object() || !ex->contains("action") || !(*ex)["action"].is_string())
+      return bad(path, at + "/expect", "expected {action, targets | spot}");
+    if (ex->contains("spot")) {
+      const json& s = (*ex)["spot"];
+      if (!s.is_object() || !s.contains("x") || !s.contains("y") || !s.contains("tolerance_m"))
+        return bad(path, at + "/expect/spot", "expected {x, y, tolerance_m}");
+    } else if (!ex->contains("targets") || !(*ex)["targets"].is_array()) {
+      return bad(path, at + "/expect/targets", "expected an array of {kind, id}");
+    }
+  }
+  return set;
+}
+
+Result<std::vector<TrialSet>> load_trial_sets(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec))
+    return Status::NotFound(dir + ": not a folder of " + kMultimodalTrialsFormat + " files");
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    if (e.path().extension() == ".json") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  std::vector<TrialSet> out;
+  for (const auto& f : files) {
+    std::ifstream in(f);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    auto set = parse_trial_set(ss.str(), f.string());
+    if (!set.ok()) return set.status();
+    out.push_back(std::move(*set));
+  }
+  if (out.empty())
+    return Status::NotFound(dir + ": no " + std::string(kMultimodalTrialsFormat) + " files");
+  return out;
+}
+
+json assemble_scenario(const TrialSet& set, size_t index) {
+  const json& t = set.trials.at(index);
+  json s = set.scenes.at(t["scene"].get<std::string>());
+  s["format"] = sim::kScenarioFormat;
+  s["name"] = t["id"];
+  s["duration_s"] = t.value("duration_s", 40.0);
+  s["start_time_us"] = kStartUs;
+  s["script"] = t["script"];
+  return s;
+}
+
+json TrialOutcome::to_json() const {
+  return {{"id", id},
+          {"condition", condition},
+          {"kind", kind},
+          {"first_cycle", first_cycle},
+          {"succeeded", succeeded},
+          {"extra_turns", succeeded ? json(extra_turns) : json("never")},
+          {"keywords", keywords},
+          {"keywords_right", keywords_right},
+          {"issued", issued},
+          {"robot_said", robot_said}};
+}
+
+// ---- One trial ----------------------------------------------------------------------------------
+
+namespace {
+
+// An event a recogniser reports at `report_s` (scenario seconds).
+struct Scheduled {
+  double report_s;
+  std::uint64_t order;
+  Event e;
+};
+
+class TrialRunner {
+ public:
+  TrialRunner(const TrialSet& set, size_t index, const sim::Scenario& sc, EventLog& log,
+              ReducerHost& host, std::vector<const Reducer*> reducers, std::uint64_t seed)
+      : set_(set),
+        trial_(set.trials.at(index)),
+        sc_(sc),
+        log_(log),
+        host_(host),
+        reducers_(std::move(reducers)),
+        rng_(seed),
+        player_(sc, seed) {
+    keywords_ = default_keywords();
+    const auto t = CommandTable::builtin().words();
+    keywords_.insert(t.begin(), t.end());
+    for (const auto& o : sc.objects) {
+      keywords_.insert(o.type);
+      keywords_.insert(o.type + "s");
+      if (!o.colour_name.empty()) keywords_.insert(o.colour_name);
+    }
+    for (const auto& p : sc.places) keywords_.insert(p.name);
+  }
+
+  Result<TrialOutcome> run() {
+    TrialOutcome out;
+    out.id = trial_["id"];
+    out.condition = set_.condition;
+    out.kind = trial_["kind"];
+    // The world model, as an operator registered it before the session.
+    std::vector<Event> world;
+    for (const auto& o : sc_.objects) {
+      ObjectRegistered r;
+      r.object_id = o.id;
+      r.type = o.type;
+      r.colour = o.colour_name;
+      r.position = to_point(o.position);
+      r.size = to_point(o.size);
+      r.movable = o.movable;
+      r.place = o.place;
+      world.push_back(make(kObjectRegistered, r, 0));
+    }
+    for (const auto& p : sc_.places)
+      world.push_back(make(kPlaceDefined, PlaceDefined{p.name, p.x, p.y, p.yaw_deg}, 0));
+    if (Status s = append(std::move(world)); !s.ok()) return s;
+
+    const int frames = static_cast<int>(std::ceil(sc_.duration_s * kFps));
+    bool issued = false;
+    int prompts = 0, confirms_before = 0;
+    for (int i = 0; i < frames && !issued; ++i) {
+      const double t = i / kFps;
+      player_.step(t);
+      observe(t);
+      // Deliver what is due, with ticks where a reducer's wake time comes first.
+      for (;;) {
+        std::optional<Micros> wake;
+        for (const Reducer* r : reducers_)
+          if (auto w = r->wake_at(); w && (!wake || *w < *wake)) wake = w;
+        const Micros now = at(t);
+        const bool due_event = !queue_.empty() && queue_.front().report_s <= t;
+        const Micros next_event =
+            due_event ? at(queue_.front().report_s) : std::numeric_limits<Micros>::max();
+        if (wake && *wake <= now && *wake > last_tick_ && *wake <= next_event) {
+          last_tick_ = *wake;
+          Event tick = make(kClockTick, ClockTick{*wake, {"dialogue"}}, 0);
+          tick.occurred_at = *wake;
+          if (Status s = append({tick}); !s.ok()) return s;
+        } else if (due_event) {
+          Event e = std::move(queue_.front().e);
+          queue_.erase(queue_.begin());
+          if (Status s = append({std::move(e)}); !s.ok()) return s;
+        } else {
+          break;
+        }
+        // What the reducers said back.
+        for (const Event& d : take_derived()) {
+          if (d.type == kRobotSay) {
+            const std::string text = d.payload.value("text", "");
+            out.robot_said.push_back(text);
+            player_.robot_said(text);
+          } else if (d.type == kDialoguePrompt) {
+            ++prompts;
+            if (d.payload.value("kind", "") == "confirm") ++confirms_before;
+            last_prompt_kind_ = d.payload.value("kind", "");
+          } else if (d.type == kCommandIssued) {
+            const auto c = d.payload.get<CommandIssued>();
+            out.issued = describe(c);
+            const bool right = matches(c);
+            // Questions before it; its own confirmation (the last prompt, answered yes) is not
+            // an extra turn.
+            const int extra = prompts - (c.confirmed && last_prompt_kind_ == "confirm" ? 1 : 0);
+            out.succeeded = right;
+            out.extra_turns = extra;
+            out.first_cycle = right && extra == 0;
+            issued = true;
+            break;
+          }
+        }
+        if (issued) break;
+      }
+    }
+    (void)confirms_before;
+    out.keywords = keywords_spoken_;
+    out.keywords_right = keywords_right_;
+    return out;
+  }
+
+ private:
+  Micros at(double s) const { return kStartUs + Micros(std::llround(s * 1e6)); }
+
+  template <typename Payload>
+  Event make(const char* type, const Payload& p, double t) {
+    Event e;
+    e.type = type;
+    e.mode = Mode::kSimulated;
+    e.session = "eval-" + trial_["id"].get<std::string>();
+    e.source = "eval:multimodal";
+    e.occurred_at = at(t);
+    e.payload = p;
+    return e;
+  }
+
+  void schedule(double report_s, Event e) {
+    Scheduled s{report_s, order_++, std::move(e)};
+    auto it = std::upper_bound(queue_.begin(), queue_.end(), s, [](const auto& a, const auto& b) {
+      return a.report_s < b.report_s || (a.report_s == b.report_s && a.order < b.order);
+    });
+    queue_.insert(it, std::move(s));
+  }
+
+  Status append(std::vector<Event> batch) {
+    auto r = log_.append(std::move(batch));
+    if (!r.ok()) return r.status();
+    return host_.run_until(log_.last_seq());
+  }
+
+  std::vector<Event> take_derived() {
+    Query q;
+    q.after = read_seq_;
+    q.limit = 100000;
+    auto page = log_.read(q);
+    std::vector<Event> out;
+    if (!page.ok()) return out;
+    for (auto& e : *page) {
+      read_seq_ = std::max(read_seq_, e.seq);
+      if (e.source.rfind("reducer:", 0) == 0) out.push_back(std::move(e));
+    }
+    return out;
+  }
+
+  double uniform(const double (&r)[2]) {
+    return std::uniform_real_distribution<double>(r[0], r[1])(rng_);
+  }
+  bool chance(double p) { return std::uniform_real_distribution<double>(0, 1)(rng_) < p; }
+
+  // --- Recognisers at the event level ---
+
+  void observe(double t) {
+    for (const auto& u : player_.take_started_utterances()) utterance(u);
+    for (size_t p = 0; p < player_.people().size(); ++p) {
+      const sim::PersonState& ps = player_.people()[p];
+      pointing(p, ps, t);
+      for (const auto& a : ps.actions) {
+        const sim::Action& act = sc_.script[a.entry];
+        if (a.kind == sim::ActionKind::kLookAt) look(p, ps, a.entry, act, t);
+        if (a.kind == sim::ActionKind::kHoldPosture) posture(p, ps, a, act, t);
+      }
+      // A look that ended before it was stable long enough is never reported.
+      for (auto it = looks_.begin(); it != looks_.end();) {
+        bool active = sc_.script[it->first].person != static_cast<int>(p);
+        for (const auto& a : ps.actions) active = active || a.entry == it->first;
+        it = active ? std::next(it) : looks_.erase(it);
+      }
+    }
+  }
+
+  // A `say` as the recogniser hears it: keywords right with the thesis's rate, others dropped or
+  // confused; confirmation answers ("yes" / "no" alone) are heard right.
+  void utterance(const sim::UtteranceStart& u) {
+    const std::vector<std::string> words = split_words(u.text);
+    const bool answer = words.size() == 1 && (words[0] == "yes" || words[0] == "no");
+    SpeechUtterance su;
+    su.start = at(u.start_s);
+    su.end = at(u.planned_end_s);
+    su.source = "simulator";
+    su.mode = "domain";
+    su.recogniser = "eval --fast (event-level error model)";
+    su.person_id = sc_.people.at(u.person).id;
+    const double span = (u.planned_end_s - u.start_s) / std::max<size_t>(words.size(), 1);
+    for (size_t k = 0; k < words.size(); ++k) {
+      const std::string& w = words[k];
+      SpokenWordEvent sw{w, 0, at(u.start_s + k * span), at(u.start_s + (k + 0.9) * span)};
+      if (answer) {
+        sw.confidence = uniform(kRightConf);
+        su.words.push_back(sw);
+        continue;
+      }
+      if (!keywords_.count(w)) {
+        if (chance(kFunctionKept)) {
+          sw.confidence = uniform(kFunctionConf);
+          su.words.push_back(sw);
+        }
+        continue;
+      }
+      ++keywords_spoken_;
+      if (chance(kKeywordRight)) {
+        ++keywords_right_;
+        sw.confidence = uniform(kRightConf);
+        su.words.push_back(sw);
+        continue;
+      }
+      auto c = confusable().find(w);
+      if (c != confusable().end() && chance(kWrongReplaced)) {
+        const auto& alts = c->second;
+        sw.text = alts[std::uniform_int_distribution<size_t>(0, alts.size() - 1)(rng_)];
+        sw.confidence = uniform(kReplacedConf);
+        su.words.push_back(sw);
+      } else if (chance(kDroppedRejected)) {
+        sw.confidence = uniform(kRejectedConf);
+        su.rejected.push_back(sw);
+      }
+    }
+    schedule(u.planned_end_s, make(kSpeechUtterance, su, u.start_s));
+  }
+
+  // A point_at's hold: one pointing.vector per method (unless missed), reported at the hold's end.
+  void pointing(size_t p, const sim::PersonState& ps, double t) {
+    auto& hold = holds_[p];
+    const bool holding = ps.pointing && ps.pointing->phase == "hold";
+    if (holding && hold.entry != ps.pointing->entry) {
+      hold = {ps.pointing->entry, t, *ps.pointing, ps.pose.eye_centre,
+              ps.pose.arm[sim::side_index(ps.pointing->hand)].hand.centre};
+      return;
+    }
+    if (holding || hold.entry < 0 || hold.done) return;
+    hold.done = true;
+    const double d = t - hold.start_s;
+    for (const MethodModel& m : kMethods) {
+      if (chance(m.missed)) continue;
+      const bool eye_hand = std::string(m.method) == "eye_hand";
+      const Vec3 from = eye_hand ? hold.eye : hold.hand;
+      const Vec3 truth = unit(hold.truth.target_point - from);
+      std::normal_distribution<double> err(0, sigma_from_mean_deg(m.mean_error_deg));
+      const double a1 = err(rng_), a2 = err(rng_);
+      const Vec3 dir = sim::perturb_direction(truth, a1, a2);
+      PointingVector v;
+      v.person_id = sc_.people.at(p).id;
+      v.method = m.method;
+      v.hand = hold.truth.hand == sim::Side::kLeft ? "left" : "right";
+      v.origin = to_point(hold.hand);
+      v.eye = to_point(hold.eye);
+      v.direction = to_point(dir);
+      v.duration_s = d;
+      v.variance = kMinVarianceRad2 * std::uniform_real_distribution<double>(0.7, 3.0)(rng_);
+      v.quality = 0.8 * std::min(d / kMaxDurationS, 1.0) +
+                  0.2 * std::min(kMinVarianceRad2 / v.variance, 1.0);
+      v.output_at = at(t);
+      if (dir.z < 0) {
+        const double k = -from.z / dir.z;
+        v.floor = FloorSpot{from.x + k * dir.x, from.y + k * dir.y};
+      }
+      schedule(t, make(kPointingVector, v, hold.start_s));
+    }
+  }
+
+  // A look_at: an attention.vector once the look has been stable for kGazeStableS.
+  void look(size_t p, const sim::PersonState& ps, int entry, const sim::Action& act, double t) {
+    auto [it, fresh] = looks_.try_emplace(entry, t);
+    if (fresh || it->second < 0) return;
+    if (t - it->second < kGazeStableS + 0.4) return;  // 0.4 s to turn the head, then stable
+    const double start = it->second + 0.4;
+    it->second = -1;  // reported
+    if (chance(kGazeMissed)) return;
+    const Vec3 eye = ps.pose.eye_centre;
+    std::normal_distribution<double> err(0, sigma_from_mean_deg(kGazeMeanErrorDeg));
+    const double a1 = err(rng_), a2 = err(rng_);
+    AttentionVector a;
+    a.person_id = sc_.people.at(p).id;
+    a.source = "gaze_tracker";
+    a.origin = to_point(eye);
+    a.direction = to_point(sim::perturb_direction(unit(act.target.point - eye), a1, a2));
+    a.duration_s = t - start;
+    a.variance = kMinVarianceRad2;
+    a.quality = 0.8 * std::min(a.duration_s / kMaxDurationS, 1.0) + 0.2;
+    a.output_at = at(t);
+    schedule(t, make(kAttentionVector, a, start));
+  }
+
+  void posture(size_t p, const sim::PersonState& ps, const sim::ActiveAction& a,
+               const sim::Action& act, double t) {
+    if (a.phase != "hold" || !postures_.insert(a.entry).second) return;
+    if (!chance(kPostureRecognised)) return;
+    GesturePosture g;
+    g.person_id = sc_.people.at(p).id;
+    g.hand = act.hand == sim::Side::kLeft ? "left" : "right";
+    g.name = sim::to_string(act.posture);
+    g.stable_frames = 4;
+    g.position = to_point(ps.pose.arm[sim::side_index(act.hand)].hand.centre);
+    g.scores = {{g.name, "", "", 8.0, 1.0}};
+    const double report = t + 4 / kFps;
+    schedule(report, make(kGesturePosture, g, t));
+  }
+
+  // --- Scoring ---
+
+  static std::string describe(const CommandIssued& c) {
+    std::string s = c.action;
+    for (const auto& t : c.targets) {
+      if (t.kind == "spot") {
+        char b[64];
+        std::snprintf(b, sizeof b, " spot(%.2f,%.2f)", t.x, t.y);
+        s += b;
+      } else {
+        s += " " + t.id;
+      }
+    }
+    return s;
+  }
+
+  bool matches(const CommandIssued& c) const {
+    const json& ex = trial_["expect"];
+    if (c.action != ex["action"].get<std::string>()) return false;
+    if (ex.contains("spot")) {
+      const json& s = ex["spot"];
+      for (const auto& t : c.targets)
+        if (t.kind == "spot")
+          return std::hypot(t.x - s["x"].get<double>(), t.y - s["y"].get<double>()) <=
+                 s["tolerance_m"].get<double>();
+      return false;
+    }
+    const json& want = ex["targets"];
+    if (want.size() != c.targets.size()) return false;
+    for (size_t i = 0; i < want.size(); ++i)
+      if (want[i].value("kind", "") != c.targets[i].kind ||
+          want[i].value("id", "") != c.targets[i].id)
+        return false;
+    return true;
+  }
+
+  struct Hold {
+    int entry = -1;
+    double start_s = 0;
+    sim::PointingState truth;
+    Vec3 eye, hand;
+    bool done = false;
+  };
+
+  const TrialSet& set_;
+  const json& trial_;
+  const sim::Scenario& sc_;
+  EventLog& log_;
+  ReducerHost& host_;
+  std::vector<const Reducer*> reducers_;
+  std::mt19937_64 rng_;
+  sim::ScriptPlayer player_;
+  std::set<std::string> keywords_;
+  std::vector<Scheduled> queue_;
+  std::uint64_t order_ = 0;
+  std::int64_t read_seq_ = 0;
+  Micros last_tick_ = 0;
+  std::string last_prompt_kind_;
+  std::map<size_t, Hold> holds_;
+  std::map<int, double> looks_;  // look_at entry → first frame seen (−1 once reported)
+  std::set<int> postures_;
+  int keywords_spoken_ = 0, keywords_right_ = 0;
+};
+
+// A scratch folder removed when the trial ends.
+struct ScratchDir {
+  fs::path path;
+  explicit ScratchDir(const std::string& stem) {
+    fs::path base = fs::exists("/dev/shm") ? fs::path("/dev/shm") : fs::temp_directory_path();
+    for (int i = 0;; ++i) {
+      path = base / (stem + "-" + std::to_string(::getpid()) + "-" + std::to_string(i));
+      std::error_code ec;
+      if (fs::create_directory(path, ec)) break;
+    }
+  }
+  ~ScratchDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+}  // namespace
+
+Result<TrialOutcome> run_multimodal_trial(const TrialSet& set, size_t index, const Config& cfg,
+                                          const MultimodalOptions& options) {
+  if (!options.fast)
+    return Status::NotSupported(
+        "the full mode needs perception's pointing stage (pointing.vector from frames), which "
+        "is not on main yet; run with --fast (event-level error injection)");
+  const json& t = set.trials.at(index);
+  const std::string id = t["id"];
+  auto sc = sim::parse_scenario(assemble_scenario(set, index).dump(), set.path + "#" + id);
+  if (!sc.ok()) return sc.status();
+
+  ScratchDir dir("hri-multimodal");
+  LogOptions lo;
+  lo.path = (dir.path / "trial.db").string();
+  lo.checkpoint_every = 0;
+  auto log = EventLog::open(lo);
+  if (!log.ok()) return log.status();
+  ReducerHostOptions ho;
+  ho.emit_ticks = false;
+  ho.resume = false;
+  ho.checkpoint_every = 1 << 30;
+  std::vector<const Reducer*> reducers;
+  Result<TrialOutcome> out = Status::Ok();
+  {
+    ReducerHost host(**log, ho);
+    for (auto& r : make_reducers(cfg)) {
+      reducers.push_back(r.get());
+      host.add(std::move(r));
+    }
+    const std::uint64_t seed = fnv1a(id, options.seed * 0x9e3779b97f4a7c15ull + 1);
+    TrialRunner runner(set, index, *sc, **log, host, reducers, seed);
+    out = runner.run();
+  }
+  (*log)->close();
+  return out;
+}
+
+// ---- The task -----------------------------------------------------------------------------------
+
+namespace {
+
+struct ConditionStats {
+  int trials = 0, first = 0;
+  int object = 0, object_first = 0, navigation = 0, navigation_first = 0;
+  int failures = 0, never = 0, extra_turns = 0;  // failures that succeeded later, their turns
+  int keywords = 0, keywords_right = 0;
+};
+
+}  // namespace
+
+Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
+  MultimodalOptions mo;
+  mo.fast = args.fast;
+  mo.seed = args.seed;
+  mo.progress = true;
+  if (!mo.fast)
+    return Status::NotSupported(
+        "hri eval multimodal: the full mode (rendered frames into perception, synthesised "
+        "speech into pocketsphinx) needs perception's pointing stage, which is not on main yet; "
+        "pointing could not come from frames, so no full-mode figure is reported. Run with "
+        "--fast for the event-level error injection (a test figure, not the reported one)");
+  const std::string dir = args.data.value_or(kDefaultData);
+  auto sets = load_trial_sets(dir);
+  if (!sets.ok()) return sets.status();
+  Config cfg;
+  std::map<std::string, ConditionStats> stats;
+  json trials = json::array();
+  for (const auto& set : *sets) {
+    for (size_t i = 0; i < set.trials.size(); ++i) {
+      auto r = run_multimodal_trial(set, i, cfg, mo);
+      if (!r.ok()) return r.status();
+      ConditionStats& c = stats[set.condition];
+      ++c.trials;
+      c.first += r->first_cycle;
+      if (r->kind == "object") {
+        ++c.object;
+        c.object_first += r->first_cycle;
+      } else {
+        ++c.navigation;
+        c.navigation_first += r->first_cycle;
+      }
+      if (!r->first_cycle) {
+        if (r->succeeded) {
+          ++c.failures;
+          c.extra_turns += r->extra_turns;
+        } else {
+          ++c.never;
+        }
+      }
+      c.keywords += r->keywords;
+      c.keywords_right += r->keywords_right;
+      if (mo.progress)
+        std::fprintf(stderr, "[%s %zu/%zu] %s %s%s\n", set.condition.c_str(), i + 1,
+                     set.trials.size(), r->id.c_str(),
+                     r->first_cycle ? "first-cycle"
+                     : r->succeeded ? "later"
+                                    : "never",
+                     r->issued.empty() ? "" : (" (" + r->issued + ")").c_str());
+      trials.push_back(r->to_json());
+    }
+  }
+  EvalOutcome out;
+  std::ostringstream rep;
+  rep << "hri eval multimodal " << (mo.fast ? "--fast (event-level error injection)" : "")
+      << ", data " << dir << ", seed " << args.seed << "\n";
+  char line[256];
+  std::snprintf(line, sizeof line, "%-11s %6s %12s %14s %14s %9s %11s %6s %9s\n", "condition",
+                "trials", "first-cycle", "object", "navigation", "keywords", "later(n)", "turns",
+                "never");
+  rep << line;
+  json cond = json::object();
+  for (const char* name : {"speech", "natural", "deliberate"}) {
+    auto it = stats.find(name);
+    if (it == stats.end()) continue;
+    const ConditionStats& c = it->second;
+    auto frac = [](int n, int m) { return std::to_string(n) + "/" + std::to_string(m); };
+    const double turns = c.failures ? double(c.extra_turns) / c.failures : 0.0;
+    char kw[32];
+    std::snprintf(kw, sizeof kw, "%.1f%%", c.keywords ? 100.0 * c.keywords_right / c.keywords : 0);
+    std::snprintf(line, sizeof line, "%-11s %6d %12s %14s %14s %9s %11d %6.2f %9d\n", name,
+                  c.trials, frac(c.first, c.trials).c_str(), frac(c.object_first, c.object).c_str(),
+                  frac(c.navigation_first, c.navigation).c_str(), kw, c.failures, turns, c.never);
+    rep << line;
+    out.metrics.push_back({name, frac(c.first, c.trials)});
+    cond[name] = {{"trials", c.trials},
+                  {"first_cycle", c.first},
+                  {"object", {{"trials", c.object}, {"first_cycle", c.object_first}}},
+                  {"navigation", {{"trials", c.navigation}, {"first_cycle", c.navigation_first}}},
+                  {"later", c.failures},
+                  {"mean_extra_turns_of_later", turns},
+                  {"never", c.never},
+                  {"keywords", c.keywords},
+                  {"keywords_right", c.keywords_right}};
+  }
+  rep << "first-cycle: the expected command issued with no question but its confirmation; "
+         "later(n): issued after n extra questions (mean in 'turns'); never: not issued.\n"
+         "Thesis 6.3: speech 48/100, natural 106/151, deliberate 125/148; goals >= 65%, >= 85%, "
+         ">= 95%.\n";
+  out.report = rep.str();
+  out.details = {{"mode", mo.fast ? "fast" : "full"},
+                 {"data", dir},
+                 {"seed", args.seed},
+                 {"conditions", cond},
+                 {"trials", trials}};
+  return out;
+}
+
+}  // namespace hri

@@ -1,0 +1,86 @@
+// `hri eval multimodal [--data DIR] [--fast] [--seed N] [--json]` (issue 7 "Evaluation", thesis
+// 6.3): runs the trial set (format hri-multimodal-trials/1, tests/data/multimodal/README.md) in
+// the three conditions of 6.3 through the server's real reducers and reports, per condition, the
+// commands understood at the first cycle of the dialogue and the extra turns the others needed.
+//
+// Each trial runs in a fresh temporary EventLog (real SQLite) with a ReducerHost running
+// make_reducers(cfg), in event time: the host does not tick by itself (emit_ticks off); the runner
+// steps the trial's scenario (scene + script, accepted by the simulator's parser) at 30 fps of
+// scenario time with the simulator's ScriptPlayer, appends the events a recogniser would report
+// at the time it would report them, appends a clock.tick when a reducer's wake_at passes, and
+// hands every robot.say back to the script, whose waits answer the robot. No wall clock, no
+// sleeping: the same trial, seed and build give the same outcome.
+//
+// Recognisers: `--fast` injects errors at the event level (speech keywords kept with the
+// thesis's 74% after word mapping, pointing errors of Table 5-2, attention and posture errors;
+// every constant is in multimodal_eval.cpp and server/README.md). The full mode (frames into
+// perception, synthesised speech into pocketsphinx) needs perception's pointing stage, which is
+// not on main yet: it refuses with a message saying so.
+//
+// Success at the first cycle: the first command issued is the expected one (action and targets,
+// or a floor spot within the tolerance) and the only question before it, if any, was its
+// confirmation (answered yes). Extra turns: the questions the dialogue asked before the expected
+// command was issued, not counting its confirmation; "never" when it was not issued.
+//
+// Thread: every function runs on the calling thread (each trial owns its log and host).
+#pragma once
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "server/config.h"
+#include "storage/events/evaluation.h"
+#include "storage/events/status.h"
+
+namespace hri {
+
+inline constexpr char kMultimodalTrialsFormat[] = "hri-multimodal-trials/1";
+
+// One file of trials: its scenes (by id) and trials, as parsed JSON.
+struct TrialSet {
+  std::string path;       // the file it came from
+  std::string condition;  // speech | natural | deliberate
+  nlohmann::json scenes;  // id → static part of an hri-scenario/1
+  nlohmann::json trials;  // array
+};
+
+// Parses one trial file. InvalidArgument naming the file and the JSON pointer of the problem
+// (wrong format, a trial naming an unknown scene, a bad expect, a missing field).
+Result<TrialSet> parse_trial_set(const std::string& json_text, const std::string& path);
+// Every *.json of `dir` in the format, in file-name order. NotFound when none is there.
+Result<std::vector<TrialSet>> load_trial_sets(const std::string& dir);
+
+// The hri-scenario/1 document of trial `index`: its scene, its script, its duration, a fixed
+// start time (start_time_us), named by the trial id.
+nlohmann::json assemble_scenario(const TrialSet& set, size_t index);
+
+struct MultimodalOptions {
+  bool fast = true;        // event-level error injection (the only mode that runs for now)
+  std::uint64_t seed = 1;  // every random draw derives from (seed, trial id)
+  bool progress = false;   // a line per trial on stderr
+};
+
+struct TrialOutcome {
+  std::string id, condition, kind;       // kind: object | navigation
+  bool first_cycle = false;              // success at the first cycle (see above)
+  bool succeeded = false;                // the expected command was issued at some point
+  int extra_turns = 0;                   // questions before it, its confirmation not counted
+  int keywords = 0, keywords_right = 0;  // --fast: spoken keywords and those heard right
+  std::string issued;                    // the first command issued ("bring cup2"), or ""
+  std::vector<std::string> robot_said;   // every robot.say text, in order
+  nlohmann::json to_json() const;
+};
+
+// Runs one trial. Errors: the scenario does not parse, the log cannot be opened, a reducer's
+// event is refused by the catalogue.
+Result<TrialOutcome> run_multimodal_trial(const TrialSet& set, size_t index, const Config& cfg,
+                                          const MultimodalOptions& options);
+
+// The eval task: --data DIR (default: the source tree's tests/data/multimodal), --fast, --seed.
+// Metrics: speech=n/m natural=n/m deliberate=n/m (conditions absent from the data are left out).
+Result<EvalOutcome> eval_multimodal(const EvalArgs& args);
+
+}  // namespace hri

@@ -254,8 +254,14 @@ def build_trial(rng, tid, condition, scene_id, layout, subject, request):
     if request.get("gesture") == "point":
         again = answer_with_point(subject, request["point_target"], hold, request["words"],
                                   "again")
+    # The same when the robot asks for the action ("What do you want me to do with the cup?"),
+    # once more if it asks again.
     sc.add({"id": "redo", "with": cmd, "on": {"robot_say_matches": "^What do you want me to do"},
             "do": again, "timeout_s": timeout})
+    again2 = json.loads(json.dumps(again).replace('"again', '"again2'))
+    sc.add({"id": "redo2", "after": "redo",
+            "on": {"robot_say_matches": "^What do you want me to do"},
+            "do": again2, "timeout_s": timeout})
     # Clarifying questions: which one / what object / where, answered as the person would.
     for k, (pattern, answer) in enumerate(request["clarify"]):
         aid = "ans%d" % k

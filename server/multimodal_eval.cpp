@@ -39,11 +39,6 @@ constexpr double kPi = 3.14159265358979323846;
 
 // ---- The --fast recogniser models (server/README.md "hri eval multimodal") --------------------
 
-// Speech (6.3.2.1): 437 of 594 keywords right after word mapping.
-constexpr double kKeywordRight = 437.0 / 594.0;
-constexpr double kWrongReplaced = 0.35;   // a wrong keyword with a confusable one: replaced
-constexpr double kDroppedRejected = 0.5;  // a dropped keyword still shows as rejected
-constexpr double kFunctionKept = 0.7;     // a non-keyword is heard (it is ignored anyway)
 // Confidences, uniform in [lo, hi].
 constexpr double kRightConf[2] = {0.45, 0.98}, kReplacedConf[2] = {0.30, 0.80},
                  kRejectedConf[2] = {0.05, 0.35}, kFunctionConf[2] = {0.30, 0.90};
@@ -61,24 +56,18 @@ const std::map<std::string, std::vector<std::string>>& confusable() {
   return k;
 }
 
-// Pointing (Table 5-2, Kinect): mean angular error 12° (eye/face-hand) and 20° (forearm); missed
-// 6/90 and 10/90. The error is a 2-D Gaussian about the true line, so its mean is σ·sqrt(π/2).
-struct MethodModel {
-  const char* method;
-  double mean_error_deg;
-  double missed;
-};
-constexpr MethodModel kMethods[2] = {{"eye_hand", 12.0, 6.0 / 90.0},
-                                     {"forearm", 20.0, 10.0 / 90.0}};
+// Pointing: the error is a 2-D Gaussian about the true line, so its mean is σ·sqrt(π/2).
 constexpr double kMaxDurationS = 2.0;      // MAX_D of 5.5
 constexpr double kMinVarianceRad2 = 3e-4;  // MIN_v of 5.5 (about (1°)²)
-// Attention (6.2.2, faceLAB-like tracker): mean error 8°, missed 10%, stable after 1 s.
-constexpr double kGazeMeanErrorDeg = 8.0, kGazeMissed = 0.10, kGazeStableS = 1.0;
-// Hand postures (4.4) in the deliberate condition: recognised 85% of the time, after the raise
-// and four stable frames.
-constexpr double kPostureRecognised = 0.85;
+constexpr double kGazeStableS = 1.0;  // an attention vector once a look has been stable this long
 
 double sigma_from_mean_deg(double mean_deg) { return mean_deg / std::sqrt(kPi / 2) * kPi / 180; }
+
+std::string fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", v);
+  return b;
+}
 
 std::uint64_t fnv1a(const std::string& s, std::uint64_t h = 1469598103934665603ull) {
   for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
@@ -96,6 +85,17 @@ Status bad(const std::string& path, const std::string& pointer, const std::strin
 }
 
 }  // namespace
+
+FastErrorModel FastErrorModel::perfect() {
+  FastErrorModel m;
+  m.keyword_right = 1;
+  m.wrong_replaced = m.dropped_rejected = 0;
+  m.function_kept = 1;
+  m.eye_hand_error_deg = m.forearm_error_deg = m.gaze_error_deg = 0;
+  m.eye_hand_missed = m.forearm_missed = m.gaze_missed = 0;
+  m.posture_recognised = 1;
+  return m;
+}
 
 // ---- Trial files --------------------------------------------------------------------------------
 
@@ -194,7 +194,8 @@ json TrialOutcome::to_json() const {
           {"keywords", keywords},
           {"keywords_right", keywords_right},
           {"issued", issued},
-          {"robot_said", robot_said}};
+          {"robot_said", robot_said},
+          {"heard", heard}};
 }
 
 // ---- One trial ----------------------------------------------------------------------------------
@@ -211,8 +212,10 @@ struct Scheduled {
 class TrialRunner {
  public:
   TrialRunner(const TrialSet& set, size_t index, const sim::Scenario& sc, EventLog& log,
-              ReducerHost& host, std::vector<const Reducer*> reducers, std::uint64_t seed)
-      : set_(set),
+              ReducerHost& host, std::vector<const Reducer*> reducers, std::uint64_t seed,
+              const FastErrorModel& errors)
+      : e_(errors),
+        set_(set),
         trial_(set.trials.at(index)),
         sc_(sc),
         log_(log),
@@ -309,6 +312,7 @@ class TrialRunner {
       }
     }
     (void)confirms_before;
+    out.heard = heard_;
     out.keywords = keywords_spoken_;
     out.keywords_right = keywords_right_;
     return out;
@@ -361,6 +365,11 @@ class TrialRunner {
     return std::uniform_real_distribution<double>(r[0], r[1])(rng_);
   }
   bool chance(double p) { return std::uniform_real_distribution<double>(0, 1)(rng_) < p; }
+  // One axis of an angular error whose 2-D mean is `mean_deg`, radians.
+  double gauss(double mean_deg) {
+    if (mean_deg <= 0) return 0;
+    return std::normal_distribution<double>(0, sigma_from_mean_deg(mean_deg))(rng_);
+  }
 
   // --- Recognisers at the event level ---
 
@@ -405,30 +414,34 @@ class TrialRunner {
         continue;
       }
       if (!keywords_.count(w)) {
-        if (chance(kFunctionKept)) {
+        if (chance(e_.function_kept)) {
           sw.confidence = uniform(kFunctionConf);
           su.words.push_back(sw);
         }
         continue;
       }
       ++keywords_spoken_;
-      if (chance(kKeywordRight)) {
+      if (chance(e_.keyword_right)) {
         ++keywords_right_;
         sw.confidence = uniform(kRightConf);
         su.words.push_back(sw);
         continue;
       }
       auto c = confusable().find(w);
-      if (c != confusable().end() && chance(kWrongReplaced)) {
+      if (c != confusable().end() && chance(e_.wrong_replaced)) {
         const auto& alts = c->second;
         sw.text = alts[std::uniform_int_distribution<size_t>(0, alts.size() - 1)(rng_)];
         sw.confidence = uniform(kReplacedConf);
         su.words.push_back(sw);
-      } else if (chance(kDroppedRejected)) {
+      } else if (chance(e_.dropped_rejected)) {
         sw.confidence = uniform(kRejectedConf);
         su.rejected.push_back(sw);
       }
     }
+    std::string h = "speech '" + u.text + "':";
+    for (const auto& w : su.words) h += " " + w.text + "(" + fmt(w.confidence) + ")";
+    for (const auto& w : su.rejected) h += " ~" + w.text + "(" + fmt(w.confidence) + ")";
+    heard_.push_back(h);
     schedule(u.planned_end_s, make(kSpeechUtterance, su, u.start_s));
   }
 
@@ -444,17 +457,16 @@ class TrialRunner {
     if (holding || hold.entry < 0 || hold.done) return;
     hold.done = true;
     const double d = t - hold.start_s;
-    for (const MethodModel& m : kMethods) {
-      if (chance(m.missed)) continue;
-      const bool eye_hand = std::string(m.method) == "eye_hand";
+    for (const bool eye_hand : {true, false}) {
+      if (chance(eye_hand ? e_.eye_hand_missed : e_.forearm_missed)) continue;
+      const double mean_error = eye_hand ? e_.eye_hand_error_deg : e_.forearm_error_deg;
       const Vec3 from = eye_hand ? hold.eye : hold.hand;
       const Vec3 truth = unit(hold.truth.target_point - from);
-      std::normal_distribution<double> err(0, sigma_from_mean_deg(m.mean_error_deg));
-      const double a1 = err(rng_), a2 = err(rng_);
+      const double a1 = gauss(mean_error), a2 = gauss(mean_error);
       const Vec3 dir = sim::perturb_direction(truth, a1, a2);
       PointingVector v;
       v.person_id = sc_.people.at(p).id;
-      v.method = m.method;
+      v.method = eye_hand ? "eye_hand" : "forearm";
       v.hand = hold.truth.hand == sim::Side::kLeft ? "left" : "right";
       v.origin = to_point(hold.hand);
       v.eye = to_point(hold.eye);
@@ -468,6 +480,9 @@ class TrialRunner {
         const double k = -from.z / dir.z;
         v.floor = FloorSpot{from.x + k * dir.x, from.y + k * dir.y};
       }
+      heard_.push_back(std::string("pointing ") + v.method + " " +
+                       fmt(std::acos(std::clamp(dot(dir, truth), -1.0, 1.0)) * 180 / kPi) +
+                       " deg off");
       schedule(t, make(kPointingVector, v, hold.start_s));
     }
   }
@@ -479,10 +494,9 @@ class TrialRunner {
     if (t - it->second < kGazeStableS + 0.4) return;  // 0.4 s to turn the head, then stable
     const double start = it->second + 0.4;
     it->second = -1;  // reported
-    if (chance(kGazeMissed)) return;
+    if (chance(e_.gaze_missed)) return;
     const Vec3 eye = ps.pose.eye_centre;
-    std::normal_distribution<double> err(0, sigma_from_mean_deg(kGazeMeanErrorDeg));
-    const double a1 = err(rng_), a2 = err(rng_);
+    const double a1 = gauss(e_.gaze_error_deg), a2 = gauss(e_.gaze_error_deg);
     AttentionVector a;
     a.person_id = sc_.people.at(p).id;
     a.source = "gaze_tracker";
@@ -492,13 +506,14 @@ class TrialRunner {
     a.variance = kMinVarianceRad2;
     a.quality = 0.8 * std::min(a.duration_s / kMaxDurationS, 1.0) + 0.2;
     a.output_at = at(t);
+    heard_.push_back("attention " + fmt(std::hypot(a1, a2) * 180 / kPi) + " deg off");
     schedule(t, make(kAttentionVector, a, start));
   }
 
   void posture(size_t p, const sim::PersonState& ps, const sim::ActiveAction& a,
                const sim::Action& act, double t) {
     if (a.phase != "hold" || !postures_.insert(a.entry).second) return;
-    if (!chance(kPostureRecognised)) return;
+    if (!chance(e_.posture_recognised)) return;
     GesturePosture g;
     g.person_id = sc_.people.at(p).id;
     g.hand = act.hand == sim::Side::kLeft ? "left" : "right";
@@ -507,6 +522,7 @@ class TrialRunner {
     g.position = to_point(ps.pose.arm[sim::side_index(act.hand)].hand.centre);
     g.scores = {{g.name, "", "", 8.0, 1.0}};
     const double report = t + 4 / kFps;
+    heard_.push_back("posture " + g.name);
     schedule(report, make(kGesturePosture, g, t));
   }
 
@@ -554,6 +570,7 @@ class TrialRunner {
     bool done = false;
   };
 
+  const FastErrorModel e_;
   const TrialSet& set_;
   const json& trial_;
   const sim::Scenario& sc_;
@@ -572,6 +589,7 @@ class TrialRunner {
   std::map<int, double> looks_;  // look_at entry → first frame seen (−1 once reported)
   std::set<int> postures_;
   int keywords_spoken_ = 0, keywords_right_ = 0;
+  std::vector<std::string> heard_;
 };
 
 // A scratch folder removed when the trial ends.
@@ -623,7 +641,7 @@ Result<TrialOutcome> run_multimodal_trial(const TrialSet& set, size_t index, con
       host.add(std::move(r));
     }
     const std::uint64_t seed = fnv1a(id, options.seed * 0x9e3779b97f4a7c15ull + 1);
-    TrialRunner runner(set, index, *sc, **log, host, reducers, seed);
+    TrialRunner runner(set, index, *sc, **log, host, reducers, seed, options.errors);
     out = runner.run();
   }
   (*log)->close();

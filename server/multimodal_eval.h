@@ -57,8 +57,26 @@ Result<std::vector<TrialSet>> load_trial_sets(const std::string& dir);
 // start time (start_time_us), named by the trial id.
 nlohmann::json assemble_scenario(const TrialSet& set, size_t index);
 
+// The --fast recognisers' error model; the defaults are the thesis's figures (server/README.md
+// "hri eval multimodal" says where each comes from). All-zero errors give perfect recognisers:
+// what the trial design and the dialogue alone allow.
+struct FastErrorModel {
+  double keyword_right = 437.0 / 594.0;  // 6.3.2.1: keywords right after word mapping
+  double wrong_replaced = 0.35;    // a wrong keyword that has a confusable one: replaced by it
+  double dropped_rejected = 0.5;   // a dropped keyword still shows among the rejected words
+  double function_kept = 0.7;      // a non-keyword is heard (the dialogue ignores it)
+  double eye_hand_error_deg = 12;  // Table 5-2 (Kinect): mean angular error, eye/face-hand line
+  double forearm_error_deg = 20;   //   and forearm direction
+  double eye_hand_missed = 6.0 / 90, forearm_missed = 10.0 / 90;  // Table 5-2 MD / overall
+  double gaze_error_deg = 8;         // attention vector: mean angular error
+  double gaze_missed = 0.10;         // a look that gives no attention vector
+  double posture_recognised = 0.85;  // a held turn_left / turn_right posture is recognised
+  static FastErrorModel perfect();   // every error zero, every recognition made
+};
+
 struct MultimodalOptions {
   bool fast = true;        // event-level error injection (the only mode that runs for now)
+  FastErrorModel errors;   // --fast only
   std::uint64_t seed = 1;  // every random draw derives from (seed, trial id)
   bool progress = false;   // a line per trial on stderr
 };
@@ -71,6 +89,8 @@ struct TrialOutcome {
   int keywords = 0, keywords_right = 0;  // --fast: spoken keywords and those heard right
   std::string issued;                    // the first command issued ("bring cup2"), or ""
   std::vector<std::string> robot_said;   // every robot.say text, in order
+  std::vector<std::string> heard;        // the inputs as reported: "speech: give(0.81) cup(0.77)",
+                                         // "pointing eye_hand 9.5 deg", "attention 4.1 deg", ...
   nlohmann::json to_json() const;
 };
 

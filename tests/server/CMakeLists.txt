@@ -1,4 +1,5 @@
 hri_add_tests(server_tests
-  SOURCES config_test.cpp speech_input_test.cpp speech_wiring_test.cpp
+  SOURCES config_test.cpp speech_input_test.cpp speech_wiring_test.cpp multimodal_eval_test.cpp
   LIBS hri_server_lib)
 target_include_directories(server_tests PRIVATE ${PROJECT_SOURCE_DIR})
+add_dependencies(server_tests hri)  # multimodal_eval_test runs the built CLI

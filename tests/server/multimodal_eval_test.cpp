@@ -1,0 +1,249 @@
+// hri eval multimodal (server/multimodal_eval.h): the committed trial set parses and every
+// assembled scenario is accepted by the simulator's parser; --fast trials through the real
+// reducers succeed where they must (a pointing at one of two identical cups) and need a question
+// where they must (the same cups by speech alone); runs are deterministic per seed; the CLI's
+// last line has the documented form.
+#include "server/multimodal_eval.h"
+
+#include <catch2/catch.hpp>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <string>
+
+#include "perception/sim/scenario.h"
+#include "tests/test_util.h"
+
+using namespace hri;
+using nlohmann::json;
+
+namespace {
+
+const std::string kData = HRI_SOURCE_DIR "/tests/data/multimodal";
+
+// Two identical red cups on one table, a blue bowl on the other; one person.
+json two_cups_scene() {
+  return json::parse(R"({
+    "camera": {"height_m": 1.1, "tilt_deg": 8},
+    "room": {"furniture": [
+      {"id": "table1", "kind": "table", "position": [1.3, 0.8], "size": [0.8, 0.6, 0.72]},
+      {"id": "table2", "kind": "table", "position": [1.3, -0.8], "size": [0.8, 0.6, 0.72]}]},
+    "objects": [
+      {"id": "cup1", "type": "cup", "colour": "red", "position": [1.2, 0.6, 0.72], "place": "table1"},
+      {"id": "cup2", "type": "cup", "colour": "red", "position": [1.4, 1.0, 0.72], "place": "table1"},
+      {"id": "bowl1", "type": "bowl", "colour": "blue", "position": [1.3, -0.8, 0.72], "place": "table2"}],
+    "places": {"kitchen": {"x": 3.8, "y": -2.0}},
+    "people": [{"id": "p1", "start": {"x": 2.6, "y": 0.0, "facing_deg": 180}}]
+  })");
+}
+
+// The confirmation of bring cup2 answered yes, any other confirmation no, "which" answered by
+// pointing at cup2 again (natural) or by words only (speech).
+json bring_cup2_trial(const std::string& id, const std::string& condition, bool point) {
+  json script = json::array();
+  if (point) {
+    script.push_back({{"id", "gesture"},
+                      {"t", 1.0},
+                      {"action", "point_at"},
+                      {"target", "cup2"},
+                      {"method", "eye_hand"},
+                      {"duration_s", 1.5}});
+    script.push_back({{"id", "cmd"},
+                      {"with", "gesture"},
+                      {"delay_s", 0.6},
+                      {"action", "say"},
+                      {"text", "give me that cup"}});
+  } else {
+    script.push_back(
+        {{"id", "cmd"}, {"t", 1.0}, {"action", "say"}, {"text", "give me the red cup"}});
+  }
+  script.push_back(
+      {{"with", "cmd"},
+       {"on", {{"robot_say_matches", "^Do you want me to bring the red cup number 2"}}},
+       {"do", {{{"action", "say"}, {"text", "yes"}}}},
+       {"timeout_s", 40}});
+  script.push_back(
+      {{"with", "cmd"},
+       {"on", {{"robot_say_matches", "^Do you want me to (?!bring the red cup number 2)"}}},
+       {"do", {{{"action", "say"}, {"text", "no"}}}},
+       {"timeout_s", 40}});
+  json which =
+      point ? json::array(
+                  {{{"id", "g2"},
+                    {"action", "point_at"},
+                    {"target", "cup2"},
+                    {"method", "eye_hand"},
+                    {"duration_s", 1.5}},
+                   {{"with", "g2"}, {"delay_s", 0.5}, {"action", "say"}, {"text", "that one"}}})
+            : json::array({{{"action", "say"}, {"text", "the red one on the table"}}});
+  script.push_back({{"with", "cmd"},
+                    {"on", {{"robot_say_matches", "^Which"}}},
+                    {"do", which},
+                    {"timeout_s", 40}});
+  return {{"id", id},
+          {"scene", "two_cups"},
+          {"condition", condition},
+          {"kind", "object"},
+          {"duration_s", 30},
+          {"script", script},
+          {"expect", {{"action", "bring"}, {"targets", {{{"kind", "object"}, {"id", "cup2"}}}}}}};
+}
+
+json trial_file(const std::string& condition, json trials) {
+  return {{"format", kMultimodalTrialsFormat},
+          {"condition", condition},
+          {"description", "test"},
+          {"scenes", {{"two_cups", two_cups_scene()}}},
+          {"trials", std::move(trials)}};
+}
+
+TrialSet parse(const json& doc) {
+  auto s = parse_trial_set(doc.dump(), "test.json");
+  REQUIRE(s.ok());
+  return *s;
+}
+
+MultimodalOptions perfect() {
+  MultimodalOptions o;
+  o.errors = FastErrorModel::perfect();
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("TheTrialFilesParseWithTheThesisSizesAndTheSimulatorAcceptsEveryScenario",
+          "[multimodal]") {
+  auto sets = load_trial_sets(kData);
+  REQUIRE(sets.ok());
+  std::map<std::string, std::pair<int, int>> counts;  // condition → (object, navigation)
+  for (const auto& set : *sets) {
+    for (size_t i = 0; i < set.trials.size(); ++i) {
+      auto& c = counts[set.condition];
+      (set.trials[i]["kind"] == "object" ? c.first : c.second)++;
+      auto sc = sim::parse_scenario(assemble_scenario(set, i).dump(),
+                                    set.trials[i]["id"].get<std::string>());
+      INFO(set.trials[i]["id"] << ": " << sc.status().to_string());
+      REQUIRE(sc.ok());
+      CHECK(sc->people.size() == 1);
+    }
+  }
+  CHECK(counts["speech"].first + counts["speech"].second == 100);
+  CHECK(counts["natural"] == std::make_pair(140, 11));
+  CHECK(counts["deliberate"].first + counts["deliberate"].second == 148);
+  CHECK(counts["deliberate"].second == 11);
+}
+
+TEST_CASE("ATrialFileWithAnUnknownSceneIsRefusedNamingTheTrial", "[multimodal]") {
+  json doc = trial_file("natural", json::array({bring_cup2_trial("t1", "natural", true)}));
+  doc["trials"][0]["scene"] = "nowhere";
+  auto s = parse_trial_set(doc.dump(), "bad.json");
+  REQUIRE_FALSE(s.ok());
+  CHECK(s.status().to_string().find("/trials/0/scene") != std::string::npos);
+  CHECK(s.status().to_string().find("bad.json") != std::string::npos);
+}
+
+TEST_CASE("PointingAtOneOfTwoIdenticalCupsIsUnderstoodAtTheFirstCycle", "[multimodal]") {
+  const TrialSet set =
+      parse(trial_file("natural", json::array({bring_cup2_trial("t1", "natural", true)})));
+  auto r = run_multimodal_trial(set, 0, Config{}, perfect());
+  REQUIRE(r.ok());
+  INFO(r->to_json().dump(1));
+  CHECK(r->first_cycle);
+  CHECK(r->issued == "bring cup2");
+  REQUIRE(r->robot_said.size() == 1);
+  CHECK(r->robot_said[0] == "Do you want me to bring the red cup number 2 to you?");
+}
+
+TEST_CASE("TheSameCupsBySpeechAloneNeedAClarifyingQuestion", "[multimodal]") {
+  const TrialSet set =
+      parse(trial_file("speech", json::array({bring_cup2_trial("t1", "speech", false)})));
+  auto r = run_multimodal_trial(set, 0, Config{}, perfect());
+  REQUIRE(r.ok());
+  INFO(r->to_json().dump(1));
+  CHECK_FALSE(r->first_cycle);
+  REQUIRE_FALSE(r->robot_said.empty());
+  CHECK(r->robot_said[0] == "Which cup do you want me to bring to you?");
+  // Words cannot tell identical cups on one table apart: the right command never comes.
+  CHECK_FALSE(r->succeeded);
+}
+
+TEST_CASE("FastRunsAreDeterministicPerSeedAndTheErrorsMatter", "[multimodal]") {
+  auto sets = load_trial_sets(kData);
+  REQUIRE(sets.ok());
+  const TrialSet& natural = (*sets)[1];
+  REQUIRE(natural.condition == "natural");
+  MultimodalOptions noisy;
+  noisy.seed = 3;
+  int noisy_first = 0, perfect_first = 0, keywords = 0, right = 0;
+  for (size_t i = 0; i < 20; ++i) {
+    auto a = run_multimodal_trial(natural, i, Config{}, noisy);
+    auto b = run_multimodal_trial(natural, i, Config{}, noisy);
+    REQUIRE(a.ok());
+    REQUIRE(b.ok());
+    CHECK(a->to_json() == b->to_json());
+    auto p = run_multimodal_trial(natural, i, Config{}, perfect());
+    REQUIRE(p.ok());
+    noisy_first += a->first_cycle;
+    perfect_first += p->first_cycle;
+    keywords += a->keywords;
+    right += a->keywords_right;
+    CHECK(p->keywords_right == p->keywords);
+  }
+  CHECK(perfect_first > noisy_first);
+  CHECK(right < keywords);
+}
+
+TEST_CASE("PerfectRecognisersOnTheWholeSetBoundWhatTheDialogueCanDo", "[multimodal][.slow]") {
+  auto sets = load_trial_sets(kData);
+  REQUIRE(sets.ok());
+  for (const auto& set : *sets) {
+    int first = 0;
+    for (size_t i = 0; i < set.trials.size(); ++i) {
+      auto r = run_multimodal_trial(set, i, Config{}, perfect());
+      REQUIRE(r.ok());
+      first += r->first_cycle;
+    }
+    std::printf("multimodal perfect recognisers: %s=%d/%zu\n", set.condition.c_str(), first,
+                set.trials.size());
+  }
+}
+
+TEST_CASE("TheCliEndsWithTheSummaryLineAndRefusesTheFullModeClearly", "[multimodal][cli]") {
+  if (!std::ifstream(HRI_BINARY).good()) {
+    WARN("skipped: " HRI_BINARY " is not built (cmake --build build --target hri)");
+    return;
+  }
+  test::TempDir dir;
+  {
+    std::ofstream(dir.path() + "/natural.json")
+        << trial_file("natural", json::array({bring_cup2_trial("n1", "natural", true)})).dump();
+    std::ofstream(dir.path() + "/speech.json")
+        << trial_file("speech", json::array({bring_cup2_trial("s1", "speech", false),
+                                             bring_cup2_trial("s2", "speech", false)}))
+               .dump();
+  }
+  auto run = [&](const std::string& args, int* rc) {
+    const std::string cmd =
+        std::string(HRI_BINARY) + " eval multimodal " + args + " --data " + dir.path() + " 2>&1";
+    FILE* p = popen(cmd.c_str(), "r");
+    REQUIRE(p);
+    std::string out;
+    char buf[4096];
+    while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+    *rc = WEXITSTATUS(pclose(p));
+    return out;
+  };
+  int rc = -1;
+  const std::string out = run("--fast", &rc);
+  INFO(out);
+  CHECK(rc == 0);
+  std::string last = out.substr(0, out.find_last_not_of('\n') + 1);
+  last = last.substr(last.rfind('\n') + 1);
+  CHECK(std::regex_match(last, std::regex(R"(multimodal: speech=\d+/2 natural=\d+/1)")));
+  CHECK(last.rfind("multimodal: speech=0/2 ", 0) == 0);  // words cannot tell the cups apart
+
+  const std::string full = run("", &rc);
+  CHECK(rc == 1);
+  CHECK(full.find("pointing stage") != std::string::npos);
+}

@@ -195,6 +195,7 @@ json TrialOutcome::to_json() const {
           {"keywords_right", keywords_right},
           {"issued", issued},
           {"robot_said", robot_said},
+          {"decisions", decisions},
           {"heard", heard}};
 }
 
@@ -290,6 +291,9 @@ class TrialRunner {
             const std::string text = d.payload.value("text", "");
             out.robot_said.push_back(text);
             player_.robot_said(text);
+          } else if (d.type == kFusionResult) {
+            out.decisions.push_back(d.payload.value("outcome", "") + ": " +
+                                    d.payload.value("summary", ""));
           } else if (d.type == kDialoguePrompt) {
             ++prompts;
             if (d.payload.value("kind", "") == "confirm") ++confirms_before;
@@ -460,7 +464,9 @@ class TrialRunner {
     for (const bool eye_hand : {true, false}) {
       if (chance(eye_hand ? e_.eye_hand_missed : e_.forearm_missed)) continue;
       const double mean_error = eye_hand ? e_.eye_hand_error_deg : e_.forearm_error_deg;
-      const Vec3 from = eye_hand ? hold.eye : hold.hand;
+      // Both methods' lines are judged from the hand (the selection's hand-object line, 5.8;
+      // Table 5-2's errors are of that line), whatever the arm's pose.
+      const Vec3 from = hold.hand;
       const Vec3 truth = unit(hold.truth.target_point - from);
       const double a1 = gauss(mean_error), a2 = gauss(mean_error);
       const Vec3 dir = sim::perturb_direction(truth, a1, a2);

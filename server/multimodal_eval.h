@@ -13,7 +13,7 @@
 //
 // Recognisers: `--fast` injects errors at the event level (speech keywords kept with the
 // thesis's 74% after word mapping, pointing errors of Table 5-2, attention and posture errors;
-// every constant is in multimodal_eval.cpp and server/README.md). The full mode (frames into
+// FastErrorModel below, documented in server/README.md). The full mode (frames into
 // perception, synthesised speech into pocketsphinx) needs perception's pointing stage, which is
 // not on main yet: it refuses with a message saying so.
 //
@@ -89,6 +89,7 @@ struct TrialOutcome {
   int keywords = 0, keywords_right = 0;  // --fast: spoken keywords and those heard right
   std::string issued;                    // the first command issued ("bring cup2"), or ""
   std::vector<std::string> robot_said;   // every robot.say text, in order
+  std::vector<std::string> decisions;    // each fusion.result's summary, in order
   std::vector<std::string> heard;        // the inputs as reported: "speech: give(0.81) cup(0.77)",
                                          // "pointing eye_hand 9.5 deg", "attention 4.1 deg", ...
   nlohmann::json to_json() const;

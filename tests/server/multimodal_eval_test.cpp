@@ -203,6 +203,9 @@ TEST_CASE("PerfectRecognisersOnTheWholeSetBoundWhatTheDialogueCanDo", "[multimod
       auto r = run_multimodal_trial(set, i, Config{}, perfect());
       REQUIRE(r.ok());
       first += r->first_cycle;
+      if (!r->first_cycle)
+        std::printf("  %s: issued '%s'; %s\n", r->id.c_str(), r->issued.c_str(),
+                    r->to_json().dump().c_str());
     }
     std::printf("multimodal perfect recognisers: %s=%d/%zu\n", set.condition.c_str(), first,
                 set.trials.size());

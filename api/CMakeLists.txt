@@ -4,7 +4,8 @@ add_library(hri_api
   api_server.cpp
   routes.cpp
   teaching_routes.cpp
-  speech_routes.cpp)
+  speech_routes.cpp
+  world_routes.cpp)
 target_include_directories(hri_api PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_api
   PUBLIC hri_storage hri_fusion

@@ -237,6 +237,7 @@ void Router::handle(Request request, Respond respond) const {
       return respond(
           projection(std::string_view(path).substr(std::strlen("/api/v1/projections/"))));
     }
+    if (is_world_path(path)) return world(std::move(request), *target, std::move(respond));
     if (is_speech_path(path)) return speech(std::move(request), *target, std::move(respond));
     if (starts_with(path, "/api/v1/users/"))
       return users(std::move(request), *target, std::move(respond));

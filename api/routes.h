@@ -3,12 +3,14 @@
 // callback, so routes that wait on the storage writer (POST /events) never block an I/O thread.
 // Internal to api/: nothing outside this folder includes it.
 //
-// Thread-safety: a Router is immutable after construction; handle() and stream_options() may run
+// Thread-safety: a Router is immutable after construction (but for world_mu_, which serialises
+// the world routes' writes); handle() and stream_options() may run
 // on any number of I/O threads at once. The EventLog and ReducerHost must outlive it.
 #pragma once
 
 #include <cstdint>
 #include <functional>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
@@ -95,6 +97,12 @@ class Router {
   void utterance_wav(const Request& request, const Target& t, Respond respond) const;
   void post_audio(Request request, const Target& t, Respond respond) const;
   void word_map_training(Request request, const Target& t, Respond respond) const;
+  // The world routes (world_routes.cpp): /api/v1/objects[/{id}] and /api/v1/places[/{name}].
+  static bool is_world_path(std::string_view path);
+  void world(Request request, const Target& t, Respond respond) const;
+  // A POST/PUT/DELETE of the world routes on the blocking-work thread, under world_mu_.
+  void write_world(bool objects, const std::string& key, const std::string& method,
+                   nlohmann::json body, const Respond& respond) const;
   // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.
   void reject(const Request& request, const Status& status, Respond respond) const;
 
@@ -102,6 +110,8 @@ class Router {
   EventLog& log_;
   ReducerHost* host_;  // may be null: no projections
   RunBlocking run_blocking_;
+  // Serialises the world routes' check-then-append (the only mutable state of a Router).
+  mutable std::mutex world_mu_;
 };
 
 }  // namespace hri::api

@@ -1,6 +1,6 @@
 # The API over real loopback HTTP/WebSocket (api_server_test) and its transport-free parts
 # (routes_test).
 hri_add_tests(api_tests
-  SOURCES api_server_test.cpp routes_test.cpp
+  SOURCES api_server_test.cpp routes_test.cpp world_routes_test.cpp
   LIBS hri_api hri_test_support SQLite::SQLite3)
 target_include_directories(api_tests PRIVATE ${PROJECT_SOURCE_DIR})

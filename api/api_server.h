@@ -9,6 +9,9 @@
 //   GET  /api/v1/utterances/{seq}.wav      a robot.say spoken (api/speech.h, api/README.md)
 //   POST /api/v1/audio                     recognise a WAV utterance
 //   POST /api/v1/users/{id}/word_map/training   learn a person's word map from read prompts
+//   GET, POST /api/v1/objects              the world model's objects (api/README.md "World model")
+//   GET, PUT, DELETE /api/v1/objects/{id}  one object (PUT: object.registered or object.moved)
+//   GET, POST /api/v1/places               named places; GET, PUT, DELETE /api/v1/places/{name}
 //   GET  /…                                static files of the dashboard (web/)
 //
 // Errors are JSON: {"error":{"code":…,"message":…,"field":…}}.

@@ -104,6 +104,15 @@ Status fill_key(nlohmann::json* body, const char* key, const std::string& path_k
   return Status::Ok();
 }
 
+// A POSTed id / name must be usable as the path segment of its resource.
+Status check_addressable(std::string_view what, const std::string& key, const char* field) {
+  for (unsigned char c : key)
+    if (c < 0x20 || c == 0x7f || c == '/')
+      return Status::InvalidArgument(std::string(what) + " may not hold control characters or '/'",
+                                     field);
+  return Status::Ok();
+}
+
 bool same_except_where(const WorldObject& a, const WorldObject& b) {
   return a.type == b.type && a.colour == b.colour && a.size.x == b.size.x && a.size.y == b.size.y &&
          a.size.z == b.size.z && a.movable == b.movable;
@@ -207,6 +216,8 @@ void Router::write_world(bool objects, const std::string& key, const std::string
     auto e = make_event(catalogue, kObjectRegistered, body);
     if (!e.ok()) return respond(error_reply(e.status()));
     WorldObject o = e->payload.get<WorldObject>();
+    if (Status s = check_addressable("an object id", o.id, "/object_id"); !s.ok())
+      return respond(error_reply(s));
     const WorldObject* existing = w.object(o.id);
     if (method == "POST") {
       if (existing)
@@ -242,6 +253,8 @@ void Router::write_world(bool objects, const std::string& key, const std::string
   auto e = make_event(catalogue, kPlaceDefined, body);
   if (!e.ok()) return respond(error_reply(e.status()));
   WorldPlace pl = e->payload.get<WorldPlace>();
+  if (Status s = check_addressable("a place name", pl.name, "/name"); !s.ok())
+    return respond(error_reply(s));
   const WorldPlace* existing = w.place(pl.name);
   if (method == "POST" && existing)
     return respond(conflict(

@@ -168,6 +168,8 @@ TEST_CASE("ObjectRouteErrorsNameTheProblem", "[api][world]") {
   extra["weight"] = 3;
   CHECK(error_of(s.call("POST", "/api/v1/objects", extra), 400, "invalid_argument")["field"] ==
         "/weight");
+  CHECK(error_of(s.call("POST", "/api/v1/objects", cup("a/b")), 400, "invalid_argument")["field"] ==
+        "/object_id");  // it could not be addressed as /api/v1/objects/{id}
   error_of(s.call("POST", "/api/v1/objects", std::string("{nope")), 400, "invalid_argument");
   error_of(s.call("POST", "/api/v1/objects", std::string("[1]")), 400, "invalid_argument");
 

@@ -5,6 +5,7 @@ add_library(hri_api
   routes.cpp
   teaching_routes.cpp
   speech_routes.cpp
+  replay_routes.cpp
   world_routes.cpp)
 target_include_directories(hri_api PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_api

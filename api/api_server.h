@@ -9,6 +9,8 @@
 //   GET  /api/v1/utterances/{seq}.wav      a robot.say spoken (api/speech.h, api/README.md)
 //   POST /api/v1/audio                     recognise a WAV utterance
 //   POST /api/v1/users/{id}/word_map/training   learn a person's word map from read prompts
+//   POST /api/v1/replays, GET /api/v1/replays[/{id}]   replay jobs (api/replay.h)
+//   WS   /api/v1/replays/{id}/stream       a replay job's progress, then its result
 //   GET, POST /api/v1/objects              the world model's objects (api/README.md "World model")
 //   GET, PUT, DELETE /api/v1/objects/{id}  one object (PUT: object.registered or object.moved)
 //   GET, POST /api/v1/places               named places; GET, PUT, DELETE /api/v1/places/{name}
@@ -32,6 +34,7 @@
 
 namespace hri {
 class HandTeacher;
+class ReplayService;
 class SpeechService;
 }  // namespace hri
 
@@ -56,6 +59,8 @@ struct ApiOptions {
   // Renders robot.say audio and recognises uploaded utterances for the speech routes
   // (api/speech.h). Unset: those routes answer 503.
   std::shared_ptr<SpeechService> speech;
+  // Runs replay jobs for the replay routes (api/replay.h). Unset: those routes answer 503.
+  std::shared_ptr<ReplayService> replay;
 };
 
 class ApiServer {

@@ -7,7 +7,8 @@ add_library(hri_api
   speech_routes.cpp
   replay_routes.cpp
   command_routes.cpp
-  nav_client.cpp)
+  nav_client.cpp
+  world_routes.cpp)
 target_include_directories(hri_api PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_api
   PUBLIC hri_storage hri_fusion

@@ -16,6 +16,9 @@
 //   POST /api/v1/commands/{id}/accepted|progress|done|failed|cancelled   a lifecycle report
 //   WS   /api/v1/commands/stream?after=SEQ&mode=live&reports=0   commands for a navigation stack
 //   GET  /api/v1/decisions/{seq}           a decision with its causes and a readable explanation
+//   GET, POST /api/v1/objects              the world model's objects (api/README.md "World model")
+//   GET, PUT, DELETE /api/v1/objects/{id}  one object (PUT: object.registered or object.moved)
+//   GET, POST /api/v1/places               named places; GET, PUT, DELETE /api/v1/places/{name}
 //   GET  /…                                static files of the dashboard (web/)
 //
 // Errors are JSON: {"error":{"code":…,"message":…,"field":…}}.

@@ -4,7 +4,9 @@
 #include <cstdio>
 #include <iostream>
 
+#include "fusion/selection.h"
 #include "fusion/word_map.h"
+#include "fusion/world.h"
 #include "perception/hands/gestures_eval.h"
 #include "perception/hands/hands_eval.h"
 #include "perception/hands/motion_eval.h"
@@ -15,6 +17,7 @@
 #include "perception/vision/vision_eval.h"
 #include "server/multimodal_eval.h"
 #include "server/speech_training.h"
+#include "storage/events/pointing_events.h"
 
 namespace hri {
 namespace {
@@ -32,10 +35,37 @@ Result<EvalOutcome> eval_speech_mapped(const EvalArgs& args) {
   return out;
 }
 
-// hri eval pointing. The 5.6 column needs fusion's selection (fusion/selection.h: pointing_prs
-// with the person's preferences learned from their confirmed gestures); until fusion implements
-// it, no selector is handed in and the report says it used the nearest-angle rule instead.
-Result<EvalOutcome> eval_pointing_task(const EvalArgs& args) { return eval_pointing(args); }
+// hri eval pointing. The 5.6 column is fusion's selection (fusion/selection.h): pointing_prs
+// with the person's preferences (5.4) learned, as the robot would, from their earlier gestures
+// whose object a confirmation settled; a person's first gestures use the generic Table 5-4.
+std::optional<std::string> select_by_fusion(const std::vector<PointingVector>& gesture,
+                                            const PointingEvalScene& scene) {
+  WorldState world;
+  for (const auto& o : scene.objects) {
+    Event e;
+    e.type = kObjectRegistered;
+    e.payload = o;
+    world.apply(e);
+  }
+  PointingProfiles prefs;
+  for (const auto& [vectors, object] : scene.confirmed) {
+    for (const auto& lp : learn_from_confirmation(vectors, world, scene.person, object)) {
+      Event e;
+      e.type = kProfilePointing;
+      e.user_id = scene.user;
+      e.payload = lp;
+      prefs.apply(e);
+    }
+  }
+  const SelectionResult sel =
+      pointing_prs(gesture, world, scene.person, prefs.counts_for(scene.user));
+  if (sel.top.empty() || sel.top.front().prs <= 0) return std::nullopt;
+  return sel.top.front().object_id;
+}
+
+Result<EvalOutcome> eval_pointing_task(const EvalArgs& args) {
+  return eval_pointing(args, select_by_fusion, "fusion pointing_prs (5.6) with learned 5.4");
+}
 
 }  // namespace
 

@@ -74,17 +74,32 @@ TEST_CASE("ServeRecordsItsLifeAndStopsCleanlyOnSigterm", "[integration]") {
     REQUIRE(h.status == 200);
     auto health = nlohmann::json::parse(h.body);
     CHECK(health["status"] == "ok");
-    CHECK(health["last_seq"] == 1);  // server.started
+    // server.started, and the dialogue's robot.status "waiting" derived from it (any moment).
+    CHECK(health["last_seq"].get<std::int64_t>() >= 1);
 
     auto r = http_request("127.0.0.1", server.port(), "POST", "/api/v1/events",
                           "[" + sample_json(1) + "," + sample_json(2) + "]",
                           {{"Content-Type", "application/json"}});
     REQUIRE(r.status == 201);
-    CHECK(nlohmann::json::parse(r.body)["seqs"] == nlohmann::json::array({2, 3}));
+    auto seqs = nlohmann::json::parse(r.body)["seqs"];
+    REQUIRE(seqs.size() == 2);
+    CHECK(seqs[1].get<std::int64_t>() == seqs[0].get<std::int64_t>() + 1);
     CHECK(server.stop_with(SIGTERM) == 0);
     CHECK_THAT(server.output(), Catch::Contains("SIGTERM received"));
   }
-  auto events = read_all(db);
+  auto all = read_all(db);
+  REQUIRE(all.size() == 6);
+  std::vector<Event> events;  // the server's own and the inputs; the one derived event apart
+  int derived = 0;
+  for (const auto& e : all) {
+    if (e.source.rfind("reducer:", 0) == 0) {
+      CHECK(e.type == "robot.status");
+      ++derived;
+    } else {
+      events.push_back(e);
+    }
+  }
+  CHECK(derived == 1);
   REQUIRE(events.size() == 5);
   CHECK(events[0].type == "server.started");
   CHECK(events[0].payload["config_hash"].get<std::string>().size() == 64);
@@ -96,7 +111,7 @@ TEST_CASE("ServeRecordsItsLifeAndStopsCleanlyOnSigterm", "[integration]") {
 
   auto v = run_hri({"verify", "--db", db, "--key", db + ".signing-key.pub"});
   CHECK(v.exit_code == 0);
-  CHECK(v.last_line() == "verified 5 events");
+  CHECK(v.last_line() == "verified 6 events");
 }
 
 TEST_CASE("ServeKeepsServingAfterEveryKindOfBadInput", "[integration]") {

@@ -93,10 +93,11 @@ Result<CommandTable> CommandTable::parse(std::string_view text, std::string_view
   }
   if (!doc.is_object()) return p.error("", "the table must be a JSON object");
   std::string bad;
-  if (!known_key(doc,
-                 {"format", "description", "weights", "speech_weights", "tie_margin", "confirm",
-                  "actions", "directions", "deictic_words", "region_words", "answers", "gestures"},
-                 &bad))
+  if (!known_key(
+          doc,
+          {"format", "description", "weights", "speech_weights", "tie_margin", "confirm", "actions",
+           "directions", "deictic_words", "region_words", "answers", "gestures", "infer_prefer"},
+          &bad))
     return p.error("/" + bad, "unknown field");
   if (doc.value("format", "") != kFormat)
     return p.error("/format", std::string("must be \"") + kFormat + "\"");
@@ -196,6 +197,15 @@ Result<CommandTable> CommandTable::parse(std::string_view text, std::string_view
     t.actions_.push_back(std::move(d));
   }
 
+  if (doc.contains("infer_prefer")) {
+    const json& ip = doc.at("infer_prefer");
+    if (!ip.is_array()) return p.error("/infer_prefer", "must be an array of action names");
+    for (size_t i = 0; i < ip.size(); ++i) {
+      if (!ip[i].is_string() || !t.action(ip[i].get<std::string>()))
+        return p.error("/infer_prefer/" + std::to_string(i), "unknown action " + ip[i].dump());
+      t.infer_prefer_.push_back(ip[i].get<std::string>());
+    }
+  }
   if (doc.contains("directions")) {
     auto w = p.words(doc.at("directions"), "/directions");
     if (!w.ok()) return w.status();

@@ -86,6 +86,9 @@ class CommandTable {
   double tie_margin() const { return tie_margin_; }
   ConfirmPolicy confirm() const { return confirm_; }
   bool must_confirm(const ActionDef& a) const;
+  // When several actions fit the classes given without an action word, the first of these that
+  // fits is inferred (after what the person has asked for before); empty: ask instead.
+  const std::vector<std::string>& infer_prefer() const { return infer_prefer_; }
   // Every word the table knows (action phrase words, directions, deictics, regions, answers): the
   // command part of the keyword set word maps keep.
   std::set<std::string> words() const;
@@ -93,11 +96,12 @@ class CommandTable {
  private:
   std::vector<ActionDef> actions_;
   std::vector<std::string> directions_;
+  std::vector<std::string> infer_prefer_;
   std::set<std::string, std::less<>> object_deictic_, place_deictic_, regions_, yes_, no_;
   std::map<std::string, GestureMeaning, std::less<>> gestures_;
   FusionWeights weights_;
   SpeechWeights speech_weights_;
-  double tie_margin_ = 0.02;
+  double tie_margin_ = 0;
   ConfirmPolicy confirm_ = ConfirmPolicy::kRisky;
 };
 

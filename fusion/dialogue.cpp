@@ -144,6 +144,9 @@ struct Dialogue::State {
   Pending pending;
   Running running;
   std::string holding;
+  // What each person (user id; "" for people not identified) has had issued, per action: the
+  // inference's first guide when several actions fit.
+  std::map<std::string, std::map<std::string, std::int64_t>> history;
   Micros now = 0;  // event time: the largest occurred_at seen
   std::int64_t decisions = 0;
 };
@@ -230,7 +233,7 @@ class DialogueImpl {
   std::string describe_object(const std::string& id) const;
   std::string describe_place(const PlaceValue& p) const;
   std::string command_text(const ActionDef& a) const;
-  std::string question_for(const ActionDef& a, CommandClass c) const;
+  std::string question_for(const ActionDef& a, CommandClass c, bool asking = true) const;
 
   std::string user_of(const std::string& person, const std::string& user) const {
     if (!user.empty()) return user;
@@ -617,15 +620,20 @@ Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
   // A spoken action that needs an object or a place, with no word naming one (a missed "that"
   // or "cup"): a pointing gesture near any of the keywords may still give it, so the keywords
   // anchor the gesture (beyond the thesis, whose alignment needs the deictic word itself).
-  const std::string action_hint =
-      d.action.decided ? d.action.value : (answering ? answering->action : "");
-  if (const ActionDef* a = table_.action(action_hint)) {
-    if (a->needs_class(CommandClass::kObject) && object_anchors.empty())
-      for (const auto& word : ev.words) object_anchors.push_back(word.start);
-    if (a->needs_class(CommandClass::kPlace) && place_anchors.empty() &&
-        speech_place_prs(ev.words, s_.world).empty())
-      for (const auto& word : ev.words) place_anchors.push_back(word.start);
-  }
+  std::vector<std::string> action_hints;
+  if (d.action.decided) action_hints.push_back(d.action.value);
+  if (d.action.ambiguous()) action_hints = d.action.tied;
+  if (answering && !answering->action.empty()) action_hints.push_back(answering->action);
+  bool wants_object = false, wants_place = false;
+  for (const auto& name : action_hints)
+    if (const ActionDef* a = table_.action(name)) {
+      wants_object = wants_object || a->needs_class(CommandClass::kObject);
+      wants_place = wants_place || a->needs_class(CommandClass::kPlace);
+    }
+  if (wants_object && object_anchors.empty())
+    for (const auto& word : ev.words) object_anchors.push_back(word.start);
+  if (wants_place && place_anchors.empty() && speech_place_prs(ev.words, s_.world).empty())
+    for (const auto& word : ev.words) place_anchors.push_back(word.start);
   const Scores speech_objects = speech_object_prs(ev.words, s_.world, table_);
   d.object_mentioned = !speech_objects.empty() || !demonstratives.empty();
   d.place_mentioned = !place_anchors.empty();
@@ -862,6 +870,24 @@ void DialogueImpl::advance(Decision& d, const Evidence& ev, const std::string& r
                                 [](const ActionDef* a) { return a->when_holding; }),
                  fits.end());
       if (fits.size() == 1) chosen = fits.front();
+      // Several fit: what this person asked for most often (at least twice), else the table's
+      // preference.
+      if (!chosen && fits.size() > 1) {
+        std::int64_t best = 1;
+        if (auto h = s_.history.find(pd.user); h != s_.history.end())
+          for (const auto* a : fits)
+            if (auto c = h->second.find(a->name); c != h->second.end() && c->second > best) {
+              best = c->second;
+              chosen = a;
+              how = "history";
+            }
+        for (size_t i = 0; !chosen && i < table_.infer_prefer().size(); ++i)
+          for (const auto* a : fits)
+            if (a->name == table_.infer_prefer()[i]) {
+              chosen = a;
+              how = "preferred";
+            }
+      }
     }
     if (chosen) {
       pd.action = chosen->name;
@@ -1077,6 +1103,7 @@ void DialogueImpl::issue(bool confirmed) {
       emit(kProfilePointing, lp, pd.causes, pd.user);
   }
   s_.running = Running{c.command_id, c.action, pd.object, "issued", c.steps};
+  ++s_.history[pd.user][c.action];
   emit(kRobotStatus, RobotStatus{"working", c.command_id, s_.holding, "working on the task"},
        pd.causes);
   s_.pending = Pending{};
@@ -1169,35 +1196,48 @@ std::string DialogueImpl::describe_place(const PlaceValue& p) const {
   return "the " + p.name;
 }
 
-std::string DialogueImpl::command_text(const ActionDef& a) const {
-  std::string t = a.text;
-  auto fill = [&](const std::string& key, const std::string& value) {
-    for (size_t at = t.find(key); at != std::string::npos; at = t.find(key))
-      t.replace(at, key.size(), value);
-  };
-  fill("{object}", describe_object(s_.pending.object));
-  fill("{place}", describe_place(s_.pending.place));
-  fill("{direction}", s_.pending.direction);
+// The action's text with the pending command's classes filled in. `asked` (a class being asked
+// for) and any class without a value are left out, a class without a value with the preposition
+// before it ("put {object} down at {place}" asking for the object, no place yet: "put down").
+static std::string fill_text(std::string t, const std::map<std::string, std::string>& values,
+                             const std::string& asked) {
+  for (const auto& [cls, value] : values) {
+    const std::string key = "{" + cls + "}";
+    for (size_t at = t.find(key); at != std::string::npos; at = t.find(key)) {
+      if (!value.empty() && cls != asked) {
+        t.replace(at, key.size(), value);
+        continue;
+      }
+      size_t from = at;
+      for (const char* prep : {"at ", "to ", "on ", "in ", "into "}) {
+        const std::string pw = prep;
+        if (cls != asked && from >= pw.size() && t.compare(from - pw.size(), pw.size(), pw) == 0 &&
+            (from == pw.size() || t[from - pw.size() - 1] == ' ')) {
+          from -= pw.size();
+          break;
+        }
+      }
+      t.erase(from, at + key.size() - from);
+    }
+  }
+  while (t.find("  ") != std::string::npos) t.erase(t.find("  "), 1);
+  while (!t.empty() && t.back() == ' ') t.pop_back();
+  while (!t.empty() && t.front() == ' ') t.erase(0, 1);
   return t;
 }
 
-std::string DialogueImpl::question_for(const ActionDef& a, CommandClass c) const {
+std::string DialogueImpl::command_text(const ActionDef& a) const {
+  return question_for(a, CommandClass::kObject, /*asking=*/false);
+}
+
+std::string DialogueImpl::question_for(const ActionDef& a, CommandClass c, bool asking) const {
   // "pick up {object}" asked for its object: "pick up"; "go to {place}": "go to".
-  std::string t = a.text;
-  const std::string key = "{" + std::string(to_string(c)) + "}";
-  if (auto at = t.find(key); at != std::string::npos) {
-    t.erase(at, key.size());
-    while (t.find("  ") != std::string::npos) t.erase(t.find("  "), 1);
-  }
-  while (!t.empty() && t.back() == ' ') t.pop_back();
-  auto fill = [&](const std::string& k, const std::string& value) {
-    for (size_t at = t.find(k); at != std::string::npos; at = t.find(k))
-      t.replace(at, k.size(), value);
-  };
-  fill("{object}", describe_object(s_.pending.object));
-  fill("{place}", describe_place(s_.pending.place));
-  fill("{direction}", s_.pending.direction);
-  return t;
+  const Pending& pd = s_.pending;
+  return fill_text(a.text,
+                   {{"object", pd.object.empty() ? "" : describe_object(pd.object)},
+                    {"place", pd.place.kind.empty() ? "" : describe_place(pd.place)},
+                    {"direction", pd.direction}},
+                   asking ? std::string(to_string(c)) : "");
 }
 
 // ---- Snapshot ---------------------------------------------------------------------------------
@@ -1212,6 +1252,7 @@ nlohmann::json Dialogue::snapshot() const {
             {"pending", s_->pending},
             {"running", s_->running},
             {"holding", s_->holding},
+            {"history", s_->history},
             {"now", s_->now},
             {"decisions", s_->decisions}};
   json patterns = json::object();
@@ -1237,6 +1278,7 @@ Status Dialogue::restore(const nlohmann::json& j) {
     s->pending = j.at("pending").get<Pending>();
     s->running = j.at("running").get<Running>();
     s->holding = j.at("holding").get<std::string>();
+    s->history = j.at("history").get<std::map<std::string, std::map<std::string, std::int64_t>>>();
     s->now = j.at("now").get<Micros>();
     s->decisions = j.at("decisions").get<std::int64_t>();
     for (auto it = j.at("patterns").begin(); it != j.at("patterns").end(); ++it)

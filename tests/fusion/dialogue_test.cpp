@@ -451,3 +451,45 @@ TEST_CASE("AServerStartReportsTheRobotWaitingAndForgetsTheQuestion", "[dialogue]
   out = h.say(6.0, {{"yes", 0.9}});  // nothing to confirm any more
   CHECK(find(out, kCommandIssued) == nullptr);
 }
+
+TEST_CASE("AnObjectWithNoActionIsABringRequestUnlessThePersonUsuallyAsksOtherwise", "[dialogue]") {
+  Harness h;
+  h.object("cup1", "cup", "red", Harness::kCup1);
+  h.object("box1", "box", "blue", Harness::kCup2);
+  // Several actions fit an object alone (pick up, bring): the table prefers bring.
+  h.say(1.0, {{"the", 0.5}, {"red", 0.8}, {"cup", 0.9}});
+  auto out = h.tick(4.0);
+  CHECK(text_of(out) == "Do you want me to bring the red cup to you?");
+  CHECK(find(out, kFusionResult)->payload["action"]["how"] == "preferred");
+  h.say(5.0, {{"no", 0.9}});
+  // Bob picks things up: twice he said so.
+  h.event("user.identified", {{"person_id", "p1"}, {"user_id", "bob"}}, 6);
+  for (double t : {10.0, 30.0}) {
+    h.say(t, {{"pick", 0.9}, {"up", 0.9}, {"the", 0.5}, {"box", 0.9}});
+    h.tick(t + 3);
+    out = h.say(t + 5, {{"yes", 0.9}});
+    const Event* c = find(out, kCommandIssued);
+    REQUIRE(c);
+    h.report("done", c->payload["command_id"], t + 8);
+    // Done: holding the box; put it back down so that nothing is held.
+    h.say(t + 10, {{"put", 0.9}, {"down", 0.9}, {"the", 0.5}, {"box", 0.9}});
+    out = h.tick(t + 13);  // putting down what it holds is not risky: no question
+    c = find(out, kCommandIssued);
+    REQUIRE(c);
+    CHECK(c->payload["action"] == "put_down");
+    h.report("done", c->payload["command_id"], t + 17);
+  }
+  h.say(60.0, {{"the", 0.5}, {"cup", 0.9}});
+  out = h.tick(63.0);
+  CHECK(text_of(out) == "Do you want me to pick up the red cup?");
+  CHECK(find(out, kFusionResult)->payload["action"]["how"] == "history");
+}
+
+TEST_CASE("QuestionsLeaveOutWhatIsNotKnownYet", "[dialogue]") {
+  Harness h;
+  h.event(kPlaceDefined, PlaceDefined{"kitchen", 4.0, -2.0, 90}, 0);
+  // "put … down at …" with neither object nor place: ask for the object without a dangling "at".
+  auto out = h.say(1.0, {{"put", 0.9}, {"kitchen", 0.8}});
+  out = h.tick(4.0);
+  CHECK(text_of(out) == "What do you want me to put down at the kitchen?");
+}

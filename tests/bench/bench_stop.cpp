@@ -133,12 +133,14 @@ int main(int argc, char** argv) {
   const double p50 = bench::median(stop_ms), p99 = bench::percentile(stop_ms, 99);
   const double b50 = bench::median(base_ms), b99 = bench::percentile(base_ms, 99);
   std::printf("rounds %d (a command running in each)\n", rounds);
-  std::printf("stop input append -> command.stop on /api/v1/commands/stream: p50 %.2f ms  p99 %.2f "
-              "ms  max %.2f ms\n",
-              p50, p99, bench::percentile(stop_ms, 100));
-  std::printf("baseline: the same input on /api/v1/stream (no reducer):     p50 %.2f ms  p99 %.2f "
-              "ms  max %.2f ms\n",
-              b50, b99, bench::percentile(base_ms, 100));
+  std::printf(
+      "stop input append -> command.stop on /api/v1/commands/stream: p50 %.2f ms  p99 %.2f "
+      "ms  max %.2f ms\n",
+      p50, p99, bench::percentile(stop_ms, 100));
+  std::printf(
+      "baseline: the same input on /api/v1/stream (no reducer):     p50 %.2f ms  p99 %.2f "
+      "ms  max %.2f ms\n",
+      b50, b99, bench::percentile(base_ms, 100));
   std::printf("ratio stop/baseline: p50 %.2f  p99 %.2f\n", b50 > 0 ? p50 / b50 : 0,
               b99 > 0 ? p99 / b99 : 0);
   std::printf("bench_stop: p99=%.2fms goal<=20ms %s\n", p99, p99 <= 20 ? "met" : "NOT met");

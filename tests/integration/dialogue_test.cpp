@@ -2,13 +2,13 @@
 // input events (the Pointing and Speech issues' recognisers are not needed for this): the host's
 // live clock.tick ends the wait for a late gesture, a question is asked, a pointing answers it, a
 // yes issues the command; derived types stay unwritable through the API.
+#include <sys/wait.h>
+
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
 #include <fstream>
 #include <thread>
-
-#include <sys/wait.h>
 
 #include "storage/events/event.h"
 #include "tests/integration/hri_process.h"
@@ -108,9 +108,10 @@ TEST_CASE("AskWhichThenPointThenYesIssuesTheCommandOverHttp", "[integration][dia
   // The reference navigation stack, as its own process: it performs the first command it gets.
   int fds[2];
   REQUIRE(pipe(fds) == 0);
-  const pid_t nav = detail::spawn({"nav-client", "--url", "http://127.0.0.1:" + std::to_string(port),
-                                   "--once", "--step-ms", "50"},
-                                  fds[1]);
+  const pid_t nav =
+      detail::spawn({"nav-client", "--url", "http://127.0.0.1:" + std::to_string(port), "--once",
+                     "--step-ms", "50"},
+                    fds[1]);
   close(fds[1]);
   std::string nav_out;
   detail::read_some(fds[0], &nav_out, std::chrono::milliseconds(500));  // let it connect

@@ -146,7 +146,9 @@ TEST_CASE("ServeKeepsServingAfterEveryKindOfBadInput", "[integration]") {
   CHECK(big.status == 413);
   auto h = http_request("127.0.0.1", port, "GET", "/api/v1/health");
   REQUIRE(h.status == 200);
-  CHECK(nlohmann::json::parse(h.body)["last_seq"] == 1);  // nothing bad was appended
+  // Nothing bad was appended: the log holds server.started and the dialogue's robot.status only.
+  CHECK(nlohmann::json::parse(h.body)["last_seq"].get<std::int64_t>() <= 2);
+  CHECK(stored_samples(port).empty());
   CHECK(post(sample_json(5)).status == 201);
 }
 
@@ -230,7 +232,8 @@ TEST_CASE("VerifyCliNamesTheFirstBadSeqAndExitsOne", "[integration][cli]") {
   }
   auto good = run_hri({"verify", "--db", db});
   CHECK(good.exit_code == 0);
-  CHECK(good.last_line() == "verified 23 events");
+  // 20 samples, server.started and .stopped, the final checkpoint, the dialogue's robot.status.
+  CHECK(good.last_line() == "verified 24 events");
 
   // Export a range and verify it on its own.
   auto ex =

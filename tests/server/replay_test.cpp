@@ -266,7 +266,7 @@ TEST_CASE("An erased person's decisions count as erased, not as differences", "[
   CHECK(r->mismatches() == 0);
 }
 
-TEST_CASE("--from and --to limit the decisions compared", "[replay]") {
+TEST_CASE("The from and to seqs limit the decisions compared", "[replay]") {
   TempDir dir;
   const std::string db = dir.file("log.db");
   std::vector<std::int64_t> seqs;

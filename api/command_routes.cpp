@@ -267,11 +267,14 @@ bool is_decision_type(std::string_view type) {
          type == kCommandStop;
 }
 
-// The reducer's state in a host snapshot ({"name","applied_seq","state"}).
-const nlohmann::json& state_of(const nlohmann::json& snapshot) {
-  static const nlohmann::json kEmpty = {{"commands", nlohmann::json::array()}, {"last_seq", 0}};
-  auto it = snapshot.find("state");
-  return it == snapshot.end() || !it->is_object() ? kEmpty : *it;
+// The status a valid report moves a command to (CommandBook::apply's transitions).
+CommandState status_after(const std::string& kind, CommandState now) {
+  if (kind == "accepted") return CommandState::kAccepted;
+  if (kind == "progress") return CommandState::kInProgress;
+  if (kind == "done") return CommandState::kDone;
+  if (kind == "failed") return CommandState::kFailed;
+  if (kind == "cancelled") return CommandState::kCancelled;
+  return now;
 }
 
 // A list item: the command without its reports (GET /commands/{id} has them).
@@ -347,15 +350,20 @@ class CommandDesk {
       return error_reply(Status::Unavailable("the commands projection has not caught up with seq " +
                                              std::to_string(last) + "; try again"));
     }
-    auto snap = host_->snapshot(CommandsProjection::kName);
-    if (!snap.ok())
+    // One command's answer under the host's lock, not a copy of the whole book.
+    Status check;
+    std::optional<Command> found;
+    Status seen = host_->inspect(CommandsProjection::kName, [&](const Reducer& r) {
+      const auto* p = dynamic_cast<const CommandsProjection*>(&r);
+      if (!p) return;
+      check = p->book().check_report(job.kind, job.id);
+      if (const Command* cmd = p->book().find(job.id)) found = *cmd;
+    });
+    if (!seen.ok() || (check.ok() && !found))
       return error_reply(Status::Unavailable("no commands projection on this server"));
-    auto book = CommandBook::from_json(state_of(*snap));
-    if (!book.ok()) return error_reply(book.status());
-    Status check = book->check_report(job.kind, job.id);
     if (check.code() == Status::Code::kInvalidArgument) return error_reply(check, 409);
     if (!check.ok()) return error_reply(check);
-    const Command* c = book->find(job.id);
+    const Command* c = &*found;
     Event e;
     e.type = "command." + job.kind;
     e.source = "api:navigation";
@@ -369,10 +377,9 @@ class CommandDesk {
     auto appended = log_.append({e});
     if (!appended.ok()) return error_reply(appended.status());
     e.seq = appended->seqs.at(0);
-    book->apply(e);
     return json_reply(201, {{"seq", e.seq},
                             {"command_id", job.id},
-                            {"status", to_string(book->find(job.id)->status)}});
+                            {"status", to_string(status_after(job.kind, c->status))}});
   }
 
   EventLog& log_;
@@ -493,32 +500,38 @@ Reply Router::list_commands(const Target& t) const {
     }
   }
   if (!host_) return error_reply(Status::Unavailable("no commands projection on this server"));
-  auto snap = host_->snapshot(CommandsProjection::kName);
-  if (!snap.ok()) return error_reply(Status::Unavailable("no commands projection on this server"));
-  const nlohmann::json& state = state_of(*snap);
-  const nlohmann::json& all = state.at("commands");
   nlohmann::json out = nlohmann::json::array();
-  for (auto it = all.rbegin(); it != all.rend() && out.size() < limit; ++it) {
-    const std::string status = (*it)["status"].get<std::string>();
-    if (!statuses.empty() && std::find(statuses.begin(), statuses.end(), status) == statuses.end())
-      continue;
-    if (!modes.empty()) {
-      auto m = parse_mode((*it)["mode"].get<std::string>());
-      if (!m || std::find(modes.begin(), modes.end(), *m) == modes.end()) continue;
-    }
-    out.push_back(list_item(*it));
-  }
-  return json_reply(
-      200,
-      {{"commands", std::move(out)}, {"total", all.size()}, {"last_seq", state.at("last_seq")}});
+  size_t total = 0;
+  std::int64_t last_seq = 0;
+  Status seen = host_->inspect(CommandsProjection::kName, [&](const Reducer& r) {
+    const auto* p = dynamic_cast<const CommandsProjection*>(&r);
+    if (!p) return;
+    total = p->book().size();
+    last_seq = p->book().last_seq();
+    p->book().visit_newest([&](const Command& c) {
+      if (!statuses.empty() && std::find(statuses.begin(), statuses.end(),
+                                         std::string(to_string(c.status))) == statuses.end())
+        return true;
+      if (!modes.empty() && std::find(modes.begin(), modes.end(), c.mode) == modes.end())
+        return true;
+      out.push_back(list_item(hri::to_json(c)));
+      return out.size() < limit;
+    });
+  });
+  if (!seen.ok()) return error_reply(Status::Unavailable("no commands projection on this server"));
+  return json_reply(200, {{"commands", std::move(out)}, {"total", total}, {"last_seq", last_seq}});
 }
 
 Reply Router::get_command(std::string_view id) const {
   if (!host_) return error_reply(Status::Unavailable("no commands projection on this server"));
-  auto snap = host_->snapshot(CommandsProjection::kName);
-  if (!snap.ok()) return error_reply(Status::Unavailable("no commands projection on this server"));
-  for (const nlohmann::json& c : state_of(*snap).at("commands"))
-    if (c["id"] == id) return json_reply(200, c);
+  nlohmann::json found;
+  Status seen = host_->inspect(CommandsProjection::kName, [&](const Reducer& r) {
+    const auto* p = dynamic_cast<const CommandsProjection*>(&r);
+    if (!p) return;
+    if (const Command* c = p->book().find(id)) found = hri::to_json(*c);
+  });
+  if (!seen.ok()) return error_reply(Status::Unavailable("no commands projection on this server"));
+  if (!found.is_null()) return json_reply(200, found);
   return error_reply(Status::NotFound("no command with id '" + std::string(id) + "'"));
 }
 

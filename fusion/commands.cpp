@@ -234,6 +234,11 @@ const Command* CommandBook::current() const {
   return nullptr;
 }
 
+void CommandBook::visit_newest(const std::function<bool(const Command&)>& fn) const {
+  for (auto it = order_.rbegin(); it != order_.rend(); ++it)
+    if (!fn(by_id_.at(*it))) return;
+}
+
 nlohmann::json CommandBook::to_json() const {
   nlohmann::json commands = nlohmann::json::array();
   for (const std::string& id : order_) commands.push_back(hri::to_json(by_id_.at(id)));

@@ -19,6 +19,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -103,6 +104,8 @@ class CommandBook {
   size_t size() const { return order_.size(); }
   std::int64_t last_seq() const { return last_seq_; }
 
+  // Every command, newest first, until `fn` returns false.
+  void visit_newest(const std::function<bool(const Command&)>& fn) const;
   nlohmann::json to_json() const;  // {"commands":[…in issue order…], "last_seq"}
   static Result<CommandBook> from_json(const nlohmann::json& j);
 

@@ -45,6 +45,17 @@ Result<nlohmann::json> ReducerHost::snapshot(std::string_view name) const {
   return Status::NotFound("no projection named '" + std::string(name) + "'");
 }
 
+Status ReducerHost::inspect(std::string_view name,
+                            const std::function<void(const Reducer&)>& fn) const {
+  std::lock_guard<std::mutex> l(mu_);
+  for (const auto& s : slots_) {
+    if (s->name != name) continue;
+    fn(*s->reducer);
+    return Status::Ok();
+  }
+  return Status::NotFound("no projection named '" + std::string(name) + "'");
+}
+
 std::int64_t ReducerHost::applied_seq() const {
   std::lock_guard<std::mutex> l(mu_);
   return applied_seq_;

@@ -55,6 +55,10 @@ class ReducerHost {
 
   // The reducer's state snapshot, taken under the host's lock. NotFound for an unknown name.
   Result<nlohmann::json> snapshot(std::string_view name) const;
+  // Runs `fn` on the reducer under the host's lock, for readers that need one answer from a big
+  // state (a command by id) without copying all of it. `fn` must be quick and must not call the
+  // host: the fusion thread waits for it. NotFound for an unknown name.
+  Status inspect(std::string_view name, const std::function<void(const Reducer&)>& fn) const;
   std::vector<std::string> names() const;
   std::int64_t applied_seq() const;  // lowest last-applied seq over all reducers
 

@@ -34,18 +34,27 @@ Result<std::unique_ptr<Perception>> Perception::create(std::unique_ptr<FrameSour
     if (!pt.ok()) return pt.status().with_context("pointing");
     pointing = std::move(*pt);
   }
-  return std::unique_ptr<Perception>(new Perception(
-      std::move(source), std::move(*faces), std::move(hands), std::move(pointing), sink, options));
+  std::unique_ptr<AttentionStage> attention;
+  if (options.attention.enabled) {
+    auto at = AttentionStage::create(options.attention);
+    if (!at.ok()) return at.status().with_context("attention");
+    attention = std::move(*at);
+  }
+  return std::unique_ptr<Perception>(new Perception(std::move(source), std::move(*faces),
+                                                    std::move(hands), std::move(pointing),
+                                                    std::move(attention), sink, options));
 }
 
 Perception::Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
                        std::unique_ptr<HandsStage> hands, std::unique_ptr<PointingStage> pointing,
-                       EventSink& sink, const PerceptionOptions& options)
+                       std::unique_ptr<AttentionStage> attention, EventSink& sink,
+                       const PerceptionOptions& options)
     : source_(std::move(source)),
       faces_(std::move(faces)),
       presence_(options.presence),
       hands_(std::move(hands)),
       pointing_(std::move(pointing)),
+      attention_(std::move(attention)),
       sink_(sink),
       options_(options),
       source_name_(source_->name()),
@@ -59,6 +68,8 @@ std::vector<Event> Perception::flush_stages(Micros at) {
   std::vector<Event> batch = hands_ ? hands_->flush(at) : std::vector<Event>();
   if (pointing_)
     for (Event& e : pointing_->flush(at)) batch.push_back(std::move(e));
+  if (attention_)
+    for (Event& e : attention_->flush(at)) batch.push_back(std::move(e));
   return batch;
 }
 
@@ -93,6 +104,20 @@ void Perception::stop() {
 void Perception::observe(const Event& e) {
   std::lock_guard lock(mu_);
   if (inbox_.size() < 1000) inbox_.push_back(e);
+}
+
+Status Perception::observe_gaze(const GazeSample& sample, Micros occurred_at) {
+  Status s = check_gaze_sample(sample);
+  if (s.ok() && pointing_) s = pointing_->observe_gaze(sample, occurred_at);
+  if (s.ok() && attention_) s = attention_->observe_gaze(sample, occurred_at);
+  std::lock_guard lock(mu_);
+  ++(s.ok() ? stats_.gaze_samples : stats_.gaze_refused);
+  return s;
+}
+
+void Perception::set_camera_pose(CameraPoseProvider provider) {
+  std::lock_guard lock(mu_);
+  camera_pose_ = std::move(provider);
 }
 
 PerceptionStats Perception::stats() const {
@@ -144,7 +169,7 @@ void Perception::run(std::stop_token stop) {
   auto last_error_event = Clock::now() - std::chrono::hours(1);
   auto window_start = Clock::now();
   std::int64_t window_frames = 0;
-  double window_face_ms = 0, window_hands_ms = 0, window_pointing_ms = 0;
+  double window_face_ms = 0, window_hands_ms = 0, window_pointing_ms = 0, window_attention_ms = 0;
   bool stalled = false, lost = false;
   Micros last_frame_time = 0;
 
@@ -176,6 +201,23 @@ void Perception::run(std::stop_token stop) {
 
     auto r = source_->next(milliseconds(100));
     if (r.ok()) {
+      // The moving camera: the pose at the frame's time, on a copy of the frame (sources hand
+      // out immutable frames), before any recogniser sees it.
+      CameraPoseProvider pose;
+      {
+        std::lock_guard lock(mu_);
+        pose = camera_pose_;
+      }
+      if (pose) {
+        CameraModel cam = (*r)->camera;
+        if (pose((*r)->time_us, &cam)) {
+          auto moved = std::make_shared<Frame>(**r);
+          moved->camera = cam;
+          *r = std::move(moved);
+          std::lock_guard lock(mu_);
+          ++stats_.camera_poses;
+        }
+      }
       const Frame& frame = **r;
       width_ = frame.width();
       height_ = frame.height();
@@ -202,9 +244,9 @@ void Perception::run(std::stop_token stop) {
         continue;
       }
       std::vector<Event> events = presence_.update(frame, *faces);
-      double hands_ms = 0, pointing_ms = 0;
+      double hands_ms = 0, pointing_ms = 0, attention_ms = 0;
+      const auto people = presence_.people();
       if (hands_) {
-        const auto people = presence_.people();
         const auto t1 = Clock::now();
         for (Event& e : hands_->process(*r, people)) events.push_back(std::move(e));
         hands_ms = seconds_since(t1) * 1e3;
@@ -214,6 +256,11 @@ void Perception::run(std::stop_token stop) {
             events.push_back(std::move(e));
           pointing_ms = seconds_since(t2) * 1e3;
         }
+      }
+      if (attention_) {
+        const auto t3 = Clock::now();
+        for (Event& e : attention_->process(frame, people)) events.push_back(std::move(e));
+        attention_ms = seconds_since(t3) * 1e3;
       }
       last_frame_time = frame.time_us;
       emit(std::move(events));
@@ -229,6 +276,7 @@ void Perception::run(std::stop_token stop) {
       window_face_ms += face_ms;
       window_hands_ms += hands_ms;
       window_pointing_ms += pointing_ms;
+      window_attention_ms += attention_ms;
       std::lock_guard lock(mu_);
       ++stats_.frames;
       const double window = seconds_since(window_start);
@@ -237,11 +285,13 @@ void Perception::run(std::stop_token stop) {
         stats_.face_ms = window_face_ms / window_frames;
         stats_.hands_ms = window_hands_ms / window_frames;
         stats_.pointing_ms = window_pointing_ms / window_frames;
+        stats_.attention_ms = window_attention_ms / window_frames;
         window_start = Clock::now();
         window_frames = 0;
         window_face_ms = 0;
         window_hands_ms = 0;
         window_pointing_ms = 0;
+        window_attention_ms = 0;
       }
       continue;
     }

@@ -1,7 +1,9 @@
 // The perception pipeline: one thread that pulls frames from a source, runs the recognisers on
 // them and hands their events to a sink (issue "RGB-D sensing"). server/ creates it, connects
 // the sink to the log, forwards the log events the source reacts to (robot.say) through
-// observe(), and stops it.
+// observe() and a gaze tracker's samples through observe_gaze(), and stops it. When the camera
+// rides on a moving robot, server/ sets a camera-pose provider: each frame's CameraModel pose is
+// replaced by the provider's pose at the frame's time before any recogniser runs.
 //
 // The source's health is reported as sensor.status events: started, stalled (no frame for
 // stall_after_s), lost (device gone; reopened every reopen_every_s until it is back), recovered,
@@ -20,6 +22,7 @@
 
 #include "perception/event_sink.h"
 #include "perception/hands/hands_stage.h"
+#include "perception/pointing/attention.h"
 #include "perception/pointing/pointing_stage.h"
 #include "perception/presence.h"
 #include "perception/source.h"
@@ -34,8 +37,9 @@ struct PerceptionOptions {
   double reopen_every_s = 1.0;         // retry period for a lost device
   FaceTrackerOptions face;
   PresenceOptions presence;
-  HandsOptions hands;        // hands.enabled = false: no hand tracking or gestures
-  PointingOptions pointing;  // pointing.enabled = false (or no hands): no pointing vectors
+  HandsOptions hands;          // hands.enabled = false: no hand tracking or gestures
+  PointingOptions pointing;    // pointing.enabled = false (or no hands): no pointing vectors
+  AttentionOptions attention;  // attention.enabled = false: no attention vectors (needs no hands)
   // Audio the source captured or synthesised (the simulator's speech); called on the perception
   // thread. Unset: clips are counted and dropped (stats().audio_dropped says how many).
   std::function<void(AudioClip)> on_audio;
@@ -53,7 +57,16 @@ struct PerceptionStats {
   double face_ms = 0;              // mean face stage cost per frame over the last ~2 s
   double hands_ms = 0;             // mean hands stage cost per frame over the last ~2 s
   double pointing_ms = 0;          // mean pointing stage cost per frame over the last ~2 s
+  double attention_ms = 0;         // mean attention stage cost per frame over the last ~2 s
+  std::int64_t gaze_samples = 0;   // tracker samples accepted by observe_gaze()
+  std::int64_t gaze_refused = 0;   // refused by check_gaze_sample (observe_gaze's Status)
+  std::int64_t camera_poses = 0;   // frames whose pose came from the camera-pose provider
 };
+
+// The camera's pose at a frame time: sets `camera`'s x, y, height_m, yaw and tilt (intrinsics
+// untouched) and returns true, or returns false to keep the source's own pose. Called on the
+// perception thread once per frame; must not block for long.
+using CameraPoseProvider = std::function<bool(std::int64_t time_us, CameraModel* camera)>;
 
 // Thread-safe: start/stop from the owning thread; observe() and stats() from any thread.
 class Perception {
@@ -73,6 +86,13 @@ class Perception {
 
   // Queues a log event for the source (the simulator answers robot.say).
   void observe(const Event& e);
+  // A gaze tracker's sample (gaze.sample from the log), `occurred_at` its occurrence time: one
+  // entry point for both users, the pointing stage (its eye position) and the attention stage
+  // (6.1). InvalidArgument (check_gaze_sample's reason) for a bad sample, counted in
+  // stats().gaze_refused; the caller logs it.
+  Status observe_gaze(const GazeSample& sample, Micros occurred_at);
+  // Installs (or, with an empty function, removes) the camera-pose provider; any thread.
+  void set_camera_pose(CameraPoseProvider provider);
   // True once a finite source has played through (the thread has ended by itself).
   bool finished() const { return finished_.load(); }
   PerceptionStats stats() const;
@@ -83,21 +103,25 @@ class Perception {
   // The pointing stage, for gaze samples from the log (observe_gaze() is thread-safe). Null when
   // pointing or hands are disabled.
   PointingStage* pointing() { return pointing_.get(); }
+  // The attention stage (its stats() are thread-safe). Null when attention is disabled.
+  AttentionStage* attention() { return attention_.get(); }
 
  private:
   Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
              std::unique_ptr<HandsStage> hands, std::unique_ptr<PointingStage> pointing,
-             EventSink& sink, const PerceptionOptions& options);
+             std::unique_ptr<AttentionStage> attention, EventSink& sink,
+             const PerceptionOptions& options);
   std::vector<Event> flush_stages(Micros at);
   void run(std::stop_token stop);
   void emit(std::vector<Event> batch);
   Event status_event(const std::string& state, const std::string& message, Micros at);
 
-  std::unique_ptr<FrameSource> source_;      // perception thread only, after start()
-  std::unique_ptr<FaceTracker> faces_;       // perception thread only
-  PresenceTracker presence_;                 // perception thread only
-  std::unique_ptr<HandsStage> hands_;        // process() on the perception thread only
-  std::unique_ptr<PointingStage> pointing_;  // process() on the perception thread only
+  std::unique_ptr<FrameSource> source_;        // perception thread only, after start()
+  std::unique_ptr<FaceTracker> faces_;         // perception thread only
+  PresenceTracker presence_;                   // perception thread only
+  std::unique_ptr<HandsStage> hands_;          // process() on the perception thread only
+  std::unique_ptr<PointingStage> pointing_;    // process() on the perception thread only
+  std::unique_ptr<AttentionStage> attention_;  // process() on the perception thread only
   EventSink& sink_;
   PerceptionOptions options_;
   std::string source_name_;
@@ -106,9 +130,10 @@ class Perception {
   bool stopped_ = false;  // owner thread only
 
   mutable std::mutex mu_;
-  std::deque<Event> inbox_;     // GUARDED_BY(mu_)
-  PerceptionStats stats_;       // GUARDED_BY(mu_)
-  int width_ = 0, height_ = 0;  // perception thread only
+  std::deque<Event> inbox_;         // GUARDED_BY(mu_)
+  PerceptionStats stats_;           // GUARDED_BY(mu_)
+  CameraPoseProvider camera_pose_;  // GUARDED_BY(mu_)
+  int width_ = 0, height_ = 0;      // perception thread only
 
   std::jthread thread_;
 };

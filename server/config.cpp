@@ -2,6 +2,7 @@
 
 #include <openssl/evp.h>
 
+#include <cmath>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -34,6 +35,43 @@ Status take(const nlohmann::json& j, const char* key, T* out) {
   return Status::Ok();
 }
 
+Status take_mount(const nlohmann::json& j, std::optional<CameraMount>* out) {
+  auto it = j.find("camera_mount");
+  if (it == j.end()) return Status::Ok();
+  if (it->is_null()) {
+    out->reset();
+    return Status::Ok();
+  }
+  if (!it->is_object())
+    return Status::InvalidArgument(
+        "config option 'camera_mount' must be null or {x, y, height_m, yaw_deg, tilt_deg}",
+        "/camera_mount");
+  CameraMount m;
+  const std::pair<const char*, double*> keys[] = {{"x", &m.x},
+                                                  {"y", &m.y},
+                                                  {"height_m", &m.height_m},
+                                                  {"yaw_deg", &m.yaw_deg},
+                                                  {"tilt_deg", &m.tilt_deg}};
+  for (auto k = it->begin(); k != it->end(); ++k) {
+    double* slot = nullptr;
+    for (const auto& [name, p] : keys)
+      if (k.key() == name) slot = p;
+    const std::string field = "/camera_mount/" + json_pointer_token(k.key());
+    if (!slot) return Status::InvalidArgument("unknown camera_mount key '" + k.key() + "'", field);
+    if (!k->is_number() || !std::isfinite(k->get<double>()))
+      return Status::InvalidArgument("camera_mount." + k.key() + " must be a number", field);
+    *slot = k->get<double>();
+  }
+  if (!(m.height_m > 0) || m.height_m > 3)
+    return Status::InvalidArgument("camera_mount.height_m must be in (0, 3] metres",
+                                   "/camera_mount/height_m");
+  if (std::abs(m.tilt_deg) > 89)
+    return Status::InvalidArgument("camera_mount.tilt_deg must be within ±89 degrees",
+                                   "/camera_mount/tilt_deg");
+  *out = m;
+  return Status::Ok();
+}
+
 }  // namespace
 
 Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
@@ -62,6 +100,7 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "stall_after_ms", &c.stall_after_ms)).ok()) return s;
   if (!(s = take(j, "sim_seed", &c.sim_seed)).ok()) return s;
   if (!(s = take(j, "source_realtime", &c.source_realtime)).ok()) return s;
+  if (!(s = take_mount(j, &c.camera_mount)).ok()) return s;
   if (!(s = take(j, "voice", &c.voice)).ok()) return s;
   if (!(s = take(j, "voice_rate_wpm", &c.voice_rate_wpm)).ok()) return s;
   if (!(s = take(j, "voice_cache_bytes", &c.voice_cache_bytes)).ok()) return s;
@@ -142,6 +181,12 @@ nlohmann::json Config::to_json() const {
           {"stall_after_ms", stall_after_ms},
           {"sim_seed", sim_seed},
           {"source_realtime", source_realtime},
+          {"camera_mount", camera_mount ? nlohmann::json{{"x", camera_mount->x},
+                                                         {"y", camera_mount->y},
+                                                         {"height_m", camera_mount->height_m},
+                                                         {"yaw_deg", camera_mount->yaw_deg},
+                                                         {"tilt_deg", camera_mount->tilt_deg}}
+                                        : nlohmann::json()},
           {"voice", voice},
           {"voice_rate_wpm", voice_rate_wpm},
           {"voice_cache_bytes", voice_cache_bytes},

@@ -4,8 +4,10 @@
 
 #include <cstdint>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
+#include "fusion/world.h"  // CameraMount
 #include "storage/events/status.h"
 
 namespace hri {
@@ -34,6 +36,13 @@ struct Config {
   std::int64_t sim_seed = 1;            // the simulator's noise and behaviour seed
   bool source_realtime = true;          // pace recordings, dumps and scenarios at their frame rate;
                                         // false: as fast as perception runs (tests, batch runs)
+  // The moving camera (issue "Pointing", World model): where the camera sits on the robot,
+  // {"x", "y", "height_m", "yaw_deg", "tilt_deg"} (metres from the base centre, x forward;
+  // degrees relative to the base heading, tilt + looks down; keys left out take CameraMount's
+  // defaults 0, 0, 1.0, 0, 0). Set: each frame's camera pose is the robot.pose at the frame's
+  // time composed with this mount (fusion/world.h camera_pose_at). null (default): the source's
+  // own camera pose, robot.pose ignored by perception.
+  std::optional<CameraMount> camera_mount;
   // Speech (server/speech_wiring.h): the robot's voice, its speaker and the live microphone.
   std::string voice = "en-us";                // default espeak-ng voice of robot.say
   std::int64_t voice_rate_wpm = 160;          // default speaking rate, words a minute

@@ -257,7 +257,7 @@ int cmd_serve(const std::vector<std::string>& args) {
       (void)w->hear(std::move(clip), origin);
     };
     sensing = std::make_unique<Sensing>(**log);
-    if (Status s = sensing->start(std::move(plan->source), po); !s.ok()) {
+    if (Status s = sensing->start(std::move(plan->source), po, cfg.camera_mount); !s.ok()) {
       (*speech)->stop();
       host.stop();
       return fail(s, "serve");

@@ -6,6 +6,7 @@
 #include "perception/pipeline.h"
 #include "server/hands_wiring.h"
 #include "storage/event_log.h"
+#include "storage/events/pointing_events.h"
 
 namespace hri {
 
@@ -53,15 +54,59 @@ Status LogSink::emit(std::vector<Event> batch) {
   });
 }
 
+void RobotPoses::apply(const Event& e) {
+  if (e.type != kRobotPose) return;
+  std::lock_guard lock(mu_);
+  if (world_.apply(e)) ++poses_;
+}
+
+bool RobotPoses::camera_at(Micros t, CameraModel* camera) const {
+  CameraPose p;
+  {
+    std::lock_guard lock(mu_);
+    p = world_.camera_pose_at(t, mount_);
+  }
+  constexpr double kRad = 3.14159265358979323846 / 180.0;
+  camera->x = p.x;
+  camera->y = p.y;
+  camera->height_m = p.height_m;
+  camera->yaw = p.yaw_deg * kRad;
+  camera->tilt = p.tilt_deg * kRad;
+  return true;
+}
+
+std::size_t RobotPoses::poses() const {
+  std::lock_guard lock(mu_);
+  return poses_;
+}
+
 Sensing::Sensing(EventLog& log) : log_(log), sink_(log) {}
 
 Sensing::~Sensing() { stop(); }
 
-Status Sensing::start(std::unique_ptr<FrameSource> source, const PerceptionOptions& options) {
+Status Sensing::start(std::unique_ptr<FrameSource> source, const PerceptionOptions& options,
+                      std::optional<CameraMount> mount) {
   auto p = Perception::create(std::move(source), sink_, options);
   if (!p.ok()) return p.status();
   perception_ = std::move(*p);
   say_after_ = log_.last_seq();
+  if (mount) {
+    // The poses so far, before the first frame; the forwarder folds the later ones.
+    poses_ = std::make_unique<RobotPoses>(*mount);
+    Query q;
+    q.types = {kRobotPose};
+    q.to_seq = say_after_;
+    for (;;) {
+      auto r = log_.read(q);
+      if (!r.ok()) return r.status().with_context("robot.pose history");
+      for (const Event& e : *r) poses_->apply(e);
+      if (r->size() < q.limit) break;
+      q.after = r->back().seq;
+    }
+    perception_->set_camera_pose([poses = poses_.get()](std::int64_t t, CameraModel* cam) {
+      return poses->camera_at(t, cam);
+    });
+  }
   perception_->start();
   forwarder_ = std::jthread([this](std::stop_token st) { forward(st); });
   return Status::Ok();
@@ -86,6 +131,17 @@ nlohmann::json Sensing::status_json() const {
              {"postures", hs.postures},
              {"gestures", hs.gestures}};
   }
+  nlohmann::json gaze = {{"samples", st.gaze_samples}, {"refused", gaze_errors_.load()}};
+  nlohmann::json attention = nullptr;
+  if (AttentionStage* a = perception_->attention()) {
+    const AttentionStage::Stats as = a->stats();
+    gaze["discarded"] = as.gaze_discarded;
+    gaze["late"] = as.gaze_late;
+    attention = {{"vectors", as.vectors}, {"head_estimates", as.head_estimates}};
+  }
+  nlohmann::json camera = {{"mount", poses_ ? "robot" : "source"},
+                           {"robot_poses", poses_ ? poses_->poses() : 0},
+                           {"frames_posed", st.camera_poses}};
   return {{"source", perception_->source_name()},
           {"state", st.state},
           {"frames", st.frames},
@@ -95,7 +151,29 @@ nlohmann::json Sensing::status_json() const {
           {"dropped_events", st.sink_errors + sink_.failed()},
           {"face_ms", st.face_ms},
           {"hands_ms", st.hands_ms},
-          {"hands", hands}};
+          {"pointing_ms", st.pointing_ms},
+          {"attention_ms", st.attention_ms},
+          {"hands", hands},
+          {"gaze", gaze},
+          {"attention", attention},
+          {"camera", camera}};
+}
+
+void Sensing::observe_gaze(const Event& e) {
+  Status s;
+  try {
+    s = perception_->observe_gaze(e.payload.get<GazeSample>(), e.occurred_at);
+  } catch (const nlohmann::json::exception& x) {
+    s = Status::InvalidArgument(std::string("gaze sample payload does not decode: ") + x.what());
+  }
+  // The schema let it in, the stage refused it: say so (the first ten, then every hundredth).
+  if (!s.ok()) {
+    const std::int64_t n = gaze_errors_.fetch_add(1);
+    if (n < 10 || n % 100 == 0)
+      std::fprintf(stderr, "hri: gaze.sample seq %lld refused (%lld so far): %s\n",
+                   static_cast<long long>(e.seq), static_cast<long long>(n + 1),
+                   s.to_string().c_str());
+  }
 }
 
 void Sensing::forward(std::stop_token st) {
@@ -103,7 +181,8 @@ void Sensing::forward(std::stop_token st) {
   // person); robot.say only from when perception started.
   EventLog::SubscribeOptions so;
   so.after = 0;
-  so.types = {"robot.say", "profile.postures", "profile.gestures", "user.erased"};
+  so.types = {"robot.say",   "profile.postures", "profile.gestures",
+              "user.erased", kGazeSample,        kRobotPose};
   auto sub = log_.subscribe(so);
   HandProfiles profiles;
   std::int64_t applied = -1;  // profiles.changes() last handed to the hands stage
@@ -112,10 +191,17 @@ void Sensing::forward(std::stop_token st) {
     auto r = sub->next(256, std::chrono::milliseconds(100));
     if (!r.ok()) return;  // the log closed
     for (const EventPtr& e : *r) {
-      if (HandProfiles::folds(*e))
+      if (HandProfiles::folds(*e)) {
         profiles.apply(*e, &unused);
-      else if (e->seq > say_after_)
+      } else if (e->seq <= say_after_) {
+        continue;  // before the start (robot.pose: folded by start())
+      } else if (e->type == kRobotPose) {
+        if (poses_) poses_->apply(*e);
+      } else if (e->type == kGazeSample) {
+        observe_gaze(*e);
+      } else {
         perception_->observe(*e);
+      }
     }
     HandsStage* hands = perception_->hands();
     if (hands && profiles.changes() != applied) {

@@ -2,16 +2,23 @@
 // config's `source`) names, the sink that hands perception's events to the log, and the thread
 // that forwards robot.say events from the log to the source (the simulator answers them) and
 // folds every person's profile.postures / profile.gestures into the sets the hands stage
-// matches against (issue "Hands").
+// matches against (issue "Hands"), hands an external tracker's gaze.sample events to perception
+// (Perception::observe_gaze: the pointing stage's eye end and the attention stage; a refused
+// sample is reported on stderr and counted in /health), and, with a camera mount configured,
+// folds robot.pose so each frame's camera pose is the robot's pose at the frame's time composed
+// with the mount (issue "Pointing": the moving camera).
 // Created, started and stopped by main's thread.
 #pragma once
 
 #include <atomic>
 #include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <thread>
 
+#include "fusion/world.h"
 #include "perception/event_sink.h"
 #include "perception/source.h"
 #include "storage/events/status.h"
@@ -47,6 +54,27 @@ class LogSink : public EventSink {
 };
 
 struct PerceptionOptions;
+struct CameraModel;
+
+// The robot's pose history (robot.pose folded by fusion's WorldState) and the camera pose it
+// gives a frame. Thread-safe: apply() from the forwarder, camera_at() from the perception thread.
+class RobotPoses {
+ public:
+  explicit RobotPoses(CameraMount mount) : mount_(mount) {}
+  // Folds one robot.pose event (other types are ignored).
+  void apply(const Event& e);
+  // Sets `camera`'s pose (x, y, height_m, yaw, tilt in radians) to camera_pose_at(t, mount):
+  // the latest robot.pose at or before t, the earliest before any, the room origin before the
+  // first one. Intrinsics are untouched. Always true (the mount is configured).
+  bool camera_at(Micros t, CameraModel* camera) const;
+  std::size_t poses() const;
+
+ private:
+  CameraMount mount_;
+  mutable std::mutex mu_;
+  WorldState world_;       // GUARDED_BY(mu_)
+  std::size_t poses_ = 0;  // GUARDED_BY(mu_)
+};
 
 // Perception running into the log, with robot.say forwarded back to its source.
 class Sensing {
@@ -54,21 +82,29 @@ class Sensing {
   explicit Sensing(EventLog& log);
   ~Sensing();
   // Sets up the pipeline on `source` and starts it. Fails when the recognisers cannot be set
-  // up (a missing cascade file).
-  Status start(std::unique_ptr<FrameSource> source, const PerceptionOptions& options);
+  // up (a missing cascade file). With `mount`, the robot.pose events already in the log are
+  // folded before the first frame, later ones as they arrive, and the frames' camera poses
+  // follow the robot.
+  Status start(std::unique_ptr<FrameSource> source, const PerceptionOptions& options,
+               std::optional<CameraMount> mount = std::nullopt);
   // Stops perception (its last events are queued to the log) and the forwarder. Idempotent.
   void stop();
   Perception* perception() { return perception_.get(); }
   // The source and its state for GET /api/v1/health: {source, state, frames, fps, bad_frames,
-  // dropped_events, face_ms, hands_ms, hands: {posture_templates, gesture_definitions, postures,
-  // gestures}}. Any thread, once start() has returned.
+  // dropped_events, face_ms, hands_ms, pointing_ms, attention_ms, hands: {posture_templates,
+  // gesture_definitions, postures, gestures}, gaze: {samples, refused, discarded, late},
+  // attention: {vectors, head_estimates}, camera: {mount, robot_poses, frames_posed}}. Any
+  // thread, once start() has returned.
   nlohmann::json status_json() const;
 
  private:
   void forward(std::stop_token st);
+  void observe_gaze(const Event& e);
   EventLog& log_;
   std::int64_t say_after_ = 0;  // robot.say events up to this seq were before the start
   LogSink sink_;
+  std::unique_ptr<RobotPoses> poses_;         // with a camera mount only
+  std::atomic<std::int64_t> gaze_errors_{0};  // refused gaze samples reported on stderr
   std::unique_ptr<Perception> perception_;
   std::jthread forwarder_;
 };

@@ -1,4 +1,5 @@
 hri_add_tests(server_tests
   SOURCES config_test.cpp replay_test.cpp speech_input_test.cpp speech_wiring_test.cpp
-  LIBS hri_server_lib)
+    sensing_attention_test.cpp
+  LIBS hri_server_lib hri_test_support)
 target_include_directories(server_tests PRIVATE ${PROJECT_SOURCE_DIR})

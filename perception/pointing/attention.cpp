@@ -157,6 +157,8 @@ Result<std::unique_ptr<AttentionStage>> AttentionStage::create(const AttentionOp
         "attention: group_deg must be positive, min_hold_s non-negative, median_window >= 1");
   if (!(s.max_duration_s > 0) || !(s.min_variance_rad2 > 0))
     return Status::InvalidArgument("attention: MAX_D and MIN_v (5.5) must be positive");
+  if (o.head_pose_median_window < 1)
+    return Status::InvalidArgument("attention: head_pose_median_window must be >= 1");
   if (!(o.min_confidence >= 0 && o.min_confidence <= 1))
     return Status::InvalidArgument("attention: min_confidence must be in [0, 1]");
   if (!(o.frontal_deg >= 0 && o.frontal_deg <= 180))
@@ -272,7 +274,11 @@ std::vector<Event> AttentionStage::process(const Frame& frame,
   if (options_.head_pose.enabled) {
     for (const auto& [person_id, state] : people) {
       auto& slot = head_[person_id];
-      if (!slot) slot = std::make_unique<Stream>(so);
+      if (!slot) {
+        StabilityOptions ho = so;
+        ho.median_window = options_.head_pose_median_window;
+        slot = std::make_unique<Stream>(ho);
+      }
       Stream& st = *slot;
       std::optional<HeadPoseEstimate> h;
       auto a = arrivals.find(person_id);

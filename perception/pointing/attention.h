@@ -120,6 +120,10 @@ struct AttentionOptions {
   // The built-in head pose is not used for a person a tracker reported for within this long
   // (wall time); the tracker's is the better estimate.
   double tracker_priority_s = 1.0;
+  // The built-in estimate is noisier per frame than a tracker (its yaw gain amplifies the
+  // noise), so its median filter is longer: 15 frames (0.5 s at 30 fps). Chosen on seed 1 of
+  // the generated head turns (21 holds): windows 5 / 9 / 15 gave 5 / 11 / 18 vectors.
+  int head_pose_median_window = 15;
   std::size_t max_queued_samples = 10000;  // samples waiting for the perception thread
   HeadPoseOptions head_pose;
 };

@@ -251,6 +251,22 @@ struct HeadRun {
   int estimated = 0;  // of which with an estimate
   std::vector<HeadRow> rows;
   std::vector<AttentionVector> vectors;
+  std::vector<std::pair<std::int64_t, Vec3>> truth;  // frame time, truth gaze direction
+  // Mean angle between each vector and the mean truth direction over its span.
+  double vector_error() const {
+    double s = 0;
+    int n = 0;
+    for (const auto& v : vectors) {
+      const std::int64_t from = v.output_at - std::llround(v.duration_s * 1e6);
+      Vec3 sum;
+      for (const auto& [t, d] : truth)
+        if (t >= from && t <= v.output_at) sum = sum + d;
+      if (norm(sum) == 0) continue;
+      s += angle_deg(vec(v.direction), sum);
+      ++n;
+    }
+    return n ? s / n : 0;
+  }
   double mean_error() const {
     double s = 0;
     for (const auto& r : rows) s += r.error_deg;
@@ -297,6 +313,11 @@ HeadRun run_head_scene(std::uint64_t seed, const AttentionOptions& ao) {
     const auto& p = truth["people"][0];
     if (!p.value("visible", false) || !p.contains("head")) continue;
     ++run.visible;
+    {
+      const auto& g = p["gaze"]["direction"];
+      run.truth.emplace_back(last,
+                             Vec3{g[0].get<double>(), g[1].get<double>(), g[2].get<double>()});
+    }
     const auto& hp = (*stage)->last_head_poses();
     if (hp.empty()) continue;
     ++run.estimated;
@@ -327,12 +348,13 @@ TEST_CASE("The built-in head pose follows the simulator's head turns (seed 2, re
     }
   std::printf(
       "attention head_pose (seed 2, report): frames_visible=%d estimated=%d share=%.3f "
-      "mean_err=%.1f deg frontal_mean_err=%.1f deg over %d vectors=%zu\n",
+      "mean_err=%.1f deg frontal_mean_err=%.1f deg over %d vectors=%zu vector_err=%.1f deg\n",
       run.visible, run.estimated, run.share(), run.mean_error(),
-      frontal ? frontal_err / frontal : 0.0, frontal, run.vectors.size());
+      frontal ? frontal_err / frontal : 0.0, frontal, run.vectors.size(), run.vector_error());
   CHECK(run.share() > 0.5);
   CHECK(run.mean_error() < 20);
-  CHECK(run.vectors.size() >= 3);
+  CHECK(run.vectors.size() >= 12);  // of 21 holds (18 turns, 3 looks at the camera)
+  CHECK(run.vector_error() < 15);
   for (const auto& v : run.vectors) {
     CHECK(v.source == "head_pose");
     CHECK(v.duration_s >= 1.0);
@@ -370,6 +392,8 @@ TEST_CASE("Fit the head-pose gains on seed 1", "[.fit]") {
   o.head_pose.pitch_gain = pg;
   o.head_pose.pitch_offset_deg = off;
   const HeadRun fitted = run_head_scene(1, o);
-  std::printf("attention head_pose (seed 1, fitted): share=%.3f mean_err=%.1f deg\n",
-              fitted.share(), fitted.mean_error());
+  std::printf(
+      "attention head_pose (seed 1, fitted): share=%.3f mean_err=%.1f deg vectors=%zu "
+      "vector_err=%.1f deg\n",
+      fitted.share(), fitted.mean_error(), fitted.vectors.size(), fitted.vector_error());
 }

@@ -175,24 +175,28 @@ Scores motion_prs(const std::vector<MotionCandidateScore>& candidates) {
   return out;
 }
 
-Scores gesture_actions(const Scores& gestures, const CommandTable& table) {
+namespace {
+
+// The best score per meaning: `field` picks the action or direction a gesture means.
+Scores gesture_meanings(const Scores& gestures, const CommandTable& table,
+                        std::string GestureMeaning::*field) {
   Scores out;
   for (const auto& [name, p] : gestures) {
     const GestureMeaning* m = table.gesture(name);
-    if (!m || m->action.empty()) continue;
-    out[m->action] = std::max(out[m->action], p);
+    if (!m || (m->*field).empty()) continue;
+    out[m->*field] = std::max(out[m->*field], p);
   }
   return out;
 }
 
+}  // namespace
+
+Scores gesture_actions(const Scores& gestures, const CommandTable& table) {
+  return gesture_meanings(gestures, table, &GestureMeaning::action);
+}
+
 Scores gesture_directions(const Scores& gestures, const CommandTable& table) {
-  Scores out;
-  for (const auto& [name, p] : gestures) {
-    const GestureMeaning* m = table.gesture(name);
-    if (!m || m->direction.empty()) continue;
-    out[m->direction] = std::max(out[m->direction], p);
-  }
-  return out;
+  return gesture_meanings(gestures, table, &GestureMeaning::direction);
 }
 
 }  // namespace hri

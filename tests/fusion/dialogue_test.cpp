@@ -493,3 +493,25 @@ TEST_CASE("QuestionsLeaveOutWhatIsNotKnownYet", "[dialogue]") {
   out = h.tick(4.0);
   CHECK(text_of(out) == "What do you want me to put down at the kitchen?");
 }
+
+TEST_CASE("APersonWhoPointsAfterSpeakingIsWaitedForLonger", "[dialogue]") {
+  Harness h;
+  h.two_red_cups();
+  h.event("user.identified", {{"person_id", "p1"}, {"user_id", "ann"}}, 0.5);
+  // Ann points about 2 s after the word (a sequential pattern): lag −2000 ms.
+  Event profile;
+  profile.type = kProfileAlignment;
+  profile.user_id = "ann";
+  profile.occurred_at = at(0.6);
+  profile.payload = {{"pattern", "sequential"}, {"lag_ms", -2000}};
+  CHECK(Catalogue::builtin().validate(profile).ok());
+  h.feed(profile);
+  h.say(10.0, {{"bring", 0.9}, {"that", 0.8}, {"cup", 0.9}});
+  // Without the pattern the decision would come at 10.9 + 1.5 s; Ann's waits 2 s more.
+  REQUIRE(h.dialogue().wake_at());
+  CHECK(*h.dialogue().wake_at() == at(10.9 + 1.5 + 2.0));
+  CHECK(h.tick(12.5).empty());
+  h.point(12.4, Harness::centre(Harness::kCup1));  // 2 s after "that", centred on her lag
+  auto out = h.tick(14.4);
+  CHECK(text_of(out) == "Do you want me to bring the red cup number 1 to you?");
+}

@@ -306,7 +306,7 @@ void DialogueImpl::run() {
 
   if (e_.type == kSpeechUtterance) on_utterance();
   if (hand && p.is_object()) on_hand_gesture();
-  if (deictic && e_.type == kPointingVector) on_deictic_answer();
+  if (deictic) on_deictic_answer();
   if (e_.type == kCommandAccepted || e_.type == kCommandProgress || e_.type == kCommandDone ||
       e_.type == kCommandFailed || e_.type == kCommandCancelled)
     on_lifecycle();
@@ -486,16 +486,33 @@ void DialogueImpl::on_hand_gesture() {
 }
 
 void DialogueImpl::on_deictic_answer() {
-  // A pointing gesture answers a question about an object or a place when no utterance waits.
+  // A pointing gesture answers a question about an object or a place when no utterance waits; a
+  // look answers one about an object, if it is at one of the objects asked about (within one
+  // angular scale, 15°: a person looking back at the robot answers nothing).
   if (s_.waiting || !s_.pending.active()) return;
   if (s_.pending.awaiting != "object" && s_.pending.awaiting != "place") return;
   if (e_.occurred_at + micros(1.0) < s_.pending.asked_at) return;  // from before the question
+  if (e_.type == kAttentionVector) {
+    if (s_.pending.awaiting != "object") return;
+    const SelectionResult sel =
+        attention_prs(e_.payload.get<AttentionVector>(), s_.world, o_.selection);
+    bool at_one = false;
+    for (const auto& c : sel.all) {
+      const bool asked = s_.pending.candidates.empty() ||
+                         std::find(s_.pending.candidates.begin(), s_.pending.candidates.end(),
+                                   c.object_id) != s_.pending.candidates.end();
+      if (asked && !c.terms.empty() &&
+          c.terms.front().angle_deg <= o_.selection.attention_scale_deg)
+        at_one = true;
+    }
+    if (!at_one) return;
+  }
   Evidence ev;
   ev.person = e_.payload.value("person_id", "");
   ev.user = user_of(ev.person, event_user_id(e_));
   ev.start = ev.end = e_.occurred_at;
   ev.causes = {e_.seq};
-  ev.trigger = kPointingVector;
+  ev.trigger = e_.type;
   ev.answer_only_gesture = true;
   decide(ev);
 }
@@ -695,6 +712,10 @@ Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
   std::vector<Micros> attention_anchors = demonstratives;
   if (attention_anchors.empty() && obj_g >= 0) attention_anchors.push_back(refs[obj_g].at);
   if (attention_anchors.empty()) attention_anchors = object_anchors;
+  if (ev.answer_only_gesture && ev.trigger == kAttentionVector) {
+    attention_anchors = {e_.occurred_at};  // the look that answers the question
+    d.object_mentioned = true;
+  }
   Scores attention_objects;
   if (d.object_mentioned && !attention_anchors.empty()) {
     std::vector<GestureRef> arefs;

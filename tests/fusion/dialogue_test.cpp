@@ -515,3 +515,26 @@ TEST_CASE("APersonWhoPointsAfterSpeakingIsWaitedForLonger", "[dialogue]") {
   auto out = h.tick(14.4);
   CHECK(text_of(out) == "Do you want me to bring the red cup number 1 to you?");
 }
+
+TEST_CASE("ALookAtOneOfTheCupsAnswersWhichCupButALookAtTheRobotDoesNot", "[dialogue]") {
+  Harness h;
+  h.two_red_cups();
+  h.say(10.0, {{"pick", 0.8}, {"up", 0.8}, {"the", 0.5}, {"cup", 0.9}});
+  auto out = h.tick(13.0);
+  REQUIRE(text_of(out) == "Which cup do you want me to pick up?");
+  auto look = [&](double t, Point3 target) {
+    AttentionVector a;
+    a.person_id = "p1";
+    a.source = "head_pose";
+    a.origin = kEye;
+    a.direction = unit_towards(kEye, target);
+    a.duration_s = 1.0;
+    a.quality = 0.7;
+    a.output_at = at(t + 1.0);
+    return h.event(kAttentionVector, a, t);
+  };
+  CHECK(look(13.5, {0.0, 0.0, 1.0}).empty());  // back at the robot's camera: no answer
+  out = look(14.0, Harness::centre(Harness::kCup2));
+  CHECK(text_of(out) == "Do you want me to pick up the red cup number 2?");
+  CHECK(find(out, kFusionResult)->payload["trigger"] == kAttentionVector);
+}

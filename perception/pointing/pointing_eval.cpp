@@ -223,7 +223,203 @@ Result<ScenarioRun> run(std::unique_ptr<FrameSource> src, const std::string& nam
 struct MethodScore {
   int cs = 0, fs = 0, md = 0, n = 0, errs = 0;
   double err_sum = 0, err_truth_sum = 0;
+  int own_n = 0;  // detected gestures performed with this method
+  double own_err_sum = 0;
 };
+
+// Scores the runs' vectors against their gestures (the header's rules).
+EvalOutcome score_runs(const std::vector<ScenarioRun>& runs, const EvalArgs& args,
+                       const PointingSelector& selector, const std::string& selector_name) {
+  std::map<std::string, MethodScore> score;                            // eye_hand, forearm
+  std::map<std::string, std::map<std::string, MethodScore>> by_level;  // "h/d" → method →
+  int selected = 0, select_n = 0, spurious = 0, gestures_n = 0, hand_swaps = 0;
+  double eye_dz = 0, var_sum = 0, ms_sum = 0;
+  std::int64_t eye_n = 0, frames = 0;
+  int var_n = 0;
+  std::ostringstream per;
+  json per_json = json::array();
+  for (const ScenarioRun& r : runs) {
+    eye_dz += r.eye_dz_sum;
+    eye_n += r.eye_n;
+    frames += r.frames;
+    ms_sum += r.pointing_ms * r.frames;
+    std::vector<bool> used(r.vectors.size(), false);
+    std::map<std::string, std::vector<std::pair<std::vector<PointingVector>, std::string>>> hist;
+    int sc_cs[2] = {0, 0}, sc_sel = 0, sc_n = 0;
+    for (const Gesture& g : r.gestures) {
+      ++gestures_n;
+      const Vec3 palm = g.palm_n ? (1.0 / g.palm_n) * g.palm_sum : Vec3{};
+      const std::int64_t lo = g.start_us - 300000, hi = g.end_us + 600000;
+      std::vector<PointingVector> gesture;
+      json gj = {{"entry", g.entry},   {"target", g.target},
+                 {"method", g.method}, {"arm", g.arm},
+                 {"hand", g.hand},     {"hold_s", (g.end_us - g.start_us) * 1e-6}};
+      const char* methods[] = {"eye_hand", "forearm"};
+      for (int mi = 0; mi < 2; ++mi) {
+        const std::string m = methods[mi];
+        // The gesture's hand first; the other hand's vector only when that has none: the hand
+        // tracker's two filters can trade hands (the left filter on the right hand), which
+        // changes the vector's hand label but not its direction.
+        int best = -1;
+        bool swapped = false;
+        for (int pass = 0; pass < 2 && best < 0; ++pass) {
+          for (std::size_t i = 0; i < r.vectors.size(); ++i) {
+            const PointingVector& v = r.vectors[i];
+            const std::int64_t start = v.output_at - static_cast<std::int64_t>(v.duration_s * 1e6);
+            if (v.method != m || v.output_at < lo || start > hi || (v.hand == g.hand) != !pass)
+              continue;
+            used[i] = true;
+            if (best < 0 || v.duration_s > r.vectors[best].duration_s) best = static_cast<int>(i);
+          }
+          swapped = pass == 1 && best >= 0;
+        }
+        hand_swaps += swapped;
+        MethodScore& s = score[m];
+        const std::string level = g.target.empty()
+                                      ? "-"
+                                      : std::string(level_height(g.target_point.z)) + "/" +
+                                            level_distance(norm(g.target_point - g.person_floor -
+                                                                Vec3{0, 0, g.target_point.z}));
+        MethodScore& ls = by_level[level][m];
+        ++s.n;
+        ++ls.n;
+        if (best < 0) {
+          ++s.md;
+          ++ls.md;
+          gj[m] = nullptr;
+          continue;
+        }
+        const PointingVector& v = r.vectors[best];
+        gesture.push_back(v);
+        const Vec3 dir = vec(v.direction), origin = vec(v.origin);
+        const double err = angle_deg(dir, g.target_point - origin);
+        const double err_truth = angle_deg(dir, g.target_point - palm);
+        s.err_sum += err;
+        s.err_truth_sum += err_truth;
+        if (g.method == m) {
+          ++s.own_n;
+          s.own_err_sum += err;
+        }
+        ++s.errs;
+        ls.err_sum += err;
+        ++ls.errs;
+        var_sum += v.variance;
+        ++var_n;
+        std::string pick;
+        if (!g.target.empty()) {
+          pick = nearest_object(r.objects, origin, dir);
+          const bool ok = pick == g.target;
+          (ok ? s.cs : s.fs)++;
+          (ok ? ls.cs : ls.fs)++;
+          sc_cs[mi] += ok;
+        }
+        gj[m] = {{"err_deg", err},       {"err_truth_hand_deg", err_truth},
+                 {"picked", pick},       {"duration_s", v.duration_s},
+                 {"quality", v.quality}, {"variance", v.variance}};
+      }
+      if (!g.target.empty()) {
+        ++select_n;
+        ++sc_n;
+        std::optional<std::string> pick;
+        PointingEvalScene scene;
+        scene.objects = r.objects;
+        scene.person = {g.person_floor.x, g.person_floor.y, 0};
+        scene.user = g.person;
+        scene.confirmed = hist[g.person];
+        if (selector) {
+          pick = selector(gesture, scene);
+        } else if (!gesture.empty()) {
+          const PointingVector* b = &gesture[0];
+          for (const auto& v : gesture)
+            if (v.quality > b->quality) b = &v;
+          pick = nearest_object(r.objects, vec(b->origin), vec(b->direction));
+        }
+        const bool ok = pick && *pick == g.target;
+        selected += ok;
+        sc_sel += ok;
+        gj["selected"] = pick ? *pick : "";
+        hist[g.person].push_back({gesture, g.target});
+      }
+      per_json.push_back(gj);
+    }
+    for (bool u : used) spurious += !u;
+    per << "  " << r.name << ": " << r.gestures.size() << " gestures, " << r.frames
+        << " frames; CS eye_hand " << sc_cs[0] << ", forearm " << sc_cs[1] << ", selected "
+        << sc_sel << "/" << sc_n << "\n";
+  }
+
+  auto mean = [](double s, int n) { return n ? s / n : 0.0; };
+  std::ostringstream rep;
+  rep << "pointing protocol (5.5): " << runs.size() << " scenarios, " << gestures_n << " gestures, "
+      << frames << " frames, seed " << args.seed
+      << (args.data ? ", --data " + *args.data : std::string(", generated")) << "\n";
+  rep << per.str() << "\n";
+  rep << "Simulated Kinect     CS   FS   MD  Overall  Angular error  (from truth hand)\n";
+  const std::pair<const char*, const char*> rows[] = {{"eye_hand", "Eye/Face-Hand Line"},
+                                                      {"forearm", "Forearm Direction "}};
+  for (const auto& [m, label] : rows) {
+    const MethodScore& s = score[m];
+    char line[160];
+    std::snprintf(line, sizeof line, "%s  %3d  %3d  %3d  %7d  %11.1f°  (%.1f°)\n", label, s.cs,
+                  s.fs, s.md, s.n, mean(s.err_sum, s.errs), mean(s.err_truth_sum, s.errs));
+    rep << line;
+  }
+  rep << "Thesis, Kinect (Table 5-2): eye/face-hand 76/8/6 of 90, 12°; forearm 62/18/10, 20°\n";
+  rep << "error over the gestures performed with the method: eye_hand "
+      << fmt(mean(score["eye_hand"].own_err_sum, score["eye_hand"].own_n), 1) << "° over "
+      << score["eye_hand"].own_n << ", forearm "
+      << fmt(mean(score["forearm"].own_err_sum, score["forearm"].own_n), 1) << "° over "
+      << score["forearm"].own_n << "\n\n";
+  rep << "by target level (height/distance): CS-FS-MD err, eye_hand | forearm\n";
+  for (const auto& [level, ms] : by_level) {
+    rep << "  " << level << ":";
+    for (const char* m : {"eye_hand", "forearm"}) {
+      auto it = ms.find(m);
+      if (it == ms.end()) continue;
+      const MethodScore& s = it->second;
+      rep << "  " << s.cs << "-" << s.fs << "-" << s.md << " " << fmt(mean(s.err_sum, s.errs), 1)
+          << "°";
+    }
+    rep << "\n";
+  }
+  rep << "\nselection with preferences (5.6): ";
+  if (selector)
+    rep << selected << "/" << select_n << " ("
+        << (selector_name.empty() ? "selector" : selector_name) << ")\n";
+  else
+    rep << selected << "/" << select_n
+        << " -- NOTE: no 5.6 selector was handed in (fusion's selection is absent); this is the "
+           "nearest-angle rule on the gesture's higher-quality vector\n";
+  rep << "spurious vectors (overlapping no gesture): " << spurious
+      << "; gesture vectors from the other hand's filter (the tracker traded hands): " << hand_swaps
+      << "\n";
+  rep << "mean within-group variance: " << fmt(mean(var_sum, var_n), 6)
+      << " rad²; eye offset (truth eyes − tracked face centre, vertical): "
+      << fmt(eye_n ? eye_dz / eye_n : 0, 3) << " m over " << eye_n << " frames\n";
+  rep << "pointing stage cost: " << fmt(frames ? ms_sum / frames : 0, 3) << " ms per frame\n";
+
+  EvalOutcome out;
+  out.report = rep.str();
+  const MethodScore& e = score["eye_hand"];
+  const MethodScore& f = score["forearm"];
+  out.metrics = {
+      {"eye_hand_err", fmt(mean(e.err_sum, e.errs), 1)},
+      {"forearm_err", fmt(mean(f.err_sum, f.errs), 1)},
+      {"selected", std::to_string(selected) + "/" + std::to_string(select_n)},
+      {"eye_hand_cs", std::to_string(e.cs) + "/" + std::to_string(e.n)},
+      {"forearm_cs", std::to_string(f.cs) + "/" + std::to_string(f.n)},
+      {"eye_hand_md", std::to_string(e.md)},
+      {"forearm_md", std::to_string(f.md)},
+      {"eye_hand_own_err", fmt(mean(e.own_err_sum, e.own_n), 1)},
+      {"forearm_own_err", fmt(mean(f.own_err_sum, f.own_n), 1)},
+      {"selector", selector ? (selector_name.empty() ? "given" : selector_name) : "nearest_angle"},
+      {"seed", std::to_string(args.seed)}};
+  out.details = {{"gestures", per_json},
+                 {"eye_offset_m", eye_n ? eye_dz / eye_n : 0},
+                 {"spurious", spurious},
+                 {"hand_swaps", hand_swaps}};
+  return out;
+}
 
 }  // namespace
 
@@ -343,172 +539,7 @@ Result<EvalOutcome> eval_pointing(const EvalArgs& args, const PointingSelector& 
       runs.push_back(std::move(*r));
     }
   }
-
-  std::map<std::string, MethodScore> score;                            // eye_hand, forearm
-  std::map<std::string, std::map<std::string, MethodScore>> by_level;  // "h/d" → method →
-  int selected = 0, select_n = 0, spurious = 0, gestures_n = 0;
-  double eye_dz = 0, var_sum = 0, ms_sum = 0;
-  std::int64_t eye_n = 0, frames = 0;
-  int var_n = 0;
-  std::ostringstream per;
-  json per_json = json::array();
-  for (const ScenarioRun& r : runs) {
-    eye_dz += r.eye_dz_sum;
-    eye_n += r.eye_n;
-    frames += r.frames;
-    ms_sum += r.pointing_ms * r.frames;
-    std::vector<bool> used(r.vectors.size(), false);
-    std::map<std::string, std::vector<std::pair<std::vector<PointingVector>, std::string>>> hist;
-    int sc_cs[2] = {0, 0}, sc_sel = 0, sc_n = 0;
-    for (const Gesture& g : r.gestures) {
-      ++gestures_n;
-      const Vec3 palm = g.palm_n ? (1.0 / g.palm_n) * g.palm_sum : Vec3{};
-      const std::int64_t lo = g.start_us - 300000, hi = g.end_us + 600000;
-      std::vector<PointingVector> gesture;
-      json gj = {{"entry", g.entry},   {"target", g.target},
-                 {"method", g.method}, {"arm", g.arm},
-                 {"hand", g.hand},     {"hold_s", (g.end_us - g.start_us) * 1e-6}};
-      const char* methods[] = {"eye_hand", "forearm"};
-      for (int mi = 0; mi < 2; ++mi) {
-        const std::string m = methods[mi];
-        int best = -1;
-        for (std::size_t i = 0; i < r.vectors.size(); ++i) {
-          const PointingVector& v = r.vectors[i];
-          const std::int64_t start = v.output_at - static_cast<std::int64_t>(v.duration_s * 1e6);
-          if (v.method != m || v.output_at < lo || start > hi || v.hand != g.hand) continue;
-          used[i] = true;
-          if (best < 0 || v.duration_s > r.vectors[best].duration_s) best = static_cast<int>(i);
-        }
-        MethodScore& s = score[m];
-        const std::string level = g.target.empty()
-                                      ? "-"
-                                      : std::string(level_height(g.target_point.z)) + "/" +
-                                            level_distance(norm(g.target_point - g.person_floor -
-                                                                Vec3{0, 0, g.target_point.z}));
-        MethodScore& ls = by_level[level][m];
-        ++s.n;
-        ++ls.n;
-        if (best < 0) {
-          ++s.md;
-          ++ls.md;
-          gj[m] = nullptr;
-          continue;
-        }
-        const PointingVector& v = r.vectors[best];
-        gesture.push_back(v);
-        const Vec3 dir = vec(v.direction), origin = vec(v.origin);
-        const double err = angle_deg(dir, g.target_point - origin);
-        const double err_truth = angle_deg(dir, g.target_point - palm);
-        s.err_sum += err;
-        s.err_truth_sum += err_truth;
-        ++s.errs;
-        ls.err_sum += err;
-        ++ls.errs;
-        var_sum += v.variance;
-        ++var_n;
-        std::string pick;
-        if (!g.target.empty()) {
-          pick = nearest_object(r.objects, origin, dir);
-          const bool ok = pick == g.target;
-          (ok ? s.cs : s.fs)++;
-          (ok ? ls.cs : ls.fs)++;
-          sc_cs[mi] += ok;
-        }
-        gj[m] = {{"err_deg", err},       {"err_truth_hand_deg", err_truth},
-                 {"picked", pick},       {"duration_s", v.duration_s},
-                 {"quality", v.quality}, {"variance", v.variance}};
-      }
-      if (!g.target.empty()) {
-        ++select_n;
-        ++sc_n;
-        std::optional<std::string> pick;
-        PointingEvalScene scene;
-        scene.objects = r.objects;
-        scene.person = {g.person_floor.x, g.person_floor.y, 0};
-        scene.user = g.person;
-        scene.confirmed = hist[g.person];
-        if (selector) {
-          pick = selector(gesture, scene);
-        } else if (!gesture.empty()) {
-          const PointingVector* b = &gesture[0];
-          for (const auto& v : gesture)
-            if (v.quality > b->quality) b = &v;
-          pick = nearest_object(r.objects, vec(b->origin), vec(b->direction));
-        }
-        const bool ok = pick && *pick == g.target;
-        selected += ok;
-        sc_sel += ok;
-        gj["selected"] = pick ? *pick : "";
-        hist[g.person].push_back({gesture, g.target});
-      }
-      per_json.push_back(gj);
-    }
-    for (bool u : used) spurious += !u;
-    per << "  " << r.name << ": " << r.gestures.size() << " gestures, " << r.frames
-        << " frames; CS eye_hand " << sc_cs[0] << ", forearm " << sc_cs[1] << ", selected "
-        << sc_sel << "/" << sc_n << "\n";
-  }
-
-  auto mean = [](double s, int n) { return n ? s / n : 0.0; };
-  std::ostringstream rep;
-  rep << "pointing protocol (5.5): " << runs.size() << " scenarios, " << gestures_n << " gestures, "
-      << frames << " frames, seed " << args.seed
-      << (args.data ? ", --data " + *args.data : std::string(", generated")) << "\n";
-  rep << per.str() << "\n";
-  rep << "Simulated Kinect     CS   FS   MD  Overall  Angular error  (from truth hand)\n";
-  const std::pair<const char*, const char*> rows[] = {{"eye_hand", "Eye/Face-Hand Line"},
-                                                      {"forearm", "Forearm Direction "}};
-  for (const auto& [m, label] : rows) {
-    const MethodScore& s = score[m];
-    char line[160];
-    std::snprintf(line, sizeof line, "%s  %3d  %3d  %3d  %7d  %11.1f°  (%.1f°)\n", label, s.cs,
-                  s.fs, s.md, s.n, mean(s.err_sum, s.errs), mean(s.err_truth_sum, s.errs));
-    rep << line;
-  }
-  rep << "Thesis, Kinect (Table 5-2): eye/face-hand 76/8/6 of 90, 12°; forearm 62/18/10, 20°\n\n";
-  rep << "by target level (height/distance): CS-FS-MD err, eye_hand | forearm\n";
-  for (const auto& [level, ms] : by_level) {
-    rep << "  " << level << ":";
-    for (const char* m : {"eye_hand", "forearm"}) {
-      auto it = ms.find(m);
-      if (it == ms.end()) continue;
-      const MethodScore& s = it->second;
-      rep << "  " << s.cs << "-" << s.fs << "-" << s.md << " " << fmt(mean(s.err_sum, s.errs), 1)
-          << "°";
-    }
-    rep << "\n";
-  }
-  rep << "\nselection with preferences (5.6): ";
-  if (selector)
-    rep << selected << "/" << select_n << " ("
-        << (selector_name.empty() ? "selector" : selector_name) << ")\n";
-  else
-    rep << selected << "/" << select_n
-        << " -- NOTE: no 5.6 selector was handed in (fusion's selection is absent); this is the "
-           "nearest-angle rule on the gesture's higher-quality vector\n";
-  rep << "spurious vectors (overlapping no gesture): " << spurious << "\n";
-  rep << "mean within-group variance: " << fmt(mean(var_sum, var_n), 6)
-      << " rad²; eye offset (truth eyes − tracked face centre, vertical): "
-      << fmt(eye_n ? eye_dz / eye_n : 0, 3) << " m over " << eye_n << " frames\n";
-  rep << "pointing stage cost: " << fmt(frames ? ms_sum / frames : 0, 3) << " ms per frame\n";
-
-  EvalOutcome out;
-  out.report = rep.str();
-  const MethodScore& e = score["eye_hand"];
-  const MethodScore& f = score["forearm"];
-  out.metrics = {
-      {"eye_hand_err", fmt(mean(e.err_sum, e.errs), 1)},
-      {"forearm_err", fmt(mean(f.err_sum, f.errs), 1)},
-      {"selected", std::to_string(selected) + "/" + std::to_string(select_n)},
-      {"eye_hand_cs", std::to_string(e.cs) + "/" + std::to_string(e.n)},
-      {"forearm_cs", std::to_string(f.cs) + "/" + std::to_string(f.n)},
-      {"eye_hand_md", std::to_string(e.md)},
-      {"forearm_md", std::to_string(f.md)},
-      {"selector", selector ? (selector_name.empty() ? "given" : selector_name) : "nearest_angle"},
-      {"seed", std::to_string(args.seed)}};
-  out.details = {
-      {"gestures", per_json}, {"eye_offset_m", eye_n ? eye_dz / eye_n : 0}, {"spurious", spurious}};
-  return out;
+  return score_runs(runs, args, selector, selector_name);
 }
 
 }  // namespace hri

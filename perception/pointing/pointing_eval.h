@@ -31,13 +31,16 @@
 // Each frame goes through the real face tracker, presence, hands stage and pointing stage, as in
 // the server. Per gesture (a point_at's hold phase in the truth) and per method, the vector of
 // that method whose [occurred_at, output_at] overlaps the hold (widened by 0.3 s before and
-// 0.6 s after; the longest when several) is the gesture's vector:
+// 0.6 s after; the longest when several; the gesture's hand's, else the other hand's, since the
+// hand tracker's filters can trade hands, counted as `hand swaps`) is the gesture's vector:
 //   CS / FS  correct / false selection: the object whose hand-object line (from the vector's
 //            origin, the tracked hand) makes the smallest angle with the vector is / is not the
 //            target (5.5's rule, not 5.6);
 //   MD       missed detection: no vector of that method;
 //   error    mean over detected gestures of the angle between the vector and the hand-target
-//            line (5.5), from the vector's origin; `err_truth_hand` from the truth's palm.
+//            line (5.5), from the vector's origin; `err_truth_hand` from the truth's palm;
+//            `*_own_err` the same over the gestures performed with that method only (each row
+//            scores every gesture, as Table 5-2 does).
 // "Selection with preferences" (5.6) is fusion's (fusion/selection.h): `server/` hands in a
 // selector; without one the report says so and uses, per gesture, the vector of higher quality
 // with 5.5's rule. Vectors overlapping no gesture are counted as `spurious`.

@@ -187,8 +187,18 @@ std::optional<StableGroup> StableGrouper::close() {
     g = s;
   }
   members_.clear();
+  excursion_.clear();
   sum_dir_ = sum_origin_ = sum_eye_ = Vec3{};
   return g;
+}
+
+void StableGrouper::add(std::int64_t t_us, Vec3 f, Vec3 origin, Vec3 eye) {
+  if (members_.empty()) first_us_ = t_us;
+  members_.push_back(f);
+  sum_dir_ = sum_dir_ + f;
+  sum_origin_ = sum_origin_ + origin;
+  sum_eye_ = sum_eye_ + eye;
+  last_us_ = t_us;
 }
 
 std::optional<StableGroup> StableGrouper::finish() {
@@ -217,18 +227,25 @@ std::optional<StableGroup> StableGrouper::push(std::int64_t t_us, std::optional<
     return xs[xs.size() / 2];
   };
   const Vec3 f = unit(Vec3{median(&Vec3::x), median(&Vec3::y), median(&Vec3::z)});
-  std::optional<StableGroup> done;
   // Meaningful: aimed away from the body's vertical axis (a hanging arm points down along it).
   if (angle_deg(f, Vec3{0, 0, -1}) <= options_.meaningful_deg) {
     return close();  // the hand dropped
   }
-  if (!members_.empty() && angle_deg(f, sum_dir_) > options_.group_deg) done = close();
-  if (members_.empty()) first_us_ = t_us;
-  members_.push_back(f);
-  sum_dir_ = sum_dir_ + f;
-  sum_origin_ = sum_origin_ + origin;
-  sum_eye_ = sum_eye_ + eye;
-  last_us_ = t_us;
+  std::optional<StableGroup> done;
+  if (!members_.empty() && angle_deg(f, sum_dir_) > options_.group_deg) {
+    excursion_.push_back({t_us, f, origin, eye});
+    if ((t_us - excursion_.front().t_us) * 1e-6 <= options_.excursion_s - 1e-9)
+      return std::nullopt;  // perhaps jitter: wait for the direction to come back
+    // The direction left the group: it ends; the excursion's steady tail starts the next one.
+    std::vector<Pending> tail;
+    for (const Pending& p : excursion_)
+      if (angle_deg(p.f, f) <= options_.group_deg) tail.push_back(p);
+    done = close();
+    for (const Pending& p : tail) add(p.t_us, p.f, p.origin, p.eye);
+    return done;
+  }
+  excursion_.clear();  // back within the group (or a new one): a short excursion is dropped
+  add(t_us, f, origin, eye);
   return done;
 }
 

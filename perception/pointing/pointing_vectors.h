@@ -81,6 +81,12 @@ struct StabilityOptions {
   int median_window = 5;       // per-frame vectors → component-wise median of the last n
   double max_gap_s = 0.15;     // frames without a vector (a rejected cloud, a hand lost for a
                                // frame) up to this long do not end a group; longer ones do
+  // Excursions (ours, not the thesis's): filtered vectors more than group_deg from the group's
+  // mean for at most this long, followed by one within it again, are dropped and the group goes
+  // on (hand-tracker jitter broke 1 s holds into pieces shorter than 1 s); an excursion that
+  // lasts longer ends the group at its last member, and the excursion's trailing vectors within
+  // group_deg of its last one start the next group. 0 = off (every excursion ends the group).
+  double excursion_s = 0;
   // 5.5: q = w1 min(d / MAX_D, 1) + w2 min(MIN_v / v, 1). The thesis gives the weights, not
   // MAX_D or MIN_v. MAX_D = 2 s: the thesis's holds and the protocol's run 0.7-3 s, so a
   // deliberate 2 s hold is full weight. MIN_v = (0.5°)² rad² = 7.6e-5: the spread of a group
@@ -126,6 +132,7 @@ class StableGrouper {
 
  private:
   std::optional<StableGroup> close();
+  void add(std::int64_t t_us, Vec3 f, Vec3 origin, Vec3 eye);
   StabilityOptions options_;
   std::vector<Vec3> window_;  // the last median_window unit vectors
   // The open group: running sums of unit vectors, origins and eyes.
@@ -133,6 +140,11 @@ class StableGrouper {
   std::vector<Vec3> members_;  // the group's filtered vectors (for the variance)
   std::int64_t first_us_ = 0, last_us_ = 0;
   std::int64_t last_vector_us_ = 0;  // last frame with a vector
+  struct Pending {
+    std::int64_t t_us;
+    Vec3 f, origin, eye;
+  };
+  std::vector<Pending> excursion_;  // filtered vectors outside the open group, oldest first
 };
 
 }  // namespace hri

@@ -241,6 +241,59 @@ TEST_CASE("A direction that leaves the group starts a new one; a lost track ends
   CHECK(g.events[0].payload.get<PointingVector>().duration_s > 1.2);
 }
 
+TEST_CASE("A short excursion beyond 3 degrees does not split a hold; a longer one does",
+          "[pointing]") {
+  // 0.2 s of the direction 6° off in the middle of a 1.4 s hold (hand-tracker jitter).
+  const auto off = [](double a, double b) {
+    return [a, b](double t) {
+      const Vec3 jump{0, -0.07, 0};  // ~6° at 0.66 m from the eyes
+      return std::optional<Vec3>(t >= a && t < b ? kPointed + jump : kPointed);
+    };
+  };
+  // excursion_s is off by default (it found no gesture on seed 1 that the thesis's rule missed:
+  // perception/README.md); the stage with 0.3 s.
+  const auto with_excursions = [](Script& s) {
+    s.options.stability.excursion_s = 0.3;
+    auto st = PointingStage::create(s.options);
+    REQUIRE(st.ok());
+    s.stage = std::move(*st);
+  };
+  {
+    Script s;
+    with_excursions(s);
+    s.run(0, 1.4, off(0.6, 0.8));
+    s.run(1.4, 1.8, [](double) { return std::optional<Vec3>(kDown); });
+    REQUIRE(s.events.size() == 1);
+    const auto v = s.events[0].payload.get<PointingVector>();
+    CHECK(v.duration_s > 1.2);
+    // The excursion's vectors are not in the group: the mean is the held direction.
+    CHECK(angle_deg({v.direction.x, v.direction.y, v.direction.z}, kPointed - s.eye) < 0.5);
+  }
+  {
+    // Held 0.7 s, then 1.3 s 6° away: the move outlasts an excursion, so the first piece ends
+    // (too short to count) and the second, started by the excursion's own vectors, is the
+    // gesture, nearly its whole 1.3 s.
+    Script s;
+    with_excursions(s);
+    s.run(0, 2.0, off(0.7, 2.0));
+    s.run(2.0, 2.4, [](double) { return std::optional<Vec3>(kDown); });
+    REQUIRE(s.events.size() == 1);
+    const auto v = s.events[0].payload.get<PointingVector>();
+    CHECK(v.duration_s > 1.1);
+    CHECK(angle_deg({v.direction.x, v.direction.y, v.direction.z},
+                    kPointed + Vec3{0, -0.07, 0} - s.eye) < 0.5);
+  }
+  {
+    // Without excursions (the default), the same 0.2 s jitter splits the hold into pieces
+    // under 1 s.
+    Script s;
+    REQUIRE(s.options.stability.excursion_s == 0);
+    s.run(0, 1.4, off(0.6, 0.8));
+    s.run(1.4, 1.8, [](double) { return std::optional<Vec3>(kDown); });
+    CHECK(s.events.empty());
+  }
+}
+
 TEST_CASE("Bad gaze samples are refused with the reason", "[pointing]") {
   auto stage = PointingStage::create();
   REQUIRE(stage.ok());

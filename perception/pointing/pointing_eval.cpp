@@ -49,19 +49,32 @@ constexpr ProtoObject kObjects[] = {
 const char* level_height(double z) { return z < 0.7 ? "low" : (z <= 1.5 ? "medium" : "high"); }
 const char* level_distance(double d) { return d < 1.5 ? "near" : (d <= 3.0 ? "middle" : "far"); }
 
+// Table 5-4 (Kinect): the eye/face-hand share of the gestures at each target level, [distance
+// near, middle, far][height low, medium, high] (fusion/selection.cpp holds the same table as
+// its generic preferences).
+constexpr double kTable54EyeHand[3][3] = {
+    {0.6019, 0.5657, 0.7759},
+    {0.6113, 0.5753, 0.7683},
+    {0.8398, 0.8187, 0.9231},
+};
+int height_index(const std::string& h) { return h == "low" ? 0 : h == "medium" ? 1 : 2; }
+int distance_index(const std::string& d) { return d == "near" ? 0 : d == "middle" ? 1 : 2; }
+
 struct Style {
   const char* name;
-  const char* method;  // eye_hand | forearm | target
+  bool always_eye_hand;
+  double lean;  // otherwise: the shift of the eye_hand probability (header)
   const char* forearm_arm;
   const char* eye_arm;
 };
+constexpr double kLean = 0.2;
 constexpr Style kPeople[] = {
-    {"ann", "eye_hand", "outstretched", "outstretched"},
-    {"ben", "forearm", "outstretched", "outstretched"},
-    {"chloe", "forearm", "bent", "bent"},
-    {"dev", "target", "outstretched", "outstretched"},
-    {"emma", "eye_hand", "bent", "bent"},
-    {"femi", "target", "bent", "outstretched"},
+    {"ann", true, 0, "outstretched", "outstretched"},
+    {"ben", false, -kLean, "outstretched", "outstretched"},
+    {"chloe", false, -kLean, "bent", "bent"},
+    {"dev", false, kLean, "outstretched", "outstretched"},
+    {"emma", true, 0, "bent", "bent"},
+    {"femi", false, kLean, "bent", "outstretched"},
 };
 
 Vec3 v3(const json& a) { return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()}; }
@@ -463,6 +476,9 @@ std::vector<json> pointing_protocol(std::uint64_t seed) {
         {{"id", o.id}, {"type", o.type}, {"colour", o.colour}, {"position", {o.x, o.y, o.z}}});
   std::vector<json> out;
   int k = 0;
+  // The method draws have their own stream, so the rest of the protocol (order, holds,
+  // positions) is what it was for the seed before the methods followed Table 5-4.
+  std::mt19937_64 method_rng(seed * 104729 + 31);
   for (const Style& st : kPeople) {
     const double px = uni(2.4, 2.8), py = uni(-0.2, 0.2), height = uni(1.6, 1.9);
     const double typical_hold = uni(1.2, 2.4);
@@ -476,8 +492,13 @@ std::vector<json> pointing_protocol(std::uint64_t seed) {
       const ProtoObject& o = kObjects[order[i]];
       const double dist = std::hypot(o.x - px, o.y - py);
       const std::string h = level_height(o.z), d = level_distance(dist);
-      std::string method = st.method;
-      if (method == "target") method = (h != "medium" || d == "far") ? "eye_hand" : "forearm";
+      // Two always-eye_hand people, so the others' eye_hand probability makes each level's
+      // expected share over the six Table 5-4's: (6 T - 2) / 4, shifted by their lean.
+      const double table = kTable54EyeHand[distance_index(d)][height_index(h)];
+      const double p_eye =
+          st.always_eye_hand ? 1.0 : std::clamp((6 * table - 2) / 4 + st.lean, 0.0, 1.0);
+      const bool eye = std::uniform_real_distribution<double>(0, 1)(method_rng) < p_eye;
+      const std::string method = eye ? "eye_hand" : "forearm";
       const std::string arm = method == "forearm" ? st.forearm_arm : st.eye_arm;
       const double hold = std::clamp(typical_hold * uni(0.6, 1.4), 0.7, 3.0);
       const double gap = uni(0.8, 1.4);

@@ -9,14 +9,20 @@
 //            near the ceiling (2.3 m), near the person and up to 3.9 m away; heights low 6,
 //            medium 4, high 4 and, from a person at (2.6, 0), distances near 6, middle 5,
 //            far 3 (levels of 5.4).
-//   people   six simulated people, one scenario each, with their own way of pointing:
-//              ann    always eye_hand, arm outstretched
-//              ben    always forearm, outstretched
-//              chloe  always forearm, bent
-//              dev    by target: eye_hand for low, high or far targets, forearm otherwise
-//                     (the thesis's observation, 5.2.1), outstretched
+//   people   six simulated people, one scenario each, with their own way of pointing, so that
+//            the methods follow Table 5-4 (Kinect; eye/face-hand share T(h, d) per target
+//            level: preferred for high, low and far targets, about even for medium-height near
+//            and middle ones):
+//              ann    always eye_hand, arm outstretched ("some people seemed to never use the
+//                     forearm direction", 5.5)
 //              emma   always eye_hand, bent
-//              femi   by target as dev, bent for forearm, outstretched for eye_hand
+//              ben    eye_hand with probability (6 T - 2) / 4 - 0.2, else forearm; outstretched
+//              chloe  as ben (leans to the forearm), bent
+//              dev    eye_hand with probability (6 T - 2) / 4 + 0.2 (leans to the eye line),
+//                     outstretched
+//              femi   as dev, bent for forearm, outstretched for eye_hand
+//            (probabilities clamped to [0, 1]), so that each level's expected share over the six
+//            is T (the test checks it over 100 seeds). The draws have their own seeded stream.
 //            Each points once at each of the 14 objects and once more at a random one (15
 //            gestures, 90 in all), in a seeded random order, with the hand on the target's side,
 //            holding for clamp(h_p × U(0.6, 1.4), 0.7, 3) s where h_p ~ U(1.2, 2.4) s is the

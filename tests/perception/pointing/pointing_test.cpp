@@ -358,6 +358,48 @@ TEST_CASE("The generated protocol has 90 gestures at 14 objects and parses", "[p
   CHECK(pointing_protocol(1) != pointing_protocol(2));
 }
 
+TEST_CASE("The protocol's method choices follow Table 5-4", "[pointing]") {
+  // Table 5-4 (Kinect): the eye/face-hand share per [distance][height] level.
+  const double table[3][3] = {
+      {0.6019, 0.5657, 0.7759}, {0.6113, 0.5753, 0.7683}, {0.8398, 0.8187, 0.9231}};
+  double eye[3][3] = {}, all[3][3] = {};
+  std::map<std::string, int> forearm_uses;
+  for (std::uint64_t seed = 1; seed <= 100; ++seed) {
+    for (const auto& sc : pointing_protocol(seed)) {
+      const auto& person = sc["people"][0];
+      const double px = person["start"]["x"], py = person["start"]["y"];
+      std::map<std::string, nlohmann::json> objects;
+      for (const auto& o : sc["objects"]) objects[o["id"]] = o;
+      for (const auto& a : sc["script"]) {
+        const auto& p = objects.at(a["target"].get<std::string>())["position"];
+        const double x = p[0], y = p[1], z = p[2];
+        const int h = z < 0.7 ? 0 : z <= 1.5 ? 1 : 2;
+        const double d = std::hypot(x - px, y - py);
+        const int k = d < 1.5 ? 0 : d <= 3.0 ? 1 : 2;
+        const bool is_eye = a["method"] == "eye_hand";
+        eye[k][h] += is_eye;
+        all[k][h] += 1;
+        forearm_uses[person["id"]] += !is_eye;
+      }
+    }
+  }
+  for (int k = 0; k < 3; ++k)
+    for (int h = 0; h < 3; ++h) {
+      if (all[k][h] < 100) continue;  // a level the 14 objects hardly reach
+      INFO("distance " << k << " height " << h << ": " << eye[k][h] << " of " << all[k][h]);
+      CHECK(eye[k][h] / all[k][h] == Approx(table[k][h]).margin(0.06));
+    }
+  // "Some people seemed to never use the forearm direction" (5.5); the others use both.
+  CHECK(forearm_uses["ann"] == 0);
+  CHECK(forearm_uses["emma"] == 0);
+  for (const char* p : {"ben", "chloe", "dev", "femi"}) {
+    INFO(p);
+    CHECK(forearm_uses[p] > 100);
+    CHECK(forearm_uses[p] < 1400);
+  }
+  CHECK(forearm_uses["ben"] > forearm_uses["dev"]);  // ben leans to the forearm, dev away
+}
+
 TEST_CASE("The simulator's pointing scenario gives vectors near the truth ray", "[pointing][sim]") {
   SourceOptions so;
   so.realtime = false;

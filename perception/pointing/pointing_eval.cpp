@@ -49,19 +49,32 @@ constexpr ProtoObject kObjects[] = {
 const char* level_height(double z) { return z < 0.7 ? "low" : (z <= 1.5 ? "medium" : "high"); }
 const char* level_distance(double d) { return d < 1.5 ? "near" : (d <= 3.0 ? "middle" : "far"); }
 
+// Table 5-4 (Kinect): the eye/face-hand share of the gestures at each target level, [distance
+// near, middle, far][height low, medium, high] (fusion/selection.cpp holds the same table as
+// its generic preferences).
+constexpr double kTable54EyeHand[3][3] = {
+    {0.6019, 0.5657, 0.7759},
+    {0.6113, 0.5753, 0.7683},
+    {0.8398, 0.8187, 0.9231},
+};
+int height_index(const std::string& h) { return h == "low" ? 0 : h == "medium" ? 1 : 2; }
+int distance_index(const std::string& d) { return d == "near" ? 0 : d == "middle" ? 1 : 2; }
+
 struct Style {
   const char* name;
-  const char* method;  // eye_hand | forearm | target
+  bool always_eye_hand;
+  double lean;  // otherwise: the shift of the eye_hand probability (header)
   const char* forearm_arm;
   const char* eye_arm;
 };
+constexpr double kLean = 0.2;
 constexpr Style kPeople[] = {
-    {"ann", "eye_hand", "outstretched", "outstretched"},
-    {"ben", "forearm", "outstretched", "outstretched"},
-    {"chloe", "forearm", "bent", "bent"},
-    {"dev", "target", "outstretched", "outstretched"},
-    {"emma", "eye_hand", "bent", "bent"},
-    {"femi", "target", "bent", "outstretched"},
+    {"ann", true, 0, "outstretched", "outstretched"},
+    {"ben", false, -kLean, "outstretched", "outstretched"},
+    {"chloe", false, -kLean, "bent", "bent"},
+    {"dev", false, kLean, "outstretched", "outstretched"},
+    {"emma", true, 0, "bent", "bent"},
+    {"femi", false, kLean, "bent", "outstretched"},
 };
 
 Vec3 v3(const json& a) { return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()}; }
@@ -223,130 +236,16 @@ Result<ScenarioRun> run(std::unique_ptr<FrameSource> src, const std::string& nam
 struct MethodScore {
   int cs = 0, fs = 0, md = 0, n = 0, errs = 0;
   double err_sum = 0, err_truth_sum = 0;
+  int own_n = 0;  // detected gestures performed with this method
+  double own_err_sum = 0;
 };
 
-}  // namespace
-
-std::vector<json> pointing_protocol(std::uint64_t seed) {
-  std::mt19937_64 rng(seed * 7919 + 17);
-  auto uni = [&](double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); };
-  const char* skins[] = {"light", "medium", "dark", "light_medium", "medium_dark", "medium"};
-  // No skin-like shirt colours: the hand tracker's colour cue (README "Hand tracking") is measured
-  // by `hri eval hands`; here a brown long-sleeved shirt hid both hands for a whole person.
-  const char* shirts[] = {"blue", "green", "grey", "navy", "purple", "cyan"};
-  json furniture = json::array({
-      {{"id", "desk"},
-       {"kind", "table"},
-       {"position", {1.5, 1.5}},
-       {"size", {1.2, 0.6, 0.72}},
-       {"colour", "light_wood"}},
-      {{"id", "small_table"},
-       {"kind", "table"},
-       {"position", {1.9, -1.4}},
-       {"size", {0.6, 0.6, 0.45}},
-       {"colour", "wood"}},
-      {{"id", "counter"},
-       {"kind", "counter"},
-       {"position", {-0.1, -1.9}},
-       {"size", {0.8, 0.6, 0.9}},
-       {"colour", "white"}},
-      {{"id", "shelf"},
-       {"kind", "shelf"},
-       {"position", {2.6, 2.3}},
-       {"size", {0.8, 0.3, 2.0}},
-       {"colour", "wood"}},
-      {{"id", "stand"},
-       {"kind", "box"},
-       {"position", {1.6, -0.5}},
-       {"size", {0.25, 0.25, 1.0}},
-       {"colour", "dark_grey"}},
-  });
-  json objects = json::array();
-  for (const ProtoObject& o : kObjects)
-    objects.push_back(
-        {{"id", o.id}, {"type", o.type}, {"colour", o.colour}, {"position", {o.x, o.y, o.z}}});
-  std::vector<json> out;
-  int k = 0;
-  for (const Style& st : kPeople) {
-    const double px = uni(2.4, 2.8), py = uni(-0.2, 0.2), height = uni(1.6, 1.9);
-    const double typical_hold = uni(1.2, 2.4);
-    std::vector<int> order;
-    for (int i = 0; i < 14; ++i) order.push_back(i);
-    order.push_back(std::uniform_int_distribution<int>(0, 13)(rng));
-    std::shuffle(order.begin(), order.end(), rng);
-    json script = json::array();
-    double t = 1.5;
-    for (std::size_t i = 0; i < order.size(); ++i) {
-      const ProtoObject& o = kObjects[order[i]];
-      const double dist = std::hypot(o.x - px, o.y - py);
-      const std::string h = level_height(o.z), d = level_distance(dist);
-      std::string method = st.method;
-      if (method == "target") method = (h != "medium" || d == "far") ? "eye_hand" : "forearm";
-      const std::string arm = method == "forearm" ? st.forearm_arm : st.eye_arm;
-      const double hold = std::clamp(typical_hold * uni(0.6, 1.4), 0.7, 3.0);
-      const double gap = uni(0.8, 1.4);
-      json a = {{"action", "point_at"},
-                {"person", st.name},
-                {"target", o.id},
-                {"method", method},
-                {"arm", arm},
-                {"hand", o.y < py - 0.3 ? "left" : "right"},
-                {"duration_s", std::round(hold * 100) / 100}};
-      if (i == 0)
-        a["t"] = t;
-      else
-        a["delay_s"] = std::round(gap * 100) / 100;
-      t += (i == 0 ? 0 : gap) + 1.4 + hold;
-      script.push_back(a);
-    }
-    json person = {{"id", st.name},
-                   {"height_m", std::round(height * 100) / 100},
-                   {"skin", skins[k % 6]},
-                   {"shirt", shirts[k % 6]},
-                   {"sleeves", k % 2 ? "long" : "short"},
-                   {"start", {{"x", px}, {"y", py}, {"facing_deg", 180}}}};
-    out.push_back({{"format", "hri-scenario/1"},
-                   {"name", std::string("pointing_protocol_") + st.name},
-                   {"duration_s", std::ceil(t + 2.0)},
-                   {"start_time_us", 1700000000000000LL + 100000000LL * k},
-                   {"room", {{"furniture", furniture}}},
-                   {"objects", objects},
-                   {"people", json::array({person})},
-                   {"script", script}});
-    ++k;
-  }
-  return out;
-}
-
-Result<EvalOutcome> eval_pointing(const EvalArgs& args, const PointingSelector& selector,
-                                  const std::string& selector_name) {
-  if (args.train)
-    return Status::InvalidArgument(
-        "eval pointing fits nothing from data: --train is not used (see perception/README.md)");
-  std::vector<ScenarioRun> runs;
-  if (args.data) {
-    auto specs = eval_scenarios(args, {});
-    if (!specs.ok()) return specs.status();
-    for (const std::string& spec : *specs) {
-      auto src = open_eval_scenario(spec, args);
-      if (!src.ok()) return src.status().with_context(spec);
-      auto r = run(std::move(*src), std::filesystem::path(spec).stem().string(), args);
-      if (!r.ok()) return r.status().with_context(spec);
-      runs.push_back(std::move(*r));
-    }
-  } else {
-    for (const json& sc : pointing_protocol(args.seed)) {
-      auto src = open_protocol(sc, args);
-      if (!src.ok()) return src.status().with_context(sc.value("name", ""));
-      auto r = run(std::move(*src), sc.value("name", ""), args);
-      if (!r.ok()) return r.status().with_context(sc.value("name", ""));
-      runs.push_back(std::move(*r));
-    }
-  }
-
+// Scores the runs' vectors against their gestures (the header's rules).
+EvalOutcome score_runs(const std::vector<ScenarioRun>& runs, const EvalArgs& args,
+                       const PointingSelector& selector, const std::string& selector_name) {
   std::map<std::string, MethodScore> score;                            // eye_hand, forearm
   std::map<std::string, std::map<std::string, MethodScore>> by_level;  // "h/d" → method →
-  int selected = 0, select_n = 0, spurious = 0, gestures_n = 0;
+  int selected = 0, select_n = 0, spurious = 0, gestures_n = 0, hand_swaps = 0;
   double eye_dz = 0, var_sum = 0, ms_sum = 0;
   std::int64_t eye_n = 0, frames = 0;
   int var_n = 0;
@@ -371,14 +270,23 @@ Result<EvalOutcome> eval_pointing(const EvalArgs& args, const PointingSelector& 
       const char* methods[] = {"eye_hand", "forearm"};
       for (int mi = 0; mi < 2; ++mi) {
         const std::string m = methods[mi];
+        // The gesture's hand first; the other hand's vector only when that has none: the hand
+        // tracker's two filters can trade hands (the left filter on the right hand), which
+        // changes the vector's hand label but not its direction.
         int best = -1;
-        for (std::size_t i = 0; i < r.vectors.size(); ++i) {
-          const PointingVector& v = r.vectors[i];
-          const std::int64_t start = v.output_at - static_cast<std::int64_t>(v.duration_s * 1e6);
-          if (v.method != m || v.output_at < lo || start > hi || v.hand != g.hand) continue;
-          used[i] = true;
-          if (best < 0 || v.duration_s > r.vectors[best].duration_s) best = static_cast<int>(i);
+        bool swapped = false;
+        for (int pass = 0; pass < 2 && best < 0; ++pass) {
+          for (std::size_t i = 0; i < r.vectors.size(); ++i) {
+            const PointingVector& v = r.vectors[i];
+            const std::int64_t start = v.output_at - static_cast<std::int64_t>(v.duration_s * 1e6);
+            if (v.method != m || v.output_at < lo || start > hi || (v.hand == g.hand) != !pass)
+              continue;
+            used[i] = true;
+            if (best < 0 || v.duration_s > r.vectors[best].duration_s) best = static_cast<int>(i);
+          }
+          swapped = pass == 1 && best >= 0;
         }
+        hand_swaps += swapped;
         MethodScore& s = score[m];
         const std::string level = g.target.empty()
                                       ? "-"
@@ -401,6 +309,10 @@ Result<EvalOutcome> eval_pointing(const EvalArgs& args, const PointingSelector& 
         const double err_truth = angle_deg(dir, g.target_point - palm);
         s.err_sum += err;
         s.err_truth_sum += err_truth;
+        if (g.method == m) {
+          ++s.own_n;
+          s.own_err_sum += err;
+        }
         ++s.errs;
         ls.err_sum += err;
         ++ls.errs;
@@ -465,7 +377,12 @@ Result<EvalOutcome> eval_pointing(const EvalArgs& args, const PointingSelector& 
                   s.fs, s.md, s.n, mean(s.err_sum, s.errs), mean(s.err_truth_sum, s.errs));
     rep << line;
   }
-  rep << "Thesis, Kinect (Table 5-2): eye/face-hand 76/8/6 of 90, 12°; forearm 62/18/10, 20°\n\n";
+  rep << "Thesis, Kinect (Table 5-2): eye/face-hand 76/8/6 of 90, 12°; forearm 62/18/10, 20°\n";
+  rep << "error over the gestures performed with the method: eye_hand "
+      << fmt(mean(score["eye_hand"].own_err_sum, score["eye_hand"].own_n), 1) << "° over "
+      << score["eye_hand"].own_n << ", forearm "
+      << fmt(mean(score["forearm"].own_err_sum, score["forearm"].own_n), 1) << "° over "
+      << score["forearm"].own_n << "\n\n";
   rep << "by target level (height/distance): CS-FS-MD err, eye_hand | forearm\n";
   for (const auto& [level, ms] : by_level) {
     rep << "  " << level << ":";
@@ -486,7 +403,9 @@ Result<EvalOutcome> eval_pointing(const EvalArgs& args, const PointingSelector& 
     rep << selected << "/" << select_n
         << " -- NOTE: no 5.6 selector was handed in (fusion's selection is absent); this is the "
            "nearest-angle rule on the gesture's higher-quality vector\n";
-  rep << "spurious vectors (overlapping no gesture): " << spurious << "\n";
+  rep << "spurious vectors (overlapping no gesture): " << spurious
+      << "; gesture vectors from the other hand's filter (the tracker traded hands): " << hand_swaps
+      << "\n";
   rep << "mean within-group variance: " << fmt(mean(var_sum, var_n), 6)
       << " rad²; eye offset (truth eyes − tracked face centre, vertical): "
       << fmt(eye_n ? eye_dz / eye_n : 0, 3) << " m over " << eye_n << " frames\n";
@@ -504,11 +423,144 @@ Result<EvalOutcome> eval_pointing(const EvalArgs& args, const PointingSelector& 
       {"forearm_cs", std::to_string(f.cs) + "/" + std::to_string(f.n)},
       {"eye_hand_md", std::to_string(e.md)},
       {"forearm_md", std::to_string(f.md)},
+      {"eye_hand_own_err", fmt(mean(e.own_err_sum, e.own_n), 1)},
+      {"forearm_own_err", fmt(mean(f.own_err_sum, f.own_n), 1)},
       {"selector", selector ? (selector_name.empty() ? "given" : selector_name) : "nearest_angle"},
       {"seed", std::to_string(args.seed)}};
-  out.details = {
-      {"gestures", per_json}, {"eye_offset_m", eye_n ? eye_dz / eye_n : 0}, {"spurious", spurious}};
+  out.details = {{"gestures", per_json},
+                 {"eye_offset_m", eye_n ? eye_dz / eye_n : 0},
+                 {"spurious", spurious},
+                 {"hand_swaps", hand_swaps}};
   return out;
+}
+
+}  // namespace
+
+std::vector<json> pointing_protocol(std::uint64_t seed) {
+  std::mt19937_64 rng(seed * 7919 + 17);
+  auto uni = [&](double a, double b) { return std::uniform_real_distribution<double>(a, b)(rng); };
+  const char* skins[] = {"light", "medium", "dark", "light_medium", "medium_dark", "medium"};
+  // No skin-like shirt colours: the hand tracker's colour cue (README "Hand tracking") is measured
+  // by `hri eval hands`; here a brown long-sleeved shirt hid both hands for a whole person.
+  const char* shirts[] = {"blue", "green", "grey", "navy", "purple", "cyan"};
+  json furniture = json::array({
+      {{"id", "desk"},
+       {"kind", "table"},
+       {"position", {1.5, 1.5}},
+       {"size", {1.2, 0.6, 0.72}},
+       {"colour", "light_wood"}},
+      {{"id", "small_table"},
+       {"kind", "table"},
+       {"position", {1.9, -1.4}},
+       {"size", {0.6, 0.6, 0.45}},
+       {"colour", "wood"}},
+      {{"id", "counter"},
+       {"kind", "counter"},
+       {"position", {-0.1, -1.9}},
+       {"size", {0.8, 0.6, 0.9}},
+       {"colour", "white"}},
+      {{"id", "shelf"},
+       {"kind", "shelf"},
+       {"position", {2.6, 2.3}},
+       {"size", {0.8, 0.3, 2.0}},
+       {"colour", "wood"}},
+      {{"id", "stand"},
+       {"kind", "box"},
+       {"position", {1.6, -0.5}},
+       {"size", {0.25, 0.25, 1.0}},
+       {"colour", "dark_grey"}},
+  });
+  json objects = json::array();
+  for (const ProtoObject& o : kObjects)
+    objects.push_back(
+        {{"id", o.id}, {"type", o.type}, {"colour", o.colour}, {"position", {o.x, o.y, o.z}}});
+  std::vector<json> out;
+  int k = 0;
+  // The method draws have their own stream, so the rest of the protocol (order, holds,
+  // positions) is what it was for the seed before the methods followed Table 5-4.
+  std::mt19937_64 method_rng(seed * 104729 + 31);
+  for (const Style& st : kPeople) {
+    const double px = uni(2.4, 2.8), py = uni(-0.2, 0.2), height = uni(1.6, 1.9);
+    const double typical_hold = uni(1.2, 2.4);
+    std::vector<int> order;
+    for (int i = 0; i < 14; ++i) order.push_back(i);
+    order.push_back(std::uniform_int_distribution<int>(0, 13)(rng));
+    std::shuffle(order.begin(), order.end(), rng);
+    json script = json::array();
+    double t = 1.5;
+    for (std::size_t i = 0; i < order.size(); ++i) {
+      const ProtoObject& o = kObjects[order[i]];
+      const double dist = std::hypot(o.x - px, o.y - py);
+      const std::string h = level_height(o.z), d = level_distance(dist);
+      // Two always-eye_hand people, so the others' eye_hand probability makes each level's
+      // expected share over the six Table 5-4's: (6 T - 2) / 4, shifted by their lean.
+      const double table = kTable54EyeHand[distance_index(d)][height_index(h)];
+      const double p_eye =
+          st.always_eye_hand ? 1.0 : std::clamp((6 * table - 2) / 4 + st.lean, 0.0, 1.0);
+      const bool eye = std::uniform_real_distribution<double>(0, 1)(method_rng) < p_eye;
+      const std::string method = eye ? "eye_hand" : "forearm";
+      const std::string arm = method == "forearm" ? st.forearm_arm : st.eye_arm;
+      const double hold = std::clamp(typical_hold * uni(0.6, 1.4), 0.7, 3.0);
+      const double gap = uni(0.8, 1.4);
+      json a = {{"action", "point_at"},
+                {"person", st.name},
+                {"target", o.id},
+                {"method", method},
+                {"arm", arm},
+                {"hand", o.y < py - 0.3 ? "left" : "right"},
+                {"duration_s", std::round(hold * 100) / 100}};
+      if (i == 0)
+        a["t"] = t;
+      else
+        a["delay_s"] = std::round(gap * 100) / 100;
+      t += (i == 0 ? 0 : gap) + 1.4 + hold;
+      script.push_back(a);
+    }
+    json person = {{"id", st.name},
+                   {"height_m", std::round(height * 100) / 100},
+                   {"skin", skins[k % 6]},
+                   {"shirt", shirts[k % 6]},
+                   {"sleeves", k % 2 ? "long" : "short"},
+                   {"start", {{"x", px}, {"y", py}, {"facing_deg", 180}}}};
+    out.push_back({{"format", "hri-scenario/1"},
+                   {"name", std::string("pointing_protocol_") + st.name},
+                   {"duration_s", std::ceil(t + 2.0)},
+                   {"start_time_us", 1700000000000000LL + 100000000LL * k},
+                   {"room", {{"furniture", furniture}}},
+                   {"objects", objects},
+                   {"people", json::array({person})},
+                   {"script", script}});
+    ++k;
+  }
+  return out;
+}
+
+Result<EvalOutcome> eval_pointing(const EvalArgs& args, const PointingSelector& selector,
+                                  const std::string& selector_name) {
+  if (args.train)
+    return Status::InvalidArgument(
+        "eval pointing fits nothing from data: --train is not used (see perception/README.md)");
+  std::vector<ScenarioRun> runs;
+  if (args.data) {
+    auto specs = eval_scenarios(args, {});
+    if (!specs.ok()) return specs.status();
+    for (const std::string& spec : *specs) {
+      auto src = open_eval_scenario(spec, args);
+      if (!src.ok()) return src.status().with_context(spec);
+      auto r = run(std::move(*src), std::filesystem::path(spec).stem().string(), args);
+      if (!r.ok()) return r.status().with_context(spec);
+      runs.push_back(std::move(*r));
+    }
+  } else {
+    for (const json& sc : pointing_protocol(args.seed)) {
+      auto src = open_protocol(sc, args);
+      if (!src.ok()) return src.status().with_context(sc.value("name", ""));
+      auto r = run(std::move(*src), sc.value("name", ""), args);
+      if (!r.ok()) return r.status().with_context(sc.value("name", ""));
+      runs.push_back(std::move(*r));
+    }
+  }
+  return score_runs(runs, args, selector, selector_name);
 }
 
 }  // namespace hri

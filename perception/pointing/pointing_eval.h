@@ -9,14 +9,20 @@
 //            near the ceiling (2.3 m), near the person and up to 3.9 m away; heights low 6,
 //            medium 4, high 4 and, from a person at (2.6, 0), distances near 6, middle 5,
 //            far 3 (levels of 5.4).
-//   people   six simulated people, one scenario each, with their own way of pointing:
-//              ann    always eye_hand, arm outstretched
-//              ben    always forearm, outstretched
-//              chloe  always forearm, bent
-//              dev    by target: eye_hand for low, high or far targets, forearm otherwise
-//                     (the thesis's observation, 5.2.1), outstretched
+//   people   six simulated people, one scenario each, with their own way of pointing, so that
+//            the methods follow Table 5-4 (Kinect; eye/face-hand share T(h, d) per target
+//            level: preferred for high, low and far targets, about even for medium-height near
+//            and middle ones):
+//              ann    always eye_hand, arm outstretched ("some people seemed to never use the
+//                     forearm direction", 5.5)
 //              emma   always eye_hand, bent
-//              femi   by target as dev, bent for forearm, outstretched for eye_hand
+//              ben    eye_hand with probability (6 T - 2) / 4 - 0.2, else forearm; outstretched
+//              chloe  as ben (leans to the forearm), bent
+//              dev    eye_hand with probability (6 T - 2) / 4 + 0.2 (leans to the eye line),
+//                     outstretched
+//              femi   as dev, bent for forearm, outstretched for eye_hand
+//            (probabilities clamped to [0, 1]), so that each level's expected share over the six
+//            is T (the test checks it over 100 seeds). The draws have their own seeded stream.
 //            Each points once at each of the 14 objects and once more at a random one (15
 //            gestures, 90 in all), in a seeded random order, with the hand on the target's side,
 //            holding for clamp(h_p × U(0.6, 1.4), 0.7, 3) s where h_p ~ U(1.2, 2.4) s is the
@@ -31,13 +37,16 @@
 // Each frame goes through the real face tracker, presence, hands stage and pointing stage, as in
 // the server. Per gesture (a point_at's hold phase in the truth) and per method, the vector of
 // that method whose [occurred_at, output_at] overlaps the hold (widened by 0.3 s before and
-// 0.6 s after; the longest when several) is the gesture's vector:
+// 0.6 s after; the longest when several; the gesture's hand's, else the other hand's, since the
+// hand tracker's filters can trade hands, counted as `hand swaps`) is the gesture's vector:
 //   CS / FS  correct / false selection: the object whose hand-object line (from the vector's
 //            origin, the tracked hand) makes the smallest angle with the vector is / is not the
 //            target (5.5's rule, not 5.6);
 //   MD       missed detection: no vector of that method;
 //   error    mean over detected gestures of the angle between the vector and the hand-target
-//            line (5.5), from the vector's origin; `err_truth_hand` from the truth's palm.
+//            line (5.5), from the vector's origin; `err_truth_hand` from the truth's palm;
+//            `*_own_err` the same over the gestures performed with that method only (each row
+//            scores every gesture, as Table 5-2 does).
 // "Selection with preferences" (5.6) is fusion's (fusion/selection.h): `server/` hands in a
 // selector; without one the report says so and uses, per gesture, the vector of higher quality
 // with 5.5's rule. Vectors overlapping no gesture are counted as `spurious`.

@@ -38,13 +38,9 @@ Result<EvalOutcome> eval_speech_mapped(const EvalArgs& args) {
 // hri eval pointing. The 5.6 column is fusion's selection (fusion/selection.h): pointing_prs
 // with the person's preferences (5.4) learned, as the robot would, from their earlier gestures
 // whose object a confirmation settled; a person's first gestures use the generic Table 5-4.
-// The angular scales of 5.8 by the thesis's own rule (each method's mean angular error, Table
-// 5-2's), measured on the fitting seed: `hri eval pointing --seed 1` gives eye_hand 12.3°,
-// forearm 8.5° (the thesis's Kinect: 12°, 20°, fusion's defaults). On seed 1 every scale pair
-// tried from 6° to 15° selects 74-75 of 90 and 12°/20° 73; perception/README.md "Pointing".
-constexpr double kEvalEyeHandScaleDeg = 12;
-constexpr double kEvalForearmScaleDeg = 8.5;
-
+// It uses fusion's own SelectionParams, so the figure is what the server would select. (A helper
+// measured that scales fitted on seed 1, 12°/8.5°, the methods' errors here, select 83/90 on
+// seed 2; they are not the server's defaults, which follow the thesis's Table 5-2: 12°/20°.)
 std::optional<std::string> select_by_fusion(const std::vector<PointingVector>& gesture,
                                             const PointingEvalScene& scene) {
   WorldState world;
@@ -64,18 +60,14 @@ std::optional<std::string> select_by_fusion(const std::vector<PointingVector>& g
       prefs.apply(e);
     }
   }
-  SelectionParams params;
-  params.eye_hand_scale_deg = kEvalEyeHandScaleDeg;
-  params.forearm_scale_deg = kEvalForearmScaleDeg;
   const SelectionResult sel =
-      pointing_prs(gesture, world, scene.person, prefs.counts_for(scene.user), params);
+      pointing_prs(gesture, world, scene.person, prefs.counts_for(scene.user));
   if (sel.top.empty() || sel.top.front().prs <= 0) return std::nullopt;
   return sel.top.front().object_id;
 }
 
 Result<EvalOutcome> eval_pointing_task(const EvalArgs& args) {
-  return eval_pointing(args, select_by_fusion,
-                       "fusion pointing_prs (5.6) with learned 5.4, scales 12/8.5 deg");
+  return eval_pointing(args, select_by_fusion, "fusion pointing_prs (5.6) with learned 5.4");
 }
 
 }  // namespace

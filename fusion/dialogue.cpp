@@ -47,10 +47,12 @@ struct Waiting {
   std::vector<SpokenWordEvent> rejected;
   std::string person, user;
   Micros start = 0, end = 0, deadline = 0;
+  std::string gesture;  // the hand gesture's event type when a gesture started the wait
 };
 void to_json(json& j, const Waiting& w) {
-  j = {{"seqs", w.seqs}, {"words", w.words}, {"rejected", w.rejected}, {"person", w.person},
-       {"user", w.user}, {"start", w.start}, {"end", w.end},           {"deadline", w.deadline}};
+  j = {{"seqs", w.seqs},     {"words", w.words},       {"rejected", w.rejected},
+       {"person", w.person}, {"user", w.user},         {"start", w.start},
+       {"end", w.end},       {"deadline", w.deadline}, {"gesture", w.gesture}};
 }
 void from_json(const json& j, Waiting& w) {
   w.seqs = j.at("seqs").get<std::vector<std::int64_t>>();
@@ -61,6 +63,7 @@ void from_json(const json& j, Waiting& w) {
   w.start = j.at("start").get<Micros>();
   w.end = j.at("end").get<Micros>();
   w.deadline = j.at("deadline").get<Micros>();
+  w.gesture = j.value("gesture", "");
 }
 
 struct PlaceValue {
@@ -442,7 +445,7 @@ Evidence DialogueImpl::evidence_from(const Waiting& w) {
   ev.start = w.start;
   ev.end = w.end;
   ev.causes = w.seqs;
-  ev.trigger = kSpeechUtterance;
+  ev.trigger = w.words.empty() && !w.gesture.empty() ? w.gesture : kSpeechUtterance;
   ev.interpretation = s_.word_maps.interpret(w.user, w.words, keywords());
   ev.words = ev.interpretation.words;
   for (const auto& ig : ev.interpretation.ignored) ev.ignored.push_back(ig.text);
@@ -475,14 +478,28 @@ void DialogueImpl::on_hand_gesture() {
     return;
   }
   if (s_.waiting) return;  // evidence for the utterance that is waiting
-  if (!meaning->answer.empty() && s_.pending.awaiting != "yes_no") return;
-  Evidence ev;
-  ev.person = person;
-  ev.user = user;
-  ev.start = ev.end = e_.occurred_at;
-  ev.causes = {e_.seq};
-  ev.trigger = e_.type;
-  decide(ev);
+  if (!meaning->answer.empty()) {
+    if (s_.pending.awaiting != "yes_no") return;
+    Evidence ev;  // a thumbs up answers the confirmation at once
+    ev.person = person;
+    ev.user = user;
+    ev.start = ev.end = e_.occurred_at;
+    ev.causes = {e_.seq};
+    ev.trigger = e_.type;
+    decide(ev);
+    return;
+  }
+  // A gesture meaning an action waits, in event time, for words that may come with it: people
+  // raise a hand as they start to speak, and the utterance is reported only after it ends. Words
+  // starting within merge_s of it join it; without words it is decided alone (and confirmed).
+  Waiting w;
+  w.seqs = {e_.seq};
+  w.person = person;
+  w.user = user;
+  w.start = w.end = e_.occurred_at;
+  w.deadline = e_.occurred_at + micros(o_.gesture_alone_wait_s);
+  w.gesture = e_.type;
+  s_.waiting = std::move(w);
 }
 
 void DialogueImpl::on_deictic_answer() {
@@ -992,9 +1009,13 @@ void DialogueImpl::advance(Decision& d, const Evidence& ev, const std::string& r
     s_.pending = Pending{};
     return;
   }
-  if (inferred || table_.must_confirm(*a)) {
-    const std::string why = inferred ? "the action was inferred (" + pd.how + ")"
-                                     : "the action is confirmed before it runs";
+  // Recognisers err: a command only a hand gesture gave is confirmed too (6.2.5 "the robot's
+  // interpretation is incorrect"); stop never waits for anything.
+  const bool gesture_only = (pd.how == "posture" || pd.how == "motion") && ev.words.empty();
+  if (inferred || gesture_only || table_.must_confirm(*a)) {
+    const std::string why = inferred       ? "the action was inferred (" + pd.how + ")"
+                            : gesture_only ? "only a hand gesture gave the command"
+                                           : "the action is confirmed before it runs";
     result(d, ev, "confirm", inferred ? "complete, action inferred: confirm" : "complete: confirm",
            "understood '" + command_text(*a) + "': " + why);
     prompt("confirm", "yes_no", "", {}, "Do you want me to " + command_text(*a) + "?", why);

@@ -55,6 +55,7 @@ struct DialogueOptions {
   double gesture_group_s = 0.8;   // pointing vectors of different methods this close: one gesture
   double posture_repeat_s = 3.0;  // the same posture again within this is the same gesture
   double gesture_window_s = 3.0;  // hand gestures this close to an utterance are its evidence
+  double gesture_alone_wait_s = 4.0;  // a gesture meaning an action waits this long for words
 };
 
 class Dialogue final : public Reducer {

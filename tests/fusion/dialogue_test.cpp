@@ -366,16 +366,34 @@ TEST_CASE("StopFromAPostureWhileACommandRunsAndOnlyAPersonsOwnPostureForThem", "
   CHECK(out.front().type == kCommandStop);
 }
 
-TEST_CASE("APostureMeaningTurnLeftIsACompleteCommand", "[dialogue]") {
+TEST_CASE("APostureMeaningTurnLeftWaitsForWordsAndAloneIsConfirmed", "[dialogue]") {
   Harness h;
-  auto out = h.posture(2.0, "turn_left");
+  // Alone: after 4 s of event time with no words, the posture is the command, confirmed first
+  // (recognisers err).
+  CHECK(h.posture(2.0, "turn_left").empty());
+  auto out = h.tick(6.0);
+  const Event* r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["action"]["how"] == "posture");
+  CHECK(r->payload["trigger"] == kGesturePosture);
+  CHECK(text_of(out) == "Do you want me to turn left?");
+  out = h.say(8.0, {{"yes", 0.9}});
   const Event* c = find(out, kCommandIssued);
   REQUIRE(c);
   CHECK(c->payload["action"] == "turn");
   CHECK(c->payload["targets"][0]["id"] == "left");
-  const Event* r = find(out, kFusionResult);
-  REQUIRE(r);
-  CHECK(r->payload["action"]["how"] == "posture");
+  h.report("done", c->payload["command_id"], 9);
+
+  // A hand raised as the person starts to speak is evidence for the words, not a command of its
+  // own: "pick up that cup" with a (spurious) turn_left posture a second before it.
+  h.two_red_cups();
+  CHECK(h.posture(20.0, "turn_left").empty());
+  h.say(21.0, {{"pick", 0.9}, {"up", 0.9}, {"that", 0.8}, {"cup", 0.9}});
+  h.point(21.2, Harness::centre(Harness::kCup1));
+  out = h.tick(24.0);
+  CHECK(text_of(out) == "Do you want me to pick up the red cup number 1?");
+  for (const auto& e : h.log())
+    if (e.type == kCommandIssued) CHECK(e.payload["action"] == "turn");  // only the first one
 }
 
 TEST_CASE("AFarPointingIsFilteredOutAndTheQuestionTimesOut", "[dialogue]") {

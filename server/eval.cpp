@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cstdio>
 #include <iostream>
+#include <stdexcept>
+#include <string>
 
 #include "fusion/selection.h"
 #include "fusion/word_map.h"
@@ -98,7 +100,8 @@ const std::vector<EvalTask>& eval_tasks() {
       {"speech", "pocketsphinx words with phone-loop confidence; espeak-ng command sentences",
        "speech-commands-v0.01-mini (<word>/<file>.wav), or 'sentences'", eval_speech_mapped},
       {"multimodal",
-       "first-cycle command understanding in the three conditions of thesis 6.3 (--fast: "
+       "first-cycle command understanding in the three conditions of thesis 6.3 (default: "
+       "rendered frames into perception, espeak-ng speech into pocketsphinx; --fast: "
        "event-level error injection)",
        "a folder of hri-multimodal-trials/1 files (default: tests/data/multimodal)",
        eval_multimodal},
@@ -121,12 +124,14 @@ static void usage(std::FILE* f) {
       f,
       "usage: hri eval TASK [--train DIR] [--data DIR] [--train-subjects LIST] [--data-subjects "
       "LIST]\n"
-      "                     [--json] [--seed N] [--fast]\n"
+      "                     [--json] [--seed N] [--fast] [--every K] [--limit N] [--snr DB]\n"
+      "                     [--fit-snr]\n"
       "       hri eval list\n"
       "--train is where templates, definitions or models are fitted; without it the task uses\n"
       "its documented seeded split of --data. --train-subjects / --data-subjects "
       "(comma-separated,\n"
       "e.g. P1,P2) keep only those subjects of a dataset with subject ids.\n"
+      "--every, --limit, --snr and --fit-snr are multimodal's (server/README.md).\n"
       "The last line is `TASK: key=value ...`.\n");
 }
 
@@ -158,6 +163,33 @@ int run_eval_command(const std::vector<std::string>& args) {
       a.json = true;
     } else if (f == "--fast") {
       a.fast = true;
+    } else if (f == "--fit-snr") {
+      a.fit = true;
+    } else if (f == "--every" || f == "--limit") {
+      auto v = value(f.c_str());
+      if (!v) return 2;
+      int n = -1;
+      try {
+        n = std::stoi(*v);
+      } catch (const std::exception&) {
+      }
+      if (n < (f == "--every" ? 1 : 0) || std::to_string(n) != *v) {
+        std::fprintf(stderr, "hri eval: %s takes a whole number%s, not '%s'\n", f.c_str(),
+                     f == "--every" ? " >= 1" : "", v->c_str());
+        return 2;
+      }
+      (f == "--every" ? a.every : a.limit) = n;
+    } else if (f == "--snr") {
+      auto v = value("--snr");
+      if (!v) return 2;
+      try {
+        size_t used = 0;
+        a.snr_db = std::stod(*v, &used);
+        if (used != v->size()) throw std::invalid_argument(*v);
+      } catch (const std::exception&) {
+        std::fprintf(stderr, "hri eval: --snr takes a number of dB, not '%s'\n", v->c_str());
+        return 2;
+      }
     } else if (f == "--train") {
       if (!(a.train = value("--train"))) return 2;
     } else if (f == "--data") {

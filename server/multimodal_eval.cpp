@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -14,10 +15,19 @@
 
 #include "fusion/command_table.h"
 #include "fusion/word_map.h"
+#include "perception/hands/hands_stage.h"
+#include "perception/pointing/pointing_stage.h"
+#include "perception/presence.h"
 #include "perception/sim/body.h"
 #include "perception/sim/scenario.h"
 #include "perception/sim/script.h"
+#include "perception/sim/sim_source.h"
+#include "perception/sim/speech.h"
+#include "perception/speech/recognizer.h"
+#include "perception/speech/vocabulary.h"
+#include "perception/vision/face_tracker.h"
 #include "server/reducers.h"
+#include "server/speech_input.h"
 #include "storage/event_log.h"
 #include "storage/events/dialogue_events.h"
 #include "storage/events/foundation_events.h"
@@ -210,12 +220,119 @@ struct Scheduled {
   Event e;
 };
 
+using SteadyClock = std::chrono::steady_clock;
+double ms_since(SteadyClock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(SteadyClock::now() - t0).count();
+}
+
+bool lone_answer(const std::vector<std::string>& words) {
+  return words.size() == 1 && (words[0] == "yes" || words[0] == "no");
+}
+
+// The world model of a scene, as an operator registers it before the session (payloads only).
+std::vector<std::pair<const char*, json>> world_payloads(const sim::Scenario& sc) {
+  std::vector<std::pair<const char*, json>> out;
+  for (const auto& o : sc.objects) {
+    ObjectRegistered r;
+    r.object_id = o.id;
+    r.type = o.type;
+    r.colour = o.colour_name;
+    r.position = to_point(o.position);
+    r.size = to_point(o.size);
+    r.movable = o.movable;
+    r.place = o.place;
+    out.emplace_back(kObjectRegistered, r);
+  }
+  for (const auto& p : sc.places)
+    out.emplace_back(kPlaceDefined, PlaceDefined{p.name, p.x, p.y, p.yaw_deg});
+  return out;
+}
+
+// The recogniser's domain vocabulary for a scene: what serve's SpeechInput gives it once the
+// world model is in the log (the bundled vocabulary, the objects' types and colours, the places).
+Status set_scene_vocabulary(speech::Recognizer& rec, const sim::Scenario& sc) {
+  static const Result<speech::Vocabulary> base = speech::Vocabulary::builtin();
+  if (!base.ok()) return base.status();
+  VocabularyFold fold;
+  for (auto& [type, payload] : world_payloads(sc)) {
+    Event e;
+    e.type = type;
+    e.payload = std::move(payload);
+    fold.apply(e);
+  }
+  const speech::Vocabulary v = fold.compose(*base);
+  return v.id() == rec.vocabulary_id() ? Status::Ok() : rec.set_vocabulary(v);
+}
+
+// The keywords the runner counts: the dialogue's default keywords, the command table's words,
+// the scene's types (and plurals), colours and places.
+std::set<std::string> scene_keywords(const sim::Scenario& sc) {
+  std::set<std::string> k = default_keywords();
+  const auto t = CommandTable::builtin().words();
+  k.insert(t.begin(), t.end());
+  for (const auto& o : sc.objects) {
+    k.insert(o.type);
+    k.insert(o.type + "s");
+    if (!o.colour_name.empty()) k.insert(o.colour_name);
+  }
+  for (const auto& p : sc.places) k.insert(p.name);
+  return k;
+}
+
+// Keywords of `said` right in what was heard, after the generic word map (as the dialogue
+// interprets an unknown speaker's words).
+int mapped_keywords_right(const std::vector<std::string>& said,
+                          const std::vector<SpokenWordEvent>& heard,
+                          const std::set<std::string>& keywords) {
+  const Interpretation in = apply_word_maps(heard, nullptr, builtin_generic_word_map(), keywords);
+  return keywords_right(said, interpreted_texts(in), keywords);
+}
+
+// The full mode's recognisers for one trial: the simulator as an unpaced source and the
+// perception stages, each fresh; the recogniser is shared by the run.
+struct FullPipeline {
+  std::unique_ptr<sim::SimSource> source;
+  std::unique_ptr<FaceTracker> faces;
+  std::unique_ptr<PresenceTracker> presence;
+  std::unique_ptr<HandsStage> hands;
+  std::unique_ptr<PointingStage> pointing;
+  speech::Recognizer* recogniser = nullptr;
+
+  static Result<std::unique_ptr<FullPipeline>> create(sim::Scenario sc, const std::string& id,
+                                                      std::uint64_t seed,
+                                                      speech::Recognizer* recogniser) {
+    auto f = std::make_unique<FullPipeline>();
+    SourceOptions so;
+    so.realtime = false;
+    so.fast_speech = false;
+    so.seed = seed;
+    f->source = std::make_unique<sim::SimSource>(std::move(sc), so, "sim:" + id);
+    auto faces = FaceTracker::create();
+    if (!faces.ok()) return faces.status().with_context("face tracker");
+    f->faces = std::move(*faces);
+    PresenceOptions po;
+    po.id_seed = seed | 1;
+    f->presence = std::make_unique<PresenceTracker>(po);
+    HandsOptions ho;
+    ho.seed = seed;
+    auto hands = HandsStage::create(ho);
+    if (!hands.ok()) return hands.status().with_context("hands");
+    f->hands = std::move(*hands);
+    auto pointing = PointingStage::create();
+    if (!pointing.ok()) return pointing.status().with_context("pointing");
+    f->pointing = std::move(*pointing);
+    f->recogniser = recogniser;
+    return f;
+  }
+};
+
 class TrialRunner {
  public:
   TrialRunner(const TrialSet& set, size_t index, const sim::Scenario& sc, EventLog& log,
               ReducerHost& host, std::vector<const Reducer*> reducers, std::uint64_t seed,
-              const FastErrorModel& errors)
+              const FastErrorModel& errors, FullPipeline* full = nullptr)
       : e_(errors),
+        full_(full),
         set_(set),
         trial_(set.trials.at(index)),
         sc_(sc),
@@ -223,17 +340,8 @@ class TrialRunner {
         host_(host),
         reducers_(std::move(reducers)),
         rng_(seed),
-        player_(sc, seed) {
-    keywords_ = default_keywords();
-    const auto t = CommandTable::builtin().words();
-    keywords_.insert(t.begin(), t.end());
-    for (const auto& o : sc.objects) {
-      keywords_.insert(o.type);
-      keywords_.insert(o.type + "s");
-      if (!o.colour_name.empty()) keywords_.insert(o.colour_name);
-    }
-    for (const auto& p : sc.places) keywords_.insert(p.name);
-  }
+        player_(sc, seed),
+        keywords_(scene_keywords(sc)) {}
 
   Result<TrialOutcome> run() {
     TrialOutcome out;
@@ -242,28 +350,25 @@ class TrialRunner {
     out.kind = trial_["kind"];
     // The world model, as an operator registered it before the session.
     std::vector<Event> world;
-    for (const auto& o : sc_.objects) {
-      ObjectRegistered r;
-      r.object_id = o.id;
-      r.type = o.type;
-      r.colour = o.colour_name;
-      r.position = to_point(o.position);
-      r.size = to_point(o.size);
-      r.movable = o.movable;
-      r.place = o.place;
-      world.push_back(make(kObjectRegistered, r, 0));
-    }
-    for (const auto& p : sc_.places)
-      world.push_back(make(kPlaceDefined, PlaceDefined{p.name, p.x, p.y, p.yaw_deg}, 0));
+    for (auto& [type, payload] : world_payloads(sc_)) world.push_back(make(type, payload, 0));
     if (Status s = append(std::move(world)); !s.ok()) return s;
+    if (full_) {
+      if (Status s = set_scene_vocabulary(*full_->recogniser, sc_); !s.ok())
+        return s.with_context("recogniser vocabulary");
+    }
 
     const int frames = static_cast<int>(std::ceil(sc_.duration_s * kFps));
-    bool issued = false;
+    bool issued = false, ended = false;
     int prompts = 0, confirms_before = 0;
-    for (int i = 0; i < frames && !issued; ++i) {
-      const double t = i / kFps;
-      player_.step(t);
-      observe(t);
+    for (int i = 0; !issued && !ended && (full_ || i < frames); ++i) {
+      double t = i / kFps;
+      if (full_) {
+        // Frames until the simulator has played the scenario through.
+        if (Status s = perceive(&t, &ended); !s.ok()) return s;
+      } else {
+        player_.step(t);
+        observe(t);
+      }
       // Deliver what is due, with ticks where a reducer's wake time comes first.
       for (;;) {
         std::optional<Micros> wake;
@@ -290,7 +395,10 @@ class TrialRunner {
           if (d.type == kRobotSay) {
             const std::string text = d.payload.value("text", "");
             out.robot_said.push_back(text);
-            player_.robot_said(text);
+            if (full_)
+              full_->source->observe(d);
+            else
+              player_.robot_said(text);
           } else if (d.type == kFusionResult) {
             out.decisions.push_back(d.payload.value("outcome", "") + ": " +
                                     d.payload.value("summary", ""));
@@ -319,6 +427,12 @@ class TrialRunner {
     out.heard = heard_;
     out.keywords = keywords_spoken_;
     out.keywords_right = keywords_right_;
+    out.answers = answers_;
+    out.answers_right = answers_right_;
+    out.frames = frames_;
+    out.render_ms = render_ms_;
+    out.perception_ms = perception_ms_;
+    out.speech_ms = speech_ms_;
     return out;
   }
 
@@ -373,6 +487,106 @@ class TrialRunner {
   double gauss(double mean_deg) {
     if (mean_deg <= 0) return 0;
     return std::normal_distribution<double>(0, sigma_from_mean_deg(mean_deg))(rng_);
+  }
+
+  // --- The full mode: rendered frames and synthesised speech through the real recognisers ---
+
+  // One frame through the stages in Perception::run's order, its events due at the frame's
+  // time; the clips that ended by then recognised. At the end of the scenario: the stages'
+  // flush and presence's leave_all at the last frame's time (as Perception does), `ended` set.
+  Status perceive(double* t, bool* ended) {
+    FullPipeline& f = *full_;
+    auto t0 = SteadyClock::now();
+    auto frame = f.source->next(std::chrono::milliseconds(10000));
+    render_ms_ += ms_since(t0);
+    t0 = SteadyClock::now();
+    std::vector<Event> events;
+    if (!frame.ok()) {
+      if (frame.status().code() != Status::Code::kNotFound) return frame.status();
+      *ended = true;
+      *t = static_cast<double>(last_frame_us_ - kStartUs) / 1e6;
+      events = f.hands->flush(last_frame_us_);
+      for (Event& e : f.pointing->flush(last_frame_us_)) events.push_back(std::move(e));
+      for (Event& e : f.presence->leave_all(last_frame_us_, "source_ended"))
+        events.push_back(std::move(e));
+    } else {
+      const Frame& fr = **frame;
+      ++frames_;
+      last_frame_us_ = fr.time_us;
+      *t = static_cast<double>(fr.time_us - kStartUs) / 1e6;
+      auto faces = f.faces->process(fr);
+      if (!faces.ok()) return faces.status().with_context("frame " + std::to_string(fr.index));
+      events = f.presence->update(fr, *faces);
+      const auto people = f.presence->people();
+      for (Event& e : f.hands->process(*frame, people)) events.push_back(std::move(e));
+      for (Event& e : f.pointing->process(fr, people, f.hands->latest_hands()))
+        events.push_back(std::move(e));
+    }
+    perception_ms_ += ms_since(t0);
+    for (Event& e : events) {
+      e.source = "perception";
+      e.session = "eval-" + trial_["id"].get<std::string>();
+      e.mode = Mode::kSimulated;
+      note_perceived(e);
+      schedule(*t, std::move(e));
+    }
+    for (AudioClip& clip : f.source->take_audio()) hear(clip);
+    return Status::Ok();
+  }
+
+  // What perception reported, for `heard` (person ids are presence's, not the scenario's).
+  void note_perceived(const Event& e) {
+    char b[160];
+    if (e.type == kPointingVector) {
+      const auto v = e.payload.get<PointingVector>();
+      std::snprintf(b, sizeof b, "pointing %s %s hand, %.1f s, quality %.2f, dir (%.2f,%.2f,%.2f)",
+                    v.method.c_str(), v.hand.c_str(), v.duration_s, v.quality, v.direction.x,
+                    v.direction.y, v.direction.z);
+      heard_.push_back(b);
+    } else if (e.type == kGesturePosture || e.type == kGestureMotion) {
+      heard_.push_back(std::string(e.type == kGesturePosture ? "posture " : "motion ") +
+                       e.payload.value("name", "") + " " + e.payload.value("hand", ""));
+    }
+  }
+
+  // A clip through pocketsphinx (domain mode), reported when it ends.
+  void hear(const AudioClip& clip) {
+    const std::vector<std::string> said = split_words(clip.text);
+    const bool answer = lone_answer(said);
+    int spoken = 0;
+    for (const auto& w : said) spoken += !answer && keywords_.count(w);
+    keywords_spoken_ += spoken;
+    answers_ += answer;
+    std::string h = "speech '" + clip.text + "'";
+    if (clip.samples.empty()) {
+      heard_.push_back(h + ": not synthesised (espeak-ng), heard nothing");
+      return;
+    }
+    const auto t0 = SteadyClock::now();
+    auto r = full_->recogniser->recognise(clip.samples, speech::RecognitionMode::kDomain);
+    speech_ms_ += ms_since(t0);
+    if (!r.ok()) {
+      heard_.push_back(h + ": " + r.status().to_string());
+      return;
+    }
+    SpeechUtterance su = to_utterance(*r, clip.start_us, "simulator");
+    if (answer) {
+      answers_right_ += su.words.size() == 1 && su.words[0].text == said[0];
+    } else {
+      keywords_right_ += mapped_keywords_right(said, su.words, keywords_);
+    }
+    char snr[48];
+    std::snprintf(snr, sizeof snr, " at %.1f dB:", clip.snr_db);
+    h += snr;
+    for (const auto& w : su.words) h += " " + w.text + "(" + fmt(w.confidence) + ")";
+    for (const auto& w : su.rejected) h += " ~" + w.text + "(" + fmt(w.confidence) + ")";
+    heard_.push_back(h);
+    const double start_s = static_cast<double>(clip.start_us - kStartUs) / 1e6;
+    const double end_s = start_s + static_cast<double>(clip.samples.size()) / clip.sample_rate;
+    Event e = make(kSpeechUtterance, su, start_s);
+    e.occurred_at = su.start;
+    e.source = "speech";
+    schedule(end_s, std::move(e));
   }
 
   // --- Recognisers at the event level ---
@@ -577,6 +791,7 @@ class TrialRunner {
   };
 
   const FastErrorModel e_;
+  FullPipeline* full_;  // null in --fast
   const TrialSet& set_;
   const json& trial_;
   const sim::Scenario& sc_;
@@ -595,6 +810,10 @@ class TrialRunner {
   std::map<int, double> looks_;  // look_at entry → first frame seen (−1 once reported)
   std::set<int> postures_;
   int keywords_spoken_ = 0, keywords_right_ = 0;
+  int answers_ = 0, answers_right_ = 0;
+  std::int64_t frames_ = 0;
+  Micros last_frame_us_ = kStartUs;
+  double render_ms_ = 0, perception_ms_ = 0, speech_ms_ = 0;
   std::vector<std::string> heard_;
 };
 
@@ -619,14 +838,34 @@ struct ScratchDir {
 
 Result<TrialOutcome> run_multimodal_trial(const TrialSet& set, size_t index, const Config& cfg,
                                           const MultimodalOptions& options) {
-  if (!options.fast)
-    return Status::NotSupported(
-        "the full mode needs perception's pointing stage (pointing.vector from frames), which "
-        "is not on main yet; run with --fast (event-level error injection)");
   const json& t = set.trials.at(index);
   const std::string id = t["id"];
-  auto sc = sim::parse_scenario(assemble_scenario(set, index).dump(), set.path + "#" + id);
+  json doc = assemble_scenario(set, index);
+  if (!options.fast) {
+    if (options.snr_db)
+      doc["speech"]["snr_db"] = *options.snr_db;
+    else if (!doc.contains("speech") || !doc["speech"].contains("snr_db"))
+      doc["speech"]["snr_db"] = kFullModeSnrDb;
+  }
+  auto sc = sim::parse_scenario(doc.dump(), set.path + "#" + id);
   if (!sc.ok()) return sc.status();
+  const std::uint64_t seed = fnv1a(id, options.seed * 0x9e3779b97f4a7c15ull + 1);
+  std::unique_ptr<speech::Recognizer> own_recogniser;
+  std::unique_ptr<FullPipeline> full;
+  if (!options.fast) {
+    speech::Recognizer* rec = options.recogniser;
+    if (!rec) {
+      auto vocabulary = speech::Vocabulary::builtin();
+      if (!vocabulary.ok()) return vocabulary.status();
+      auto r = speech::Recognizer::open({}, *vocabulary);
+      if (!r.ok()) return r.status().with_context("pocketsphinx");
+      own_recogniser = std::move(*r);
+      rec = own_recogniser.get();
+    }
+    auto f = FullPipeline::create(*sc, id, seed, rec);
+    if (!f.ok()) return f.status();
+    full = std::move(*f);
+  }
 
   ScratchDir dir("hri-multimodal");
   LogOptions lo;
@@ -646,8 +885,8 @@ Result<TrialOutcome> run_multimodal_trial(const TrialSet& set, size_t index, con
       reducers.push_back(r.get());
       host.add(std::move(r));
     }
-    const std::uint64_t seed = fnv1a(id, options.seed * 0x9e3779b97f4a7c15ull + 1);
-    TrialRunner runner(set, index, *sc, **log, host, reducers, seed, options.errors);
+    TrialRunner runner(set, index, full ? full->source->scenario() : *sc, **log, host, reducers,
+                       seed, options.errors, full.get());
     out = runner.run();
   }
   (*log)->close();
@@ -662,8 +901,127 @@ struct ConditionStats {
   int trials = 0, first = 0;
   int object = 0, object_first = 0, navigation = 0, navigation_first = 0;
   int failures = 0, never = 0, extra_turns = 0;  // failures that succeeded later, their turns
-  int keywords = 0, keywords_right = 0;
+  int keywords = 0, keywords_right = 0, answers = 0, answers_right = 0;
 };
+
+// The documented subsets (multimodal_eval.h): `fit` the SNR-fitting trials (even index), else
+// the reported ones (full mode: odd index; --fast: all), thinned by --every and cut by --limit.
+std::vector<size_t> subset(const TrialSet& set, const EvalArgs& args, bool fit) {
+  std::vector<size_t> out;
+  const size_t every = static_cast<size_t>(std::max(args.every, 1));
+  for (size_t i = 0; i < set.trials.size(); ++i) {
+    if (args.limit > 0 && out.size() >= static_cast<size_t>(args.limit)) break;
+    bool keep;
+    if (fit)
+      keep = i % 2 == 0 && (i / 2) % every == 0;
+    else if (!args.fast)
+      keep = i % 2 == 1 && ((i - 1) / 2) % every == 0;
+    else
+      keep = i % every == 0;
+    if (keep) out.push_back(i);
+  }
+  return out;
+}
+
+std::string subset_name(const EvalArgs& args, bool fit) {
+  std::string s = fit         ? "even-index trials (the SNR fit)"
+                  : args.fast ? "every trial"
+                              : "odd-index trials (the even ones fitted the SNR)";
+  if (args.every > 1) s += ", of those 1 in " + std::to_string(args.every);
+  if (args.limit > 0) s += ", at most " + std::to_string(args.limit) + " per file";
+  return s;
+}
+
+Result<std::unique_ptr<speech::Recognizer>> open_recogniser() {
+  // espeak-ng first: without it the simulator's speech is silence and nothing can be heard.
+  if (auto probe = sim::synthesize_speech("yes", "en", 160); !probe.ok())
+    return probe.status().with_context("espeak-ng (the simulator's speech)");
+  auto vocabulary = speech::Vocabulary::builtin();
+  if (!vocabulary.ok()) return vocabulary.status();
+  auto r = speech::Recognizer::open({}, *vocabulary);
+  if (!r.ok()) return r.status().with_context("pocketsphinx");
+  return std::move(*r);
+}
+
+// --fit-snr: the first command of each fitting trial (its top-level `say` entries that are not
+// a lone yes/no), synthesised as the simulator does (voice, rate), pink noise at each SNR of the
+// grid (seeded by trial and entry), recognised in domain mode with the scene's vocabulary;
+// keywords right after the generic word map. The chosen SNR is the grid point nearest 437/594.
+Result<EvalOutcome> fit_snr(const std::vector<TrialSet>& sets, const EvalArgs& args,
+                            const std::string& dir) {
+  auto rec = open_recogniser();
+  if (!rec.ok()) return rec.status();
+  const std::vector<double> grid = {30, 20, 15, 12, 10, 8, 6, 4};
+  std::vector<int> right(grid.size(), 0);
+  int keywords = 0, utterances = 0;
+  const auto t0 = SteadyClock::now();
+  for (const auto& set : sets) {
+    const auto idx = subset(set, args, true);
+    for (size_t n = 0; n < idx.size(); ++n) {
+      const size_t i = idx[n];
+      auto sc = sim::parse_scenario(assemble_scenario(set, i).dump(), set.path);
+      if (!sc.ok()) return sc.status();
+      if (Status s = set_scene_vocabulary(**rec, *sc); !s.ok()) return s;
+      const std::set<std::string> kw = scene_keywords(*sc);
+      for (size_t k = 0; k < sc->script.size(); ++k) {
+        const sim::Action& a = sc->script[k];
+        if (a.kind != sim::ActionKind::kSay || a.parent >= 0) continue;
+        const std::vector<std::string> said = split_words(a.text);
+        if (lone_answer(said)) continue;
+        const int person = std::max(a.person, 0);
+        auto sp = sim::synthesize_speech(a.text, sc->people.at(person).voice,
+                                         static_cast<int>(sc->speech_rate_wpm));
+        if (!sp.ok()) return sp.status().with_context("espeak-ng");
+        ++utterances;
+        for (const auto& w : said) keywords += kw.count(w);
+        for (size_t g = 0; g < grid.size(); ++g) {
+          double actual = 0;
+          const auto noisy =
+              sim::mix_noise(sp->samples, grid[g], sc->speech_noise,
+                             fnv1a(set.trials[i]["id"].get<std::string>(), k * 97 + g), &actual);
+          auto r = (*rec)->recognise(noisy, speech::RecognitionMode::kDomain);
+          if (!r.ok()) return r.status();
+          right[g] += mapped_keywords_right(said, to_utterance(*r, 0, "simulator").words, kw);
+        }
+      }
+      std::fprintf(stderr, "[fit %s %zu/%zu] %s\n", set.condition.c_str(), n + 1, idx.size(),
+                   set.trials[i]["id"].get<std::string>().c_str());
+    }
+  }
+  const double target = 437.0 / 594.0;
+  size_t best = 0;
+  for (size_t g = 0; g < grid.size(); ++g)
+    if (std::fabs(double(right[g]) / std::max(keywords, 1) - target) <
+        std::fabs(double(right[best]) / std::max(keywords, 1) - target))
+      best = g;
+  EvalOutcome out;
+  std::ostringstream rep;
+  rep << "hri eval multimodal --fit-snr, data " << dir << ", subset " << subset_name(args, true)
+      << ": " << utterances << " commands, " << keywords << " keywords, pink noise, espeak-ng "
+      << "voice of the scene, pocketsphinx domain mode, generic word map; "
+      << std::llround(ms_since(t0) / 1000) << " s\n";
+  rep << "snr_db  keywords_right  rate\n";
+  json table = json::array();
+  for (size_t g = 0; g < grid.size(); ++g) {
+    char line[96];
+    std::snprintf(line, sizeof line, "%6.1f  %14s  %.3f%s\n", grid[g],
+                  (std::to_string(right[g]) + "/" + std::to_string(keywords)).c_str(),
+                  double(right[g]) / std::max(keywords, 1), g == best ? "  <- nearest 0.736" : "");
+    rep << line;
+    table.push_back({{"snr_db", grid[g]}, {"keywords_right", right[g]}, {"keywords", keywords}});
+  }
+  out.report = rep.str();
+  char v[32];
+  std::snprintf(v, sizeof v, "%g", grid[best]);
+  out.metrics = {{"fit_snr_db", v},
+                 {"fit_keywords", std::to_string(right[best]) + "/" + std::to_string(keywords)}};
+  out.details = {{"mode", "fit-snr"},
+                 {"data", dir},
+                 {"subset", subset_name(args, true)},
+                 {"table", table},
+                 {"chosen_snr_db", grid[best]}};
+  return out;
+}
 
 }  // namespace
 
@@ -672,22 +1030,38 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
   mo.fast = args.fast;
   mo.seed = args.seed;
   mo.progress = true;
-  if (!mo.fast)
-    return Status::NotSupported(
-        "hri eval multimodal: the full mode (rendered frames into perception, synthesised "
-        "speech into pocketsphinx) needs perception's pointing stage, which is not on main yet; "
-        "pointing could not come from frames, so no full-mode figure is reported. Run with "
-        "--fast for the event-level error injection (a test figure, not the reported one)");
+  mo.snr_db = args.snr_db;
   const std::string dir = args.data.value_or(kDefaultData);
   auto sets = load_trial_sets(dir);
   if (!sets.ok()) return sets.status();
+  if (args.fit) return fit_snr(*sets, args, dir);
+  std::unique_ptr<speech::Recognizer> recogniser;
+  if (!mo.fast) {
+    auto r = open_recogniser();
+    if (!r.ok()) return r.status();
+    recogniser = std::move(*r);
+    mo.recogniser = recogniser.get();
+  }
   Config cfg;
   std::map<std::string, ConditionStats> stats;
   json trials = json::array();
+  int selected = 0, total = 0;
   for (const auto& set : *sets) {
-    for (size_t i = 0; i < set.trials.size(); ++i) {
+    selected += static_cast<int>(subset(set, args, false).size());
+    total += static_cast<int>(set.trials.size());
+  }
+  double render_ms = 0, perception_ms = 0, speech_ms = 0, audio_s = 0;
+  std::int64_t frames = 0;
+  const auto run_start = SteadyClock::now();
+  int done = 0;
+  for (const auto& set : *sets) {
+    const auto idx = subset(set, args, false);
+    for (size_t n = 0; n < idx.size(); ++n) {
+      const size_t i = idx[n];
+      const auto t0 = SteadyClock::now();
       auto r = run_multimodal_trial(set, i, cfg, mo);
       if (!r.ok()) return r.status();
+      ++done;
       ConditionStats& c = stats[set.condition];
       ++c.trials;
       c.first += r->first_cycle;
@@ -708,20 +1082,39 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
       }
       c.keywords += r->keywords;
       c.keywords_right += r->keywords_right;
-      if (mo.progress)
-        std::fprintf(stderr, "[%s %zu/%zu] %s %s%s\n", set.condition.c_str(), i + 1,
-                     set.trials.size(), r->id.c_str(),
+      c.answers += r->answers;
+      c.answers_right += r->answers_right;
+      frames += r->frames;
+      render_ms += r->render_ms;
+      perception_ms += r->perception_ms;
+      speech_ms += r->speech_ms;
+      if (mo.progress) {
+        char timing[128] = "";
+        if (!mo.fast)
+          std::snprintf(timing, sizeof timing, " [%lld frames, %.1f s; run %d/%d, %.0f s]",
+                        static_cast<long long>(r->frames), ms_since(t0) / 1000, done, selected,
+                        ms_since(run_start) / 1000);
+        std::fprintf(stderr, "[%s %zu/%zu] %s %s%s%s\n", set.condition.c_str(), n + 1, idx.size(),
+                     r->id.c_str(),
                      r->first_cycle ? "first-cycle"
                      : r->succeeded ? "later"
                                     : "never",
-                     r->issued.empty() ? "" : (" (" + r->issued + ")").c_str());
+                     r->issued.empty() ? "" : (" (" + r->issued + ")").c_str(), timing);
+      }
       trials.push_back(r->to_json());
     }
   }
+  (void)audio_s;
   EvalOutcome out;
   std::ostringstream rep;
-  rep << "hri eval multimodal " << (mo.fast ? "--fast (event-level error injection)" : "")
-      << ", data " << dir << ", seed " << args.seed << "\n";
+  char snr[160];
+  std::snprintf(snr, sizeof snr,
+                "full (rendered frames into perception, espeak-ng speech with pink noise at "
+                "%g dB into pocketsphinx; no attention stage)",
+                mo.snr_db.value_or(kFullModeSnrDb));
+  rep << "hri eval multimodal " << (mo.fast ? "--fast (event-level error injection)" : snr)
+      << ", data " << dir << ", seed " << args.seed << ", subset " << subset_name(args, false)
+      << ": " << selected << " of " << total << " trials\n";
   char line[256];
   std::snprintf(line, sizeof line, "%-11s %6s %12s %14s %14s %9s %11s %6s %9s\n", "condition",
                 "trials", "first-cycle", "object", "navigation", "keywords", "later(n)", "turns",
@@ -749,7 +1142,30 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
                   {"mean_extra_turns_of_later", turns},
                   {"never", c.never},
                   {"keywords", c.keywords},
-                  {"keywords_right", c.keywords_right}};
+                  {"keywords_right", c.keywords_right},
+                  {"answers", c.answers},
+                  {"answers_right", c.answers_right}};
+  }
+  int kw = 0, kw_right = 0, ans = 0, ans_right = 0;
+  for (const auto& [name, c] : stats) {
+    kw += c.keywords;
+    kw_right += c.keywords_right;
+    ans += c.answers;
+    ans_right += c.answers_right;
+  }
+  if (!mo.fast) {
+    char line2[256];
+    std::snprintf(line2, sizeof line2,
+                  "keywords heard right after word mapping (the commands' keywords): %d/%d = "
+                  "%.1f%% (thesis 437/594 = 73.6%%); lone yes/no answers heard as said: %d/%d\n",
+                  kw_right, kw, kw ? 100.0 * kw_right / kw : 0.0, ans_right, ans);
+    rep << line2;
+    std::fprintf(stderr,
+                 "hri eval multimodal: %lld frames; per frame %.1f ms rendering + %.1f ms "
+                 "perception; recognition %.0f s in all; wall %.0f s\n",
+                 static_cast<long long>(frames), frames ? render_ms / frames : 0.0,
+                 frames ? perception_ms / frames : 0.0, speech_ms / 1000,
+                 ms_since(run_start) / 1000);
   }
   rep << "first-cycle: the expected command issued with no question but its confirmation; "
          "later(n): issued after n extra questions (mean in 'turns'); never: not issued.\n"
@@ -757,6 +1173,19 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
          ">= 95%.\n";
   out.report = rep.str();
   out.details = {{"mode", mo.fast ? "fast" : "full"},
+                 {"subset", subset_name(args, false)},
+                 {"selected", selected},
+                 {"snr_db", mo.fast ? json() : json(mo.snr_db.value_or(kFullModeSnrDb))},
+                 {"keywords", kw},
+                 {"keywords_right", kw_right},
+                 {"answers", ans},
+                 {"answers_right", ans_right},
+                 {"speed",
+                  {{"frames", frames},
+                   {"render_ms_per_frame", frames ? render_ms / frames : 0.0},
+                   {"perception_ms_per_frame", frames ? perception_ms / frames : 0.0},
+                   {"recognition_s", speech_ms / 1000},
+                   {"wall_s", ms_since(run_start) / 1000}}},
                  {"data", dir},
                  {"seed", args.seed},
                  {"conditions", cond},

@@ -13,9 +13,14 @@
 //
 // Recognisers: `--fast` injects errors at the event level (speech keywords kept with the
 // thesis's 74% after word mapping, pointing errors of Table 5-2, attention and posture errors;
-// FastErrorModel below, documented in server/README.md). The full mode (frames into
-// perception, synthesised speech into pocketsphinx) needs perception's pointing stage, which is
-// not on main yet: it refuses with a message saying so.
+// FastErrorModel below, documented in server/README.md). The full mode (the default, the
+// reported figure) renders the trial's scenario with the simulator (unpaced, seeded) and runs
+// every frame through the real perception stages on the calling thread, in Perception::run's
+// order (face tracker, presence, hands, pointing), so the events do not depend on how fast the
+// machine is; the simulator's speech (espeak-ng, noise mixed at the scenario's SNR) goes through
+// the real pocketsphinx recogniser in domain mode with the vocabulary serve would give it
+// (VocabularyFold over the trial's world model). Attention: perception has no attention stage
+// yet, so the full mode has no attention.vector (gaze is not used).
 //
 // Success at the first cycle: the first command issued is the expected one (action and targets,
 // or a floor spot within the tolerance) and the only question before it, if any, was its
@@ -34,6 +39,10 @@
 #include "server/config.h"
 #include "storage/events/evaluation.h"
 #include "storage/events/status.h"
+
+namespace hri::speech {
+class Recognizer;
+}
 
 namespace hri {
 
@@ -74,11 +83,22 @@ struct FastErrorModel {
   static FastErrorModel perfect();   // every error zero, every recognition made
 };
 
+// The full mode's noise level: the SNR at which pocketsphinx got about 74% of the keywords of
+// the fitting trials right after word mapping (`hri eval multimodal --fit-snr`: the even-index
+// trials of every file; server/README.md "hri eval multimodal" has the table).
+inline constexpr double kFullModeSnrDb = 10.0;
+
 struct MultimodalOptions {
-  bool fast = true;        // event-level error injection (the only mode that runs for now)
+  bool fast = true;        // event-level error injection; false: the full mode
   FastErrorModel errors;   // --fast only
   std::uint64_t seed = 1;  // every random draw derives from (seed, trial id)
   bool progress = false;   // a line per trial on stderr
+  // Full mode: the speech SNR (dB) of every trial; unset: a scene's own speech.snr_db, else
+  // kFullModeSnrDb.
+  std::optional<double> snr_db;
+  // Full mode: the recogniser, loaded once by the caller and used for every trial (the domain
+  // vocabulary is set per trial); null: run_multimodal_trial opens one for the trial.
+  speech::Recognizer* recogniser = nullptr;
 };
 
 struct TrialOutcome {
@@ -86,21 +106,34 @@ struct TrialOutcome {
   bool first_cycle = false;              // success at the first cycle (see above)
   bool succeeded = false;                // the expected command was issued at some point
   int extra_turns = 0;                   // questions before it, its confirmation not counted
-  int keywords = 0, keywords_right = 0;  // --fast: spoken keywords and those heard right
-  std::string issued;                    // the first command issued ("bring cup2"), or ""
-  std::vector<std::string> robot_said;   // every robot.say text, in order
-  std::vector<std::string> decisions;    // each fusion.result's summary, in order
-  std::vector<std::string> heard;        // the inputs as reported: "speech: give(0.81) cup(0.77)",
-                                         // "pointing eye_hand 9.5 deg", "attention 4.1 deg", ...
+  int keywords = 0, keywords_right = 0;  // spoken keywords of the commands (not the lone yes/no
+                                         // answers) and those heard right (full: after word
+                                         // mapping, keywords_right() of fusion/word_map.h)
+  int answers = 0, answers_right = 0;    // full mode: lone "yes"/"no" answers, heard as said
+  std::int64_t frames = 0;               // full mode: frames rendered and perceived
+  // Full mode, wall clock for the whole trial (not a result: the outcome does not depend on it):
+  // rendering, the perception stages, recognition.
+  double render_ms = 0, perception_ms = 0, speech_ms = 0;
+  std::string issued;                   // the first command issued ("bring cup2"), or ""
+  std::vector<std::string> robot_said;  // every robot.say text, in order
+  std::vector<std::string> decisions;   // each fusion.result's summary, in order
+  std::vector<std::string> heard;       // the inputs as reported: "speech: give(0.81) cup(0.77)",
+                                        // "pointing eye_hand 9.5 deg", "attention 4.1 deg", ...
   nlohmann::json to_json() const;
 };
 
 // Runs one trial. Errors: the scenario does not parse, the log cannot be opened, a reducer's
-// event is refused by the catalogue.
+// event is refused by the catalogue; full mode: the perception stages or the recogniser cannot
+// be set up (a missing cascade, no pocketsphinx model: Unavailable), espeak-ng cannot speak
+// (the utterance is then reported in `heard` as not synthesised, and heard as nothing).
 Result<TrialOutcome> run_multimodal_trial(const TrialSet& set, size_t index, const Config& cfg,
                                           const MultimodalOptions& options);
 
-// The eval task: --data DIR (default: the source tree's tests/data/multimodal), --fast, --seed.
+// The eval task: --data DIR (default: the source tree's tests/data/multimodal), --fast, --seed;
+// full mode: --snr DB, and the subset: the odd-index trials of each file (the even ones fitted
+// the SNR), of those every K-th (--every K: odd index i with ((i − 1) / 2) % K == 0), at most N
+// per file (--limit N); --fast runs every trial (--every K: i % K == 0; --limit N). --fit-snr:
+// the fit itself (keyword rate per SNR on the first command of each even-index trial).
 // Metrics: speech=n/m natural=n/m deliberate=n/m (conditions absent from the data are left out).
 Result<EvalOutcome> eval_multimodal(const EvalArgs& args);
 

@@ -23,6 +23,11 @@ struct EvalArgs {
   bool json = false;       // machine-readable output
   std::uint64_t seed = 1;  // seed of the documented split and of any simulation
   bool fast = false;       // --fast: a task's quick test mode (multimodal: event-level errors)
+  // A documented deterministic subset of the task's trials (multimodal): every K-th, at most N.
+  int every = 1;                 // --every K
+  int limit = 0;                 // --limit N; 0: no limit
+  std::optional<double> snr_db;  // --snr DB: the simulated speech's noise level (multimodal)
+  bool fit = false;              // --fit-snr: fit the task's noise level instead (multimodal)
 };
 
 struct EvalOutcome {

@@ -1,8 +1,9 @@
 // hri eval multimodal (server/multimodal_eval.h): the committed trial set parses and every
 // assembled scenario is accepted by the simulator's parser; --fast trials through the real
 // reducers succeed where they must (a pointing at one of two identical cups) and need a question
-// where they must (the same cups by speech alone); runs are deterministic per seed; the CLI's
-// last line has the documented form.
+// where they must (the same cups by speech alone); runs are deterministic per seed; the full
+// mode (rendered frames into the perception stages, espeak-ng speech into pocketsphinx) issues
+// the pointed cup; the CLI's last line has the documented form and its subset flags are checked.
 #include "server/multimodal_eval.h"
 
 #include <catch2/catch.hpp>
@@ -13,6 +14,8 @@
 #include <string>
 
 #include "perception/sim/scenario.h"
+#include "perception/sim/speech.h"
+#include "perception/speech/recognizer.h"
 #include "tests/test_util.h"
 
 using namespace hri;
@@ -110,6 +113,16 @@ MultimodalOptions perfect() {
   return o;
 }
 
+// Why the full mode cannot run here, or "" when it can.
+std::string full_mode_missing() {
+  if (!std::ifstream(speech::RecognizerOptions{}.hmm_dir + "/mdef").good())
+    return "the pocketsphinx en-us model is not installed (" + speech::RecognizerOptions{}.hmm_dir +
+           ")";
+  if (auto s = sim::synthesize_speech("yes", "en", 160); !s.ok())
+    return "espeak-ng cannot speak: " + s.status().to_string();
+  return "";
+}
+
 }  // namespace
 
 TEST_CASE("TheTrialFilesParseWithTheThesisSizesAndTheSimulatorAcceptsEveryScenario",
@@ -194,6 +207,57 @@ TEST_CASE("FastRunsAreDeterministicPerSeedAndTheErrorsMatter", "[multimodal]") {
   CHECK(right < keywords);
 }
 
+TEST_CASE("TheFullModeIssuesThePointedCupThroughTheRealPipeline", "[multimodal][full]") {
+  if (const std::string why = full_mode_missing(); !why.empty()) {
+    WARN("skipped: " << why);
+    return;
+  }
+  const TrialSet set =
+      parse(trial_file("natural", json::array({bring_cup2_trial("t1", "natural", true)})));
+  MultimodalOptions o;
+  o.fast = false;
+  o.snr_db = 30;  // clean enough that the words are not what is tested here
+  auto r = run_multimodal_trial(set, 0, Config{}, o);
+  REQUIRE(r.ok());
+  INFO(r->to_json().dump(1));
+  CHECK(r->frames > 60);  // frames were rendered and perceived before the command
+  bool pointed = false, heard = false;
+  for (const auto& h : r->heard) {
+    pointed = pointed || h.rfind("pointing ", 0) == 0;
+    heard = heard || (h.rfind("speech 'give me that cup' at", 0) == 0 &&
+                      h.find(" cup(") != std::string::npos);
+  }
+  CHECK(pointed);  // pointing.vector came from the frames
+  CHECK(heard);    // and the words from pocketsphinx
+  CHECK(r->keywords > 0);
+  CHECK(r->issued == "bring cup2");
+  CHECK(r->succeeded);
+  CHECK(r->first_cycle);
+  // The confirmation was heard and answered through the simulator's wait.
+  REQUIRE_FALSE(r->robot_said.empty());
+  CHECK(r->robot_said[0] == "Do you want me to bring the red cup number 2 to you?");
+  CHECK(r->answers == 1);
+}
+
+TEST_CASE("TheFullModeWithoutAGestureCannotTellTheCupsApart", "[multimodal][full]") {
+  if (const std::string why = full_mode_missing(); !why.empty()) {
+    WARN("skipped: " << why);
+    return;
+  }
+  json trial = bring_cup2_trial("t2", "speech", false);
+  trial["duration_s"] = 12;  // the question comes within a few seconds; the rest is not needed
+  const TrialSet set = parse(trial_file("speech", json::array({trial})));
+  MultimodalOptions o;
+  o.fast = false;
+  o.snr_db = 30;
+  auto r = run_multimodal_trial(set, 0, Config{}, o);
+  REQUIRE(r.ok());
+  INFO(r->to_json().dump(1));
+  CHECK_FALSE(r->first_cycle);
+  REQUIRE_FALSE(r->robot_said.empty());
+  CHECK(r->robot_said[0] == "Which cup do you want me to bring to you?");
+}
+
 TEST_CASE("PerfectRecognisersOnTheWholeSetBoundWhatTheDialogueCanDo", "[multimodal][.slow]") {
   auto sets = load_trial_sets(kData);
   REQUIRE(sets.ok());
@@ -212,7 +276,7 @@ TEST_CASE("PerfectRecognisersOnTheWholeSetBoundWhatTheDialogueCanDo", "[multimod
   }
 }
 
-TEST_CASE("TheCliEndsWithTheSummaryLineAndRefusesTheFullModeClearly", "[multimodal][cli]") {
+TEST_CASE("TheCliEndsWithTheSummaryLineAndChecksItsSubsetFlags", "[multimodal][cli]") {
   if (!std::ifstream(HRI_BINARY).good()) {
     WARN("skipped: " HRI_BINARY " is not built (cmake --build build --target hri)");
     return;
@@ -246,7 +310,15 @@ TEST_CASE("TheCliEndsWithTheSummaryLineAndRefusesTheFullModeClearly", "[multimod
   CHECK(std::regex_match(last, std::regex(R"(multimodal: speech=\d+/2 natural=\d+/1)")));
   CHECK(last.rfind("multimodal: speech=0/2 ", 0) == 0);  // words cannot tell the cups apart
 
-  const std::string full = run("", &rc);
-  CHECK(rc == 1);
-  CHECK(full.find("pointing stage") != std::string::npos);
+  // The full mode runs the odd-index trials only (the even ones fitted the SNR): --limit 0
+  // keeps them all, so speech has s2 and natural none; --every and --snr are checked.
+  const std::string bad_every = run("--every 0", &rc);
+  CHECK(rc == 2);
+  CHECK(bad_every.find("--every takes a whole number >= 1") != std::string::npos);
+  const std::string bad_snr = run("--snr loud", &rc);
+  CHECK(rc == 2);
+  CHECK(bad_snr.find("--snr takes a number of dB") != std::string::npos);
+  const std::string fast_subset = run("--fast --every 2", &rc);
+  CHECK(rc == 0);
+  CHECK(fast_subset.find("of those 1 in 2: 2 of 3 trials") != std::string::npos);
 }

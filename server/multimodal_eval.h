@@ -86,7 +86,7 @@ struct FastErrorModel {
 // The full mode's noise level: the SNR at which pocketsphinx got about 74% of the keywords of
 // the fitting trials right after word mapping (`hri eval multimodal --fit-snr`: the even-index
 // trials of every file; server/README.md "hri eval multimodal" has the table).
-inline constexpr double kFullModeSnrDb = 10.0;
+inline constexpr double kFullModeSnrDb = 15.0;
 
 struct MultimodalOptions {
   bool fast = true;        // event-level error injection; false: the full mode

@@ -125,13 +125,14 @@ static void usage(std::FILE* f) {
       "usage: hri eval TASK [--train DIR] [--data DIR] [--train-subjects LIST] [--data-subjects "
       "LIST]\n"
       "                     [--json] [--seed N] [--fast] [--every K] [--limit N] [--snr DB]\n"
-      "                     [--fit-snr]\n"
+      "                     [--fit-snr] [--no-postures]\n"
       "       hri eval list\n"
       "--train is where templates, definitions or models are fitted; without it the task uses\n"
       "its documented seeded split of --data. --train-subjects / --data-subjects "
       "(comma-separated,\n"
       "e.g. P1,P2) keep only those subjects of a dataset with subject ids.\n"
-      "--every, --limit, --snr and --fit-snr are multimodal's (server/README.md).\n"
+      "--every, --limit, --snr, --fit-snr and --no-postures are multimodal's "
+      "(server/README.md).\n"
       "The last line is `TASK: key=value ...`.\n");
 }
 
@@ -165,6 +166,8 @@ int run_eval_command(const std::vector<std::string>& args) {
       a.fast = true;
     } else if (f == "--fit-snr") {
       a.fit = true;
+    } else if (f == "--no-postures") {
+      a.no_postures = true;
     } else if (f == "--every" || f == "--limit") {
       auto v = value(f.c_str());
       if (!v) return 2;

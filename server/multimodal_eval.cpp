@@ -330,9 +330,11 @@ class TrialRunner {
  public:
   TrialRunner(const TrialSet& set, size_t index, const sim::Scenario& sc, EventLog& log,
               ReducerHost& host, std::vector<const Reducer*> reducers, std::uint64_t seed,
-              const FastErrorModel& errors, FullPipeline* full = nullptr)
+              const FastErrorModel& errors, FullPipeline* full = nullptr,
+              bool drop_postures = false)
       : e_(errors),
         full_(full),
+        drop_postures_(drop_postures),
         set_(set),
         trial_(set.trials.at(index)),
         sc_(sc),
@@ -524,6 +526,11 @@ class TrialRunner {
     }
     perception_ms_ += ms_since(t0);
     for (Event& e : events) {
+      if (drop_postures_ && e.type == kGesturePosture) {
+        heard_.push_back("posture " + e.payload.value("name", "") + " " +
+                         e.payload.value("hand", "") + " (dropped: --no-postures)");
+        continue;
+      }
       e.source = "perception";
       e.session = "eval-" + trial_["id"].get<std::string>();
       e.mode = Mode::kSimulated;
@@ -792,6 +799,7 @@ class TrialRunner {
 
   const FastErrorModel e_;
   FullPipeline* full_;  // null in --fast
+  bool drop_postures_ = false;
   const TrialSet& set_;
   const json& trial_;
   const sim::Scenario& sc_;
@@ -886,7 +894,7 @@ Result<TrialOutcome> run_multimodal_trial(const TrialSet& set, size_t index, con
       host.add(std::move(r));
     }
     TrialRunner runner(set, index, full ? full->source->scenario() : *sc, **log, host, reducers,
-                       seed, options.errors, full.get());
+                       seed, options.errors, full.get(), options.drop_postures);
     out = runner.run();
   }
   (*log)->close();
@@ -1031,6 +1039,9 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
   mo.seed = args.seed;
   mo.progress = true;
   mo.snr_db = args.snr_db;
+  mo.drop_postures = args.no_postures;
+  if (mo.drop_postures && mo.fast)
+    return Status::InvalidArgument("--no-postures is a diagnostic of the full mode, not --fast");
   const std::string dir = args.data.value_or(kDefaultData);
   auto sets = load_trial_sets(dir);
   if (!sets.ok()) return sets.status();
@@ -1113,6 +1124,7 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
                 "%g dB into pocketsphinx; no attention stage)",
                 mo.snr_db.value_or(kFullModeSnrDb));
   rep << "hri eval multimodal " << (mo.fast ? "--fast (event-level error injection)" : snr)
+      << (mo.drop_postures ? ", DIAGNOSTIC --no-postures (posture events dropped)" : "")
       << ", data " << dir << ", seed " << args.seed << ", subset " << subset_name(args, false)
       << ": " << selected << " of " << total << " trials\n";
   char line[256];
@@ -1173,6 +1185,7 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
          ">= 95%.\n";
   out.report = rep.str();
   out.details = {{"mode", mo.fast ? "fast" : "full"},
+                 {"no_postures", mo.drop_postures},
                  {"subset", subset_name(args, false)},
                  {"selected", selected},
                  {"snr_db", mo.fast ? json() : json(mo.snr_db.value_or(kFullModeSnrDb))},

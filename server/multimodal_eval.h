@@ -99,6 +99,9 @@ struct MultimodalOptions {
   // Full mode: the recogniser, loaded once by the caller and used for every trial (the domain
   // vocabulary is set per trial); null: run_multimodal_trial opens one for the trial.
   speech::Recognizer* recogniser = nullptr;
+  // Full mode, a diagnostic (not the reported figure): perception's gesture.posture events are
+  // not appended (noted in `heard` as dropped), to show what spurious postures cost.
+  bool drop_postures = false;
 };
 
 struct TrialOutcome {

@@ -28,6 +28,7 @@ struct EvalArgs {
   int limit = 0;                 // --limit N; 0: no limit
   std::optional<double> snr_db;  // --snr DB: the simulated speech's noise level (multimodal)
   bool fit = false;              // --fit-snr: fit the task's noise level instead (multimodal)
+  bool no_postures = false;      // --no-postures: a diagnostic run without posture events
 };
 
 struct EvalOutcome {

@@ -1061,7 +1061,7 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
     selected += static_cast<int>(subset(set, args, false).size());
     total += static_cast<int>(set.trials.size());
   }
-  double render_ms = 0, perception_ms = 0, speech_ms = 0, audio_s = 0;
+  double render_ms = 0, perception_ms = 0, speech_ms = 0;
   std::int64_t frames = 0;
   const auto run_start = SteadyClock::now();
   int done = 0;
@@ -1115,7 +1115,6 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
       trials.push_back(r->to_json());
     }
   }
-  (void)audio_s;
   EvalOutcome out;
   std::ostringstream rep;
   char snr[160];

@@ -1,7 +1,8 @@
-// `hri eval multimodal [--data DIR] [--fast] [--seed N] [--json]` (issue 7 "Evaluation", thesis
-// 6.3): runs the trial set (format hri-multimodal-trials/1, tests/data/multimodal/README.md) in
-// the three conditions of 6.3 through the server's real reducers and reports, per condition, the
-// commands understood at the first cycle of the dialogue and the extra turns the others needed.
+// `hri eval multimodal [--data DIR] [--fast] [--seed N] [--json] [--every K] [--limit N]
+// [--snr DB] [--fit-snr] [--no-postures]` (issue 7 "Evaluation", thesis 6.3): runs the trial set
+// (format hri-multimodal-trials/1, tests/data/multimodal/README.md) in the three conditions of 6.3
+// through the server's real reducers and reports, per condition, the commands understood at the
+// first cycle of the dialogue and the extra turns the others needed.
 //
 // Each trial runs in a fresh temporary EventLog (real SQLite) with a ReducerHost running
 // make_reducers(cfg), in event time: the host does not tick by itself (emit_ticks off); the runner
@@ -9,7 +10,8 @@
 // scenario time with the simulator's ScriptPlayer, appends the events a recogniser would report
 // at the time it would report them, appends a clock.tick when a reducer's wake_at passes, and
 // hands every robot.say back to the script, whose waits answer the robot. No wall clock, no
-// sleeping: the same trial, seed and build give the same outcome.
+// sleeping: the same trial, seed and build give the same outcome (in the full mode up to
+// espeak-ng, whose synthesis varies by a few samples between calls).
 //
 // Recognisers: `--fast` injects errors at the event level (speech keywords kept with the
 // thesis's 74% after word mapping, pointing errors of Table 5-2, attention and posture errors;
@@ -27,7 +29,8 @@
 // confirmation (answered yes). Extra turns: the questions the dialogue asked before the expected
 // command was issued, not counting its confirmation; "never" when it was not issued.
 //
-// Thread: every function runs on the calling thread (each trial owns its log and host).
+// Thread: every function runs on the calling thread (each trial owns its log and host; the full
+// mode's shared recogniser serialises its own calls).
 #pragma once
 
 #include <cstdint>

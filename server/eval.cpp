@@ -40,6 +40,9 @@ Result<EvalOutcome> eval_speech_mapped(const EvalArgs& args) {
 // hri eval pointing. The 5.6 column is fusion's selection (fusion/selection.h): pointing_prs
 // with the person's preferences (5.4) learned, as the robot would, from their earlier gestures
 // whose object a confirmation settled; a person's first gestures use the generic Table 5-4.
+// It uses fusion's own SelectionParams, so the figure is what the server would select. (A helper
+// measured that scales fitted on seed 1, 12°/8.5°, the methods' errors here, select 83/90 on
+// seed 2; they are not the server's defaults, which follow the thesis's Table 5-2: 12°/20°.)
 std::optional<std::string> select_by_fusion(const std::vector<PointingVector>& gesture,
                                             const PointingEvalScene& scene) {
   WorldState world;

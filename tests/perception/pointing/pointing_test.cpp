@@ -241,6 +241,59 @@ TEST_CASE("A direction that leaves the group starts a new one; a lost track ends
   CHECK(g.events[0].payload.get<PointingVector>().duration_s > 1.2);
 }
 
+TEST_CASE("A short excursion beyond 3 degrees does not split a hold; a longer one does",
+          "[pointing]") {
+  // 0.2 s of the direction 6° off in the middle of a 1.4 s hold (hand-tracker jitter).
+  const auto off = [](double a, double b) {
+    return [a, b](double t) {
+      const Vec3 jump{0, -0.07, 0};  // ~6° at 0.66 m from the eyes
+      return std::optional<Vec3>(t >= a && t < b ? kPointed + jump : kPointed);
+    };
+  };
+  // excursion_s is off by default (it found no gesture on seed 1 that the thesis's rule missed:
+  // perception/README.md); the stage with 0.3 s.
+  const auto with_excursions = [](Script& s) {
+    s.options.stability.excursion_s = 0.3;
+    auto st = PointingStage::create(s.options);
+    REQUIRE(st.ok());
+    s.stage = std::move(*st);
+  };
+  {
+    Script s;
+    with_excursions(s);
+    s.run(0, 1.4, off(0.6, 0.8));
+    s.run(1.4, 1.8, [](double) { return std::optional<Vec3>(kDown); });
+    REQUIRE(s.events.size() == 1);
+    const auto v = s.events[0].payload.get<PointingVector>();
+    CHECK(v.duration_s > 1.2);
+    // The excursion's vectors are not in the group: the mean is the held direction.
+    CHECK(angle_deg({v.direction.x, v.direction.y, v.direction.z}, kPointed - s.eye) < 0.5);
+  }
+  {
+    // Held 0.7 s, then 1.3 s 6° away: the move outlasts an excursion, so the first piece ends
+    // (too short to count) and the second, started by the excursion's own vectors, is the
+    // gesture, nearly its whole 1.3 s.
+    Script s;
+    with_excursions(s);
+    s.run(0, 2.0, off(0.7, 2.0));
+    s.run(2.0, 2.4, [](double) { return std::optional<Vec3>(kDown); });
+    REQUIRE(s.events.size() == 1);
+    const auto v = s.events[0].payload.get<PointingVector>();
+    CHECK(v.duration_s > 1.1);
+    CHECK(angle_deg({v.direction.x, v.direction.y, v.direction.z},
+                    kPointed + Vec3{0, -0.07, 0} - s.eye) < 0.5);
+  }
+  {
+    // Without excursions (the default), the same 0.2 s jitter splits the hold into pieces
+    // under 1 s.
+    Script s;
+    REQUIRE(s.options.stability.excursion_s == 0);
+    s.run(0, 1.4, off(0.6, 0.8));
+    s.run(1.4, 1.8, [](double) { return std::optional<Vec3>(kDown); });
+    CHECK(s.events.empty());
+  }
+}
+
 TEST_CASE("Bad gaze samples are refused with the reason", "[pointing]") {
   auto stage = PointingStage::create();
   REQUIRE(stage.ok());
@@ -303,6 +356,48 @@ TEST_CASE("The generated protocol has 90 gestures at 14 objects and parses", "[p
   CHECK(gestures == 90);
   CHECK(pointing_protocol(1) == pointing_protocol(1));
   CHECK(pointing_protocol(1) != pointing_protocol(2));
+}
+
+TEST_CASE("The protocol's method choices follow Table 5-4", "[pointing]") {
+  // Table 5-4 (Kinect): the eye/face-hand share per [distance][height] level.
+  const double table[3][3] = {
+      {0.6019, 0.5657, 0.7759}, {0.6113, 0.5753, 0.7683}, {0.8398, 0.8187, 0.9231}};
+  double eye[3][3] = {}, all[3][3] = {};
+  std::map<std::string, int> forearm_uses;
+  for (std::uint64_t seed = 1; seed <= 100; ++seed) {
+    for (const auto& sc : pointing_protocol(seed)) {
+      const auto& person = sc["people"][0];
+      const double px = person["start"]["x"], py = person["start"]["y"];
+      std::map<std::string, nlohmann::json> objects;
+      for (const auto& o : sc["objects"]) objects[o["id"]] = o;
+      for (const auto& a : sc["script"]) {
+        const auto& p = objects.at(a["target"].get<std::string>())["position"];
+        const double x = p[0], y = p[1], z = p[2];
+        const int h = z < 0.7 ? 0 : z <= 1.5 ? 1 : 2;
+        const double d = std::hypot(x - px, y - py);
+        const int k = d < 1.5 ? 0 : d <= 3.0 ? 1 : 2;
+        const bool is_eye = a["method"] == "eye_hand";
+        eye[k][h] += is_eye;
+        all[k][h] += 1;
+        forearm_uses[person["id"]] += !is_eye;
+      }
+    }
+  }
+  for (int k = 0; k < 3; ++k)
+    for (int h = 0; h < 3; ++h) {
+      if (all[k][h] < 100) continue;  // a level the 14 objects hardly reach
+      INFO("distance " << k << " height " << h << ": " << eye[k][h] << " of " << all[k][h]);
+      CHECK(eye[k][h] / all[k][h] == Approx(table[k][h]).margin(0.06));
+    }
+  // "Some people seemed to never use the forearm direction" (5.5); the others use both.
+  CHECK(forearm_uses["ann"] == 0);
+  CHECK(forearm_uses["emma"] == 0);
+  for (const char* p : {"ben", "chloe", "dev", "femi"}) {
+    INFO(p);
+    CHECK(forearm_uses[p] > 100);
+    CHECK(forearm_uses[p] < 1400);
+  }
+  CHECK(forearm_uses["ben"] > forearm_uses["dev"]);  // ben leans to the forearm, dev away
 }
 
 TEST_CASE("The simulator's pointing scenario gives vectors near the truth ray", "[pointing][sim]") {

@@ -16,6 +16,7 @@
 #include "fusion/command_table.h"
 #include "fusion/word_map.h"
 #include "perception/hands/hands_stage.h"
+#include "perception/pointing/attention.h"
 #include "perception/pointing/pointing_stage.h"
 #include "perception/presence.h"
 #include "perception/sim/body.h"
@@ -296,6 +297,7 @@ struct FullPipeline {
   std::unique_ptr<PresenceTracker> presence;
   std::unique_ptr<HandsStage> hands;
   std::unique_ptr<PointingStage> pointing;
+  std::unique_ptr<AttentionStage> attention;
   speech::Recognizer* recogniser = nullptr;
 
   static Result<std::unique_ptr<FullPipeline>> create(sim::Scenario sc, const std::string& id,
@@ -321,6 +323,9 @@ struct FullPipeline {
     auto pointing = PointingStage::create();
     if (!pointing.ok()) return pointing.status().with_context("pointing");
     f->pointing = std::move(*pointing);
+    auto attention = AttentionStage::create();
+    if (!attention.ok()) return attention.status().with_context("attention");
+    f->attention = std::move(*attention);
     f->recogniser = recogniser;
     return f;
   }
@@ -509,6 +514,7 @@ class TrialRunner {
       *t = static_cast<double>(last_frame_us_ - kStartUs) / 1e6;
       events = f.hands->flush(last_frame_us_);
       for (Event& e : f.pointing->flush(last_frame_us_)) events.push_back(std::move(e));
+      for (Event& e : f.attention->flush(last_frame_us_)) events.push_back(std::move(e));
       for (Event& e : f.presence->leave_all(last_frame_us_, "source_ended"))
         events.push_back(std::move(e));
     } else {
@@ -523,6 +529,7 @@ class TrialRunner {
       for (Event& e : f.hands->process(*frame, people)) events.push_back(std::move(e));
       for (Event& e : f.pointing->process(fr, people, f.hands->latest_hands()))
         events.push_back(std::move(e));
+      for (Event& e : f.attention->process(fr, people)) events.push_back(std::move(e));
     }
     perception_ms_ += ms_since(t0);
     for (Event& e : events) {
@@ -553,6 +560,11 @@ class TrialRunner {
     } else if (e.type == kGesturePosture || e.type == kGestureMotion) {
       heard_.push_back(std::string(e.type == kGesturePosture ? "posture " : "motion ") +
                        e.payload.value("name", "") + " " + e.payload.value("hand", ""));
+    } else if (e.type == kAttentionVector) {
+      const auto a = e.payload.get<AttentionVector>();
+      std::snprintf(b, sizeof b, "attention %s %.1f s, quality %.2f", a.source.c_str(),
+                    a.duration_s, a.quality);
+      heard_.push_back(b);
     }
   }
 
@@ -1120,7 +1132,7 @@ Result<EvalOutcome> eval_multimodal(const EvalArgs& args) {
   char snr[160];
   std::snprintf(snr, sizeof snr,
                 "full (rendered frames into perception, espeak-ng speech with pink noise at "
-                "%g dB into pocketsphinx; no attention stage)",
+                "%g dB into pocketsphinx; attention from the built-in head pose)",
                 mo.snr_db.value_or(kFullModeSnrDb));
   rep << "hri eval multimodal " << (mo.fast ? "--fast (event-level error injection)" : snr)
       << (mo.drop_postures ? ", DIAGNOSTIC --no-postures (posture events dropped)" : "")

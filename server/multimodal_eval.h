@@ -21,8 +21,8 @@
 // order (face tracker, presence, hands, pointing), so the events do not depend on how fast the
 // machine is; the simulator's speech (espeak-ng, noise mixed at the scenario's SNR) goes through
 // the real pocketsphinx recogniser in domain mode with the vocabulary serve would give it
-// (VocabularyFold over the trial's world model). Attention: perception has no attention stage
-// yet, so the full mode has no attention.vector (gaze is not used).
+// (VocabularyFold over the trial's world model). Attention: the attention stage after pointing,
+// from its built-in head-pose estimate (the simulator has no gaze tracker: no gaze.sample).
 //
 // Success at the first cycle: the first command issued is the expected one (action and targets,
 // or a floor spot within the tolerance) and the only question before it, if any, was its

@@ -15,8 +15,9 @@
 // Waiting: an utterance with a keyword that wants a gesture ("that", "there", an object word) is
 // decided once event time passes its last such word + wait_s (+ the person's typical lag), so a
 // gesture recognised late still counts; event time is the largest occurred_at seen (clock.tick
-// included), never the wall clock, so replay decides at the same point. A question nobody answers
-// is dropped after answer_timeout_s of event time.
+// included), never the wall clock, so replay decides at the same point. A hand gesture meaning
+// an action waits gesture_alone_wait_s for words that may come with it (they join it), and alone
+// is confirmed. A question nobody answers is dropped after answer_timeout_s of event time.
 //
 // Stop: the word "stop" anywhere in an utterance (accepted or rejected by the recogniser, at any
 // confidence), a posture or motion gesture meaning stop (a person's own only for that person):

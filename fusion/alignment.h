@@ -41,9 +41,6 @@ struct Coupling {
   int index = -1;           // into the candidates; -1 when none reached the threshold
   double prs = 0;           // P_j of the coupled one
   std::vector<double> all;  // P_i of every candidate, in their order
-  double dt_s(const std::vector<GestureRef>& g, Micros anchor_at) const {
-    return index < 0 ? 0 : double(anchor_at - g[index].at) / 1e6;
-  }
 };
 
 // argmax_i P_i over `candidates` (ties: the earlier in the list) when it reaches the threshold.

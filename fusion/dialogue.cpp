@@ -192,7 +192,7 @@ struct Decision {
   json alignment = json::array();
   std::vector<Buffered> object_gesture;
   bool yes = false, no = false;
-  bool object_mentioned = false, place_mentioned = false, direction_mentioned = false;
+  bool object_mentioned = false, place_mentioned = false;
 };
 
 class DialogueImpl {
@@ -640,7 +640,6 @@ Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
   d.direction = combine({{"speech", w.speech, speech_direction_prs(ev.words, table_)},
                          {"posture", w.posture, gesture_directions(posture, table_)}},
                         margin);
-  d.direction_mentioned = !d.direction.empty();
 
   // Object: speech 6.4, the pointing gesture aligned with the object keywords (6.3, 5.6), the
   // attention aligned with the demonstrative or, without one, with the pointing (6.2).

@@ -392,8 +392,9 @@ TEST_CASE("APostureMeaningTurnLeftWaitsForWordsAndAloneIsConfirmed", "[dialogue]
   h.point(21.2, Harness::centre(Harness::kCup1));
   out = h.tick(24.0);
   CHECK(text_of(out) == "Do you want me to pick up the red cup number 1?");
-  for (const auto& e : h.log())
-    if (e.type == kCommandIssued) CHECK(e.payload["action"] == "turn");  // only the first one
+  int issued = 0;  // only the confirmed turn of the first part: the second posture issued nothing
+  for (const auto& e : h.log()) issued += e.type == kCommandIssued;
+  CHECK(issued == 1);
 }
 
 TEST_CASE("AFarPointingIsFilteredOutAndTheQuestionTimesOut", "[dialogue]") {

@@ -8,7 +8,9 @@ add_library(hri_api
   replay_routes.cpp
   command_routes.cpp
   nav_client.cpp
-  world_routes.cpp)
+  world_routes.cpp
+  user_routes.cpp
+  erasure.cpp)
 target_include_directories(hri_api PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_api
   PUBLIC hri_storage hri_fusion

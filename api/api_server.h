@@ -39,6 +39,7 @@
 
 namespace hri {
 class HandTeacher;
+class PeopleService;
 class ReplayService;
 class SpeechService;
 }  // namespace hri
@@ -66,6 +67,9 @@ struct ApiOptions {
   std::shared_ptr<SpeechService> speech;
   // Runs replay jobs for the replay routes (api/replay.h). Unset: those routes answer 503.
   std::shared_ptr<ReplayService> replay;
+  // Turns uploaded images and live captures into face templates for the people routes
+  // (api/people.h). Unset: POST /api/v1/users/{id}/faces answers 503.
+  std::shared_ptr<PeopleService> people;
 };
 
 class ApiServer {

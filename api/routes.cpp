@@ -260,6 +260,7 @@ void Router::handle(Request request, Respond respond) const {
     if (is_world_path(path)) return world(std::move(request), *target, std::move(respond));
     if (is_speech_path(path)) return speech(std::move(request), *target, std::move(respond));
     if (is_replay_path(path)) return replays(std::move(request), *target, std::move(respond));
+    if (is_people_path(path)) return people(std::move(request), *target, std::move(respond));
     if (starts_with(path, "/api/v1/users/"))
       return users(std::move(request), *target, std::move(respond));
     if (is_stream_path(path)) {

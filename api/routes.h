@@ -112,6 +112,11 @@ class Router {
   Reply get_event(std::string_view seq_text) const;
   Reply projection(std::string_view name) const;
   Reply static_file(const Target& t) const;
+  // The people routes (user_routes.cpp, api/people.h): /api/v1/users, /api/v1/users/{id},
+  // /api/v1/users/{id}/faces[/{face_id}].
+  static bool is_people_path(std::string_view path);
+  void people(Request request, const Target& t, Respond respond) const;
+  void people_now(Request request, const Target& t, Respond respond) const;  // under people_mu_
   // /api/v1/users/{id}/postures and /gestures (teaching_routes.cpp).
   void users(Request request, const Target& t, Respond respond) const;
   // The speech routes (speech_routes.cpp): /api/v1/audio, /api/v1/utterances/{seq}.wav and
@@ -149,6 +154,8 @@ class Router {
   std::shared_ptr<CommandDesk> desk_;  // the reports' thread; shared by copies of the Router
   // Serialises the world routes' check-then-append (the only mutable state of a Router).
   mutable std::mutex world_mu_;
+  // Serialises the people routes' check-then-append.
+  mutable std::mutex people_mu_;
 };
 
 }  // namespace hri::api

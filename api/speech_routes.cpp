@@ -116,6 +116,11 @@ void Router::utterance_wav(const Request&, const Target& t, Respond respond) con
         Status::InvalidArgument("event " + std::to_string(seq) + " is a " + e->type +
                                     ", not a robot.say: only what the " + "robot says has audio",
                                 "/path/seq")));
+  if (const auto text = e->payload.find("text");
+      text != e->payload.end() && text->is_object() && text->contains("$erased"))
+    return respond(error_reply(
+        Status::NotFound("the robot.say at seq " + std::to_string(seq) +
+                         " was erased with the person it named: its sentence and audio are gone")));
   RobotSay say;
   try {
     say = e->payload.get<RobotSay>();

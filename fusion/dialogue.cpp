@@ -222,7 +222,8 @@ class DialogueImpl {
   // Outputs.
   void emit(const std::string& type, json payload, std::vector<std::int64_t> causes = {},
             const std::string& user = "");
-  void say(const std::string& text, const std::string& kind, const std::vector<std::int64_t>& c);
+  void say(const std::string& text, const std::string& kind, const std::vector<std::int64_t>& c,
+           const std::string& user = "");
   void prompt(const std::string& kind, const std::string& awaits, const std::string& cls,
               const std::vector<std::string>& candidates, const std::string& text,
               const std::string& reason);
@@ -281,6 +282,7 @@ void DialogueImpl::run() {
   if (e_.type == kUserErased) {
     const std::string user = event_user_id(e_);
     s_.patterns.erase(user);
+    s_.history.erase(user);
     for (auto it = s_.person_user.begin(); it != s_.person_user.end();)
       it = it->second == user ? s_.person_user.erase(it) : std::next(it);
   }
@@ -1042,8 +1044,8 @@ void DialogueImpl::emit(const std::string& type, json payload, std::vector<std::
 }
 
 void DialogueImpl::say(const std::string& text, const std::string& kind,
-                       const std::vector<std::int64_t>& c) {
-  emit(kRobotSay, RobotSay{text, kind, "", 0}, c);
+                       const std::vector<std::int64_t>& c, const std::string& user) {
+  emit(kRobotSay, RobotSay{text, kind, "", 0}, c, user);
 }
 
 void DialogueImpl::prompt(const std::string& kind, const std::string& awaits,
@@ -1068,8 +1070,8 @@ void DialogueImpl::prompt(const std::string& kind, const std::string& awaits,
         {"text", text},
         {"reason", reason},
         {"pending", pending}},
-       pd.causes);
-  say(text, kind == "confirm" ? "confirmation" : "question", pd.causes);
+       pd.causes, pd.user);
+  say(text, kind == "confirm" ? "confirmation" : "question", pd.causes, pd.user);
   emit(kRobotStatus, RobotStatus{"asking", s_.running.id, s_.holding, text}, pd.causes);
 }
 

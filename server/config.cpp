@@ -109,6 +109,10 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "speech_recognition", &c.speech_recognition)).ok()) return s;
   if (!(s = take(j, "command_table", &c.command_table)).ok()) return s;
   if (!(s = take(j, "command_webhook", &c.command_webhook)).ok()) return s;
+  if (!(s = take(j, "face_image_days", &c.face_image_days)).ok()) return s;
+  if (!(s = take(j, "identification", &c.identification)).ok()) return s;
+  if (c.face_image_days < 0 || c.face_image_days > 36500)
+    return Status::InvalidArgument("face_image_days must be 0..36500", "/face_image_days");
   if (c.command_webhook.rfind("https://", 0) == 0)
     return Status::InvalidArgument(
         "command_webhook: https is not supported, use http://host:port/path", "/command_webhook");
@@ -194,7 +198,9 @@ nlohmann::json Config::to_json() const {
           {"mic", mic},
           {"speech_recognition", speech_recognition},
           {"command_table", command_table},
-          {"command_webhook", command_webhook}};
+          {"command_webhook", command_webhook},
+          {"face_image_days", face_image_days},
+          {"identification", identification}};
 }
 
 std::string Config::hash() const {

@@ -57,6 +57,12 @@ struct Config {
   // Commands (server/command_webhook.h): POST each live command.issued / command.stop envelope
   // to this URL, http://host:port/path ("" = off; https is refused at start-up).
   std::string command_webhook;
+  // People (fusion/people.h, server/people_wiring.h): days raw face images are kept after
+  // enrolment when a person's consent keeps them and names no number of its own (templates stay
+  // until erasure). 0 = never kept beyond the day.
+  std::int64_t face_image_days = 30;
+  // Identify people in view by face (perception/identity); false: nobody is identified.
+  bool identification = true;
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

@@ -9,6 +9,7 @@
 #include "fusion/dialogue.h"
 #include "fusion/event_counts.h"
 #include "fusion/hand_profiles.h"
+#include "fusion/people.h"
 #include "fusion/selection.h"
 #include "fusion/word_map.h"
 #include "fusion/world.h"
@@ -40,6 +41,9 @@ std::vector<std::unique_ptr<Reducer>> make_reducers(const Config& cfg) {
   r.push_back(std::make_unique<PointingProfilesModel>());
   r.push_back(std::make_unique<CommandsProjection>());  // fusion/commands.h
   r.push_back(std::make_unique<Dialogue>(table));
+  PeopleOptions people;
+  people.face_image_days = static_cast<int>(cfg.face_image_days);
+  r.push_back(std::make_unique<People>(people));  // fusion/people.h
   return r;
 }
 

@@ -17,6 +17,8 @@
 
 #include <algorithm>
 #include <condition_variable>
+#include <cstdio>
+#include <ctime>
 #include <deque>
 #include <filesystem>
 #include <future>
@@ -35,6 +37,23 @@ namespace hri {
 namespace {
 
 std::string subject_of(const Event& e) { return e.user_id ? *e.user_id : "session:" + e.session; }
+
+// The key of a scoped personal field (catalogue.h "x-personal"): one per scope and UTC day of the
+// event's occurrence, so retention can destroy a day's images whole.
+std::string scoped_subject(const std::string& subject, const std::string& scope, Micros at) {
+  if (scope.empty()) return subject;
+  std::time_t t = static_cast<std::time_t>(at / 1000000);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char day[40];
+  std::snprintf(day, sizeof day, "%04d-%02d-%02d", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday);
+  return subject + "/" + scope + "/" + day;
+}
+
+// Reducer checkpoints hold derived state, which may include personal fields (a name in the
+// people projection), so they are sealed at rest under a key of their own; erasure destroys it
+// (EventLog::rotate_checkpoint_key) once the reducers have dropped the person.
+constexpr char kCheckpointSubject[] = "$checkpoints";
 
 bool type_matches(const std::vector<std::string>& types, const std::string& type) {
   if (types.empty()) return true;
@@ -87,13 +106,15 @@ struct Subscription::State {
 // ---------------------------------------------------------------------------------------------
 
 struct Request {
-  enum class Kind { kAppend, kQuarantine, kSaveCheckpoint, kShred, kCheckpoint } kind;
+  enum class Kind { kAppend, kQuarantine, kSaveCheckpoint, kShred, kCheckpoint, kScrub } kind;
   std::vector<Event> events;
   std::vector<std::string> payload_texts;  // kAppend: each payload serialised by the caller
   AppendCallback done;
   std::function<void(Status)> done_status;
-  // kQuarantine: source, reason, raw; kShred: subject; kSaveCheckpoint: checkpoint, state text.
+  // kQuarantine: source, reason, raw; kShred: subject; kSaveCheckpoint: checkpoint, state text;
+  // kScrub: needles.
   std::string a, b, c;
+  std::vector<std::string> needles;
   ReducerCheckpoint checkpoint;
 };
 
@@ -167,6 +188,8 @@ class EventLog::Impl {
                       std::vector<EventPtr>* committed, std::vector<std::string>* new_keys);
   Status seal_personal(const Event& e, std::string* payload_text,
                        std::vector<std::string>* new_keys);
+  // The subject's key, created when missing (writer thread).
+  Result<std::string> writer_key(const std::string& subject, std::vector<std::string>* new_keys);
   Status append_checkpoint_locked(std::vector<EventPtr>* committed);
 
   // Transaction control, prepared once: the writer runs these for every group and batch.
@@ -453,6 +476,16 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
         break;
       }
       case Request::Kind::kSaveCheckpoint: {
+        auto key = writer_key(kCheckpointSubject, nullptr);
+        if (!key.ok()) {
+          (*results)[i] = key.status();
+          break;
+        }
+        const std::string sealed = nlohmann::json{
+            {"$enc", crypto::to_base64(crypto::seal(*key, r.a, "checkpoint/" + r.checkpoint.name))},
+            {"subject",
+             kCheckpointSubject}}.dump();
+        r.a = sealed;
         auto& st = up_checkpoint_;
         st.reset();
         st.bind(1, r.checkpoint.name);
@@ -464,6 +497,30 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
         (*results)[i] = rc == SQLITE_DONE
                             ? Status::Ok()
                             : sql::error_status(wdb_.get(), rc, "saving a reducer checkpoint");
+        break;
+      }
+      case Request::Kind::kScrub: {
+        // Quarantined bytes that mention any needle (erasure: the person's id and name).
+        std::int64_t removed = 0;
+        Status rs;
+        for (const std::string& n : r.needles) {
+          if (n.empty()) continue;
+          sql::Stmt st(wdb_.get(),
+                       "DELETE FROM quarantine WHERE instr(raw, ?) > 0 OR "
+                       "instr(reason, ?) > 0 OR instr(source, ?) > 0");
+          st.bind_blob(1, n);
+          st.bind(2, n);
+          st.bind(3, n);
+          int rc = st.step();
+          if (rc != SQLITE_DONE) {
+            rs = sql::error_status(wdb_.get(), rc, "scrubbing the quarantine");
+            break;
+          }
+          removed += sqlite3_changes(wdb_.get());
+        }
+        if (rs.ok()) (*seqs)[i].push_back(removed);
+        (*results)[i] = rs;
+        if (rs.ok() && removed > 0) shredded->push_back("");  // checkpoint the WAL
         break;
       }
       case Request::Kind::kShred: {
@@ -512,6 +569,32 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
 
 // *payload_text holds the plaintext payload's JSON; when the type has personal fields present,
 // it is replaced by the JSON with those fields sealed.
+Result<std::string> EventLog::Impl::writer_key(const std::string& subject,
+                                               std::vector<std::string>* new_keys) {
+  if (auto it = wkeys_.find(subject); it != wkeys_.end()) return it->second;
+  std::string key;
+  sel_key_.reset();
+  sel_key_.bind(1, subject);
+  if (sel_key_.step() == SQLITE_ROW) {
+    key = sel_key_.col_blob(0);
+  } else {
+    key = crypto::random_bytes(32);
+    ins_key_.reset();
+    ins_key_.bind(1, subject);
+    ins_key_.bind_blob(2, key);
+    ins_key_.bind(3, now_micros());
+    int rc = ins_key_.step();
+    if (rc != SQLITE_DONE) {
+      sel_key_.reset();
+      return sql::error_status(wdb_.get(), rc, "creating a personal-data key");
+    }
+    if (new_keys) new_keys->push_back(subject);
+  }
+  sel_key_.reset();
+  wkeys_[subject] = key;
+  return key;
+}
+
 Status EventLog::Impl::seal_personal(const Event& e, std::string* payload_text,
                                      std::vector<std::string>* new_keys) {
   const EventType* t = cat_.find(e.type, e.schema_version);
@@ -520,34 +603,17 @@ Status EventLog::Impl::seal_personal(const Event& e, std::string* payload_text,
   for (const auto& f : t->personal) any = any || e.payload.contains(f);
   if (!any) return Status::Ok();
   const std::string subject = subject_of(e);
-  std::string key;
-  if (auto it = wkeys_.find(subject); it != wkeys_.end()) {
-    key = it->second;
-  } else {
-    sel_key_.reset();
-    sel_key_.bind(1, subject);
-    if (sel_key_.step() == SQLITE_ROW) {
-      key = sel_key_.col_blob(0);
-    } else {
-      key = crypto::random_bytes(32);
-      ins_key_.reset();
-      ins_key_.bind(1, subject);
-      ins_key_.bind_blob(2, key);
-      ins_key_.bind(3, now_micros());
-      int rc = ins_key_.step();
-      if (rc != SQLITE_DONE)
-        return sql::error_status(wdb_.get(), rc, "creating a personal-data key");
-      new_keys->push_back(subject);
-    }
-    sel_key_.reset();
-    wkeys_[subject] = key;
-  }
   nlohmann::json stored = e.payload;
-  for (const auto& f : t->personal) {
+  for (size_t i = 0; i < t->personal.size(); ++i) {
+    const std::string& f = t->personal[i];
     auto it = stored.find(f);
     if (it == stored.end()) continue;
-    std::string sealed = crypto::seal(key, *dump_json(*it), e.id + "/" + f);
-    *it = {{"$enc", crypto::to_base64(sealed)}, {"subject", subject}};
+    const std::string scope = i < t->personal_scope.size() ? t->personal_scope[i] : "";
+    const std::string field_subject = scoped_subject(subject, scope, e.occurred_at);
+    auto key = writer_key(field_subject, new_keys);
+    if (!key.ok()) return key.status();
+    std::string sealed = crypto::seal(*key, *dump_json(*it), e.id + "/" + f);
+    *it = {{"$enc", crypto::to_base64(sealed)}, {"subject", field_subject}};
   }
   *payload_text = *dump_json(stored);  // valid: the plaintext was checked on append
   return Status::Ok();
@@ -1104,6 +1170,42 @@ Status EventLog::shred_key(const std::string& subject) {
   return run_sync(*impl_, std::move(r));
 }
 
+Result<std::vector<SubjectKey>> EventLog::subjects(const std::string& prefix) const {
+  auto db = impl_->acquire_reader();
+  if (!db.ok()) return db.status();
+  std::vector<SubjectKey> out;
+  {
+    sql::Stmt st((*db)->get(),
+                 "SELECT subject, created_at FROM subject_keys WHERE substr(subject, 1, ?) = ? "
+                 "ORDER BY subject");
+    st.bind(1, static_cast<std::int64_t>(prefix.size()));
+    st.bind(2, prefix);
+    while (st.step() == SQLITE_ROW) out.push_back({st.col_text(0), st.col_int(1)});
+  }
+  impl_->release_reader(*db);
+  return out;
+}
+
+Result<std::int64_t> EventLog::scrub_quarantine(const std::vector<std::string>& needles) {
+  if (options_.read_only) return Status::Unavailable("the log is open read-only");
+  auto p = std::make_shared<std::promise<Result<AppendResult>>>();
+  auto f = p->get_future();
+  Request r;
+  r.kind = Request::Kind::kScrub;
+  r.needles = needles;
+  r.done = [p](Result<AppendResult> res) { p->set_value(std::move(res)); };
+  Status s = impl_->enqueue(std::move(r), true);
+  if (!s.ok()) return s;
+  auto res = f.get();
+  if (!res.ok()) return res.status();
+  return res->seqs.empty() ? 0 : res->seqs.front();
+}
+
+Status EventLog::rotate_checkpoint_key() {
+  Status s = shred_key(kCheckpointSubject);
+  return s.code() == Status::Code::kNotFound ? Status::Ok() : s;
+}
+
 bool EventLog::has_key(const std::string& subject) const {
   auto db = impl_->acquire_reader();
   if (!db.ok()) return false;
@@ -1172,7 +1274,19 @@ Result<std::optional<ReducerCheckpoint>> EventLog::load_reducer_checkpoint(
       cp.last_seq = st.col_int(1);
       try {
         cp.state = nlohmann::json::parse(st.col_text(2));
-        out = std::move(cp);
+        // Sealed at rest (kCheckpointSubject): open it; a checkpoint whose key was destroyed
+        // (erasure rotates it) is as good as none, and the reducer rebuilds from the log.
+        bool usable = true;
+        if (cp.state.is_object() && cp.state.contains("$enc") && cp.state.size() == 2) {
+          auto key = impl_->subject_key(*db, kCheckpointSubject);
+          auto sealed = crypto::from_base64(cp.state.value("$enc", ""));
+          auto plain = key.ok() && sealed.ok()
+                           ? crypto::open(*key, *sealed, "checkpoint/" + name)
+                           : Result<std::string>(Status::NotFound("no checkpoint key"));
+          usable = plain.ok();
+          if (usable) cp.state = nlohmann::json::parse(*plain);
+        }
+        if (usable) out = std::move(cp);
       } catch (const nlohmann::json::exception& e) {
         err = Status::Corruption("checkpoint of " + name + " is not JSON: " + e.what());
       }

@@ -68,6 +68,11 @@ struct ReducerCheckpoint {
   nlohmann::json state;
 };
 
+struct SubjectKey {
+  std::string subject;
+  Micros created_at = 0;
+};
+
 struct QuarantineEntry {
   std::int64_t id = 0;
   Micros received_at = 0;
@@ -129,6 +134,17 @@ class EventLog {
   // verify; their personal fields read as {"$erased": true} from then on.
   Status shred_key(const std::string& subject);
   bool has_key(const std::string& subject) const;
+  // The personal-data keys whose subject starts with `prefix` ("" all), by subject: a person's
+  // own key is their user id, scoped keys are "<user>/<scope>/<YYYY-MM-DD>" (catalogue.h).
+  Result<std::vector<SubjectKey>> subjects(const std::string& prefix) const;
+  // Deletes every quarantined entry whose bytes, reason or source contain one of `needles`
+  // (erasure: the person's id and name), with secure_delete and the WAL checkpointed. Returns how
+  // many went.
+  Result<std::int64_t> scrub_quarantine(const std::vector<std::string>& needles);
+  // Destroys the key that seals reducer checkpoints at rest: every saved checkpoint becomes
+  // unreadable (a reducer without one rebuilds from the log) until the next save, which makes a
+  // new key. Erasure calls it once the reducers have dropped the person, then saves afresh.
+  Status rotate_checkpoint_key();
 
   // Stores bytes that failed to parse or validate, with the reason (STYLE "never drop data").
   Status quarantine(const std::string& source, const std::string& reason, const std::string& raw);

@@ -210,6 +210,11 @@ Status ReducerHost::apply_one(const Event& e) {
 }
 
 void ReducerHost::save_checkpoints() {
+  (void)save_checkpoints_now();
+  since_checkpoint_ = 0;
+}
+
+Status ReducerHost::save_checkpoints_now() {
   std::vector<ReducerCheckpoint> cps;
   {
     std::lock_guard<std::mutex> l(mu_);
@@ -218,13 +223,16 @@ void ReducerHost::save_checkpoints() {
       cps.push_back({s->name, s->reducer->version(), s->last_seq, s->reducer->snapshot()});
     }
   }
+  Status first;
   for (const auto& cp : cps) {
     Status s = log_.save_reducer_checkpoint(cp);
-    if (!s.ok() && s.code() != Status::Code::kUnavailable)
+    if (!s.ok() && s.code() != Status::Code::kUnavailable) {
       std::fprintf(stderr, "reducer host: checkpoint of %s: %s\n", cp.name.c_str(),
                    s.to_string().c_str());
+      if (first.ok()) first = s;
+    }
   }
-  since_checkpoint_ = 0;
+  return first;
 }
 
 void ReducerHost::maybe_tick() {

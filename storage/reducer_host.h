@@ -60,6 +60,9 @@ class ReducerHost {
   // host: the fusion thread waits for it. NotFound for an unknown name.
   Status inspect(std::string_view name, const std::function<void(const Reducer&)>& fn) const;
   std::vector<std::string> names() const;
+  // Saves every reducer's checkpoint now (erasure: after the reducers dropped a person, so no
+  // saved state still holds them). Any thread.
+  Status save_checkpoints_now();
   std::int64_t applied_seq() const;  // lowest last-applied seq over all reducers
 
   // Every derived event produced so far when append_derived is false (replay, tests).

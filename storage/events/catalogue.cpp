@@ -293,11 +293,24 @@ Status Catalogue::add_schema(std::string_view name, int version, const nlohmann:
   if (!schema.is_object()) return Status::InvalidArgument("schema must be an object");
   if (schema.value("type", "") != "object")
     return Status::InvalidArgument("a payload schema must have \"type\": \"object\"");
+  EventType t;
+  if (auto p = schema.find("properties"); p != schema.end()) {
+    for (auto it = p->begin(); it != p->end(); ++it) {
+      if (!it->is_object()) continue;
+      auto xp = it->find("x-personal");
+      if (xp == it->end() || (xp->is_boolean() && !xp->get<bool>())) continue;
+      if (!xp->is_boolean() && !(xp->is_string() && !xp->get<std::string>().empty() &&
+                                 xp->get<std::string>().find('/') == std::string::npos))
+        return Status::InvalidArgument("x-personal of " + it.key() +
+                                       " must be a boolean or a scope name without '/'");
+      t.personal.push_back(it.key());
+      t.personal_scope.push_back(xp->is_string() ? xp->get<std::string>() : "");
+    }
+  }
   auto& versions = types_[std::string(name)];
   if (versions.count(version)) return Status::InvalidArgument("type version already defined");
   auto compiled = compile(schema);
   if (!compiled.ok()) return compiled.status();
-  EventType t;
   t.compiled = std::shared_ptr<const SchemaNode>(std::move(compiled.value()));
   t.name = name;
   t.version = version;
@@ -305,10 +318,6 @@ Status Catalogue::add_schema(std::string_view name, int version, const nlohmann:
   t.derived = schema.value("x-derived", false);
   t.owner = schema.value("x-owner", "");
   t.description = schema.value("description", "");
-  if (auto p = schema.find("properties"); p != schema.end()) {
-    for (auto it = p->begin(); it != p->end(); ++it)
-      if (it->is_object() && it->value("x-personal", false)) t.personal.push_back(it.key());
-  }
   versions.emplace(version, std::move(t));
   return Status::Ok();
 }

@@ -6,7 +6,9 @@
 // items, enum, const, minimum, maximum, exclusiveMinimum, exclusiveMaximum, minLength, maxLength,
 // minItems, maxItems; plus hri's own annotations at the top level: "x-derived" (bool: written by
 // reducers alone), "x-owner" (the issue that owns the type), and on a top-level property
-// "x-personal" (bool: encrypted with the person's key).
+// "x-personal" (true: encrypted with the person's key; a string names a scope: the field is
+// sealed with a key of its own per scope and UTC day, "<subject>/<scope>/<YYYY-MM-DD>", so that
+// retention can destroy, say, raw face images after N days while the person's other fields stay).
 //
 // Thread-safety: a Catalogue is built once and then only read; reads are safe from any thread.
 #pragma once
@@ -34,6 +36,7 @@ struct EventType {
   std::string owner;      // issue that owns it ("Foundation")
   std::string description;
   std::vector<std::string> personal;           // top-level payload fields encrypted per person
+  std::vector<std::string> personal_scope;     // parallel to `personal`: "" or the field's scope
   std::shared_ptr<const SchemaNode> compiled;  // `schema`, compiled for validation
 };
 

@@ -7,6 +7,7 @@
 #   sim/      the simulated scene: scenarios, renderer, scripted people
 #   pointing/ pointing vectors (eye-hand line, forearm by PCA + RANSAC), hri eval pointing
 #   speech/   WAV I/O, speech recognition (pocketsphinx), the robot's voice (espeak-ng)
+#   identity/ face identification (eye alignment, Tan-Triggs, LBP), hri eval identity
 file(GLOB hri_perception_sources CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/vision/*.cpp
@@ -14,6 +15,7 @@ file(GLOB hri_perception_sources CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/pointing/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/speech/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sources/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/identity/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp)
 add_library(hri_perception STATIC ${hri_perception_sources})
 target_include_directories(hri_perception PUBLIC ${PROJECT_SOURCE_DIR})

@@ -1,0 +1,120 @@
+// Face identification (thesis 3.3; issue 8 "People", the recogniser): a face crop becomes a
+// template, templates are matched against every enrolled person's, and an open-set decision says
+// who it is, that nobody known is there, or that two people are too alike to tell, in which case
+// the measured height may decide.
+//
+// The feature (template version 1), per crop:
+//   align      the eyes (opencv-data's haarcascade_eye, in the upper part of the crop) are moved by
+//              a similarity transform to fixed points (24, 38), (48, 38) of a 72 x 88 grey image;
+//              without a plausible pair, the frontal face cascade's box in the crop (or the crop
+//              itself when none is found) is mapped as a face detector's box would be
+//   light      Tan-Triggs normalisation: gamma 0.2, difference of Gaussians (sigma 1 and 2),
+//              two-stage contrast equalisation (alpha 0.1, tau 10)
+//   describe   uniform LBP(8, 1) and LBP(8, 2) histograms (59 bins) on an 8 x 8 grid of cells,
+//              square-rooted (Hellinger) and quantised to bytes (values 0..255)
+// Distance between two templates: Euclidean distance of the square-rooted histograms (so the
+// Hellinger distance, summed over cells), scaled to 0..1 (kDistanceScale in the .cpp); a person's
+// distance is the smallest over their templates and the probe's.
+//
+// Decision (identify): d1 / d2 = the best and second-best person's distances.
+//   d1 > accept_distance                         -> kUnknown
+//   d2 - d1 < ambiguity_margin (or one person)   -> the height cue when the probe's height and
+//                                                   both candidates' heights are known and
+//                                                   exactly one is within height_tolerance_m
+//                                                   (kFaceAndHeight), else kAmbiguous
+//   otherwise                                    -> kFace
+// score = 1 - distance (clamped to 0..1).
+#pragma once
+
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "storage/events/status.h"
+
+namespace hri {
+
+// What enrolment stores (as a personal event field).
+struct FaceTemplate {
+  int version = 1;            // bump when the feature changes; decode refuses others clearly
+  std::vector<float> values;  // the feature; version 1: whole numbers 0..255 (bytes)
+};
+// Compact text: "hri-face-v<version>:" + base64 of the values as bytes (version 1: 7552 values,
+// about 10 KB of text). Values are rounded and clamped to 0..255.
+std::string encode_template(const FaceTemplate& t);
+// InvalidArgument with a reason (not a template, another version, bad base64, wrong length).
+Result<FaceTemplate> decode_template(std::string_view text);
+
+struct GalleryEntry {
+  std::string user_id;
+  double height_m = 0;  // 0: unknown
+  std::vector<FaceTemplate> templates;
+};
+struct IdentityCandidate {
+  std::string user_id;
+  double score = 0;     // 0..1, higher = more alike (1 - distance)
+  double distance = 0;  // 0..1 (see the top of this file)
+};
+enum class IdentifiedBy { kFace, kFaceAndHeight, kAmbiguous, kUnknown };
+std::string_view to_string(IdentifiedBy);  // "face", "face+height", "ambiguous", "unknown"
+struct IdentityDecision {
+  IdentifiedBy how = IdentifiedBy::kUnknown;
+  std::string user_id;                        // empty unless kFace / kFaceAndHeight
+  double score = 0;                           // the chosen (or best) candidate's score
+  std::vector<IdentityCandidate> candidates;  // best first, one per user, at most 5
+};
+struct IdentityOptions {
+  // Thresholds fitted by `hri eval identity --fit` on the fit half of ORL's shared people (seed 1;
+  // perception/README.md "Identification" gives the run); reported on the other half.
+  double accept_distance = 0.5;    // open set: a best distance above this -> unknown
+  double ambiguity_margin = 0.02;  // best two users closer than this -> height cue, else ambiguous
+  double height_tolerance_m = 0.06;  // the height cue decides only when one candidate's height is
+                                     // within this and the other's is not
+  std::string cascade_dir = "";      // "": opencv-data's /usr/share/opencv4/haarcascades
+};
+struct EncodedFace {
+  FaceTemplate face;
+  cv::Mat aligned;          // normalised grey crop that was encoded (CV_8U, 72 x 88)
+  cv::Rect box;             // where the face was in the input
+  bool eyes_found = false;  // aligned by the eyes (else by a face box or the whole crop)
+};
+
+// Thread: create and set_gallery from one thread; the const methods are safe to call
+// concurrently after set_gallery (the cascades are shared behind a mutex).
+class FaceIdentifier {
+ public:
+  // NotFound when the cascades are missing from cascade_dir.
+  static Result<std::unique_ptr<FaceIdentifier>> create(const IdentityOptions& o = {});
+  ~FaceIdentifier();
+  FaceIdentifier(const FaceIdentifier&) = delete;
+  FaceIdentifier& operator=(const FaceIdentifier&) = delete;
+
+  // A face crop (BGR or grey: roughly a face detector's box, or a whole face photo such as ORL's):
+  // aligned by the eyes when they are found, light-normalised, encoded. InvalidArgument for an
+  // empty or tiny (< 24 px) crop.
+  Result<EncodedFace> encode_crop(const cv::Mat& crop) const;
+  // Uploaded image bytes (anything cv::imdecode reads): InvalidArgument "not an image" when they
+  // do not decode; NotFound "no face in the image" when the frontal face cascade finds no face and
+  // the image is not itself a face crop (at most 400 px on a side, aspect 0.6..1.2 width/height,
+  // where both eyes are found). The template of the largest face.
+  Result<EncodedFace> encode_image(std::string_view bytes) const;
+  // The people to match against (every enrolled person's templates, each tagged with its owner);
+  // replaces the previous gallery. Templates of another version or length are left out.
+  void set_gallery(std::vector<GalleryEntry> gallery);
+  size_t gallery_size() const;  // templates
+  // Identify one person from one or more templates of the same face track, with their measured
+  // height (0: unknown): open-set decision + the height cue when the best scores are close
+  // (thesis 3.3). An empty probe or gallery -> kUnknown with no candidates.
+  IdentityDecision identify(const std::vector<FaceTemplate>& probe, double height_m) const;
+
+  const IdentityOptions& options() const;
+
+ private:
+  struct Impl;
+  explicit FaceIdentifier(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hri

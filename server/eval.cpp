@@ -13,6 +13,7 @@
 #include "perception/hands/hands_eval.h"
 #include "perception/hands/motion_eval.h"
 #include "perception/hands/posture_eval.h"
+#include "perception/identity/identity_eval.h"
 #include "perception/pointing/pointing_eval.h"
 #include "perception/presence_eval.h"
 #include "perception/speech/speech_eval.h"
@@ -102,6 +103,8 @@ const std::vector<EvalTask>& eval_tasks() {
        eval_pointing_task},
       {"speech", "pocketsphinx words with phone-loop confidence; espeak-ng command sentences",
        "speech-commands-v0.01-mini (<word>/<file>.wav), or 'sentences'", eval_speech_mapped},
+      {"identity", "face identification (eye alignment, Tan-Triggs, LBP) with open-set rejection",
+       "orl-faces (<person>/<image>)", eval_identity},
       {"multimodal",
        "first-cycle command understanding in the three conditions of thesis 6.3 (default: "
        "rendered frames into perception, espeak-ng speech into pocketsphinx; --fast: "

@@ -1,0 +1,295 @@
+#include "perception/identity/identity_eval.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <random>
+#include <sstream>
+
+#include "perception/identity/face_identity.h"
+
+namespace hri {
+namespace {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+struct Person {
+  std::string id;
+  std::vector<std::string> images;  // file names, in numeric order
+  std::vector<FaceTemplate> faces;  // encoded, same order
+  int eyes_found = 0;
+};
+
+// Folders of images, the folder name being the person; encoded once.
+Result<std::vector<Person>> load_people(const std::string& dir, const FaceIdentifier& id) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return Status::NotFound("no such folder: " + dir);
+  std::vector<Person> people;
+  for (const auto& d : fs::directory_iterator(dir, ec)) {
+    if (!d.is_directory()) continue;
+    Person p;
+    p.id = d.path().filename().string();
+    std::vector<std::pair<long, std::string>> files;
+    for (const auto& f : fs::directory_iterator(d.path(), ec)) {
+      if (!f.is_regular_file()) continue;
+      const std::string stem = f.path().stem().string();
+      char* end = nullptr;
+      const long n = std::strtol(stem.c_str(), &end, 10);
+      files.emplace_back(end && *end == '\0' ? n : 1L << 30, f.path().filename().string());
+    }
+    std::sort(files.begin(), files.end());
+    for (const auto& [n, name] : files) {
+      const cv::Mat img = cv::imread((d.path() / name).string(), cv::IMREAD_GRAYSCALE);
+      if (img.empty()) continue;  // README.orig and the like
+      auto e = id.encode_crop(img);
+      if (!e.ok()) continue;
+      p.eyes_found += e->eyes_found;
+      p.images.push_back(name);
+      p.faces.push_back(std::move(e->face));
+    }
+    if (!p.faces.empty()) people.push_back(std::move(p));
+  }
+  if (people.empty()) return Status::NotFound("no person folders with images in " + dir);
+  std::sort(people.begin(), people.end(), [](const Person& a, const Person& b) {
+    return a.id.size() != b.id.size() ? a.id.size() < b.id.size() : a.id < b.id;
+  });
+  return people;
+}
+
+struct Probe {
+  std::string truth;     // the person; empty: a stranger
+  IdentityDecision raw;  // with accept_distance 1 and margin 0: only the candidates matter
+};
+
+struct Tally {
+  int enrolled = 0, closed_ok = 0, open_ok = 0, rejected = 0, ambiguous = 0;
+  int strangers = 0, false_accepts = 0, stranger_ambiguous = 0;
+  double rank1() const { return enrolled ? double(open_ok) / enrolled : 0; }
+  double closed() const { return enrolled ? double(closed_ok) / enrolled : 0; }
+  double fa() const { return strangers ? double(false_accepts) / strangers : 0; }
+  json to_json() const {
+    return {{"enrolled_probes", enrolled},
+            {"closed_rank1", closed()},
+            {"rank1", rank1()},
+            {"rejected", rejected},
+            {"ambiguous", ambiguous},
+            {"stranger_probes", strangers},
+            {"false_accepts", false_accepts},
+            {"false_accept", fa()},
+            {"stranger_ambiguous", stranger_ambiguous}};
+  }
+};
+
+// The decision identify() makes with thresholds (accept, margin) on heightless probes, from the
+// candidates of a run with no rejection (the same rule as FaceIdentifier::identify).
+Tally score(const std::vector<Probe>& probes, double accept, double margin) {
+  Tally t;
+  for (const auto& p : probes) {
+    const auto& c = p.raw.candidates;
+    const bool known = !p.truth.empty();
+    if (known) {
+      ++t.enrolled;
+      t.closed_ok += !c.empty() && c[0].user_id == p.truth;
+    } else {
+      ++t.strangers;
+    }
+    if (c.empty() || c[0].distance > accept) {
+      t.rejected += known;
+      continue;
+    }
+    if (c.size() > 1 && c[1].distance - c[0].distance < margin) {
+      (known ? t.ambiguous : t.stranger_ambiguous) += 1;
+      continue;
+    }
+    if (known)
+      t.open_ok += c[0].user_id == p.truth;
+    else
+      ++t.false_accepts;
+  }
+  return t;
+}
+
+std::string fmt(const char* f, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+std::string row(const std::string& name, const Tally& t) {
+  char b[256];
+  std::snprintf(b, sizeof b, "  %-22s %6.3f %6.3f %5d %5d %5d | %5.3f %5d %5d\n", name.c_str(),
+                t.closed(), t.rank1(), t.enrolled, t.rejected, t.ambiguous, t.fa(), t.strangers,
+                t.stranger_ambiguous);
+  return b;
+}
+constexpr const char* kHeader = "  %-22s closed   rank1 probes unkn  ambig | FA    strgr ambig\n";
+
+// The highest fit-half rank-1 with false accepts <= 5% over a grid of the two thresholds.
+std::pair<double, double> fit_thresholds(const std::vector<Probe>& fit) {
+  std::vector<double> accepts;
+  for (const auto& p : fit)
+    if (!p.raw.candidates.empty()) accepts.push_back(p.raw.candidates[0].distance);
+  std::sort(accepts.begin(), accepts.end());
+  double best_accept = 0, best_margin = 0, best = -1;
+  for (double margin : {0.0, 0.0025, 0.005, 0.0075, 0.01, 0.015, 0.02}) {
+    for (double a : accepts) {
+      const Tally t = score(fit, a, margin);
+      if (t.fa() > 0.05) continue;
+      // Ties: the smaller margin, then the lower accept distance (the stricter threshold).
+      if (t.rank1() > best + 1e-12) {
+        best = t.rank1();
+        best_accept = a;
+        best_margin = margin;
+      }
+    }
+  }
+  return {best_accept, best_margin};
+}
+
+std::vector<Probe> run_probes(FaceIdentifier& id, const std::vector<GalleryEntry>& gallery,
+                              const std::vector<std::pair<std::string, const FaceTemplate*>>& q) {
+  id.set_gallery(gallery);
+  std::vector<Probe> out;
+  out.reserve(q.size());
+  for (const auto& [truth, face] : q) out.push_back({truth, id.identify({*face}, 0)});
+  return out;
+}
+
+}  // namespace
+
+Result<EvalOutcome> eval_identity(const EvalArgs& args) {
+  if (!args.data)
+    return Status::InvalidArgument(
+        "hri eval identity needs --data DIR (orl-faces format: <person>/<image>)");
+  // The raw run: no rejection and no margin, so each probe's candidates decide every threshold.
+  IdentityOptions raw_options;
+  raw_options.accept_distance = 1.0;
+  raw_options.ambiguity_margin = 0.0;
+  auto created = FaceIdentifier::create(raw_options);
+  if (!created.ok()) return created.status();
+  FaceIdentifier& id = **created;
+  const IdentityOptions defaults;
+
+  auto data = load_people(*args.data, id);
+  if (!data.ok()) return data.status();
+  std::ostringstream rep;
+  EvalOutcome out;
+  int images = 0, eyes = 0;
+  for (const auto& p : *data) {
+    images += static_cast<int>(p.faces.size());
+    eyes += p.eyes_found;
+  }
+
+  if (args.train) {
+    auto train = load_people(*args.train, id);
+    if (!train.ok()) return train.status();
+    std::vector<GalleryEntry> gallery;
+    for (const auto& p : *train) gallery.push_back({p.id, 0, p.faces});
+    std::vector<std::pair<std::string, const FaceTemplate*>> q;
+    for (const auto& p : *data) {
+      const bool enrolled =
+          std::any_of(train->begin(), train->end(), [&](const Person& t) { return t.id == p.id; });
+      for (const auto& f : p.faces) q.emplace_back(enrolled ? p.id : "", &f);
+    }
+    const auto probes = run_probes(id, gallery, q);
+    const Tally t = score(probes, defaults.accept_distance, defaults.ambiguity_margin);
+    rep << "identity: " << train->size() << " people enrolled from " << *args.train << ", "
+        << images << " images of " << data->size() << " people identified from " << *args.data
+        << " (eyes found in " << eyes << ")\n"
+        << "thresholds: the IdentityOptions defaults (accept_distance " << defaults.accept_distance
+        << ", ambiguity_margin " << defaults.ambiguity_margin << ")\n";
+    char h[256];
+    std::snprintf(h, sizeof h, kHeader, "");
+    rep << h << row("defaults", t);
+    out.report = rep.str();
+    out.metrics = {{"rank1", fmt("%.3f", t.rank1())},
+                   {"false_accept", fmt("%.3f", t.fa())},
+                   {"closed_rank1", fmt("%.3f", t.closed())}};
+    out.details = {{"mode", "train"}, {"defaults", t.to_json()}};
+    return out;
+  }
+
+  // The seeded split of people (see the header).
+  std::vector<size_t> order(data->size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::mt19937_64 rng(args.seed);
+  std::shuffle(order.begin(), order.end(), rng);
+  std::vector<int> half(data->size()), stranger(data->size());
+  const size_t cut = order.size() / 2;
+  for (size_t r = 0; r < order.size(); ++r) {
+    half[order[r]] = r < cut ? 0 : 1;
+    const size_t in_half = r < cut ? r : r - cut;
+    stranger[order[r]] = in_half % 4 == 3;
+  }
+  // Each person's image order for enrolment (the first k of a seeded permutation).
+  std::vector<std::vector<size_t>> perm(data->size());
+  for (size_t i = 0; i < data->size(); ++i) {
+    perm[i].resize((*data)[i].faces.size());
+    for (size_t j = 0; j < perm[i].size(); ++j) perm[i][j] = j;
+    std::shuffle(perm[i].begin(), perm[i].end(), rng);
+  }
+  int fit_people = 0, fit_strangers = 0, report_people = 0, report_strangers = 0;
+  for (size_t i = 0; i < data->size(); ++i) {
+    (half[i] == 0 ? fit_people : report_people) += 1;
+    (half[i] == 0 ? fit_strangers : report_strangers) += stranger[i];
+  }
+  rep << "identity: " << images << " images of " << data->size() << " people in " << *args.data
+      << " (eyes found in " << eyes << ", else aligned by the face box or the whole image)\n"
+      << "split (seed " << args.seed << "): fit half " << fit_people << " people (" << fit_strangers
+      << " strangers), report half " << report_people << " people (" << report_strangers
+      << " strangers); strangers are never enrolled\n"
+      << "thresholds fitted on the fit half (best rank-1 with false accepts <= 5%), figures below "
+         "are the report half's\n"
+      << "columns: closed-set rank-1, open-set rank-1, enrolled probes, rejected as unknown, "
+         "ambiguous | strangers: false-accept rate, probes, ambiguous\n";
+  out.details = {{"mode", "split"}, {"seed", args.seed}, {"k", json::object()}};
+  Tally k5;
+  for (int k : {1, 3, 5}) {
+    std::vector<GalleryEntry> gallery;
+    std::vector<std::pair<std::string, const FaceTemplate*>> fit_q, report_q;
+    for (size_t i = 0; i < data->size(); ++i) {
+      const Person& p = (*data)[i];
+      const bool enrol = !stranger[i] && static_cast<int>(p.faces.size()) > k;
+      if (enrol) {
+        GalleryEntry g{p.id, 0, {}};
+        for (int j = 0; j < k; ++j) g.templates.push_back(p.faces[perm[i][j]]);
+        gallery.push_back(std::move(g));
+      }
+      auto& q = half[i] == 0 ? fit_q : report_q;
+      for (size_t j = enrol ? k : 0; j < p.faces.size(); ++j)
+        q.emplace_back(enrol ? p.id : "", &p.faces[perm[i][j]]);
+    }
+    const auto fit = run_probes(id, gallery, fit_q);
+    const auto report = run_probes(id, gallery, report_q);
+    const auto [accept, margin] = fit_thresholds(fit);
+    const Tally fitted_fit = score(fit, accept, margin);
+    const Tally fitted = score(report, accept, margin);
+    const Tally with_defaults = score(report, defaults.accept_distance, defaults.ambiguity_margin);
+    char h[256];
+    std::snprintf(h, sizeof h, kHeader, ("k = " + std::to_string(k)).c_str());
+    rep << "\n" << h;
+    rep << row("fit half, fitted", fitted_fit) << row("report half, fitted", fitted)
+        << row("report half, defaults", with_defaults);
+    rep << "  fitted: accept_distance " << fmt("%.4f", accept) << ", ambiguity_margin "
+        << fmt("%.4f", margin) << " (defaults " << defaults.accept_distance << ", "
+        << defaults.ambiguity_margin << ")\n";
+    out.details["k"][std::to_string(k)] = {{"accept_distance", accept},
+                                           {"ambiguity_margin", margin},
+                                           {"fit", fitted_fit.to_json()},
+                                           {"report", fitted.to_json()},
+                                           {"report_defaults", with_defaults.to_json()}};
+    if (k == 5) k5 = fitted;
+    out.metrics.push_back({"rank1_k" + std::to_string(k), fmt("%.3f", fitted.rank1())});
+    out.metrics.push_back({"false_accept_k" + std::to_string(k), fmt("%.3f", fitted.fa())});
+  }
+  out.report = rep.str();
+  out.metrics.insert(out.metrics.begin(), {{"rank1", fmt("%.3f", k5.rank1())},
+                                           {"false_accept", fmt("%.3f", k5.fa())},
+                                           {"closed_rank1", fmt("%.3f", k5.closed())}});
+  return out;
+}
+
+}  // namespace hri

@@ -1,0 +1,31 @@
+// `hri eval identity [--train DIR] --data DIR [--seed N] [--json]`: face identification (issue 8
+// "People", evaluation) on folders in the orl-faces format (`<person>/<image>`, any image
+// cv::imread reads; the person is the folder's name). Every image goes through
+// FaceIdentifier::encode_crop as a whole face photo.
+//
+// With --train: every image of every person in --train is enrolled, every image in --data is
+//   identified with the IdentityOptions defaults. rank1 = decisions naming the right person over
+//   the images of enrolled people; false_accept = decisions naming anyone over the images of people
+//   not in --train (they must come out unknown or ambiguous).
+// Without --train (a seeded split of --data, --seed N, default 1): the people are shuffled and cut
+//   into a fit half and a report half; in each half every 4th person (after shuffling) is a
+//   stranger, never enrolled. For k = 1, 3, 5 each other person enrols k of their images (chosen
+//   by the same seed) and the rest are identified against the gallery of every enrolled person of
+//   both halves. The thresholds (accept_distance, ambiguity_margin) are chosen on the fit half's
+//   probes (the highest open-set rank-1 with false accepts <= 5%) and reported on the report half's
+//   alone; the report half's figures with the IdentityOptions defaults are printed beside them.
+//   People with fewer than k + 1 images are strangers only at that k.
+// Per k: closed-set rank-1 (the best candidate, no rejection), open-set rank-1, enrolled probes
+//   rejected (unknown) or ambiguous, strangers accepted / ambiguous / unknown.
+// Last line: `identity: rank1=… false_accept=… closed_rank1=…` (k = 5 report half, fitted
+//   thresholds; with --train: the defaults) then k-specific keys `rank1_k1=…`, ….
+#pragma once
+
+#include "storage/events/evaluation.h"
+#include "storage/events/status.h"
+
+namespace hri {
+
+Result<EvalOutcome> eval_identity(const EvalArgs& args);
+
+}  // namespace hri

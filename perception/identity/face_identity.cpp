@@ -379,9 +379,9 @@ Result<EncodedFace> FaceIdentifier::encode_crop(const cv::Mat& crop) const {
   if (!eyes && box != cv::Rect(0, 0, grey.cols, grey.rows))
     eyes = impl_->find_eyes(grey, cv::Rect(0, 0, grey.cols, grey.rows));
   cv::Point2f l, r;
-  if (eyes) {
+  out.eyes_found = eyes.has_value();
+  if (eyes && impl_->options.align_by_eyes) {
     std::tie(l, r) = *eyes;
-    out.eyes_found = true;
   } else {
     l = {box.x + kBoxEyeX0 * box.width, box.y + kBoxEyeY * box.height};
     r = {box.x + kBoxEyeX1 * box.width, box.y + kBoxEyeY * box.height};

@@ -66,19 +66,25 @@ struct IdentityDecision {
   std::vector<IdentityCandidate> candidates;  // best first, one per user, at most 5
 };
 struct IdentityOptions {
-  // Thresholds fitted by `hri eval identity --fit` on the fit half of ORL's shared people (seed 1;
-  // perception/README.md "Identification" gives the run); reported on the other half.
-  double accept_distance = 0.5;    // open set: a best distance above this -> unknown
+  // Thresholds: the k = 5 fit of `hri eval identity --data ../shared/data/orl-faces` (seed 1),
+  // chosen on the fit half of the people (best rank-1 with false accepts <= 5%), reported on the
+  // other half (perception/README.md "Identification").
+  double accept_distance = 0.526;  // open set: a best distance above this -> unknown
   double ambiguity_margin = 0.02;  // best two users closer than this -> height cue, else ambiguous
   double height_tolerance_m = 0.06;  // the height cue decides only when one candidate's height is
                                      // within this and the other's is not
-  std::string cascade_dir = "";      // "": opencv-data's /usr/share/opencv4/haarcascades
+  // Warp by the detected eyes (true) or by the frontal face cascade's box in the crop (false).
+  // Off by default: on ORL (hri eval identity, seed 1) the eye cascades' misplaced eyes cost more
+  // than alignment gains (k = 5 report half closed-set rank-1 0.911 with, 0.956 without).
+  bool align_by_eyes = false;
+  std::string cascade_dir = "";  // "": opencv-data's /usr/share/opencv4/haarcascades
 };
 struct EncodedFace {
   FaceTemplate face;
   cv::Mat aligned;          // normalised grey crop that was encoded (CV_8U, 72 x 88)
   cv::Rect box;             // where the face was in the input
-  bool eyes_found = false;  // aligned by the eyes (else by a face box or the whole crop)
+  bool eyes_found = false;  // the eye cascades found a plausible pair (used to align when
+                            // IdentityOptions::align_by_eyes)
 };
 
 // Thread: create and set_gallery from one thread; the const methods are safe to call
@@ -92,8 +98,8 @@ class FaceIdentifier {
   FaceIdentifier& operator=(const FaceIdentifier&) = delete;
 
   // A face crop (BGR or grey: roughly a face detector's box, or a whole face photo such as ORL's):
-  // aligned by the eyes when they are found, light-normalised, encoded. InvalidArgument for an
-  // empty or tiny (< 24 px) crop.
+  // aligned (by the face box, or by the eyes: align_by_eyes), light-normalised, encoded.
+  // InvalidArgument for an empty or tiny (< 24 px) crop.
   Result<EncodedFace> encode_crop(const cv::Mat& crop) const;
   // Uploaded image bytes (anything cv::imdecode reads): InvalidArgument "not an image" when they
   // do not decode; NotFound "no face in the image" when the frontal face cascade finds no face and

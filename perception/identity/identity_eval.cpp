@@ -237,7 +237,8 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
     (half[i] == 0 ? fit_strangers : report_strangers) += stranger[i];
   }
   rep << "identity: " << images << " images of " << data->size() << " people in " << *args.data
-      << " (eyes found in " << eyes << ", else aligned by the face box or the whole image)\n"
+      << " (eyes found in " << eyes << "; aligned by "
+      << (defaults.align_by_eyes ? "the eyes when found" : "the face box") << ")\n"
       << "split (seed " << args.seed << "): fit half " << fit_people << " people (" << fit_strangers
       << " strangers), report half " << report_people << " people (" << report_strangers
       << " strangers); strangers are never enrolled\n"

@@ -64,3 +64,8 @@ target_include_directories(bench_speech PRIVATE ${PROJECT_SOURCE_DIR})
 hri_add_bench(bench_pointing)
 target_link_libraries(bench_pointing PRIVATE hri_perception)
 target_include_directories(bench_pointing PRIVATE ${PROJECT_SOURCE_DIR})
+# Identity benchmark: encode + identify one ORL face crop against 50 people x 5 templates, with
+# OpenCV's LBPH recogniser as the same-run baseline.
+hri_add_bench(bench_identity)
+target_link_libraries(bench_identity PRIVATE hri_perception ${OpenCV_LIBS})
+target_include_directories(bench_identity PRIVATE ${PROJECT_SOURCE_DIR})

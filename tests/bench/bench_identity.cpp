@@ -1,0 +1,94 @@
+// bench_identity: face identification per face crop (perception/identity/face_identity.h) with 50
+// enrolled people x 5 templates: encode_crop (cascades, alignment, Tan-Triggs, LBP) and identify,
+// against a baseline in the same run, OpenCV's LBPHFaceRecognizer (radius 1, 8 neighbours, 8 x 8
+// grid) trained on the same 250 crops, predicting the same probes. Crops are ORL faces
+// (../shared/data/orl-faces; people beyond its 39 reuse its images under new names); without the
+// data it skips loudly.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <opencv2/face.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <vector>
+
+#include "perception/identity/face_identity.h"
+#include "tests/bench/bench_stats.h"
+
+using namespace hri;
+
+int main() {
+  const std::string orl = HRI_SOURCE_DIR "/../shared/data/orl-faces";
+  namespace fs = std::filesystem;
+  if (!fs::is_directory(orl)) {
+    std::printf("bench_identity: skipped, %s is absent\n", orl.c_str());
+    return 0;
+  }
+  std::vector<std::vector<cv::Mat>> people;
+  for (const auto& d : fs::directory_iterator(orl)) {
+    if (!d.is_directory()) continue;
+    std::vector<cv::Mat> imgs;
+    for (const auto& f : fs::directory_iterator(d.path()))
+      if (auto m = cv::imread(f.path().string(), cv::IMREAD_GRAYSCALE); !m.empty())
+        imgs.push_back(m);
+    if (imgs.size() >= 6) people.push_back(imgs);
+  }
+  auto created = FaceIdentifier::create();
+  if (!created.ok() || people.empty()) return 1;
+  FaceIdentifier& id = **created;
+  constexpr int kPeople = 50, kTemplates = 5;
+  std::vector<GalleryEntry> gallery;
+  std::vector<cv::Mat> lbph_images;
+  std::vector<int> lbph_labels;
+  for (int p = 0; p < kPeople; ++p) {
+    const auto& imgs = people[p % people.size()];
+    GalleryEntry g{"user" + std::to_string(p), 0, {}};
+    for (int i = 0; i < kTemplates; ++i) {
+      g.templates.push_back(id.encode_crop(imgs[i]).value().face);
+      lbph_images.push_back(imgs[i]);
+      lbph_labels.push_back(p);
+    }
+    gallery.push_back(std::move(g));
+  }
+  id.set_gallery(gallery);
+  auto lbph = cv::face::LBPHFaceRecognizer::create(1, 8, 8, 8);
+  lbph->train(lbph_images, lbph_labels);
+  std::vector<cv::Mat> probes;
+  for (const auto& imgs : people)
+    for (size_t i = kTemplates; i < imgs.size(); ++i) probes.push_back(imgs[i]);
+
+  using clock = std::chrono::steady_clock;
+  auto ms = [](clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); };
+  std::vector<double> encode, identify, total, base;
+  int sink = 0;
+  for (int rep = 0; rep < 3; ++rep) {
+    for (const auto& m : probes) {
+      const auto t0 = clock::now();
+      auto e = id.encode_crop(m);
+      const auto t1 = clock::now();
+      const auto d = id.identify({e.value().face}, 0);
+      const auto t2 = clock::now();
+      int label = -1;
+      double conf = 0;
+      lbph->predict(m, label, conf);
+      const auto t3 = clock::now();
+      sink += static_cast<int>(d.candidates.size()) + label;
+      encode.push_back(ms(t1 - t0));
+      identify.push_back(ms(t2 - t1));
+      total.push_back(ms(t2 - t0));
+      base.push_back(ms(t3 - t2));
+    }
+  }
+  const double me = bench::median(encode), mi = bench::median(identify), mt = bench::median(total),
+               mb = bench::median(base);
+  std::printf("%zu probes x 3, %d people x %d templates (%zu in the gallery)\n", probes.size(),
+              kPeople, kTemplates, id.gallery_size());
+  std::printf("  %-34s %8.3f ms\n", "encode_crop (median)", me);
+  std::printf("  %-34s %8.3f ms\n", "identify (median)", mi);
+  std::printf("  %-34s %8.3f ms\n", "encode + identify (median)", mt);
+  std::printf("  %-34s %8.3f ms\n", "baseline: OpenCV LBPH predict", mb);
+  std::printf(
+      "bench_identity: people=%d encode_ms=%.3f identify_ms=%.3f per_crop_ms=%.3f "
+      "lbph_ms=%.3f ratio=%.2f (sink %d)\n",
+      kPeople, me, mi, mt, mb, mt / mb, sink % 7);
+  return 0;
+}

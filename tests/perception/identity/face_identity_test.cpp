@@ -1,0 +1,176 @@
+// FaceIdentifier (perception/identity/face_identity.h): templates, bad input, identification on
+// real ORL faces (skipped loudly without ../shared/data), the height cue, gallery replacement.
+#include "perception/identity/face_identity.h"
+
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+
+namespace {
+
+using namespace hri;
+
+const std::string kOrl = HRI_SOURCE_DIR "/../shared/data/orl-faces";
+
+std::unique_ptr<FaceIdentifier> make(const IdentityOptions& o = {}) {
+  auto r = FaceIdentifier::create(o);
+  REQUIRE(r.ok());
+  return std::move(r).value();
+}
+
+FaceTemplate encode_file(const FaceIdentifier& id, const std::string& path) {
+  const cv::Mat img = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  REQUIRE(!img.empty());
+  auto e = id.encode_crop(img);
+  REQUIRE(e.ok());
+  return e->face;
+}
+
+// A face-like synthetic crop (no data needed): an ellipse with two dark eyes and a mouth.
+cv::Mat synthetic_face(int variant) {
+  cv::Mat m(112, 92, CV_8U, cv::Scalar(40));
+  cv::ellipse(m, {46, 56}, {34, 46}, 0, 0, 360, cv::Scalar(170 + variant * 5), -1);
+  cv::circle(m, {32 + variant, 46}, 5, cv::Scalar(30), -1);
+  cv::circle(m, {60 - variant, 46}, 5, cv::Scalar(30), -1);
+  cv::ellipse(m, {46, 80}, {14, 5}, 0, 0, 180, cv::Scalar(60), 2);
+  return m;
+}
+
+TEST_CASE("Face templates round-trip through their text and refuse other versions", "[identity]") {
+  auto id = make();
+  auto e = id->encode_crop(synthetic_face(0));
+  REQUIRE(e.ok());
+  const std::string text = encode_template(e->face);
+  CHECK(text.size() <= 16 * 1024);
+  auto back = decode_template(text);
+  REQUIRE(back.ok());
+  CHECK(back->version == 1);
+  CHECK(back->values == e->face.values);
+
+  FaceTemplate v2 = e->face;
+  v2.version = 2;
+  auto refused = decode_template(encode_template(v2));
+  REQUIRE(!refused.ok());
+  CHECK(refused.status().code() == Status::Code::kInvalidArgument);
+  CHECK(refused.status().message().find("version 2") != std::string::npos);
+
+  CHECK(decode_template("hello").status().code() == Status::Code::kInvalidArgument);
+  CHECK(decode_template("hri-face-v1:!!!!").status().code() == Status::Code::kInvalidArgument);
+  CHECK(decode_template("hri-face-v1:AAAA").status().message().find("values") != std::string::npos);
+}
+
+TEST_CASE("Bytes that are not an image and images without a face are refused clearly",
+          "[identity]") {
+  auto id = make();
+  auto not_image = id->encode_image("this is not an image");
+  REQUIRE(!not_image.ok());
+  CHECK(not_image.status().code() == Status::Code::kInvalidArgument);
+  CHECK(not_image.status().message() == "not an image");
+
+  std::vector<unsigned char> png;
+  REQUIRE(cv::imencode(".png", cv::Mat(240, 320, CV_8UC3, cv::Scalar(128, 128, 128)), png));
+  auto grey =
+      id->encode_image(std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  REQUIRE(!grey.ok());
+  CHECK(grey.status().code() == Status::Code::kNotFound);
+  CHECK(grey.status().message() == "no face in the image");
+
+  CHECK(id->encode_crop(cv::Mat()).status().code() == Status::Code::kInvalidArgument);
+  CHECK(id->encode_crop(cv::Mat(10, 10, CV_8U, cv::Scalar(0))).status().code() ==
+        Status::Code::kInvalidArgument);
+}
+
+TEST_CASE("Identical faces of two people are told apart by height, or stay ambiguous",
+          "[identity]") {
+  auto id = make();
+  auto e = id->encode_crop(synthetic_face(0));
+  REQUIRE(e.ok());
+  const FaceTemplate t = e->face;
+  id->set_gallery({{"anna", 1.62, {t}}, {"bea", 1.80, {t}}});
+  CHECK(id->gallery_size() == 2);
+
+  const auto by_height = id->identify({t}, 1.79);
+  CHECK(by_height.how == IdentifiedBy::kFaceAndHeight);
+  CHECK(by_height.user_id == "bea");
+  CHECK(to_string(by_height.how) == "face+height");
+  CHECK(by_height.candidates.size() == 2);
+
+  CHECK(id->identify({t}, 1.63).user_id == "anna");
+  // Neither height within 6 cm, or no height measured: ambiguous, nobody named.
+  const auto neither = id->identify({t}, 1.71);
+  CHECK(neither.how == IdentifiedBy::kAmbiguous);
+  CHECK(neither.user_id.empty());
+  CHECK(id->identify({t}, 0).how == IdentifiedBy::kAmbiguous);
+
+  id->set_gallery({{"anna", 1.70, {t}}, {"bea", 1.70, {t}}});
+  const auto same = id->identify({t}, 1.70);
+  CHECK(same.how == IdentifiedBy::kAmbiguous);
+  CHECK(to_string(same.how) == "ambiguous");
+}
+
+TEST_CASE("set_gallery replaces the previous gallery", "[identity]") {
+  auto id = make();
+  const FaceTemplate a = id->encode_crop(synthetic_face(0))->face;
+  const FaceTemplate b = id->encode_crop(synthetic_face(3))->face;
+  id->set_gallery({{"anna", 0, {a, a}}, {"bea", 0, {b}}});
+  CHECK(id->gallery_size() == 3);
+  id->set_gallery({{"carl", 0, {b}}});
+  CHECK(id->gallery_size() == 1);
+  const auto d = id->identify({a}, 0);
+  REQUIRE(!d.candidates.empty());
+  CHECK(d.candidates.size() == 1);
+  CHECK(d.candidates[0].user_id == "carl");
+  id->set_gallery({});
+  CHECK(id->identify({a}, 0).how == IdentifiedBy::kUnknown);
+  CHECK(id->identify({a}, 0).candidates.empty());
+}
+
+TEST_CASE("On ORL faces an enrolled person is found and a stranger comes out unknown",
+          "[identity][data]") {
+  if (!std::filesystem::is_directory(kOrl)) {
+    WARN("skipped: " << kOrl << " is absent (../shared/data not installed)");
+    return;
+  }
+  auto id = make();
+  // Enrol five images each of s3, s4, s6, s9, s12 (shared images); s20 is the stranger.
+  std::vector<GalleryEntry> gallery;
+  const std::vector<std::pair<std::string, std::vector<int>>> people = {{"s3", {1, 2, 3, 4, 7}},
+                                                                        {"s4", {1, 2, 3, 5, 6}},
+                                                                        {"s6", {1, 2, 4, 6, 7}},
+                                                                        {"s9", {1, 2, 3, 4, 5}},
+                                                                        {"s12", {1, 2, 5, 6, 7}}};
+  for (const auto& [who, images] : people) {
+    GalleryEntry g{who, 0, {}};
+    for (int i : images)
+      g.templates.push_back(encode_file(*id, kOrl + "/" + who + "/" + std::to_string(i) + ".pgm"));
+    gallery.push_back(std::move(g));
+  }
+  id->set_gallery(gallery);
+  CHECK(id->gallery_size() == 25);
+  int found = 0;
+  for (const auto& [who, path] :
+       std::vector<std::pair<std::string, std::string>>{{"s3", "/s3/8.pgm"},
+                                                        {"s4", "/s4/8.pgm"},
+                                                        {"s6", "/s6/9.pgm"},
+                                                        {"s9", "/s9/8.pgm"},
+                                                        {"s12", "/s12/9.pgm"}}) {
+    const auto d = id->identify({encode_file(*id, kOrl + path)}, 0);
+    REQUIRE(!d.candidates.empty());
+    found += d.how == IdentifiedBy::kFace && d.user_id == who;
+  }
+  CHECK(found >= 4);
+  int named = 0;
+  for (int i : {1, 3, 4, 6}) {
+    const auto d = id->identify({encode_file(*id, kOrl + "/s20/" + std::to_string(i) + ".pgm")}, 0);
+    named += !d.user_id.empty();
+  }
+  CHECK(named == 0);
+  // Uploaded bytes of a tight ORL crop count as a face.
+  std::vector<unsigned char> png;
+  REQUIRE(cv::imencode(".png", cv::imread(kOrl + "/s3/8.pgm", cv::IMREAD_GRAYSCALE), png));
+  auto up =
+      id->encode_image(std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  CHECK(up.ok());
+}
+
+}  // namespace

@@ -67,5 +67,5 @@ target_include_directories(bench_pointing PRIVATE ${PROJECT_SOURCE_DIR})
 # Identity benchmark: encode + identify one ORL face crop against 50 people x 5 templates, with
 # OpenCV's LBPH recogniser as the same-run baseline.
 hri_add_bench(bench_identity)
-target_link_libraries(bench_identity PRIVATE hri_perception ${OpenCV_LIBS})
+target_link_libraries(bench_identity PRIVATE hri_perception ${OpenCV_LIBS} opencv_face)
 target_include_directories(bench_identity PRIVATE ${PROJECT_SOURCE_DIR})

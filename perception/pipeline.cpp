@@ -40,9 +40,17 @@ Result<std::unique_ptr<Perception>> Perception::create(std::unique_ptr<FrameSour
     if (!at.ok()) return at.status().with_context("attention");
     attention = std::move(*at);
   }
-  return std::unique_ptr<Perception>(new Perception(std::move(source), std::move(*faces),
-                                                    std::move(hands), std::move(pointing),
-                                                    std::move(attention), sink, options));
+  std::unique_ptr<IdentityStage> identity;
+  if (options.identity.enabled) {
+    auto id = IdentityStage::create(options.identity);
+    if (!id.ok()) return id.status().with_context("identification");
+    identity = std::move(*id);
+  }
+  std::unique_ptr<Perception> p(new Perception(std::move(source), std::move(*faces),
+                                               std::move(hands), std::move(pointing),
+                                               std::move(attention), sink, options));
+  p->identity_ = std::move(identity);
+  return p;
 }
 
 Perception::Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
@@ -152,6 +160,14 @@ void Perception::emit(std::vector<Event> batch) {
     e.source = options_.label;
     e.session = options_.session;
     e.mode = mode_;
+    // Events about an identified person carry their user id (their personal fields are then
+    // sealed with that person's key, and erasing them erases these too).
+    if (identity_ && !e.user_id && e.payload.is_object()) {
+      const auto pid = e.payload.find("person_id");
+      if (pid != e.payload.end() && pid->is_string())
+        if (std::string user = identity_->user_of(pid->get<std::string>()); !user.empty())
+          e.user_id = std::move(user);
+    }
   }
   const auto n = static_cast<std::int64_t>(batch.size());
   const Status s = sink_.emit(std::move(batch));
@@ -246,6 +262,8 @@ void Perception::run(std::stop_token stop) {
       std::vector<Event> events = presence_.update(frame, *faces);
       double hands_ms = 0, pointing_ms = 0, attention_ms = 0;
       const auto people = presence_.people();
+      if (identity_)
+        for (Event& e : identity_->process(frame, people)) events.push_back(std::move(e));
       if (hands_) {
         const auto t1 = Clock::now();
         for (Event& e : hands_->process(*r, people)) events.push_back(std::move(e));

@@ -22,6 +22,7 @@
 
 #include "perception/event_sink.h"
 #include "perception/hands/hands_stage.h"
+#include "perception/identity/identity_stage.h"
 #include "perception/pointing/attention.h"
 #include "perception/pointing/pointing_stage.h"
 #include "perception/presence.h"
@@ -40,6 +41,9 @@ struct PerceptionOptions {
   HandsOptions hands;          // hands.enabled = false: no hand tracking or gestures
   PointingOptions pointing;    // pointing.enabled = false (or no hands): no pointing vectors
   AttentionOptions attention;  // attention.enabled = false: no attention vectors (needs no hands)
+  // Identification by face (thesis 3.3): off unless asked for (server/ turns it on); the gallery
+  // comes from server/ through identity()->set_gallery.
+  IdentityStageOptions identity{false};
   // Audio the source captured or synthesised (the simulator's speech); called on the perception
   // thread. Unset: clips are counted and dropped (stats().audio_dropped says how many).
   std::function<void(AudioClip)> on_audio;
@@ -105,6 +109,10 @@ class Perception {
   PointingStage* pointing() { return pointing_.get(); }
   // The attention stage (its stats() are thread-safe). Null when attention is disabled.
   AttentionStage* attention() { return attention_.get(); }
+  // The identification stage (set_gallery, set_identity, capture, encode_image are
+  // thread-safe). Null when identification is disabled. Its decisions also attribute the events
+  // about a person (their envelope's user_id).
+  IdentityStage* identity() { return identity_.get(); }
 
  private:
   Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<FaceTracker> faces,
@@ -122,6 +130,7 @@ class Perception {
   std::unique_ptr<HandsStage> hands_;          // process() on the perception thread only
   std::unique_ptr<PointingStage> pointing_;    // process() on the perception thread only
   std::unique_ptr<AttentionStage> attention_;  // process() on the perception thread only
+  std::unique_ptr<IdentityStage> identity_;    // process() on the perception thread only
   EventSink& sink_;
   PerceptionOptions options_;
   std::string source_name_;

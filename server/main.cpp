@@ -26,6 +26,7 @@
 #include "server/config.h"
 #include "server/eval.h"
 #include "server/hands_wiring.h"
+#include "server/people_wiring.h"
 #include "server/reducers.h"
 #include "server/replay.h"
 #include "server/sensing.h"
@@ -245,16 +246,23 @@ int cmd_serve(const std::vector<std::string>& args) {
 
   // Perception first, so the API's health report can read its state from the start.
   std::unique_ptr<Sensing> sensing;
+  auto speaker = std::make_shared<std::atomic<IdentityStage*>>(nullptr);
   if (plan->source) {
     PerceptionOptions po;
     po.session = "sensing-" + new_uuid_v7().substr(0, 8);
     po.stall_after_s = static_cast<double>(cfg.stall_after_ms) / 1000.0;
+    po.identity.enabled = cfg.identification;
     ClipOrigin origin;
     origin.source = plan->spec.rfind("sim:", 0) == 0 ? "simulator" : "microphone";
     origin.mode = plan->source->mode();
     origin.session = po.session;
-    po.on_audio = [w = speech->get(), origin](AudioClip clip) {
-      (void)w->hear(std::move(clip), origin);
+    // Speech is the identified person's when exactly one person is in view and identified:
+    // their words are then sealed with their key (and erased with them).
+    po.on_audio = [w = speech->get(), origin, speaker](AudioClip clip) {
+      ClipOrigin o = origin;
+      if (IdentityStage* id = speaker->load())
+        if (std::string user = id->sole_user(); !user.empty()) o.user_id = std::move(user);
+      (void)w->hear(std::move(clip), o);
     };
     sensing = std::make_unique<Sensing>(**log);
     if (Status s = sensing->start(std::move(plan->source), po, cfg.camera_mount); !s.ok()) {
@@ -262,7 +270,23 @@ int cmd_serve(const std::vector<std::string>& args) {
       host.stop();
       return fail(s, "serve");
     }
+    speaker->store(sensing->perception()->identity());
   }
+
+  // People: enrolment from images (a recogniser of its own, so it works without a camera), live
+  // captures and learning by dialogue through perception, face image retention.
+  PeopleWiringOptions pwo;
+  pwo.face_image_days = static_cast<int>(cfg.face_image_days);
+  auto people = PeopleWiring::create(
+      **log, &host, sensing && sensing->perception() ? sensing->perception()->identity() : nullptr,
+      pwo);
+  if (!people.ok()) {
+    if (sensing) sensing->stop();
+    (*speech)->stop();
+    host.stop();
+    return fail(people.status(), "serve");
+  }
+  (*people)->start();
 
   // The command webhook: its own thread reading the log, never in the fusion thread's way.
   std::unique_ptr<CommandWebhook> webhook;
@@ -289,12 +313,15 @@ int cmd_serve(const std::vector<std::string>& args) {
   Sensing* sensing_ptr = sensing.get();
   SpeechWiring* speech_ptr = speech->get();
   CommandWebhook* webhook_ptr = webhook.get();
-  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr]() -> nlohmann::json {
+  PeopleWiring* people_ptr = people->get();
+  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr]() -> nlohmann::json {
     return {{"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
             {"speech", speech_ptr->status_json()},
+            {"people", people_ptr->status_json()},
             {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()}};
   };
   ao.speech = (*speech)->service();
+  ao.people = *people;
   // Teaching from uploaded frames, recordings and trajectories works without a camera; live
   // demonstrations need the hands stage.
   ao.teacher = std::make_shared<PerceptionTeacher>(
@@ -323,6 +350,7 @@ int cmd_serve(const std::vector<std::string>& args) {
 
   if (sensing) sensing->stop();
   api.stop();
+  (*people)->stop();
   replays->stop();
   if (webhook) webhook->stop();
   (*speech)->stop();

@@ -3,9 +3,11 @@
 #include <cstdio>
 
 #include "fusion/hand_profiles.h"
+#include "fusion/people.h"
 #include "perception/pipeline.h"
 #include "server/hands_wiring.h"
 #include "storage/event_log.h"
+#include "storage/events/people_events.h"
 #include "storage/events/pointing_events.h"
 
 namespace hri {
@@ -176,23 +178,61 @@ void Sensing::observe_gaze(const Event& e) {
   }
 }
 
+std::vector<GalleryEntry> gallery_of(const People& people, int* skipped) {
+  std::vector<GalleryEntry> gallery;
+  for (const auto& [id, person] : people.users()) {
+    GalleryEntry g;
+    g.user_id = id;
+    g.height_m = person.height_m;
+    for (const auto& [face_id, f] : person.faces) {
+      auto t = decode_template(f.template_text);
+      if (t.ok())
+        g.templates.push_back(std::move(*t));
+      else
+        ++*skipped;
+    }
+    if (!g.templates.empty()) gallery.push_back(std::move(g));
+  }
+  return gallery;
+}
+
+void Sensing::identified(const Event& e) {
+  const std::string person = e.payload.value("person_id", "");
+  if (person.empty()) return;
+  const std::string user =
+      e.payload.value("status", "") == "identified" ? e.payload.value("user_id", "") : "";
+  if (IdentityStage* id = perception_->identity()) id->set_identity(person, user);
+  if (HandsStage* hands = perception_->hands()) hands->set_identity(person, user);
+}
+
 void Sensing::forward(std::stop_token st) {
   // From the start of the log: the profile events of every person taught so far (a few per
   // person); robot.say only from when perception started.
   EventLog::SubscribeOptions so;
   so.after = 0;
-  so.types = {"robot.say",   "profile.postures", "profile.gestures",
-              "user.erased", kGazeSample,        kRobotPose};
+  so.types = {"robot.say",   "profile.postures", "profile.gestures", "user.erased",
+              kGazeSample,   kRobotPose,         kUserEnrolled,      kProfileFace,
+              kProfilePerson, kUserIdentified};
   auto sub = log_.subscribe(so);
   HandProfiles profiles;
-  std::int64_t applied = -1;  // profiles.changes() last handed to the hands stage
+  People people;  // the gallery: every enrolled person's templates and height
+  std::int64_t applied = -1;          // profiles.changes() last handed to the hands stage
+  std::int64_t gallery_applied = -1;  // people.gallery_changes() last handed to identification
   std::vector<Event> unused;
   while (!st.stop_requested()) {
     auto r = sub->next(256, std::chrono::milliseconds(100));
     if (!r.ok()) return;  // the log closed
     for (const EventPtr& e : *r) {
-      if (HandProfiles::folds(*e)) {
+      if (e->type == kUserEnrolled || e->type == kProfileFace || e->type == kProfilePerson ||
+          e->type == kUserErased)
+        people.apply(*e, &unused);
+      if (e->type == kUserIdentified) {
+        if (e->seq > say_after_) identified(*e);
+      } else if (HandProfiles::folds(*e)) {
         profiles.apply(*e, &unused);
+      } else if (e->type == kUserEnrolled || e->type == kProfileFace ||
+                 e->type == kProfilePerson) {
+        continue;
       } else if (e->seq <= say_after_) {
         continue;  // before the start (robot.pose: folded by start())
       } else if (e->type == kRobotPose) {
@@ -202,6 +242,15 @@ void Sensing::forward(std::stop_token st) {
       } else {
         perception_->observe(*e);
       }
+    }
+    IdentityStage* identity = perception_->identity();
+    if (identity && people.gallery_changes() != gallery_applied) {
+      gallery_applied = people.gallery_changes();
+      int skipped = 0;
+      identity->set_gallery(gallery_of(people, &skipped));
+      if (skipped > 0)
+        std::fprintf(stderr, "hri: identification: %d face templates skipped (another version)\n",
+                     skipped);
     }
     HandsStage* hands = perception_->hands();
     if (hands && profiles.changes() != applied) {

@@ -27,6 +27,12 @@ namespace hri {
 
 class EventLog;
 class Perception;
+class People;
+struct GalleryEntry;
+
+// What identification matches against: every enrolled person with at least one face, their
+// templates decoded (a template of another version is skipped and counted in *skipped).
+std::vector<GalleryEntry> gallery_of(const People& people, int* skipped);
 
 // What `source` resolved to.
 struct SourcePlan {
@@ -100,6 +106,7 @@ class Sensing {
  private:
   void forward(std::stop_token st);
   void observe_gaze(const Event& e);
+  void identified(const Event& e);  // user.identified → the stages that attribute events
   EventLog& log_;
   std::int64_t say_after_ = 0;  // robot.say events up to this seq were before the start
   LogSink sink_;

@@ -1,7 +1,7 @@
 # hri_fusion: reducers and projections (the world model and object selection, alignment, PRS and
 # fusion, the dialogue manager, the command book, word maps, profiles).
 add_library(hri_fusion alignment.cpp command_table.cpp commands.cpp dialogue.cpp event_counts.cpp
-  hand_profiles.cpp prs.cpp selection.cpp word_map.cpp world.cpp)
+  emotion.cpp hand_profiles.cpp prs.cpp selection.cpp word_map.cpp world.cpp)
 target_include_directories(hri_fusion PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_fusion PUBLIC hri_events)
 # Bundled tables (the generic word map, the command table), compiled in so an installation without

@@ -6,12 +6,14 @@
 #   sources/  kinect, fakenect, recorded folders
 #   sim/      the simulated scene: scenarios, renderer, scripted people
 #   pointing/ pointing vectors (eye-hand line, forearm by PCA + RANSAC), hri eval pointing
+#   emotion/  body joints (BVH + FK), Table 7-1 features, LDA + RBF-SVM + Nelder-Mead, hri eval emotion
 #   speech/   WAV I/O, speech recognition (pocketsphinx), the robot's voice (espeak-ng)
 file(GLOB hri_perception_sources CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/vision/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/hands/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/pointing/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/emotion/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/speech/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sources/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp)

@@ -1,5 +1,6 @@
 # The `hri` executable: main, configuration, wiring, and the command line.
-add_library(hri_server_lib STATIC command_webhook.cpp config.cpp eval.cpp hands_wiring.cpp
+add_library(hri_server_lib STATIC command_webhook.cpp config.cpp emotion_command.cpp eval.cpp
+  hands_wiring.cpp
   multimodal_eval.cpp reducers.cpp replay.cpp sensing.cpp speech_input.cpp speech_training.cpp
   speech_wiring.cpp)
 target_include_directories(hri_server_lib PUBLIC ${PROJECT_SOURCE_DIR})

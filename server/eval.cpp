@@ -9,6 +9,7 @@
 #include "fusion/selection.h"
 #include "fusion/word_map.h"
 #include "fusion/world.h"
+#include "perception/emotion/emotion_eval.h"
 #include "perception/hands/gestures_eval.h"
 #include "perception/hands/hands_eval.h"
 #include "perception/hands/motion_eval.h"
@@ -108,6 +109,9 @@ const std::vector<EvalTask>& eval_tasks() {
        "event-level error injection)",
        "a folder of hri-multimodal-trials/1 files (default: tests/data/multimodal)",
        eval_multimodal},
+      {"emotion",
+       "body-posture emotion (thesis 7): LDA + RBF-SVM tuned by Nelder-Mead, per-clip vote",
+       "bandai-namco-motion-emotion (data/*.bvh + *.json, cfg/)", eval_emotion},
   };
   return tasks;
 }

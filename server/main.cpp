@@ -24,6 +24,7 @@
 #include "perception/vision/vision_eval.h"
 #include "server/command_webhook.h"
 #include "server/config.h"
+#include "server/emotion_command.h"
 #include "server/eval.h"
 #include "server/hands_wiring.h"
 #include "server/reducers.h"
@@ -67,6 +68,8 @@ constexpr char kUsage[] =
     "  eval    TASK [--train DIR] [--data DIR] [--json]   measure a recogniser (hri eval list)\n"
     "  speech  train --user U --prompts FILE --audio DIR [--db PATH] [--replace] [--dry-run]\n"
     "          learn a person's word map from prompts they read (profile.word_map events)\n"
+    "  emotion train --data DIR --out MODEL [--seed N]\n"
+    "          fit the body-posture emotion classifier (thesis 7) on a Bandai Namco-layout folder\n"
     "  posture-templates --out FILE   render the generic hand posture templates (simulator)\n"
     "  record  --source SPEC --out DIR [--frames N | --seconds S] [--fast]\n"
     "          copy frames from a source (kinect, fakenect:DIR, ...) into a recorded folder\n"
@@ -575,6 +578,7 @@ int main(int argc, char** argv) {
   if (cmd == "eval") return hri::run_eval_command(args);
   if (cmd == "record") return hri::record_command(args);
   if (cmd == "speech") return hri::speech_command(args);
+  if (cmd == "emotion") return hri::emotion_command(args);
   if (cmd == "nav-client") return hri::cmd_nav_client(args);
   if (cmd == "_freenect-capture") return hri::freenect_capture_main(args);  // the sources' child
   if (cmd == "skin-model") return hri::skin_model_command(args);  // rebuilds the skin model

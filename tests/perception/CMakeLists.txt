@@ -1,5 +1,5 @@
 # One test executable per part of perception/, each globbing its own folder.
-foreach(part IN ITEMS top vision sources sim hands speech pointing)
+foreach(part IN ITEMS top vision sources sim hands speech pointing emotion)
   if(part STREQUAL "top")
     file(GLOB part_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
     set(test_name perception_test)

@@ -1,0 +1,258 @@
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <filesystem>
+#include <random>
+#include <set>
+
+#include "perception/emotion/body.h"
+#include "perception/emotion/bvh.h"
+#include "perception/emotion/classifier.h"
+#include "perception/emotion/dataset.h"
+#include "perception/emotion/emotion_eval.h"
+#include "perception/emotion/nelder_mead.h"
+
+using namespace hri;
+using namespace hri::emotion;
+
+namespace {
+
+const std::string kBandai = HRI_SOURCE_DIR "/../shared/data/bandai-namco-motion-emotion";
+
+// Root at (1, 2, 3) rotated 90° about Z; Arm offset (10, 0, 0) rotated 90° about X, Hand at
+// (0, 5, 0) in Arm's frame.
+const char* kTwoJoints = R"(HIERARCHY
+ROOT Root
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Arm
+  {
+    OFFSET 10 0 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 5 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.5
+1 2 3 90 0 0 0 90 0
+0 0 0 0 0 0 0 0 0
+)";
+
+Body t_pose() {
+  // Facing +Z, +Y up, left = +X; metres.
+  std::map<std::string, Point3> p = {{"HipCenter", {0, 1.0, 0}},
+                                     {"ShoulderCenter", {0, 1.5, 0}},
+                                     {"Head", {0, 1.7, 0}},
+                                     {"ShoulderLeft", {0.2, 1.5, 0}},
+                                     {"ElbowLeft", {0.5, 1.5, 0}},
+                                     {"HandLeft", {0.8, 1.5, 0}},
+                                     {"ShoulderRight", {-0.2, 1.5, 0}},
+                                     {"ElbowRight", {-0.5, 1.5, 0}},
+                                     {"HandRight", {-0.8, 1.5, 0}},
+                                     {"HipLeft", {0.1, 1.0, 0}},
+                                     {"KneeLeft", {0.1, 0.5, 0}},
+                                     {"AnkleLeft", {0.1, 0.0, 0}},
+                                     {"HipRight", {-0.1, 1.0, 0}},
+                                     {"KneeRight", {-0.1, 0.5, 0}},
+                                     {"AnkleRight", {-0.1, 0.0, 0}}};
+  return *map_body(p, *builtin_joint_mapping("kinect20"));
+}
+
+}  // namespace
+
+TEST_CASE("BVH forward kinematics matches a hand-computed pose", "[emotion][bvh]") {
+  auto clip = parse_bvh(kTwoJoints);
+  REQUIRE(clip.ok());
+  REQUIRE(clip->joints.size() == 3);
+  CHECK(clip->joints[2].name == "Arm_End");
+  CHECK(clip->channel_count == 9);
+  const auto p = forward_kinematics(*clip, 0);
+  // Root: translation (1,2,3), Rz(90): x->y. Arm origin = (1,2,3) + Rz(90)(10,0,0) = (1,12,3).
+  CHECK(p[0].x == Approx(1));
+  CHECK(p[0].y == Approx(2));
+  CHECK(p[1].x == Approx(1).margin(1e-9));
+  CHECK(p[1].y == Approx(12));
+  CHECK(p[1].z == Approx(3));
+  // Arm rotation Rx(90): (0,5,0) -> (0,0,5); then Rz(90): (0,0,5) stays (0,0,5).
+  CHECK(p[2].x == Approx(1).margin(1e-9));
+  CHECK(p[2].y == Approx(12));
+  CHECK(p[2].z == Approx(8));
+  const auto rest = forward_kinematics(*clip, 1);
+  CHECK(rest[2].x == Approx(10));
+  CHECK(rest[2].y == Approx(5));
+}
+
+TEST_CASE("BVH with missing channels is rejected with the line", "[emotion][bvh]") {
+  std::string short_decl = kTwoJoints;
+  short_decl.replace(short_decl.find("CHANNELS 3 Zrotation Xrotation Yrotation"), 40,
+                     "CHANNELS 3 Zrotation Xrotation");
+  auto a = parse_bvh(short_decl);
+  REQUIRE_FALSE(a.ok());
+  CHECK(a.status().message().find("declares 3 channels but lists 2") != std::string::npos);
+  std::string short_frame = kTwoJoints;
+  short_frame.replace(short_frame.find("0 0 0 0 0 0 0 0 0"), 17, "0 0 0 0 0 0 0 0");
+  auto b = parse_bvh(short_frame);
+  REQUIRE_FALSE(b.ok());
+  CHECK(b.status().message().find("frame has 8 values, the hierarchy 9 channels") !=
+        std::string::npos);
+}
+
+TEST_CASE("a skeleton with missing joints names them", "[emotion][body]") {
+  std::map<std::string, Point3> p = {{"HipCenter", {0, 1, 0}}, {"Head", {0, 1.7, 0}}};
+  auto b = map_body(p, *builtin_joint_mapping("kinect20"));
+  REQUIRE_FALSE(b.ok());
+  CHECK(b.status().message().find("ShoulderCenter") != std::string::npos);
+  CHECK(b.status().message().find("AnkleRight") != std::string::npos);
+  CHECK(b.status().message().find("Head,") == std::string::npos);
+  CHECK_FALSE(builtin_joint_mapping("openni").ok());
+}
+
+TEST_CASE("Table 7-1 features of a T-pose", "[emotion][body]") {
+  const auto f = posture_features(t_pose());
+  CHECK(f[0] == Approx(0).margin(1e-9));  // head upright
+  CHECK(f[1] == Approx(0).margin(1e-9));
+  // Right hand-shoulder: outwards along the whole arm (lateral 1), no frontal, no vertical.
+  CHECK(f[2] == Approx(1));
+  CHECK(f[3] == Approx(0).margin(1e-9));
+  CHECK(f[4] == Approx(0).margin(1e-9));
+  CHECK(f[5] == Approx(1));                // left hand-shoulder lateral, mirrored
+  CHECK(f[20] == Approx(0.2));             // feet 0.2 m apart over a 1 m leg
+  CHECK(f[22] == Approx(-1));              // ankle 1 m below the hip centre
+  CHECK(f[36] == Approx(0).margin(1e-9));  // shoulders square to the hips
+  // Turning the whole body about the vertical changes nothing.
+  Body turned = t_pose();
+  for (auto& j : turned.joints) j = {j.z, j.y, -j.x};
+  const auto g = posture_features(turned);
+  for (int i = 0; i < kPostureFeatureCount; ++i) CHECK(g[i] == Approx(f[i]).margin(1e-9));
+}
+
+TEST_CASE("Nelder-Mead finds Rosenbrock's minimum from several starts", "[emotion][nm]") {
+  const Objective rosen = [](const std::vector<double>& x) {
+    return 100 * std::pow(x[1] - x[0] * x[0], 2) + std::pow(1 - x[0], 2);
+  };
+  NelderMeadOptions o;
+  o.max_evals = 2000;
+  o.tol_f = 1e-12;
+  o.tol_x = 1e-8;
+  for (const auto& s : std::vector<std::vector<double>>{{-1.2, 1}, {0, 0}, {2, 2}, {-1, -1}}) {
+    const auto r = nelder_mead(rosen, s, o);
+    INFO("start " << s[0] << "," << s[1] << " evals " << r.evals);
+    CHECK(r.x[0] == Approx(1).margin(1e-3));
+    CHECK(r.x[1] == Approx(1).margin(1e-3));
+    CHECK(r.f < 1e-6);
+  }
+  // A quadratic's minimum elsewhere, and the best of several starts is kept.
+  const Objective bowl = [](const std::vector<double>& x) {
+    return std::pow(x[0] - 3, 2) + 2 * std::pow(x[1] + 1, 2);
+  };
+  std::vector<NelderMeadResult> each;
+  const auto best = nelder_mead_starts(bowl, {{10, 10}, {1, 1}}, o, &each);
+  CHECK(each.size() == 2);
+  CHECK(best.x[0] == Approx(3).margin(1e-3));
+  CHECK(best.x[1] == Approx(-1).margin(1e-3));
+}
+
+TEST_CASE("group folds are disjoint, cover everything and keep groups whole", "[emotion][cv]") {
+  std::vector<int> groups;
+  for (int g = 0; g < 9; ++g)
+    for (int i = 0; i < 3 + g; ++i) groups.push_back(g);
+  const auto fold = group_folds(groups, 3, 7);
+  REQUIRE(fold.size() == groups.size());
+  std::map<int, std::set<int>> folds_of_group;
+  std::map<int, int> size;
+  for (std::size_t i = 0; i < groups.size(); ++i) {
+    CHECK(fold[i] >= 0);
+    CHECK(fold[i] < 3);
+    folds_of_group[groups[i]].insert(fold[i]);
+    ++size[fold[i]];
+  }
+  for (const auto& [g, fs] : folds_of_group) CHECK(fs.size() == 1);
+  CHECK(size.size() == 3);
+  for (const auto& [f, n] : size) CHECK(n >= 15);  // 63 samples, balanced
+  // Fewer groups than k: one fold per group.
+  const auto two = group_folds({5, 5, 9}, 4, 1);
+  CHECK(std::set<int>(two.begin(), two.end()).size() == 2);
+}
+
+TEST_CASE("LDA + SVM separates synthetic classes and the model round-trips", "[emotion][svm]") {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(0, 0.3);
+  std::vector<Sample> train, test;
+  for (int i = 0; i < 240; ++i) {
+    Sample s;
+    s.label = i % 3;
+    s.group = (i / 3) % 6;  // every group holds every class
+    for (int d = 0; d < 10; ++d) s.x.push_back(noise(rng) + (d == s.label ? 2.0 : 0.0));
+    s.x.push_back(5.0);  // constant: singular within-class scatter
+    (i < 180 ? train : test).push_back(s);
+  }
+  TrainOptions o;
+  o.starts = 2;
+  o.max_evals = 20;
+  TrainReport rep;
+  auto m = Classifier::train(train, {"a", "b", "c"}, o, &rep);
+  REQUIRE(m.ok());
+  CHECK(rep.folds == 3);
+  CHECK(rep.cv_error < 0.1);
+  int right = 0;
+  for (const auto& s : test) right += m->predict(s.x) == s.label;
+  CHECK(right >= 57);  // of 60
+  auto back = Classifier::deserialize(m->serialize());
+  REQUIRE(back.ok());
+  for (const auto& s : test) CHECK(back->predict(s.x) == m->predict(s.x));
+  CHECK(back->c() == Approx(m->c()));
+  // A class without samples, and a model of another version.
+  CHECK_FALSE(Classifier::train(train, {"a", "b", "c", "d"}, o).ok());
+  std::string text = m->serialize();
+  text.replace(text.find("\"version\": 1"), 12, "\"version\": 7");
+  auto old = Classifier::deserialize(text);
+  REQUIRE_FALSE(old.ok());
+  CHECK(old.status().code() == Status::Code::kNotSupported);
+  CHECK(old.status().message().find("version 7") != std::string::npos);
+  CHECK_FALSE(Classifier::deserialize("{\"format\": \"other\"}").ok());
+}
+
+TEST_CASE("hand-shape rules decide by priority", "[emotion][hands]") {
+  const std::vector<HandRule> rules = {
+      {"victory", "happy", 2}, {"fist", "angry", 1}, {"thumbs_up", "happy", 0}};
+  CHECK(apply_hand_rules(rules, "fist", "victory") == std::optional<std::string>("happy"));
+  CHECK(apply_hand_rules(rules, "fist", "") == std::optional<std::string>("angry"));
+  CHECK(apply_hand_rules(rules, "fist", "thumbs_up") == std::optional<std::string>("angry"));
+  CHECK_FALSE(apply_hand_rules(rules, "open_hand", "").has_value());
+  CHECK(apply_hand_rules(default_hand_rules(), "", "thumbs_up") ==
+        std::optional<std::string>("happy"));
+  CHECK(hand_shape_of("open_hand", "fist") == HandShape::kClosed);
+  CHECK(hand_shape_of("five", "") == HandShape::kOpen);
+  CHECK(hand_shape_of("", "victory") == HandShape::kNone);
+  CHECK(vote({1, 2, 2, 1}, 3) == 1);  // tie: the latest voted wins
+  CHECK(vote({0, 2, 2}, 3) == 2);
+  CHECK(vote({}, 3) == -1);
+}
+
+TEST_CASE("expressive frames are the high-energy ones", "[emotion][body]") {
+  CHECK(select_expressive({1, 5, 2, 4}, 0.5) == std::vector<int>{1, 3});
+  CHECK(select_expressive({1, 5, 2, 4}, 1.0).size() == 4);
+}
+
+TEST_CASE("Bandai Namco clips load by forward kinematics", "[emotion][data]") {
+  if (!std::filesystem::exists(kBandai)) {
+    WARN("skipped: " << kBandai << " is absent (../shared/data not installed)");
+    return;
+  }
+  auto set = load_clips(kBandai);
+  REQUIRE(set.ok());
+  CHECK(set->clips.size() == 38);
+  const Body& b = set->clips[0].frames[0];
+  const double height =
+      b.joints[kHead].y - std::min(b.joints[kAnkleLeft].y, b.joints[kAnkleRight].y);
+  CHECK(height > 1.2);  // an adult standing, metres
+  CHECK(height < 2.0);
+  std::vector<std::string> contents;
+  const auto s = clip_samples(set->clips[0], 0, &contents);
+  CHECK_FALSE(s.empty());
+  CHECK(s[0].x.size() == static_cast<std::size_t>(kFeatureCount));
+}

@@ -109,6 +109,10 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "speech_recognition", &c.speech_recognition)).ok()) return s;
   if (!(s = take(j, "command_table", &c.command_table)).ok()) return s;
   if (!(s = take(j, "command_webhook", &c.command_webhook)).ok()) return s;
+  if (!(s = take(j, "emotion_model", &c.emotion_model)).ok()) return s;
+  if (!(s = take(j, "emotion_alert_s", &c.emotion_alert_s)).ok()) return s;
+  if (!(c.emotion_alert_s >= 0))
+    return Status::InvalidArgument("emotion_alert_s must be >= 0", "/emotion_alert_s");
   if (c.command_webhook.rfind("https://", 0) == 0)
     return Status::InvalidArgument(
         "command_webhook: https is not supported, use http://host:port/path", "/command_webhook");
@@ -194,7 +198,9 @@ nlohmann::json Config::to_json() const {
           {"mic", mic},
           {"speech_recognition", speech_recognition},
           {"command_table", command_table},
-          {"command_webhook", command_webhook}};
+          {"command_webhook", command_webhook},
+          {"emotion_model", emotion_model},
+          {"emotion_alert_s", emotion_alert_s}};
 }
 
 std::string Config::hash() const {

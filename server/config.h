@@ -57,6 +57,11 @@ struct Config {
   // Commands (server/command_webhook.h): POST each live command.issued / command.stop envelope
   // to this URL, http://host:port/path ("" = off; https is refused at start-up).
   std::string command_webhook;
+  // Emotion (issue 10): the model file `hri emotion train` wrote ("" = none: the emotion stage
+  // reports "no model" in /health and estimates nothing), and the alert rule's persistence of a
+  // negative state in seconds of event time (fusion/emotion.h).
+  std::string emotion_model;
+  double emotion_alert_s = 120;
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

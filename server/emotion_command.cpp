@@ -71,4 +71,17 @@ int emotion_command(const std::vector<std::string>& args) {
   return 0;
 }
 
+Result<nlohmann::json> load_emotion_model_status(const std::string& path) {
+  if (path.empty())
+    return nlohmann::json{{"state", "no model"},
+                          {"message", "no emotion_model configured: emotions are not estimated"}};
+  auto model = emotion::Classifier::load(path);
+  if (!model.ok()) return model.status().with_context("emotion_model");
+  return nlohmann::json{{"state", "loaded"},
+                        {"model", path},
+                        {"classes", model->classes()},
+                        {"C", model->c()},
+                        {"sigma", model->sigma()}};
+}
+
 }  // namespace hri

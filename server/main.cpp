@@ -246,6 +246,14 @@ int cmd_serve(const std::vector<std::string>& args) {
     return fail(speech.status(), "serve");
   }
 
+  // The emotion model (issue 10): without one, /health says "no model" and nothing is guessed.
+  auto emotion_health = load_emotion_model_status(cfg.emotion_model);
+  if (!emotion_health.ok()) {
+    (*speech)->stop();
+    host.stop();
+    return fail(emotion_health.status(), "serve");
+  }
+
   // Perception first, so the API's health report can read its state from the start.
   std::unique_ptr<Sensing> sensing;
   if (plan->source) {
@@ -292,10 +300,12 @@ int cmd_serve(const std::vector<std::string>& args) {
   Sensing* sensing_ptr = sensing.get();
   SpeechWiring* speech_ptr = speech->get();
   CommandWebhook* webhook_ptr = webhook.get();
-  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr]() -> nlohmann::json {
+  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr,
+                     emotion = *emotion_health]() -> nlohmann::json {
     return {{"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
             {"speech", speech_ptr->status_json()},
-            {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()}};
+            {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()},
+            {"emotion", emotion}};
   };
   ao.speech = (*speech)->service();
   // Teaching from uploaded frames, recordings and trajectories works without a camera; live

@@ -7,6 +7,7 @@
 #include "fusion/command_table.h"
 #include "fusion/commands.h"
 #include "fusion/dialogue.h"
+#include "fusion/emotion.h"
 #include "fusion/event_counts.h"
 #include "fusion/hand_profiles.h"
 #include "fusion/selection.h"
@@ -40,6 +41,8 @@ std::vector<std::unique_ptr<Reducer>> make_reducers(const Config& cfg) {
   r.push_back(std::make_unique<PointingProfilesModel>());
   r.push_back(std::make_unique<CommandsProjection>());  // fusion/commands.h
   r.push_back(std::make_unique<Dialogue>(table));
+  r.push_back(
+      std::make_unique<EmotionHistory>(EmotionAlertConfig{.threshold_s = cfg.emotion_alert_s}));
   return r;
 }
 

@@ -84,8 +84,9 @@ Result<EvalOutcome> eval_emotion(const EvalArgs& args) {
   topt.seed = args.seed;
   std::vector<std::string> contents;
   std::vector<std::vector<Sample>> per_clip;
+  const SamplingOptions so;
   for (std::size_t c = 0; c < data->clips.size(); ++c)
-    per_clip.push_back(clip_samples(data->clips[c], static_cast<int>(c), &contents));
+    per_clip.push_back(clip_samples(data->clips[c], static_cast<int>(c), &contents, so));
   Tally tally(n);
   EvalOutcome out;
   nlohmann::json clips_json = nlohmann::json::array(), folds_json = nlohmann::json::array();
@@ -160,12 +161,15 @@ Result<EvalOutcome> eval_emotion(const EvalArgs& args) {
       << " s\n";
   const double acc = tally.clips ? static_cast<double>(tally.right) / tally.clips : 0;
   const double facc = tally.frames ? static_cast<double>(tally.frames_right) / tally.frames : 0;
+  double inner = 0;
+  for (const auto& f : folds_json) inner += f.at("cv_error").get<double>() / folds_json.size();
   out.report = rep.str();
   std::string classes;
   for (const auto& c : emotion_classes()) classes += (classes.empty() ? "" : ",") + c;
   out.metrics = {{"accuracy", fmt(acc)},
                  {"clips", std::to_string(tally.right) + "/" + std::to_string(tally.clips)},
                  {"frame_accuracy", fmt(facc)},
+                 {"inner_cv_error", fmt(inner)},
                  {"classes", classes},
                  {"mode", args.train ? "train" : "nested_cv"}};
   out.details = {{"confusion", tally.confusion},

@@ -51,6 +51,10 @@ target_include_directories(bench_hands PRIVATE ${PROJECT_SOURCE_DIR})
 hri_add_bench(bench_motion)
 target_link_libraries(bench_motion PRIVATE hri_perception)
 target_include_directories(bench_motion PRIVATE ${PROJECT_SOURCE_DIR})
+# Emotion benchmark: one frame classified and one training with the Nelder-Mead search (shared data).
+hri_add_bench(bench_emotion)
+target_link_libraries(bench_emotion PRIVATE hri_perception)
+target_include_directories(bench_emotion PRIVATE ${PROJECT_SOURCE_DIR})
 # Posture benchmark: one hand posture (segment, rectify, match 20 templates) on real NTU frames.
 hri_add_bench(bench_postures)
 target_link_libraries(bench_postures PRIVATE hri_perception ${OpenCV_LIBS})

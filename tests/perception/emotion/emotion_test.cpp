@@ -256,3 +256,18 @@ TEST_CASE("Bandai Namco clips load by forward kinematics", "[emotion][data]") {
   CHECK_FALSE(s.empty());
   CHECK(s[0].x.size() == static_cast<std::size_t>(kFeatureCount));
 }
+
+TEST_CASE("hri eval emotion on the shared clips (nested CV)", "[.emotion_eval]") {
+  if (!std::filesystem::exists(kBandai)) {
+    WARN("skipped: " << kBandai << " is absent (../shared/data not installed)");
+    return;
+  }
+  EvalArgs args;
+  args.task = "emotion";
+  args.data = kBandai;
+  auto out = eval_emotion(args);
+  REQUIRE(out.ok());
+  std::string line = "emotion:";
+  for (const auto& [k, v] : out->metrics) line += " " + k + "=" + v;
+  WARN(out->report << line);
+}

@@ -21,13 +21,18 @@ Event estimate(double t_s, const std::string& label, const std::string& person =
   return e;
 }
 
-}  // namespace
-
-TEST_CASE("a persisting negative state raises one alert", "[emotion][fusion]") {
+// Alerts after 10 s of negative estimates; 3 s of silence ends a run.
+EmotionAlertConfig ten_seconds() {
   EmotionAlertConfig cfg;
   cfg.threshold_s = 10;
   cfg.max_gap_s = 3;
-  EmotionHistory h(cfg);
+  return cfg;
+}
+
+}  // namespace
+
+TEST_CASE("a persisting negative state raises one alert", "[emotion][fusion]") {
+  EmotionHistory h(ten_seconds());
   std::vector<Event> out;
   h.apply(estimate(0, "neutral"), &out);
   for (int t = 1; t <= 10; ++t) h.apply(estimate(t, t % 2 ? "sad" : "angry"), &out);
@@ -47,10 +52,7 @@ TEST_CASE("a persisting negative state raises one alert", "[emotion][fusion]") {
 }
 
 TEST_CASE("a gap or a neutral estimate ends the negative run", "[emotion][fusion]") {
-  EmotionAlertConfig cfg;
-  cfg.threshold_s = 10;
-  cfg.max_gap_s = 3;
-  EmotionHistory h(cfg);
+  EmotionHistory h(ten_seconds());
   std::vector<Event> out;
   for (int t = 0; t <= 8; ++t) h.apply(estimate(t, "sad"), &out);
   h.apply(estimate(9, "happy"), &out);

@@ -113,6 +113,10 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "identification", &c.identification)).ok()) return s;
   if (c.face_image_days < 0 || c.face_image_days > 36500)
     return Status::InvalidArgument("face_image_days must be 0..36500", "/face_image_days");
+  if (!(s = take(j, "emotion_model", &c.emotion_model)).ok()) return s;
+  if (!(s = take(j, "emotion_alert_s", &c.emotion_alert_s)).ok()) return s;
+  if (!(c.emotion_alert_s >= 0))
+    return Status::InvalidArgument("emotion_alert_s must be >= 0", "/emotion_alert_s");
   if (c.command_webhook.rfind("https://", 0) == 0)
     return Status::InvalidArgument(
         "command_webhook: https is not supported, use http://host:port/path", "/command_webhook");
@@ -200,7 +204,9 @@ nlohmann::json Config::to_json() const {
           {"command_table", command_table},
           {"command_webhook", command_webhook},
           {"face_image_days", face_image_days},
-          {"identification", identification}};
+          {"identification", identification},
+          {"emotion_model", emotion_model},
+          {"emotion_alert_s", emotion_alert_s}};
 }
 
 std::string Config::hash() const {

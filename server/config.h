@@ -63,6 +63,11 @@ struct Config {
   std::int64_t face_image_days = 30;
   // Identify people in view by face (perception/identity); false: nobody is identified.
   bool identification = true;
+  // Emotion (issue 10): the model file `hri emotion train` wrote ("" = none: the emotion stage
+  // reports "no model" in /health and estimates nothing), and the alert rule's persistence of a
+  // negative state in seconds of event time (fusion/emotion.h).
+  std::string emotion_model;
+  double emotion_alert_s = 120;
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

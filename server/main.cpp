@@ -24,6 +24,7 @@
 #include "perception/vision/vision_eval.h"
 #include "server/command_webhook.h"
 #include "server/config.h"
+#include "server/emotion_command.h"
 #include "server/eval.h"
 #include "server/hands_wiring.h"
 #include "server/people_wiring.h"
@@ -68,6 +69,8 @@ constexpr char kUsage[] =
     "  eval    TASK [--train DIR] [--data DIR] [--json]   measure a recogniser (hri eval list)\n"
     "  speech  train --user U --prompts FILE --audio DIR [--db PATH] [--replace] [--dry-run]\n"
     "          learn a person's word map from prompts they read (profile.word_map events)\n"
+    "  emotion train --data DIR --out MODEL [--seed N]\n"
+    "          fit the body-posture emotion classifier (thesis 7) on a Bandai Namco-layout folder\n"
     "  posture-templates --out FILE   render the generic hand posture templates (simulator)\n"
     "  record  --source SPEC --out DIR [--frames N | --seconds S] [--fast]\n"
     "          copy frames from a source (kinect, fakenect:DIR, ...) into a recorded folder\n"
@@ -244,6 +247,14 @@ int cmd_serve(const std::vector<std::string>& args) {
     return fail(speech.status(), "serve");
   }
 
+  // The emotion model (issue 10): without one, /health says "no model" and nothing is guessed.
+  auto emotion_health = load_emotion_model_status(cfg.emotion_model);
+  if (!emotion_health.ok()) {
+    (*speech)->stop();
+    host.stop();
+    return fail(emotion_health.status(), "serve");
+  }
+
   // Perception first, so the API's health report can read its state from the start.
   std::unique_ptr<Sensing> sensing;
   auto speaker = std::make_shared<std::atomic<IdentityStage*>>(nullptr);
@@ -314,11 +325,13 @@ int cmd_serve(const std::vector<std::string>& args) {
   SpeechWiring* speech_ptr = speech->get();
   CommandWebhook* webhook_ptr = webhook.get();
   PeopleWiring* people_ptr = people->get();
-  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr]() -> nlohmann::json {
+  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr,
+                     emotion = *emotion_health]() -> nlohmann::json {
     return {{"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
             {"speech", speech_ptr->status_json()},
             {"people", people_ptr->status_json()},
-            {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()}};
+            {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()},
+            {"emotion", emotion}};
   };
   ao.speech = (*speech)->service();
   ao.people = *people;
@@ -603,6 +616,7 @@ int main(int argc, char** argv) {
   if (cmd == "eval") return hri::run_eval_command(args);
   if (cmd == "record") return hri::record_command(args);
   if (cmd == "speech") return hri::speech_command(args);
+  if (cmd == "emotion") return hri::emotion_command(args);
   if (cmd == "nav-client") return hri::cmd_nav_client(args);
   if (cmd == "_freenect-capture") return hri::freenect_capture_main(args);  // the sources' child
   if (cmd == "skin-model") return hri::skin_model_command(args);  // rebuilds the skin model

@@ -7,6 +7,7 @@
 #include "fusion/command_table.h"
 #include "fusion/commands.h"
 #include "fusion/dialogue.h"
+#include "fusion/emotion.h"
 #include "fusion/event_counts.h"
 #include "fusion/hand_profiles.h"
 #include "fusion/people.h"
@@ -44,6 +45,8 @@ std::vector<std::unique_ptr<Reducer>> make_reducers(const Config& cfg) {
   PeopleOptions people;
   people.face_image_days = static_cast<int>(cfg.face_image_days);
   r.push_back(std::make_unique<People>(people));  // fusion/people.h
+  r.push_back(
+      std::make_unique<EmotionHistory>(EmotionAlertConfig{.threshold_s = cfg.emotion_alert_s}));
   return r;
 }
 

@@ -43,7 +43,7 @@ struct PerceptionOptions {
   AttentionOptions attention;  // attention.enabled = false: no attention vectors (needs no hands)
   // Identification by face (thesis 3.3): off unless asked for (server/ turns it on); the gallery
   // comes from server/ through identity()->set_gallery.
-  IdentityStageOptions identity{false};
+  IdentityStageOptions identity;
   // Audio the source captured or synthesised (the simulator's speech); called on the perception
   // thread. Unset: clips are counted and dropped (stats().audio_dropped says how many).
   std::function<void(AudioClip)> on_audio;

@@ -47,8 +47,10 @@ Result<int> apply_face_image_retention(EventLog& log, Micros now,
     const Micros keep_until = day + static_cast<Micros>(days_of(user) + 1) * 86400 * 1000000LL;
     if (now < keep_until) continue;
     Status s = log.shred_key(k.subject);
-    if (s.ok()) ++destroyed;
-    else if (s.code() != Status::Code::kNotFound) return s.with_context(k.subject);
+    if (s.ok())
+      ++destroyed;
+    else if (s.code() != Status::Code::kNotFound)
+      return s.with_context(k.subject);
   }
   return destroyed;
 }
@@ -158,8 +160,7 @@ void PeopleWiring::follow(std::stop_token st) {
       const std::string person = e->payload.value("person_id", "");
       if (user.empty() || !live_) continue;
       std::lock_guard l(mu_);
-      learners_.emplace_back(
-          [this, user, person](std::stop_token s) { learn(user, person, s); });
+      learners_.emplace_back([this, user, person](std::stop_token s) { learn(user, person, s); });
     }
   }
 }

@@ -210,12 +210,11 @@ void Sensing::forward(std::stop_token st) {
   // person); robot.say only from when perception started.
   EventLog::SubscribeOptions so;
   so.after = 0;
-  so.types = {"robot.say",   "profile.postures", "profile.gestures", "user.erased",
-              kGazeSample,   kRobotPose,         kUserEnrolled,      kProfileFace,
-              kProfilePerson, kUserIdentified};
+  so.types = {"robot.say", "profile.postures", "profile.gestures", "user.erased",  kGazeSample,
+              kRobotPose,  kUserEnrolled,      kProfileFace,       kProfilePerson, kUserIdentified};
   auto sub = log_.subscribe(so);
   HandProfiles profiles;
-  People people;  // the gallery: every enrolled person's templates and height
+  People people;                      // the gallery: every enrolled person's templates and height
   std::int64_t applied = -1;          // profiles.changes() last handed to the hands stage
   std::int64_t gallery_applied = -1;  // people.gallery_changes() last handed to identification
   std::vector<Event> unused;
@@ -230,8 +229,7 @@ void Sensing::forward(std::stop_token st) {
         if (e->seq > say_after_) identified(*e);
       } else if (HandProfiles::folds(*e)) {
         profiles.apply(*e, &unused);
-      } else if (e->type == kUserEnrolled || e->type == kProfileFace ||
-                 e->type == kProfilePerson) {
+      } else if (e->type == kUserEnrolled || e->type == kProfileFace || e->type == kProfilePerson) {
         continue;
       } else if (e->seq <= say_after_) {
         continue;  // before the start (robot.pose: folded by start())

@@ -83,8 +83,8 @@ struct IdentityStage::Impl {
   size_t gallery_templates = 0;                    // GUARDED_BY(mu)
 
   // Perception thread only.
-  std::map<std::string, Gathering> gathering;   // person → crops towards a decision
-  std::map<std::string, std::string> decided;   // person → face track last decided on
+  std::map<std::string, Gathering> gathering;     // person → crops towards a decision
+  std::map<std::string, std::string> decided;     // person → face track last decided on
   std::map<std::string, std::int64_t> last_face;  // person → frame time of the last face
 
   std::optional<EncodedFace> encode(const Frame& frame, const FaceBox& box) {
@@ -235,7 +235,8 @@ std::vector<Event> IdentityStage::process(const Frame& frame,
       if (full)
         c.promise.set_value(std::move(c.faces));
       else if (c.faces.empty())
-        c.promise.set_value(Status::NotFound("no face of the person was in view during the capture"));
+        c.promise.set_value(
+            Status::NotFound("no face of the person was in view during the capture"));
       else
         c.promise.set_value(Status::Unavailable(
             "only " + std::to_string(c.faces.size()) + " of " + std::to_string(c.count) +
@@ -250,8 +251,8 @@ std::vector<Event> IdentityStage::process(const Frame& frame,
     m.last_face[pid] = frame.time_us;
     auto dec = m.decided.find(pid);
     const bool new_track = dec == m.decided.end() || dec->second != p.face_id;
-    const bool was_gone =
-        last == 0 || frame.time_us - last >= static_cast<std::int64_t>(m.options.reappear_gap_s * 1e6);
+    const bool was_gone = last == 0 || frame.time_us - last >= static_cast<std::int64_t>(
+                                                                   m.options.reappear_gap_s * 1e6);
     auto g = m.gathering.find(pid);
     if (g == m.gathering.end()) {
       if (!new_track) continue;

@@ -30,10 +30,10 @@
 namespace hri {
 
 struct IdentityStageOptions {
-  bool enabled = true;
-  int crops = 3;               // face crops that make one decision
-  double window_s = 2.0;       // ... gathered within this time of frame time; fewer: decide anyway
-  double min_face_px = 24;     // smaller face boxes are not used
+  bool enabled = false;         // the pipeline runs the stage only when asked (server/ asks)
+  int crops = 3;                // face crops that make one decision
+  double window_s = 2.0;        // ... gathered within this time of frame time; fewer: decide anyway
+  double min_face_px = 24;      // smaller face boxes are not used
   double reappear_gap_s = 1.5;  // a new face track after the face was unseen this long is
                                 // identified again (a track that flickers is not)
   IdentityOptions recogniser;

@@ -32,6 +32,7 @@ namespace {
 constexpr std::string_view kCommands = "/api/v1/commands";
 constexpr std::string_view kCommandsSlash = "/api/v1/commands/";
 constexpr std::string_view kDecisions = "/api/v1/decisions/";
+constexpr std::string_view kStopPath = "/api/v1/commands/stop";
 constexpr size_t kDefaultLimit = 100;
 constexpr auto kApplyWait = std::chrono::seconds(5);  // the host catching up before a check
 constexpr size_t kMaxMessage = 1000;                  // characters of a report's message
@@ -395,6 +396,34 @@ std::shared_ptr<CommandDesk> make_command_desk(EventLog& log, ReducerHost* host)
   return std::make_shared<CommandDesk>(log, host);
 }
 
+// POST /api/v1/commands/stop {"by"?, "reason"?}: operator.request stop, which the dialogue turns
+// into command.stop at once. 202 {seq} once the request is durable.
+void Router::post_stop(Request request, Respond respond) const {
+  nlohmann::json body = nlohmann::json::object();
+  if (!request.body.empty()) {
+    auto parsed = parse_object_body(request);
+    if (!parsed.ok()) return respond(error_reply(parsed.status()));
+    body = std::move(*parsed);
+  }
+  for (const char* f : {"by", "reason"})
+    if (body.contains(f) && !body[f].is_string())
+      return respond(error_reply(
+          Status::InvalidArgument(std::string(f) + " must be a string", std::string("/") + f)));
+  Event e;
+  e.type = "operator.request";
+  e.source = "api:" + request.peer;
+  e.session = "operator";
+  e.occurred_at = now_micros();
+  e.payload = {{"action", "stop"}, {"by", body.value("by", "api:" + request.peer)}};
+  if (body.contains("reason")) e.payload["reason"] = body["reason"];
+  if (Status s = log_.catalogue().validate(e); !s.ok()) return respond(error_reply(s));
+  Status s = log_.append_async({std::move(e)}, [respond](Result<AppendResult> r) {
+    if (!r.ok()) return respond(error_reply(r.status()));
+    respond(json_reply(202, {{"seq", r->seqs.at(0)}}));
+  });
+  if (!s.ok()) respond(error_reply(s));
+}
+
 bool Router::is_command_path(std::string_view path) {
   return path == kCommands || starts_with(path, kCommandsSlash) || starts_with(path, kDecisions);
 }
@@ -414,6 +443,10 @@ void Router::commands(Request request, const Target& t, Respond respond) const {
     if (!get) return respond(method_not_allowed(request, path, "GET"));
     return respond(error_reply(Status::InvalidArgument(
         std::string(kCommandStreamPath) + " is a WebSocket endpoint: send an Upgrade request")));
+  }
+  if (path == kStopPath) {
+    if (request.method != "POST") return respond(method_not_allowed(request, path, "POST"));
+    return post_stop(std::move(request), std::move(respond));
   }
   std::string_view rest = std::string_view(path).substr(kCommandsSlash.size());
   const size_t slash = rest.find('/');

@@ -137,6 +137,7 @@ class Router {
   Reply get_command(std::string_view id) const;
   void post_report(Request request, std::string id, std::string kind, Respond respond) const;
   Reply decision(std::string_view seq_text) const;
+  void post_stop(Request request, Respond respond) const;  // POST /api/v1/commands/stop
   Result<StreamSpec> command_stream_spec(const Target& t) const;
   // The world routes (world_routes.cpp): /api/v1/objects[/{id}] and /api/v1/places[/{name}].
   static bool is_world_path(std::string_view path);

@@ -19,6 +19,7 @@ using nlohmann::json;
 
 constexpr char kUserIdentified[] = "user.identified";  // the People issue's type
 constexpr char kUserErased[] = "user.erased";
+constexpr char kOperatorRequest[] = "operator.request";  // the Safety issue's type
 constexpr Micros kSecond = 1000000;
 
 Micros micros(double s) { return Micros(std::llround(s * 1e6)); }
@@ -294,6 +295,10 @@ void DialogueImpl::run() {
       a.lag_s = p.value("lag_ms", 0.0) / 1000.0;
       s_.patterns[user] = a;
     }
+  }
+  if (e_.type == kOperatorRequest && p.is_object() && p.value("action", "") == "stop") {
+    stop("api", p.value("by", "api"), 1.0);
+    return;
   }
   if (e_.type == kServerStarted) {  // a restart forgets the conversation, not the robot's state
     s_.waiting.reset();

@@ -345,6 +345,23 @@ TEST_CASE("StopFromALowConfidenceWordPreemptsTheRunningCommand", "[dialogue][sto
   CHECK(find(out, kCommandIssued));
 }
 
+TEST_CASE("StopFromTheDashboardPreemptsTheRunningCommandAndNamesWhoPressedIt", "[dialogue][stop]") {
+  Harness h;
+  h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+  const Event* c = find(h.log(), kCommandIssued);
+  REQUIRE(c);
+  const std::string id = c->payload["command_id"];
+  h.report("accepted", id, 2);
+  auto out = h.event("operator.request", {{"action", "stop"}, {"by", "carer:jo"}}, 3.0);
+  REQUIRE_FALSE(out.empty());
+  CHECK(out.front().type == kCommandStop);
+  auto st = out.front().payload.get<CommandStop>();
+  CHECK(st.stops == std::vector<std::string>{id});
+  CHECK(st.mode == "api");
+  CHECK(st.trigger == "carer:jo");
+  CHECK(st.confidence == 1.0);
+}
+
 TEST_CASE("StopFromAPostureWhileACommandRunsAndOnlyAPersonsOwnPostureForThem", "[dialogue][stop]") {
   Harness h;
   h.event("user.identified", {{"person_id", "p1"}, {"user_id", "bob"}}, 0.5);

@@ -174,6 +174,24 @@ TEST_CASE("AskWhichThenPointThenYesIssuesTheCommandOverHttp", "[integration][dia
   CHECK(std::stoi(last.substr(8)) >= 10);
 }
 
+TEST_CASE("TheStopRouteStopsAtOnceAndRecordsWhoPressedIt", "[integration][dialogue][stop]") {
+  TempDir dir;
+  HriServer server({"--db", dir.file("hri.db")});
+  const std::uint16_t port = server.port();
+  WsClient ws("127.0.0.1", port, "/api/v1/commands/stream?after=0");
+  auto r = http_request("127.0.0.1", port, "POST", "/api/v1/commands/stop",
+                        nlohmann::json{{"by", "carer:jo"}}.dump());
+  REQUIRE(r.status == 202);
+  auto stop = next_of(ws, "command.stop");
+  REQUIRE_FALSE(stop.is_null());
+  CHECK(stop["payload"]["mode"] == "api");
+  CHECK(stop["payload"]["trigger"] == "carer:jo");
+  CHECK(stop["caused_by"][0] == nlohmann::json::parse(r.body)["seq"]);
+  CHECK(http_request("127.0.0.1", port, "POST", "/api/v1/commands/stop", "{\"by\": 3}").status ==
+        400);
+  CHECK(http_request("127.0.0.1", port, "GET", "/api/v1/commands/stop", "").status == 405);
+}
+
 TEST_CASE("ServeRefusesACommandTableNamingAnUnknownClass", "[integration][dialogue][cli]") {
   TempDir dir;
   const std::string table = dir.file("table.json");

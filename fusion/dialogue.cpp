@@ -20,6 +20,7 @@ using nlohmann::json;
 constexpr char kUserIdentified[] = "user.identified";  // the People issue's type
 constexpr char kUserErased[] = "user.erased";
 constexpr char kOperatorRequest[] = "operator.request";  // the Safety issue's type
+constexpr char kProfilePerson[] = "profile.person";      // the People issue's type
 constexpr Micros kSecond = 1000000;
 
 Micros micros(double s) { return Micros(std::llround(s * 1e6)); }
@@ -141,8 +142,11 @@ struct Dialogue::State {
   WordMaps word_maps;
   std::map<std::string, std::string> person_user;    // tracked person → user id
   std::map<std::string, AlignmentPattern> patterns;  // user → alignment pattern
-  std::vector<Buffered> deictic;                     // pointing.vector, attention.vector
-  std::vector<Buffered> hand;                        // gesture.posture, gesture.motion
+  // user → their own modality weights (profile.person fusion_weights, set by hand), over the
+  // command table's for speech, pointing and gaze.
+  std::map<std::string, FusionWeights> weights;
+  std::vector<Buffered> deictic;  // pointing.vector, attention.vector
+  std::vector<Buffered> hand;     // gesture.posture, gesture.motion
   std::map<std::string, std::pair<std::string, Micros>> last_posture;  // person → (name, at)
   std::optional<Waiting> waiting;
   Pending pending;
@@ -216,6 +220,7 @@ class DialogueImpl {
   std::set<std::string> keywords() const;
   Evidence evidence_from(const Waiting& w);
   Decision fuse(const Evidence& ev, const Pending* answering);
+  FusionWeights weights_for(const std::string& user) const;  // the person's own, or the table's
   void decide(const Evidence& ev);
   void advance(Decision& d, const Evidence& ev, const std::string& rule_in);
   std::vector<std::vector<Buffered>> pointing_gestures(const std::string& person) const;
@@ -280,8 +285,21 @@ void DialogueImpl::run() {
         s_.person_user[person] = user;
     }
   }
+  if (e_.type == kProfilePerson && p.is_object()) {
+    const std::string user = event_user_id(e_);
+    if (p.value("op", "set") == "replace") s_.weights.erase(user);
+    if (!user.empty() && p.contains("fusion_weights") && p["fusion_weights"].is_object()) {
+      const json& fw = p["fusion_weights"];
+      FusionWeights w = weights_for(user);
+      w.speech = fw.value("speech", w.speech);
+      w.pointing = fw.value("pointing", w.pointing);
+      w.gaze = fw.value("gaze", w.gaze);
+      s_.weights[user] = w;
+    }
+  }
   if (e_.type == kUserErased) {
     const std::string user = event_user_id(e_);
+    s_.weights.erase(user);
     s_.patterns.erase(user);
     s_.history.erase(user);
     for (auto it = s_.person_user.begin(); it != s_.person_user.end();)
@@ -602,9 +620,14 @@ static GestureRef gesture_ref(const std::vector<Buffered>& g) {
   return r;
 }
 
+FusionWeights DialogueImpl::weights_for(const std::string& user) const {
+  auto it = s_.weights.find(user);
+  return it == s_.weights.end() ? table_.weights() : it->second;
+}
+
 Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
   Decision d;
-  const FusionWeights& w = table_.weights();
+  const FusionWeights w = weights_for(ev.user);
   const double margin = table_.tie_margin();
   AlignmentParams ap = o_.alignment;
   if (auto it = s_.patterns.find(ev.user); it != s_.patterns.end()) ap.lag_s = it->second.lag_s;
@@ -1188,7 +1211,7 @@ void DialogueImpl::result(const Decision& d, const Evidence& ev, const std::stri
                        (c == CommandClass::kPlace && d.place.ambiguous());
       (amb ? ambiguous : missing).push_back(std::string(to_string(c)));
     }
-  const FusionWeights& w = table_.weights();
+  const FusionWeights w = weights_for(ev.user);
   json payload = {
       {"turn", pd.turn.empty() ? "turn-" + std::to_string(e_.seq) : pd.turn},
       {"trigger", ev.trigger},
@@ -1307,6 +1330,14 @@ nlohmann::json Dialogue::snapshot() const {
   for (const auto& [u, p] : s_->patterns)
     patterns[u] = {{"pattern", p.pattern}, {"lag_s", p.lag_s}};
   j["patterns"] = patterns;
+  json weights = json::object();
+  for (const auto& [u, w] : s_->weights)
+    weights[u] = {{"speech", w.speech},
+                  {"pointing", w.pointing},
+                  {"gaze", w.gaze},
+                  {"posture", w.posture},
+                  {"motion", w.motion}};
+  j["weights"] = weights;
   json last = json::object();
   for (const auto& [person, v] : s_->last_posture) last[person] = {v.first, v.second};
   j["last_posture"] = last;
@@ -1331,6 +1362,11 @@ Status Dialogue::restore(const nlohmann::json& j) {
     s->decisions = j.at("decisions").get<std::int64_t>();
     for (auto it = j.at("patterns").begin(); it != j.at("patterns").end(); ++it)
       s->patterns[it.key()] = {it->at("pattern").get<std::string>(), it->at("lag_s").get<double>()};
+    if (j.contains("weights"))  // snapshots before per-person weights have none
+      for (auto it = j["weights"].begin(); it != j["weights"].end(); ++it)
+        s->weights[it.key()] = {it->at("speech").get<double>(), it->at("pointing").get<double>(),
+                                it->at("gaze").get<double>(), it->at("posture").get<double>(),
+                                it->at("motion").get<double>()};
     for (auto it = j.at("last_posture").begin(); it != j.at("last_posture").end(); ++it)
       s->last_posture[it.key()] = {it->at(0).get<std::string>(), it->at(1).get<Micros>()};
     if (!j.at("waiting").is_null()) s->waiting = j.at("waiting").get<Waiting>();

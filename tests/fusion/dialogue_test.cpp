@@ -383,6 +383,25 @@ TEST_CASE("StopFromAPostureWhileACommandRunsAndOnlyAPersonsOwnPostureForThem", "
   CHECK(out.front().type == kCommandStop);
 }
 
+TEST_CASE("APersonsOwnFusionWeightsReplaceTheTablesForThemAlone", "[dialogue]") {
+  Harness h;
+  h.event("profile.person", {{"op", "set"}, {"fusion_weights", {{"speech", 0.8}}}}, 0.2, "bob");
+  h.event("user.identified", {{"person_id", "p1"}, {"user_id", "bob"}}, 0.5);
+  h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+  const Event* r = find(h.log(), kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["weights"]["speech"] == 0.8);
+  CHECK(r->payload["weights"]["pointing"] == 0.35);  // the table's, not set by hand
+  // A replace without weights gives Bob the table's again; others never had his.
+  h.event("profile.person", {{"op", "replace"}, {"name", "Bob"}}, 4.0, "bob");
+  h.say(5.0, {{"turn", 0.9}, {"right", 0.9}});
+  std::vector<const Event*> results;
+  for (const auto& e : h.log())
+    if (e.type == kFusionResult) results.push_back(&e);
+  REQUIRE(results.size() == 2);
+  CHECK(results[1]->payload["weights"]["speech"] == 0.5);
+}
+
 TEST_CASE("APostureMeaningTurnLeftWaitsForWordsAndAloneIsConfirmed", "[dialogue]") {
   Harness h;
   // Alone: after 4 s of event time with no words, the posture is the command, confirmed first

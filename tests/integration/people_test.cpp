@@ -13,6 +13,7 @@
 #include <sstream>
 #include <thread>
 
+#include "storage/crypto.h"
 #include "tests/integration/hri_process.h"
 #include "tests/support/api_client.h"
 #include "tests/test_util.h"
@@ -65,6 +66,10 @@ json wait_for(const HriServer& s, const std::string& target,
 }
 
 constexpr Micros kT0 = 1'700'000'000'000'000;
+
+const std::string kOrl = HRI_SOURCE_DIR "/../shared/data/orl-faces";
+
+std::string base64(const std::string& bytes) { return crypto::to_base64(bytes); }
 
 }  // namespace
 
@@ -151,7 +156,7 @@ TEST_CASE("ServeErasesAPersonLeavingNoPersonalBytesAndTheLogVerifies", "[integra
     // Her face, her words, and an ambiguous sighting that makes the robot ask her name.
     json batch = json::array(
         {{{"type", "profile.face"},
-          {"occurred_at", kT0},
+          {"occurred_at", now_micros()},  // today: older images would expire at once
           {"user_id", "u-z"},
           {"payload",
            {{"op", "add"},
@@ -243,4 +248,52 @@ TEST_CASE("ServeErasesAPersonLeavingNoPersonalBytesAndTheLogVerifies", "[integra
   std::smatch m;
   REQUIRE(std::regex_search(replayed.out, m, std::regex(R"((\d+) erased \()")));
   CHECK(std::stoi(m[1]) > 0);
+}
+
+TEST_CASE("ServeEnrolsFacesFromImagesAndRefusesWhatIsNoFace", "[integration][people]") {
+  if (!std::ifstream(kOrl + "/s3/1.pgm")) {
+    WARN("skipped: " << kOrl << " is absent (../shared/data not installed)");
+    return;
+  }
+  TempDir dir;
+  HriServer s({"--db", dir.file("hri.db"), "--source", "none"});
+  call(s, "POST", "/api/v1/users",
+       {{"name", "Ada"},
+        {"user_id", "u-ada"},
+        {"consent", {{"given_by", "self"}, {"keeps", {"name", "face_templates"}}}}},
+       201);
+  json images = json::array();
+  for (int i = 1; i <= 3; ++i)
+    images.push_back(base64(read_file(kOrl + "/s3/" + std::to_string(i) + ".pgm")));
+  json added = call(s, "POST", "/api/v1/users/u-ada/faces", {{"images", images}}, 201);
+  CHECK(added["faces"].size() == 3);
+  CHECK(added["images_kept"] == false);  // her consent keeps templates, not images
+  json faces = call(s, "GET", "/api/v1/users/u-ada/faces", nullptr, 200)["faces"];
+  REQUIRE(faces.size() == 3);
+  CHECK(faces[0]["source"] == "upload");
+  CHECK(faces[0].contains("template") == false);  // templates never leave the server
+  json stored = call(s, "GET", "/api/v1/events?type=profile.face", nullptr, 200)["events"];
+  REQUIRE(stored.size() == 3);
+  CHECK(stored[0]["payload"].contains("image") == false);
+
+  // Bad input: not base64, not an image, an image with no face, an unknown person.
+  CHECK(call(s, "POST", "/api/v1/users/u-ada/faces", {{"images", {"@@@"}}},
+             400)["error"]["field"] == "/images/0");
+  CHECK(call(s, "POST", "/api/v1/users/u-ada/faces",
+             {{"images", {images[0], base64("hello, not an image")}}},
+             400)["error"]["field"] == "/images/1");
+  std::string grey = "P5\n92 112\n255\n" + std::string(92 * 112, static_cast<char>(128));
+  json none = call(s, "POST", "/api/v1/users/u-ada/faces", {{"images", {base64(grey)}}}, 404);
+  CHECK(none["error"]["message"].get<std::string>().find("no face") != std::string::npos);
+  call(s, "POST", "/api/v1/users/u-nobody/faces", {{"images", images}}, 404);
+  // Nothing was appended for the refused requests.
+  CHECK(call(s, "GET", "/api/v1/events?type=profile.face", nullptr, 200)["events"].size() == 3);
+  // Live capture needs a camera.
+  call(s, "POST", "/api/v1/users/u-ada/faces", {{"live", {{"count", 2}}}}, 503);
+  // Removing a face.
+  const std::string f0 = faces[0]["face_id"];
+  call(s, "DELETE", "/api/v1/users/u-ada/faces/" + f0, nullptr, 200);
+  call(s, "DELETE", "/api/v1/users/u-ada/faces/" + f0, nullptr, 404);
+  CHECK(call(s, "GET", "/api/v1/users/u-ada/faces", nullptr, 200)["faces"].size() == 2);
+  CHECK(s.stop_with(SIGTERM) == 0);
 }

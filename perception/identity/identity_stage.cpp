@@ -24,6 +24,7 @@ struct Capture {
   int count = 0;
   std::int64_t timeout_us = 0;
   std::int64_t start_us = -1;
+  size_t most_in_view = 0;  // people in view at once, for the error when nobody was chosen
   std::vector<StorableFace> faces;
   std::promise<Result<std::vector<StorableFace>>> promise;
 };
@@ -216,6 +217,7 @@ std::vector<Event> IdentityStage::process(const Frame& frame,
   }
   for (Capture* c : wanting) {
     if (c->start_us < 0) c->start_us = frame.time_us;
+    c->most_in_view = std::max(c->most_in_view, people.size());
     const PersonState* who = nullptr;
     if (auto it = people.find(c->person_id); it != people.end()) who = &it->second;
     if (!who && people.size() == 1) who = &people.begin()->second;
@@ -234,6 +236,11 @@ std::vector<Event> IdentityStage::process(const Frame& frame,
       }
       if (full)
         c.promise.set_value(std::move(c.faces));
+      else if (c.faces.empty() && c.most_in_view > 1)
+        c.promise.set_value(Status::NotFound(
+            std::to_string(c.most_in_view) +
+            " people were in view and none was identified as this person: ask the others to "
+            "step aside, or let the robot identify this person first"));
       else if (c.faces.empty())
         c.promise.set_value(
             Status::NotFound("no face of the person was in view during the capture"));

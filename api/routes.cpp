@@ -352,6 +352,8 @@ void Router::post_events(Request request, Respond respond) const {
       return reject(request, contextual(s), std::move(respond));
     batch.push_back(std::move(e));
   }
+  // Nothing personal about a person is kept without their consent (not even in the quarantine).
+  if (Status s = check_consent(batch); !s.ok()) return respond(error_reply(s));
   Status s = log_.append_async(std::move(batch), [respond](Result<AppendResult> r) {
     if (!r.ok()) return respond(error_reply(r.status()));
     respond(json_reply(201, {{"seqs", r->seqs}}));

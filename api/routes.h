@@ -117,6 +117,10 @@ class Router {
   static bool is_people_path(std::string_view path);
   void people(Request request, const Target& t, Respond respond) const;
   void people_now(Request request, const Target& t, Respond respond) const;  // under people_mu_
+  // PermissionDenied (naming the event) for a profile.face or profile.person of someone not
+  // enrolled, or whose consent does not keep what the event holds (face templates, images);
+  // enrolments earlier in the same batch count. Ok without the people projection.
+  Status check_consent(const std::vector<Event>& batch) const;
   // /api/v1/users/{id}/postures and /gestures (teaching_routes.cpp).
   void users(Request request, const Target& t, Respond respond) const;
   // The speech routes (speech_routes.cpp): /api/v1/audio, /api/v1/utterances/{seq}.wav and

@@ -129,6 +129,18 @@ TEST_CASE("ServeEnrolsPeopleWithConsentAndEditsProfilesAsEvents", "[integration]
        201);
   wait_for(s, "/api/v1/users/u-cy", [](const json& j) { return j.contains("name"); });
   call(s, "POST", "/api/v1/users/u-cy/faces", {{"images", {"AAAA"}}}, 403);
+  // Nor through the events route: not for her, not for someone never enrolled.
+  auto face_event = [](const std::string& user) {
+    return json{{"type", "profile.face"},
+                {"occurred_at", now_micros()},
+                {"user_id", user},
+                {"payload", {{"op", "add"}, {"template", "T"}, {"source", "upload"}}}};
+  };
+  CHECK(call(s, "POST", "/api/v1/events", face_event("u-cy"), 403)["error"]["field"] ==
+        "/payload/template");
+  CHECK(call(s, "POST", "/api/v1/events", face_event("u-nobody"), 403)["error"]["field"] ==
+        "/user_id");
+  CHECK(call(s, "GET", "/api/v1/events?type=profile.face", nullptr, 200)["events"].empty());
   CHECK(s.stop_with(SIGTERM) == 0);
 }
 

@@ -15,6 +15,7 @@
 
 #include "storage/crypto.h"
 #include "tests/integration/hri_process.h"
+#include "tests/integration/http_call.h"
 #include "tests/support/api_client.h"
 #include "tests/test_util.h"
 
@@ -23,14 +24,6 @@ using namespace hri::test;
 using json = nlohmann::json;
 
 namespace {
-
-json call(const HriServer& s, const std::string& method, const std::string& target,
-          const json& body, int status) {
-  auto r = http_request("127.0.0.1", s.port(), method, target, body.is_null() ? "" : body.dump());
-  INFO(method << " " << target << " -> " << r.status << " " << r.body);
-  REQUIRE(r.status == status);
-  return r.body.empty() ? json() : json::parse(r.body);
-}
 
 std::string read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

@@ -7,24 +7,13 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/integration/hri_process.h"
+#include "tests/integration/http_call.h"
 #include "tests/support/api_client.h"
 #include "tests/test_util.h"
 
 using namespace hri;
 using namespace hri::test;
 using json = nlohmann::json;
-
-namespace {
-
-json call(const HriServer& s, const std::string& method, const std::string& target,
-          const json& body, int status) {
-  auto r = http_request("127.0.0.1", s.port(), method, target, body.is_null() ? "" : body.dump());
-  INFO(method << " " << target << " -> " << r.status << " " << r.body);
-  REQUIRE(r.status == status);
-  return json::parse(r.body);
-}
-
-}  // namespace
 
 TEST_CASE("ServeKeepsTheWorldModelAndPointingProfilesAcrossARestart", "[integration][world]") {
   TempDir dir;

@@ -227,6 +227,7 @@ void People::apply(const Event& e, std::vector<Event>* out) {
   if (e.type == kUserIdentified) {
     const std::string person = p.value("person_id", "");
     if (person.empty()) return;
+    const bool first_sighting = !present_.count(person);
     Presence pr;
     pr.status = p.value("status", "unknown");
     pr.user_id = pr.status == "identified" ? uid : "";
@@ -240,7 +241,7 @@ void People::apply(const Event& e, std::vector<Event>* out) {
       it->second.last_seen = e.occurred_at;
     }
     ++changes_;
-    if (e.source != "reducer:people") identity_reported(e, out);
+    if (e.source != "reducer:people") identity_reported(e, out, first_sighting);
     return;
   }
   if (e.type == kPersonLeft) {
@@ -257,9 +258,28 @@ void People::apply(const Event& e, std::vector<Event>* out) {
   if (question_ && now_ >= question_->deadline) question_.reset();  // unanswered: let it go
 }
 
-void People::identity_reported(const Event& e, std::vector<Event>* out) {
+void People::identity_reported(const Event& e, std::vector<Event>* out, bool first_sighting) {
   const json& p = e.payload;
-  if (p.value("status", "") != "ambiguous" || question_) return;
+  const std::string status = p.value("status", "");
+  if (question_) return;
+  // A person who has just come into view: greet them by name, or offer to learn a stranger.
+  if (first_sighting && status == "identified" && options_.greet) {
+    const std::string user = event_user_id(e);
+    if (const Person* who = find(user); who && !who->name.empty())
+      say("Hello, " + who->name + ".", "greeting", user, e, out);
+    return;
+  }
+  if (first_sighting && status == "unknown" && options_.offer_learning_on_sight) {
+    question_ = IdentityQuestion{};
+    question_->kind = "ask_consent";
+    question_->person_id = p.value("person_id", "");
+    ask("ask_consent", "yes_no",
+        "Hello. I do not know you yet. May I learn your name and face, so that I recognise you "
+        "next time? Please say yes or no.",
+        "", e, out);
+    return;
+  }
+  if (status != "ambiguous") return;
   IdentityQuestion q;
   q.kind = "confirm_identity";
   q.person_id = p.value("person_id", "");

@@ -18,7 +18,9 @@
 // the person. Learning by dialogue: "learn my face" → consent question → "What is your name?" →
 // user.enrolled (source dialogue) and user.identified method enrolled, on which the server
 // captures face crops of the person (profile.face, source live). Answers wait in event time
-// (wake_at), so replay asks and decides the same.
+// (wake_at), so replay asks and decides the same. A known person coming into view is greeted by
+// name ("Hello, Anna."), and a stranger is offered to be learned ("Hello. I do not know you yet.
+// May I learn your name and face ...?"), once per stay.
 //
 // Personal fields (names, notes, templates) live in this state; the log seals them at rest, and
 // its checkpoints too (storage/README.md "Personal data").
@@ -83,9 +85,11 @@ struct Presence {
 };
 
 struct PeopleOptions {
-  double answer_timeout_s = 12.0;  // a question unanswered this long (event time) is dropped
-  bool offer_learning = true;      // after "no" to every candidate, offer to learn the person
-  int face_image_days = 30;        // the default retention of raw face images (consent may say)
+  double answer_timeout_s = 12.0;       // a question unanswered this long (event time) is dropped
+  bool offer_learning = true;           // after "no" to every candidate, offer to learn the person
+  bool offer_learning_on_sight = true;  // ... and to a stranger when they come into view
+  bool greet = true;                    // greet a known person by name when they come into view
+  int face_image_days = 30;  // the default retention of raw face images (consent may say)
 };
 
 // The question the identity dialogue waits on.
@@ -129,7 +133,7 @@ class People final : public Reducer {
   const std::optional<IdentityQuestion>& question() const { return question_; }
 
  private:
-  void identity_reported(const Event& e, std::vector<Event>* out);
+  void identity_reported(const Event& e, std::vector<Event>* out, bool first_sighting);
   void heard(const Event& e, std::vector<Event>* out);
   void ask(const std::string& kind, const std::string& awaits, const std::string& text,
            const std::string& named_user, const Event& cause, std::vector<Event>* out);

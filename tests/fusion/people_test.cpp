@@ -250,23 +250,52 @@ TEST_CASE("PeopleLearnsAFaceWhenAskedAndKnowsWhoItKnows", "[fusion][people]") {
   REQUIRE(of_type(out, "robot.say").size() == 1);
   CHECK(of_type(out, "robot.say")[0]->payload["text"] ==
         "I cannot see you. Please stand in front of me.");
-  // Anna in view, identified: nothing to learn.
-  h.event(kUserIdentified,
-          UserIdentified{"p1", "f1", "u-anna", "identified", "face", 0.9, 1.6, {}, 3}, 2, "u-anna",
-          "kinect0");
+  // Anna comes into view, identified: greeted by name, once per stay; nothing to learn.
+  out = h.event(kUserIdentified,
+                UserIdentified{"p1", "f1", "u-anna", "identified", "face", 0.9, 1.6, {}, 3}, 2,
+                "u-anna", "kinect0");
+  REQUIRE(of_type(out, "robot.say").size() == 1);
+  CHECK(of_type(out, "robot.say")[0]->payload["text"] == "Hello, Anna.");
+  CHECK(of_type(out, "robot.say")[0]->user_id == std::optional<std::string>("u-anna"));
+  out = h.event(kUserIdentified,
+                UserIdentified{"p1", "f9", "u-anna", "identified", "face", 0.9, 1.6, {}, 3}, 2.5,
+                "u-anna", "kinect0");
+  CHECK(out.empty());  // her face came back: no second greeting
   out = h.say({"learn", "my", "face"}, 3);
   REQUIRE(of_type(out, "robot.say").size() == 1);
   CHECK(of_type(out, "robot.say")[0]->payload["text"] == "I know you already, Anna.");
-  // Someone unknown: consent, name; a name already taken is refused.
+  // A stranger comes into view: offered to be learned; a name already taken is refused.
   h.event("person.left", {{"person_id", "p1"}, {"reason", "not_seen"}}, 4);
-  h.event(kUserIdentified, UserIdentified{"p2", "f2", "", "unknown", "face", 0.1, 1.7, {}, 3}, 5,
-          "", "kinect0");
-  out = h.say({"remember", "me"}, 6);
-  REQUIRE(of_type(out, "dialogue.prompt").size() == 1);
+  out = h.event(kUserIdentified, UserIdentified{"p2", "f2", "", "unknown", "face", 0.1, 1.7, {}, 3},
+                5, "", "kinect0");
+  auto offer = of_type(out, "dialogue.prompt");
+  REQUIRE(offer.size() == 1);
+  CHECK(offer[0]->payload["kind"] == "ask_consent");
   h.say({"yes"}, 7);
   out = h.say({"anna"}, 8);
   CHECK(of_type(out, kUserEnrolled).empty());
   CHECK(of_type(out, "robot.say").size() == 1);
+  // Asked by the stranger themselves once the offer has lapsed: the same questions.
+  h.say({"no"}, 9);
+  out = h.say({"remember", "me"}, 30);
+  REQUIRE(of_type(out, "dialogue.prompt").size() == 1);
+  CHECK(of_type(out, "dialogue.prompt")[0]->payload["kind"] == "ask_consent");
+}
+
+TEST_CASE("PeopleDoesNotGreetOrOfferWhenToldNotTo", "[fusion][people]") {
+  PeopleOptions o;
+  o.greet = false;
+  o.offer_learning_on_sight = false;
+  Harness h;
+  h.people = People(o);
+  h.enrol("u-anna", "Anna");
+  auto out = h.event(kUserIdentified,
+                     UserIdentified{"p1", "f1", "u-anna", "identified", "face", 0.9, 1.6, {}, 3}, 1,
+                     "u-anna", "kinect0");
+  CHECK(out.empty());
+  out = h.event(kUserIdentified, UserIdentified{"p2", "f2", "", "unknown", "face", 0.1, 1.7, {}, 3},
+                2, "", "kinect0");
+  CHECK(out.empty());
 }
 
 TEST_CASE("NameFromAnswerDropsTheLeadIn", "[fusion][people]") {

@@ -22,7 +22,13 @@ packages=(
   catch2 clang-format python3 curl
   # fuzzers (scripts/fuzz.sh): clang with libFuzzer
   clang libclang-rt-dev
+  # the dashboard's browser tests (tests/web): Debian's chromium, driven by playwright-core
+  chromium
 )
+# Node.js and npm only where they are missing: on some images `apt-get install npm` conflicts
+# with a Node.js installed another way.
+if ! command -v node >/dev/null 2>&1; then packages+=(nodejs); fi
+if ! command -v npm >/dev/null 2>&1; then packages+=(npm); fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -27,6 +27,19 @@ if(HRI_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
 
+# The dashboard (web/) end to end in headless chromium (tests/web/README.md): `npm ci` from the
+# lock file on first use, then `hri serve` on a free port and a scripted scenario. Exit 77 (no
+# chromium, or npm could not install playwright-core) is a skip, printed as such.
+find_program(HRI_NODE node)
+if(HRI_NODE)
+  add_test(NAME web_dashboard
+    COMMAND ${HRI_NODE} ${PROJECT_SOURCE_DIR}/tests/web/run.mjs
+      --hri ${PROJECT_BINARY_DIR}/server/hri --out ${PROJECT_BINARY_DIR}/web-artifacts)
+  set_tests_properties(web_dashboard PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+else()
+  message(WARNING "node not found: the dashboard's browser tests are skipped (scripts/install-deps.sh)")
+endif()
+
 # Formatting is checked like MRPT's check-clang-format.yml: every C++ file in the tree must be
 # unchanged by clang-format with the repository's .clang-format.
 find_program(CLANG_FORMAT clang-format)

@@ -136,7 +136,7 @@ async function sendOperator(kind) {
     const r = await post(`/api/v1/commands/${kind}`, { by: `dashboard:${ctx.who()}` });
     alerts.add(`sent-${kind}-${r.seq}`, "info", `${kind} sent (seq ${r.seq})`, Date.now() * 1000);
   } catch (err) {
-    const message = err instanceof ApiError && err.status === 404
+    const message = err instanceof ApiError && (err.status === 404 || err.status === 405)
       ? `${kind} is not available on this server yet` : `${kind} failed: ${err.message}`;
     alerts.add(`err-${kind}-${Date.now()}`, "bad", message, Date.now() * 1000);
   } finally {

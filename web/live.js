@@ -103,7 +103,7 @@ const refreshCommand = debounce(async () => {
       el("ol", { class: "lifecycle", "aria-label": "lifecycle" }, stages),
       steps.length ? el("ol", { class: "steps", "aria-label": "steps" }, steps) : "",
       el("ul", { class: "plain reports" }, (full.reports || []).slice(-5).map((r) =>
-        el("li", {}, `${clock(r.at)} ${r.kind}${r.step !== undefined ? ` step ${r.step}` : ""}${r.fraction !== undefined ? ` ${pct(r.fraction)}` : ""}${r.message ? ` ${r.message}` : ""}`))));
+        el("li", {}, `${clock(r.at)} ${r.kind}${r.kind === "progress" ? ` step ${r.step ?? "?"}, ${pct(r.fraction)}` : ""}${r.message ? ` — ${r.message}` : ""}`))));
   } catch (err) {
     $("command").replaceChildren(el("p", { class: "bad" }, err.message));
   }

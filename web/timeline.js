@@ -15,7 +15,8 @@ let visible = false;
 let pending = false;
 
 const spanUs = () => Number($("tl-span").value) * 1e6;
-const latest = () => Math.max(Date.now() * 1000, ...items.slice(-1).map((i) => i.t1));
+// The right edge when following: the latest time seen, plus a tenth of the window.
+const liveEdge = () => Math.max(Date.now() * 1000, ...items.slice(-1).map((i) => i.t1)) + spanUs() / 10;
 
 function add(e) {
   const p = e.payload || {};
@@ -63,7 +64,7 @@ function draw() {
   const g = canvas.getContext("2d");
   g.setTransform(dpr, 0, 0, dpr, 0, 0);
   g.clearRect(0, 0, w, h);
-  const right = follow ? latest() : end;
+  const right = follow ? liveEdge() : end;
   const left = right - spanUs();
   const labelW = 80, laneH = (h - 24) / kLanes.length;
   const x = (t) => labelW + ((t - left) / (right - left)) * (w - labelW - 8);
@@ -84,12 +85,16 @@ function draw() {
     g.fillText(clock(t), x(t) - 24, h - 6);
   }
   const shown = items.filter((i) => i.t1 >= left && i.t0 <= right);
+  let labelEnd = -Infinity;  // decision labels that would overlap the previous one are left out
   for (const i of shown) {
     const y = laneY(i.lane);
     g.fillStyle = kColours[i.lane];
     if (i.lane === "decisions") {
       g.beginPath(); g.moveTo(x(i.t0), y + 4); g.lineTo(x(i.t0) + 5, y + laneH / 2); g.lineTo(x(i.t0), y + laneH - 4); g.lineTo(x(i.t0) - 5, y + laneH / 2); g.fill();
-      g.fillText(i.label || "", x(i.t0) + 7, y + laneH / 2 + 4);
+      if (x(i.t0) + 7 > labelEnd) {
+        g.fillText(i.label || "", x(i.t0) + 7, y + laneH / 2 + 4);
+        labelEnd = x(i.t0) + 7 + g.measureText(i.label || "").width + 4;
+      }
     } else {
       const x0 = x(i.t0), x1 = Math.max(x(i.t1), x0 + 3);
       g.globalAlpha = 0.8; g.fillRect(x0, y + 5, x1 - x0, laneH - 10); g.globalAlpha = 1;
@@ -128,10 +133,10 @@ function renderAlignments() {
 }
 
 function shift(by) {
-  if (follow) end = latest();
+  if (follow) end = liveEdge();
   follow = false;
   end += by;
-  if (end >= latest()) follow = true;
+  if (end >= liveEdge()) follow = true;
   $("tl-live").setAttribute("aria-pressed", String(follow));
   redraw();
 }

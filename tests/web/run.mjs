@@ -93,6 +93,18 @@ async function main() {
     throw new Error(`no ${type} within ${ms} ms`);
   };
 
+  // Console errors the server's current API makes unavoidable, each allowed only while a probe
+  // shows the server lacks the feature (the Safety issue adds both): a browser logs every
+  // refused request and WebSocket handshake as a console error.
+  const allowed = [];
+  const probe = await fetch(`${base}/api/v1/commands/cancel`, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ by: "web-test:probe" }) });
+  const hasCancel = probe.status !== 404 && probe.status !== 405;
+  if (!hasCancel) allowed.push(/Failed to load resource: .*status of 40[45].*\/api\/v1\/commands\/cancel/);
+  const tokenProbe = await fetch(`${base}/api/v1/events?limit=1&token=probe`);
+  const knowsTokens = tokenProbe.status !== 400;
+  if (!knowsTokens) allowed.push(/WebSocket connection to .*token=tok-123.* failed: Error during WebSocket handshake: Unexpected response code: 400/);
+  if (!hasCancel) console.log("NOTE: the server has no POST /api/v1/commands/cancel yet: Cancel is checked for its quiet refusal");
+  if (!knowsTokens) console.log("NOTE: the server refuses ?token= (no API tokens yet): the token is checked as sent, not as accepted");
   const consoleErrors = [];
   const profile = path.join(tmp, "chromium-profile");
   const browser = await chromium.launchPersistentContext(profile, {
@@ -196,6 +208,12 @@ async function main() {
       await shot("emotion-1280x800");
     });
 
+    await check("the Cancel button posts a cancel, or says quietly that the server has none yet", async () => {
+      await page.click("#cancel");
+      const expect = hasCancel ? "cancel sent" : "cancel is not available on this server yet";
+      await page.waitForFunction((x) => document.querySelector("#alerts").textContent.includes(x), expect, { timeout: 10000 });
+    });
+
     await check("the Stop button produces a command.stop recorded with who pressed it", async () => {
       await page.click("#stop");
       const stop = await waitEvent("command.stop", (e) => e.payload.mode === "api");
@@ -243,8 +261,32 @@ async function main() {
       assert(seen.has("stop"), `Tab never reaches Stop: ${[...seen]}`);
     });
 
+    await check("a signed-in token goes with every request and stream", async () => {
+      await page.click("#signout");
+      await page.waitForSelector("body[data-ready=true]");
+      await page.waitForTimeout(1000);  // the signed-out page's first (debounced) refreshes
+      const seen = [], sockets = [];
+      const onRequest = (r) => { if (new URL(r.url()).pathname.startsWith("/api/")) seen.push(r.allHeaders().then((h) => [r.url(), h.authorization])); };
+      const onSocket = (ws) => sockets.push(ws.url());
+      page.on("request", onRequest);
+      page.on("websocket", onSocket);
+      await page.fill("#who", "carer-jo");
+      await page.fill("#token", "tok-123");
+      await page.click("#signin button[type=submit]");
+      await page.waitForSelector("body[data-ready=true]");
+      if (knowsTokens) await page.waitForFunction(() => /stream: live/.test(document.querySelector("#stream-state").textContent), null, { timeout: 10000 });
+      else await page.waitForTimeout(1000);
+      page.off("request", onRequest);
+      page.off("websocket", onSocket);
+      assert(seen.length > 3, `only ${seen.length} API requests seen`);
+      const bare = (await Promise.all(seen)).filter(([, auth]) => auth !== "Bearer tok-123");
+      assert(bare.length === 0, `requests without the token: ${bare.map(([u]) => u).join(", ")}`);
+      assert(sockets.length > 0 && sockets.every((u) => u.includes("token=tok-123")), `stream URLs ${sockets}`);
+    });
+
     await check("no console errors", async () => {
-      assert(consoleErrors.length === 0, consoleErrors.join("\n"));
+      const bad = consoleErrors.filter((m) => !allowed.some((re) => re.test(m)));
+      assert(bad.length === 0, bad.join("\n"));
     });
   } finally {
     await browser.close().catch(() => {});

@@ -97,6 +97,7 @@ export function init() {
     const f = new FormData(ev.target);
     const body = { name: f.get("name"), consent: { given_by: f.get("given_by"), keeps: f.getAll("keeps") } };
     if (f.get("height_m")) body.height_m = Number(f.get("height_m"));
+    if (f.get("user_id")) body.user_id = f.get("user_id").trim();
     try {
       const r = await post("/api/v1/users", body);
       $("enrol-result").textContent = `enrolled as ${r.user_id}`;

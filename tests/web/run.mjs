@@ -162,6 +162,14 @@ async function main() {
     const cmd = issued.payload.command_id;
     await api("POST", `/api/v1/commands/${cmd}/accepted`, {});
     await api("POST", `/api/v1/commands/${cmd}/progress`, { step: 0, fraction: 0.5, message: "on my way" });
+    // The person walks out of view mid-task and comes back; the sensor stalls once.
+    await postEvent(event("person.left", nowUs(), { person_id: "p1", reason: "not_seen" }));
+    await check("alerts: a person who left the robot's view during a task, a sensor that stopped", async () => {
+      await page.waitForFunction(() => /p1 left the robot's view during a task/.test(document.querySelector("#alerts").textContent), null, { timeout: 10000 });
+      await postEvent(event("sensor.status", nowUs(), { source: "kinect", state: "stalled", message: "no frame for 2 s" }));
+      await page.waitForFunction(() => /Sensor kinect stalled: no frame for 2 s/.test(document.querySelector("#alerts").textContent), null, { timeout: 10000 });
+    });
+    await postEvent(event("person.appeared", nowUs(), { person_id: "p1", face_id: "f1", position: { x: 2.3, y: 0.0, z: 1.6 }, height_m: 1.62 }));
     await api("POST", `/api/v1/commands/${cmd}/done`, {});
     await postEvent(event("emotion.estimate", nowUs() - 2e6, { person_id: "p1", label: "happy", scores: { happy: 0.7, neutral: 0.2, sad: 0.1 }, frames: 30, window_s: 3 }));
     await postEvent(event("emotion.estimate", nowUs(), { person_id: "p1", label: "sad", scores: { happy: 0.1, neutral: 0.3, sad: 0.6 }, frames: 30, window_s: 3 }));
@@ -199,6 +207,24 @@ async function main() {
       await page.click(`#people-list button[data-user="${anna.user_id}"]`);
       await page.waitForSelector("#profile table.heat", { timeout: 10000 });
       assert((await page.textContent("#profile h2")).includes("Anna"), "the profile names Anna");
+    });
+
+    await check("enrolment through the form, and erasure only after the typed confirmation", async () => {
+      await page.fill("#enrol input[name=name]", "Ben");
+      // (an explicit id: two ids the server picks within about a minute of each other collide)
+      await page.fill("#enrol input[name=user_id]", "ben");
+      await page.click("#enrol button[type=submit]");
+      await page.waitForFunction(() => /enrolled as/.test(document.querySelector("#enrol-result").textContent), null, { timeout: 10000 });
+      await page.waitForFunction(() => /Ben/.test(document.querySelector("#profile h2")?.textContent || ""), null, { timeout: 10000 });
+      const ben = (await page.textContent("#enrol-result")).replace("enrolled as ", "").trim();
+      await page.click("#profile button.danger");
+      assert(await page.isDisabled("#confirm-ok"), "Erase is enabled before the name is typed");
+      await page.fill("#confirm-input", "Ben");
+      await page.click("#confirm-ok");
+      await page.waitForFunction(() => /erased \(seq \d+/.test(document.querySelector("#profile").textContent), null, { timeout: 15000 });
+      const users = await api("GET", "/api/v1/users");
+      assert(users.erased.some((u) => u.user_id === ben), `${ben} is not erased: ${JSON.stringify(users.erased)}`);
+      assert(users.users.some((u) => u.user_id === anna.user_id), "Anna was erased too");
     });
 
     await check("the emotion view plots the person's estimates", async () => {

@@ -113,6 +113,8 @@ export function init() {
 export function onEvent(e) {
   if (e.type.startsWith("user.") || e.type.startsWith("profile.")) {
     refreshList();
-    if (selected && e.user_id === selected && !$("view-people").hidden) showProfile(selected);
+    if (!selected || e.user_id !== selected) return;
+    if (e.type === "user.erased") selected = "";  // the profile is gone (404 from now on)
+    else if (!$("view-people").hidden) showProfile(selected);
   }
 }

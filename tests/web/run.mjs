@@ -34,9 +34,9 @@ function ensureModules() {
 }
 
 // `hri serve` on a free port; resolves with {port, proc, output}.
-function startServer(db) {
+function startServer(db, port = 0) {
   return new Promise((resolve, reject) => {
-    const proc = spawn(hriBin, ["serve", "--db", db, "--port", "0", "--source", "none", "--web-root", path.join(root, "web")],
+    const proc = spawn(hriBin, ["serve", "--db", db, "--port", String(port), "--source", "none", "--web-root", path.join(root, "web")],
       { stdio: ["ignore", "pipe", "pipe"] });
     let output = "";
     const timer = setTimeout(() => reject(new Error(`hri serve did not listen within 30 s:\n${output}`)), 30000);
@@ -71,7 +71,7 @@ async function main() {
   const { chromium } = await import("playwright-core");
   mkdirSync(outDir, { recursive: true });
   const tmp = mkdtempSync(path.join(tmpdir(), "hri-web-"));
-  const server = await startServer(path.join(tmp, "hri.db"));
+  let server = await startServer(path.join(tmp, "hri.db"));
   const base = `http://127.0.0.1:${server.port}`;
   const api = async (method, route, body) => {
     const r = await fetch(base + route, { method, headers: body ? { "Content-Type": "application/json" } : {}, body: body ? JSON.stringify(body) : undefined });
@@ -285,6 +285,31 @@ async function main() {
         seen.add(await page.evaluate(() => document.activeElement.id || document.activeElement.tagName));
       }
       assert(seen.has("stop"), `Tab never reaches Stop: ${[...seen]}`);
+    });
+
+    await check("the stream reconnects after a server restart and catches up without duplicates", async () => {
+      await tab("live");
+      const before = await page.$$eval("#transcript li", (li) => li.length);
+      server.proc.removeAllListeners("exit");
+      const exited = new Promise((r) => server.proc.once("exit", r));
+      const downFrom = consoleErrors.length;
+      server.proc.kill("SIGTERM");
+      await exited;
+      await page.waitForFunction(() => /reconnecting/.test(document.querySelector("#stream-state").textContent), null, { timeout: 10000 });
+      server = await startServer(path.join(tmp, "hri.db"), server.port);
+      await page.waitForFunction(() => /stream: live/.test(document.querySelector("#stream-state").textContent), null, { timeout: 20000 });
+      // While the server was down the browser logged each refused connection: expected, and only those.
+      const down = consoleErrors.splice(downFrom);
+      const other = down.filter((m) => !/ERR_CONNECTION_REFUSED|WebSocket connection to .* failed/.test(m));
+      consoleErrors.push(...other);
+      const hello = nowUs();
+      await postEvent(event("speech.utterance", hello, { words: words(hello, ["hello", "robot"]), start: hello, end: hello + 600000, source: "external", person_id: "p1" }));
+      await page.waitForFunction(() => /hello robot/.test(document.querySelector("#transcript").textContent), null, { timeout: 10000 });
+      const after = await page.$$eval("#transcript li", (li) => li.map((x) => x.textContent));
+      assert(after.filter((t) => t.includes("hello robot")).length === 1, "the utterance shows once");
+      const seqs = await page.$$eval("#transcript li[data-seq]", (li) => li.map((x) => x.dataset.seq));
+      assert(new Set(seqs).size === seqs.length, `a decision shows twice: ${seqs}`);
+      assert(after.length > before, "nothing new after the restart");
     });
 
     await check("a signed-in token goes with every request and stream", async () => {

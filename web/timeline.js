@@ -85,21 +85,23 @@ function draw() {
     g.fillText(clock(t), x(t) - 24, h - 6);
   }
   const shown = items.filter((i) => i.t1 >= left && i.t0 <= right);
-  let labelEnd = -Infinity;  // decision labels that would overlap the previous one are left out
+  const labelEnd = {};  // per lane: a label that would overlap the previous one is left out
+  const label = (lane, text, at, y) => {
+    if (!text || at <= (labelEnd[lane] ?? -Infinity)) return;
+    g.fillText(text, at, y);
+    labelEnd[lane] = at + g.measureText(text).width + 4;
+  };
   for (const i of shown) {
     const y = laneY(i.lane);
     g.fillStyle = kColours[i.lane];
     if (i.lane === "decisions") {
       g.beginPath(); g.moveTo(x(i.t0), y + 4); g.lineTo(x(i.t0) + 5, y + laneH / 2); g.lineTo(x(i.t0), y + laneH - 4); g.lineTo(x(i.t0) - 5, y + laneH / 2); g.fill();
-      if (x(i.t0) + 7 > labelEnd) {
-        g.fillText(i.label || "", x(i.t0) + 7, y + laneH / 2 + 4);
-        labelEnd = x(i.t0) + 7 + g.measureText(i.label || "").width + 4;
-      }
+      label(i.lane, i.label, x(i.t0) + 7, y + laneH / 2 + 4);
     } else {
       const x0 = x(i.t0), x1 = Math.max(x(i.t1), x0 + 3);
       g.globalAlpha = 0.8; g.fillRect(x0, y + 5, x1 - x0, laneH - 10); g.globalAlpha = 1;
       g.fillStyle = "#1d2733";
-      if (x1 - x0 > 18) g.fillText(i.label || "", x0 + 2, y + laneH / 2 + 4);
+      label(i.lane, i.label, x0 + 2, y + laneH / 2 + 4);
     }
   }
   // alignment: word lane at word_at → the gesture's centre

@@ -92,10 +92,10 @@ export class EventStream {
   stop() { this.stopped = true; if (this.ws) this.ws.close(); }
 }
 
-// Every page of GET /api/v1/events for `query` (e.g. "type=emotion.estimate"), at most `max`.
-export async function readEvents(query, max = 5000) {
+// The pages of GET /api/v1/events for `query` (e.g. "type=emotion.estimate") after seq `after`,
+// at most `max` events.
+export async function readEvents(query, max = 5000, after = 0) {
   const out = [];
-  let after = 0;
   while (out.length < max) {
     const page = await get(`/api/v1/events?${query}&after=${after}&limit=1000`);
     out.push(...page.events);

@@ -33,7 +33,7 @@ async function showDecisions(job) {
   let decisions = [];
   if (job.source === "live") {
     const from = job.result?.from || job.from || 1, to = job.result?.to || job.to || job.result?.last_seq;
-    decisions = (await readEvents(`type=${kDecisionTypes}`, 2000)).filter((e) => e.seq >= from && (!to || e.seq <= to));
+    decisions = (await readEvents(`type=${kDecisionTypes}`, 2000, from - 1)).filter((e) => !to || e.seq <= to);
   }
   const rows = decisions.map((e) => {
     const d = diffs.get(e.seq);
@@ -51,6 +51,16 @@ async function showDecisions(job) {
       el("td", {}, d.type), el("td", {}, text((d.recorded || d.replayed)?.payload?.summary || "")), el("td", { class: "bad" }, d.kind), el("td", {}, "")));
   }
   body.replaceChildren(...(rows.length ? rows : [el("tr", {}, el("td", { colspan: 6, class: "muted" }, "no decisions in the range"))]));
+}
+
+// A range bound from local time `value` ("2026-12-18T14:05:00"): for a start (start = 1) the
+// first seq whose event occurred at or after it; for an end (start = 0) the seq before that one,
+// or undefined (the log's last) when no event is that late.
+async function seqAt(value, start) {
+  const us = new Date(value).getTime() * 1000;
+  const page = await get(`/api/v1/events?from=${us}&limit=1`);
+  if (!page.events.length) return start ? page.last_seq + 1 : undefined;
+  return start ? page.events[0].seq : Math.max(1, page.events[0].seq - 1);
 }
 
 function follow(id) {
@@ -78,6 +88,9 @@ export function init() {
         const body = {};
         if (f.get("from")) body.from = Number(f.get("from"));
         if (f.get("to")) body.to = Number(f.get("to"));
+        // A time range picks the seqs: the first event at or after each time (seq order follows time).
+        if (!body.from && f.get("from_time")) body.from = await seqAt(f.get("from_time"), 1);
+        if (!body.to && f.get("to_time")) body.to = await seqAt(f.get("to_time"), 0);
         job = await request("POST", "/api/v1/replays", body);
       }
       showJob(job);

@@ -207,6 +207,7 @@ async function main() {
       await page.click(`#people-list button[data-user="${anna.user_id}"]`);
       await page.waitForSelector("#profile table.heat", { timeout: 10000 });
       assert((await page.textContent("#profile h2")).includes("Anna"), "the profile names Anna");
+      await shot("people-1280x800");
     });
 
     await check("enrolment through the form, and erasure only after the typed confirmation", async () => {

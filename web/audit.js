@@ -13,8 +13,8 @@ function showJob(job) {
   const c = job.counts;
   const pr = job.progress || {};
   $("replay-status").replaceChildren(
-    el("p", { class: `replay-state ${job.state}`, dataset: { state: job.state } },
-      el("b", {}, `replay ${job.id}: ${job.state}`),
+    el("p", { class: `replay-state ${job.state}`, dataset: { state: job.state, source: job.source || "" } },
+      el("b", {}, `replay ${job.id}${job.source === "upload" ? ` (an uploaded export, ${job.upload_bytes ?? "?"} bytes)` : ""}: ${job.state}`),
       job.state === "running" ? ` — ${pr.applied ?? 0} / ${pr.total ?? "?"} events` : "",
       job.error ? el("span", { class: "bad" }, ` — ${job.error}`) : ""),
     c ? el("p", { class: "replay-counts" }, `${c.decisions} decisions: ${c.same} same, ${c.differ} differ, ${c.missing} missing, ${c.extra} extra, ${c.erased} erased — `,
@@ -64,11 +64,12 @@ async function seqAt(value, start) {
 }
 
 function follow(id) {
+  let job = { id };
   const ws = new WebSocket(wsUrl(`/api/v1/replays/${encodeURIComponent(id)}/stream`));
   ws.onmessage = (m) => {
     const msg = JSON.parse(m.data);
-    if (msg.type === "state") showJob(msg.job);
-    else if (msg.type === "progress") showJob({ id, state: "running", progress: msg, counts: null });
+    if (msg.type === "state") showJob(job = msg.job);
+    else if (msg.type === "progress") showJob({ ...job, state: "running", progress: msg, counts: null });
     else if (msg.type === "result") { showJob(msg.job); showDecisions(msg.job).catch((err) => $("replay-status").append(el("p", { class: "bad" }, err.message))); }
   };
   ws.onerror = () => {};

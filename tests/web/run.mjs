@@ -258,6 +258,25 @@ async function main() {
       assert((await page.getAttribute("#verify p", "data-ok")) === "true", await page.textContent("#verify"));
       await page.click(`#decisions tr[data-seq="${issued.seq}"] button.why`);
       await page.waitForFunction(() => /pick_up|pick up/.test(document.querySelector("#audit-explanation")?.textContent || ""), null, { timeout: 10000 });
+      // An export written by `hri export`, uploaded and replayed whole.
+      const exported = path.join(tmp, "session.hri");
+      const ex = spawnSync(hriBin, ["export", "--db", path.join(tmp, "hri.db"), "--out", exported], { encoding: "utf8" });
+      assert(ex.status === 0, `hri export: ${ex.stdout}${ex.stderr}`);
+      await page.setInputFiles("#replay-form input[name=file]", exported);
+      await page.click("#replay-form button[type=submit]");
+      await page.waitForSelector('.replay-state[data-state="done"][data-source="upload"]', { timeout: 60000 });
+      // The page reports what the server's job says (an export's replay is the server's business).
+      const newest = (await api("GET", "/api/v1/replays")).replays[0];
+      const job = await api("GET", `/api/v1/replays/${newest.id}`);
+      const c = job.counts;
+      const uploaded = await page.textContent(".replay-counts");
+      assert(job.source === "upload" && uploaded.startsWith(`${c.decisions} decisions: ${c.same} same, ${c.differ} differ, ${c.missing} missing, ${c.extra} extra, ${c.erased} erased`), `page: ${uploaded}; job: ${JSON.stringify(c)}`);
+      for (const d of job.result.differences) {
+        console.log(`NOTE: replaying the uploaded export: ${d.kind} seq ${d.seq} ${d.type} fields ${d.fields}: recorded ${JSON.stringify(d.recorded?.payload)} replayed ${JSON.stringify(d.replayed?.payload)}`);
+        const row = await page.getAttribute(`#decisions tr[data-seq="${d.seq}"]`, "data-replay");
+        assert(row === d.kind, `the difference at seq ${d.seq} is listed as ${row}`);
+      }
+      assert((await page.getAttribute("#verify p", "data-ok")) === "true", await page.textContent("#verify"));
       await shot("audit-1280x800");
     });
 

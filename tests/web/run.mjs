@@ -138,13 +138,17 @@ async function main() {
 
     const words = (start, list) => list.map((text, i) => ({ text, confidence: 0.9, start: start + i * 300000, end: start + i * 300000 + 280000 }));
     const said = nowUs() - 1500000;
-    await postEvent(event("speech.utterance", said, { words: words(said, ["pick", "up", "the", "cup"]), start: said, end: said + 1200000, source: "external", person_id: "p1" }));
+    // Anna's word map hears her "cap" as "cup".
+    await postEvent({ ...event("profile.word_map", said - 1e6, { op: "set", heard: "cap", intended: "cup", count: 3, of: 3, trained_from: "api" }), user_id: anna.user_id });
+    await postEvent(event("speech.utterance", said, { words: words(said, ["pick", "up", "the", "cap"]), start: said, end: said + 1200000, source: "external", person_id: "p1" }));
     const ask = await waitEvent("dialogue.prompt");
 
     await check("the transcript shows what the person said and the robot's question", async () => {
       await page.waitForFunction((q) => [...document.querySelectorAll("#transcript li.question")].some((li) => li.textContent.includes(q)), ask.payload.text, { timeout: 10000 });
       const said = await page.textContent("#transcript");
-      assert(said.includes("pick up the cup"), `the transcript lacks the utterance: ${said}`);
+      assert(said.includes("“pick up the cap”"), `the transcript lacks the utterance: ${said}`);
+      const mapped = await page.$$eval("#transcript mark.mapped", (m) => m.map((x) => x.textContent.trim()));
+      assert(mapped.includes("cap→cup"), `the word the word map changed is not marked: ${mapped}`);
       assert(ask.payload.text === "Which cup do you want me to pick up?", `unexpected question ${ask.payload.text}`);
     });
 
@@ -207,6 +211,8 @@ async function main() {
       await page.click(`#people-list button[data-user="${anna.user_id}"]`);
       await page.waitForSelector("#profile table.heat", { timeout: 10000 });
       assert((await page.textContent("#profile h2")).includes("Anna"), "the profile names Anna");
+      const map = await page.textContent("#profile table.wordmap");
+      assert(map.includes("cap") && map.includes("cup"), `the word map: ${map}`);
       await shot("people-1280x800");
     });
 

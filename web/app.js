@@ -16,7 +16,9 @@ const kTypes = [
   "alert.raised", "emotion.estimate", "sensor.status", "object.*", "place.*", "profile.*",
   "operator.request",
 ];
-const kHistory = 3000;  // events of the followed types read back at start-up
+// At start-up: up to kHistory followed events from the last 5 × kHistory seqs of the log (a page
+// of GET /events; the stream then catches up from the page's last seq).
+const kHistory = 3000;
 const views = [live, timeline, room, people, emotion, audit];
 const $ = (id) => document.getElementById(id);
 
@@ -56,7 +58,7 @@ function alertFor(e, ctx) {
 
 // ---- the shared context every view gets ---------------------------------------------------------
 const ctx = {
-  events: [],           // followed events, seq order, at most kKeep
+  events: [],           // followed events in seq order, at most kKeep
   byType(type) { return this.events.filter((e) => e.type === type); },
   lastOf(type) { for (let i = this.events.length - 1; i >= 0; --i) if (this.events[i].type === type) return this.events[i]; return null; },
   taskRunning() {
@@ -69,8 +71,6 @@ const ctx = {
     }
     return open.size > 0;
   },
-  explain: null,        // set by live.js: explain(seq, target)
-  notify(message) { $("health").title = message; },
   who() { return session.who || "dashboard"; },
 };
 const kKeep = 20000;

@@ -109,8 +109,7 @@ const refreshCommand = debounce(async () => {
   }
 }, 300);
 
-export function init(ctx) {
-  ctx.explain = explain;
+export function init() {
   $("explain-close").addEventListener("click", () => { $("explain-card").hidden = true; });
   refreshPeople();
   refreshCommand();

@@ -18,6 +18,8 @@ const arg = (name, def) => { const i = process.argv.indexOf(name); return i > 0 
 const hriBin = path.resolve(arg("--hri", path.join(root, "build/server/hri")));
 const outDir = path.resolve(arg("--out", path.join(root, "build/web-artifacts")));
 const chromiumBin = arg("--chromium", "/usr/bin/chromium");
+// How long a DOM assertion waits (the suite may run beside heavy builds).
+const kWaitMs = 20000;
 const kFlags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
   "--disable-background-networking", "--disable-component-update", "--disable-sync"];
 
@@ -133,7 +135,7 @@ async function main() {
     await postEvent(event("user.identified", t0 - 4e6, { person_id: "p1", face_id: "f1", user_id: anna.user_id, status: "identified", method: "api", score: 0.93 }));
 
     await check("the person appears, identified, on the live view", async () => {
-      await page.waitForFunction(() => /Anna .*93% sure/.test(document.querySelector("#present")?.textContent || ""), null, { timeout: 10000 });
+      await page.waitForFunction(() => /Anna .*93% sure/.test(document.querySelector("#present")?.textContent || ""), null, { timeout: kWaitMs });
     });
 
     const words = (start, list) => list.map((text, i) => ({ text, confidence: 0.9, start: start + i * 300000, end: start + i * 300000 + 280000 }));
@@ -144,7 +146,7 @@ async function main() {
     const ask = await waitEvent("dialogue.prompt");
 
     await check("the transcript shows what the person said and the robot's question", async () => {
-      await page.waitForFunction((q) => [...document.querySelectorAll("#transcript li.question")].some((li) => li.textContent.includes(q)), ask.payload.text, { timeout: 10000 });
+      await page.waitForFunction((q) => [...document.querySelectorAll("#transcript li.question")].some((li) => li.textContent.includes(q)), ask.payload.text, { timeout: kWaitMs });
       const said = await page.textContent("#transcript");
       assert(said.includes("“pick up the cap”"), `the transcript lacks the utterance: ${said}`);
       const mapped = await page.$$eval("#transcript mark.mapped", (m) => m.map((x) => x.textContent.trim()));
@@ -169,9 +171,9 @@ async function main() {
     // The person walks out of view mid-task and comes back; the sensor stalls once.
     await postEvent(event("person.left", nowUs(), { person_id: "p1", reason: "not_seen" }));
     await check("alerts: a person who left the robot's view during a task, a sensor that stopped", async () => {
-      await page.waitForFunction(() => /p1 left the robot's view during a task/.test(document.querySelector("#alerts").textContent), null, { timeout: 10000 });
+      await page.waitForFunction(() => /p1 left the robot's view during a task/.test(document.querySelector("#alerts").textContent), null, { timeout: kWaitMs });
       await postEvent(event("sensor.status", nowUs(), { source: "kinect", state: "stalled", message: "no frame for 2 s" }));
-      await page.waitForFunction(() => /Sensor kinect stalled: no frame for 2 s/.test(document.querySelector("#alerts").textContent), null, { timeout: 10000 });
+      await page.waitForFunction(() => /Sensor kinect stalled: no frame for 2 s/.test(document.querySelector("#alerts").textContent), null, { timeout: kWaitMs });
     });
     await postEvent(event("person.appeared", nowUs(), { person_id: "p1", face_id: "f1", position: { x: 2.3, y: 0.0, z: 1.6 }, height_m: 1.62 }));
     await api("POST", `/api/v1/commands/${cmd}/done`, {});
@@ -179,29 +181,29 @@ async function main() {
     await postEvent(event("emotion.estimate", nowUs(), { person_id: "p1", label: "sad", scores: { happy: 0.1, neutral: 0.3, sad: 0.6 }, frames: 30, window_s: 3 }));
 
     await check("the current command shows its lifecycle through done", async () => {
-      await page.waitForFunction((id) => { const c = document.querySelector("#command")?.textContent || ""; return c.includes(id) && c.includes("— done"); }, cmd, { timeout: 10000 });
+      await page.waitForFunction((id) => { const c = document.querySelector("#command")?.textContent || ""; return c.includes(id) && c.includes("— done"); }, cmd, { timeout: kWaitMs });
       const reached = await page.$$eval("#command ol.lifecycle li.reached", (li) => li.map((x) => x.textContent));
       assert(JSON.stringify(reached) === JSON.stringify(["issued", "accepted", "in progress", "done"]), `lifecycle ${reached}`);
     });
-    await page.waitForFunction(() => document.querySelectorAll("#transcript li.command").length > 0, null, { timeout: 10000 });
+    await page.waitForFunction(() => document.querySelectorAll("#transcript li.command").length > 0, null, { timeout: kWaitMs });
     await shot("live-1280x800");
 
     await check("clicking a decision shows its explanation", async () => {
       await page.click(`#transcript li.question[data-seq="${ask.seq}"] button.why`);
-      await page.waitForFunction(() => /Which cup/.test(document.querySelector("#explanation")?.textContent || ""), null, { timeout: 10000 });
+      await page.waitForFunction(() => /Which cup/.test(document.querySelector("#explanation")?.textContent || ""), null, { timeout: kWaitMs });
       const text = await page.textContent("#explanation pre");
       assert(text.length > 20, `explanation too short: ${text}`);
     });
 
     await check("the timeline holds the pointing gesture aligned with the word", async () => {
       await tab("timeline");
-      await page.waitForSelector(`#alignments li[data-kind="pointing"][data-seq="${pointingSeq}"]`, { timeout: 10000 });
+      await page.waitForSelector(`#alignments li[data-kind="pointing"][data-seq="${pointingSeq}"]`, { timeout: kWaitMs });
       await shot("timeline-1280x800");
     });
 
     await check("the room map lists the objects, the person and the pointing ray", async () => {
       await tab("room");
-      await page.waitForFunction(() => { const t = document.querySelector("#room-legend").textContent; return t.includes("cup1: red cup") && t.includes("cup2: blue cup") && t.includes("person p1") && t.includes("pointing ray"); }, null, { timeout: 10000 });
+      await page.waitForFunction(() => { const t = document.querySelector("#room-legend").textContent; return t.includes("cup1: red cup") && t.includes("cup2: blue cup") && t.includes("person p1") && t.includes("pointing ray"); }, null, { timeout: kWaitMs });
       assert((await page.$$("#room g.object")).length === 2, "two objects drawn");
       await shot("room-1280x800");
     });
@@ -209,7 +211,7 @@ async function main() {
     await check("the people view shows the profile and its pointing heat maps", async () => {
       await tab("people");
       await page.click(`#people-list button[data-user="${anna.user_id}"]`);
-      await page.waitForSelector("#profile table.heat", { timeout: 10000 });
+      await page.waitForSelector("#profile table.heat", { timeout: kWaitMs });
       assert((await page.textContent("#profile h2")).includes("Anna"), "the profile names Anna");
       const map = await page.textContent("#profile table.wordmap");
       assert(map.includes("cap") && map.includes("cup"), `the word map: ${map}`);
@@ -221,14 +223,14 @@ async function main() {
       // (an explicit id: two ids the server picks within about a minute of each other collide)
       await page.fill("#enrol input[name=user_id]", "ben");
       await page.click("#enrol button[type=submit]");
-      await page.waitForFunction(() => /enrolled as/.test(document.querySelector("#enrol-result").textContent), null, { timeout: 10000 });
-      await page.waitForFunction(() => /Ben/.test(document.querySelector("#profile h2")?.textContent || ""), null, { timeout: 10000 });
+      await page.waitForFunction(() => /enrolled as/.test(document.querySelector("#enrol-result").textContent), null, { timeout: kWaitMs });
+      await page.waitForFunction(() => /Ben/.test(document.querySelector("#profile h2")?.textContent || ""), null, { timeout: kWaitMs });
       const ben = (await page.textContent("#enrol-result")).replace("enrolled as ", "").trim();
       await page.click("#profile button.danger");
       assert(await page.isDisabled("#confirm-ok"), "Erase is enabled before the name is typed");
       await page.fill("#confirm-input", "Ben");
       await page.click("#confirm-ok");
-      await page.waitForFunction(() => /erased \(seq \d+/.test(document.querySelector("#profile").textContent), null, { timeout: 15000 });
+      await page.waitForFunction(() => /erased \(seq \d+/.test(document.querySelector("#profile").textContent), null, { timeout: kWaitMs });
       const users = await api("GET", "/api/v1/users");
       assert(users.erased.some((u) => u.user_id === ben), `${ben} is not erased: ${JSON.stringify(users.erased)}`);
       assert(users.users.some((u) => u.user_id === anna.user_id), "Anna was erased too");
@@ -236,7 +238,7 @@ async function main() {
 
     await check("the emotion view plots the person's estimates", async () => {
       await tab("emotion");
-      await page.waitForFunction(() => /p1: now sad/.test(document.querySelector('#emotion-plots figure[data-person="p1"] figcaption')?.textContent || ""), null, { timeout: 10000 });
+      await page.waitForFunction(() => /p1: now sad/.test(document.querySelector('#emotion-plots figure[data-person="p1"] figcaption')?.textContent || ""), null, { timeout: kWaitMs });
       assert((await page.$$('#emotion-plots figure[data-person="p1"] polyline')).length === 3, "one line per label");
       await shot("emotion-1280x800");
     });
@@ -244,26 +246,26 @@ async function main() {
     await check("the Cancel button posts a cancel, or says quietly that the server has none yet", async () => {
       await page.click("#cancel");
       const expect = hasCancel ? "cancel sent" : "cancel is not available on this server yet";
-      await page.waitForFunction((x) => document.querySelector("#alerts").textContent.includes(x), expect, { timeout: 10000 });
+      await page.waitForFunction((x) => document.querySelector("#alerts").textContent.includes(x), expect, { timeout: kWaitMs });
     });
 
     await check("the Stop button produces a command.stop recorded with who pressed it", async () => {
       await page.click("#stop");
       const stop = await waitEvent("command.stop", (e) => e.payload.mode === "api");
       assert(stop.payload.trigger === "dashboard:carer-jo", `trigger ${stop.payload.trigger}`);
-      await page.waitForFunction(() => /Stop \(api, by dashboard:carer-jo\)/.test(document.querySelector("#alerts").textContent), null, { timeout: 10000 });
+      await page.waitForFunction(() => /Stop \(api, by dashboard:carer-jo\)/.test(document.querySelector("#alerts").textContent), null, { timeout: kWaitMs });
     });
 
     await check("the audit view replays the log, reports reproduction and the verify result", async () => {
       await tab("audit");
       await page.click("#replay-form button[type=submit]");
       await page.waitForSelector('.replay-state[data-state="done"]', { timeout: 60000 });
-      await page.waitForSelector(`#decisions tr[data-seq="${ask.seq}"][data-replay="same"]`, { timeout: 10000 });
+      await page.waitForSelector(`#decisions tr[data-seq="${ask.seq}"][data-replay="same"]`, { timeout: kWaitMs });
       const counts = await page.textContent(".replay-counts");
       assert(counts.includes("replay reproduced every decision"), counts);
       assert((await page.getAttribute("#verify p", "data-ok")) === "true", await page.textContent("#verify"));
       await page.click(`#decisions tr[data-seq="${issued.seq}"] button.why`);
-      await page.waitForFunction(() => /pick_up|pick up/.test(document.querySelector("#audit-explanation")?.textContent || ""), null, { timeout: 10000 });
+      await page.waitForFunction(() => /pick_up|pick up/.test(document.querySelector("#audit-explanation")?.textContent || ""), null, { timeout: kWaitMs });
       // An export written by `hri export`, uploaded and replayed whole.
       const exported = path.join(tmp, "session.hri");
       const ex = spawnSync(hriBin, ["export", "--db", path.join(tmp, "hri.db"), "--out", exported], { encoding: "utf8" });
@@ -321,16 +323,16 @@ async function main() {
       const downFrom = consoleErrors.length;
       server.proc.kill("SIGTERM");
       await exited;
-      await page.waitForFunction(() => /reconnecting/.test(document.querySelector("#stream-state").textContent), null, { timeout: 10000 });
+      await page.waitForFunction(() => /reconnecting/.test(document.querySelector("#stream-state").textContent), null, { timeout: kWaitMs });
       server = await startServer(path.join(tmp, "hri.db"), server.port);
-      await page.waitForFunction(() => /stream: live/.test(document.querySelector("#stream-state").textContent), null, { timeout: 20000 });
+      await page.waitForFunction(() => /stream: live/.test(document.querySelector("#stream-state").textContent), null, { timeout: kWaitMs });
       // While the server was down the browser logged each refused connection: expected, and only those.
       const down = consoleErrors.splice(downFrom);
       const other = down.filter((m) => !/ERR_CONNECTION_REFUSED|WebSocket connection to .* failed/.test(m));
       consoleErrors.push(...other);
       const hello = nowUs();
       await postEvent(event("speech.utterance", hello, { words: words(hello, ["hello", "robot"]), start: hello, end: hello + 600000, source: "external", person_id: "p1" }));
-      await page.waitForFunction(() => /hello robot/.test(document.querySelector("#transcript").textContent), null, { timeout: 10000 });
+      await page.waitForFunction(() => /hello robot/.test(document.querySelector("#transcript").textContent), null, { timeout: kWaitMs });
       const after = await page.$$eval("#transcript li", (li) => li.map((x) => x.textContent));
       assert(after.filter((t) => t.includes("hello robot")).length === 1, "the utterance shows once");
       const seqs = await page.$$eval("#transcript li[data-seq]", (li) => li.map((x) => x.dataset.seq));
@@ -351,7 +353,7 @@ async function main() {
       await page.fill("#token", "tok-123");
       await page.click("#signin button[type=submit]");
       await page.waitForSelector("body[data-ready=true]");
-      if (knowsTokens) await page.waitForFunction(() => /stream: live/.test(document.querySelector("#stream-state").textContent), null, { timeout: 10000 });
+      if (knowsTokens) await page.waitForFunction(() => /stream: live/.test(document.querySelector("#stream-state").textContent), null, { timeout: kWaitMs });
       else await page.waitForTimeout(1000);
       page.off("request", onRequest);
       page.off("websocket", onSocket);

@@ -2,6 +2,7 @@
 // motion gestures, decisions), lines joining each word to the gesture fusion aligned it with;
 // scroll back with the buttons, the arrow keys or the mouse wheel.
 import { el, clock, num } from "./util.js";
+import { explain } from "./live.js";
 
 export const name = "timeline";
 const $ = (id) => document.getElementById(id);
@@ -12,6 +13,7 @@ const alignments = [];  // {decision, word, wordAt, kind, seq, prs, dtMs, chosen
 let follow = true;
 let end = 0;            // µs at the right edge when not following
 let visible = false;
+let geometry = null;    // the last drawing's time → x and the decisions lane, for clicks
 let pending = false;
 
 const spanUs = () => Number($("tl-span").value) * 1e6;
@@ -68,6 +70,7 @@ function draw() {
   const left = right - spanUs();
   const labelW = 80, laneH = (h - 24) / kLanes.length;
   const x = (t) => labelW + ((t - left) / (right - left)) * (w - labelW - 8);
+  geometry = { x, top: kLanes.indexOf("decisions") * laneH, laneH };
   const laneY = (lane) => kLanes.indexOf(lane) * laneH;
   g.font = "12px system-ui, sans-serif";
   kLanes.forEach((lane, i) => {
@@ -121,6 +124,18 @@ function draw() {
   $("timeline").setAttribute("aria-label", `Timeline ${clock(left)} to ${clock(right)}: ${shown.length} items`);
 }
 
+// The decision drawn nearest (within 8 px) to a click at (px, py), if the click is on its lane.
+function decisionAt(px, py) {
+  if (!geometry || py < geometry.top || py > geometry.top + geometry.laneH) return null;
+  let best = null, bestD = 8;
+  for (const i of items) {
+    if (i.lane !== "decisions") continue;
+    const d = Math.abs(geometry.x(i.t0) - px);
+    if (d <= bestD) { best = i; bestD = d; }
+  }
+  return best;
+}
+
 function redraw() {
   if (pending) return;
   pending = true;
@@ -130,7 +145,8 @@ function redraw() {
 function renderAlignments() {
   const list = $("alignments");
   const rows = alignments.slice(-30).reverse().map((a) => el("li", { class: a.chosen ? "chosen" : "", dataset: { seq: a.seq, kind: a.kind, decision: a.decision } },
-    `“${a.word}” at ${clock(a.wordAt, true)} ↔ ${a.kind} #${a.seq}: PRS ${num(a.prs)}, Δt ${a.dtMs} ms${a.chosen ? ", chosen" : ""} (decision #${a.decision})`));
+    `“${a.word}” at ${clock(a.wordAt, true)} ↔ ${a.kind} #${a.seq}: PRS ${num(a.prs)}, Δt ${a.dtMs} ms${a.chosen ? ", chosen" : ""} (decision #${a.decision}) `,
+    el("button", { type: "button", class: "small why", "aria-label": `explain decision ${a.decision}`, onclick: () => explain(a.decision, $("tl-explanation")) }, "why?")));
   list.replaceChildren(...(rows.length ? rows : [el("li", { class: "muted" }, "no aligned gestures yet")]));
 }
 
@@ -153,6 +169,10 @@ export function init() {
   canvas.addEventListener("keydown", (ev) => {
     if (ev.key === "ArrowLeft") shift(-spanUs() / 6);
     else if (ev.key === "ArrowRight") shift(spanUs() / 6);
+  });
+  canvas.addEventListener("click", (ev) => {
+    const hit = decisionAt(ev.offsetX, ev.offsetY);
+    if (hit) explain(hit.seq, $("tl-explanation"));
   });
   canvas.addEventListener("wheel", (ev) => { ev.preventDefault(); shift(Math.sign(ev.deltaY || ev.deltaX) * spanUs() / 10); }, { passive: false });
   window.addEventListener("resize", redraw);

@@ -198,6 +198,8 @@ async function main() {
     await check("the timeline holds the pointing gesture aligned with the word", async () => {
       await tab("timeline");
       await page.waitForSelector(`#alignments li[data-kind="pointing"][data-seq="${pointingSeq}"]`, { timeout: kWaitMs });
+      await page.click(`#alignments li[data-seq="${pointingSeq}"] button.why`);
+      await page.waitForFunction(() => /pointing/.test(document.querySelector("#tl-explanation pre")?.textContent || ""), null, { timeout: kWaitMs });
       await shot("timeline-1280x800");
     });
 

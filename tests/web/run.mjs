@@ -295,8 +295,11 @@ async function main() {
       await tab("live");
       const box = await page.locator("#stop").boundingBox();
       assert(box && box.x >= 0 && box.x + box.width <= 768 && box.y >= 0 && box.y < 1024, `Stop at ${JSON.stringify(box)}`);
-      const wide = await page.evaluate(() => document.documentElement.scrollWidth);
-      assert(wide <= 768, `the page scrolls sideways: ${wide} px`);
+      for (const name of ["timeline", "room", "people", "emotion", "audit", "live"]) {
+        await tab(name);
+        const wide = await page.evaluate(() => document.documentElement.scrollWidth);
+        assert(wide <= 768, `the ${name} view scrolls sideways: ${wide} px`);
+      }
       await page.evaluate(() => window.scrollTo(0, document.body.scrollHeight));
       const after = await page.locator("#stop").boundingBox();
       assert(after && after.y >= 0 && after.y < 1024, "Stop scrolls out of view");

@@ -251,11 +251,15 @@ async function main() {
       await page.waitForFunction((x) => document.querySelector("#alerts").textContent.includes(x), expect, { timeout: kWaitMs });
     });
 
-    await check("the Stop button produces a command.stop recorded with who pressed it", async () => {
+    await check("the Stop button produces a command.stop recorded with who pressed it; a failed task is an alert", async () => {
       await page.click("#stop");
       const stop = await waitEvent("command.stop", (e) => e.payload.mode === "api");
       assert(stop.payload.trigger === "dashboard:carer-jo", `trigger ${stop.payload.trigger}`);
       await page.waitForFunction(() => /Stop \(api, by dashboard:carer-jo\)/.test(document.querySelector("#alerts").textContent), null, { timeout: kWaitMs });
+      // The navigation stack acknowledges the stop, then fails it: a failed task the caregiver must see.
+      await api("POST", `/api/v1/commands/${stop.payload.command_id}/accepted`, {});
+      await api("POST", `/api/v1/commands/${stop.payload.command_id}/failed`, { message: "brakes jammed" });
+      await page.waitForFunction((id) => document.querySelector("#alerts").textContent.includes(`Task failed: ${id} — brakes jammed`), stop.payload.command_id, { timeout: kWaitMs });
     });
 
     await check("the audit view replays the log, reports reproduction and the verify result", async () => {

@@ -1,7 +1,7 @@
 // The caregiver dashboard's shell: sign-in, the Stop button, health, alerts, tabs, and one event
 // stream that feeds every view. Only the public API (README "API").
 import { session, get, post, ApiError, EventStream } from "./api.js";
-import { el, clock } from "./util.js";
+import { el, clock, debounce } from "./util.js";
 import * as live from "./live.js";
 import * as timeline from "./timeline.js";
 import * as room from "./room.js";
@@ -81,7 +81,9 @@ function onEvent(e) {
   const a = alertFor(e, ctx);
   if (a && ctx.ready) alerts.add(`${e.seq}`, a[0], a[1], e.occurred_at);
   for (const v of views) v.onEvent?.(e, ctx);
+  if (ctx.ready) healthSoon();
 }
+const healthSoon = debounce(() => refreshHealth(), 1000);
 
 // ---- tabs: arrow keys move between them ---------------------------------------------------------
 function initTabs() {

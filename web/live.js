@@ -68,11 +68,15 @@ function line(e) {
   }
 }
 
+const inView = new Set();  // person ids perception sees (person.appeared … person.left)
+
 const refreshPeople = debounce(async () => {
   try {
     const u = await get("/api/v1/users");
     const names = Object.fromEntries((u.users || []).map((x) => [x.user_id, text(x.name)]));
-    const items = Object.entries(u.present || {}).map(([person, p]) => {
+    const present = { ...u.present };
+    for (const person of inView) if (!present[person]) present[person] = { status: "not identified yet" };
+    const items = Object.entries(present).map(([person, p]) => {
       const who = p.status === "identified" && p.user_id
         ? `${names[p.user_id] || p.user_id} (${p.method || "identified"}, ${pct(p.score)} sure)`
         : `unknown person ${person}${p.status && p.status !== "unknown" ? ` (${p.status})` : ""}`;
@@ -116,6 +120,8 @@ export function init() {
 }
 
 export function onEvent(e) {
+  if (e.type === "person.appeared") inView.add(e.payload.person_id);
+  else if (e.type === "person.left") inView.delete(e.payload.person_id);
   if (e.type.startsWith("person.") || e.type.startsWith("user.")) refreshPeople();
   if (e.type.startsWith("command.")) refreshCommand();
   if (e.type === "robot.status") {

@@ -176,6 +176,9 @@ async function main() {
       await page.waitForFunction(() => /Sensor kinect stalled: no frame for 2 s/.test(document.querySelector("#alerts").textContent), null, { timeout: kWaitMs });
     });
     await postEvent(event("person.appeared", nowUs(), { person_id: "p1", face_id: "f1", position: { x: 2.3, y: 0.0, z: 1.6 }, height_m: 1.62 }));
+    await check("a person back in view and not identified again shows as unknown", async () => {
+      await page.waitForFunction(() => /unknown person p1 \(not identified yet\)/.test(document.querySelector("#present").textContent), null, { timeout: kWaitMs });
+    });
     await api("POST", `/api/v1/commands/${cmd}/done`, {});
     await postEvent(event("emotion.estimate", nowUs() - 2e6, { person_id: "p1", label: "happy", scores: { happy: 0.7, neutral: 0.2, sad: 0.1 }, frames: 30, window_s: 3 }));
     await postEvent(event("emotion.estimate", nowUs(), { person_id: "p1", label: "sad", scores: { happy: 0.1, neutral: 0.3, sad: 0.6 }, frames: 30, window_s: 3 }));

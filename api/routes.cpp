@@ -174,7 +174,9 @@ Reply json_reply(int status, const nlohmann::json& body) {
 }
 
 Reply error_reply(const Status& s, int status) {
-  nlohmann::json err = {{"code", s.code_name()}, {"message", s.message()}};
+  // A 409 is a conflict with the current state, whatever Status said it with.
+  nlohmann::json err = {{"code", status == 409 ? std::string_view("conflict") : s.code_name()},
+                        {"message", s.message()}};
   if (!s.field().empty()) err["field"] = s.field();
   Reply r = json_reply(status ? status : http_status(s), {{"error", err}});
   if (s.code() == Status::Code::kBusy) r.headers.emplace_back("Retry-After", "1");

@@ -222,7 +222,7 @@ void Router::people_now(Request request, const Target& t, Respond respond) const
           "[\"name\", \"face_templates\", \"face_images\", ...]}; nothing personal is kept without "
           "it",
           "/consent")));
-    std::string user = "u-" + new_uuid_v7().substr(0, 8);
+    std::string user = "u-" + new_uuid_v7().substr(24);  // the random tail (the head is time)
     if (b.contains("user_id")) {
       if (Status s = check_text("user_id", b["user_id"], 64, "/user_id"); !s.ok())
         return respond(error_reply(s));
@@ -380,7 +380,7 @@ void Router::people_now(Request request, const Target& t, Respond respond) const
     }
     std::vector<Event> events;
     json ids = json::array();
-    const std::string batch = new_uuid_v7().substr(0, 8);
+    const std::string batch = new_uuid_v7().substr(24);  // random: face ids never repeat
     for (size_t i = 0; i < faces.size(); ++i) {
       const std::string face_id = "f-" + batch + "-" + std::to_string(i);
       json payload = {{"op", "add"},

@@ -184,7 +184,7 @@ void PeopleWiring::learn(const std::string& user_id, const std::string& person_i
     return;
   }
   std::vector<Event> events;
-  const std::string batch = new_uuid_v7().substr(0, 8);
+  const std::string batch = new_uuid_v7().substr(24);  // random: face ids never repeat
   for (size_t i = 0; i < got->size(); ++i) {
     const EnrolledFace f = to_enrolled((*got)[i]);
     Event e;

@@ -10,6 +10,7 @@ add_library(hri_api
   nav_client.cpp
   world_routes.cpp
   user_routes.cpp
+  emotion_routes.cpp
   erasure.cpp)
 target_include_directories(hri_api PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_api

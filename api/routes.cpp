@@ -49,6 +49,8 @@ Result<std::string> percent_decode(std::string_view s, bool plus_is_space) {
   return out;
 }
 
+}  // namespace
+
 Status bad_param(std::string_view name, std::string_view what) {
   return Status::InvalidArgument("query parameter '" + std::string(name) + "' " + std::string(what),
                                  "/query/" + std::string(name));
@@ -62,6 +64,8 @@ Result<std::int64_t> parse_int(std::string_view name, std::string_view v, std::i
   if (out < min) return bad_param(name, "must be >= " + std::to_string(min));
   return out;
 }
+
+namespace {
 
 // "a,b" and repeated parameters both add types; empty items are an error (a typo, not "all").
 Status add_types(std::string_view name, std::string_view v, std::vector<std::string>* types) {
@@ -261,6 +265,7 @@ void Router::handle(Request request, Respond respond) const {
     if (is_speech_path(path)) return speech(std::move(request), *target, std::move(respond));
     if (is_replay_path(path)) return replays(std::move(request), *target, std::move(respond));
     if (is_people_path(path)) return people(std::move(request), *target, std::move(respond));
+    if (path == "/api/v1/emotions") return respond(emotions(request, *target));
     if (starts_with(path, "/api/v1/users/"))
       return users(std::move(request), *target, std::move(respond));
     if (is_stream_path(path)) {

@@ -81,6 +81,10 @@ bool starts_with(std::string_view s, std::string_view prefix);
 // The request body parsed as a JSON object; InvalidArgument naming the byte for malformed JSON,
 // or saying the body must be an object.
 Result<nlohmann::json> parse_object_body(const Request& request);
+// InvalidArgument naming "/query/<name>": "query parameter '<name>' <what>".
+Status bad_param(std::string_view name, std::string_view what);
+// A query parameter's integer, at least `min` (bad_param otherwise).
+Result<std::int64_t> parse_int(std::string_view name, std::string_view v, std::int64_t min);
 // JSON text that never throws: invalid UTF-8 in strings is replaced by U+FFFD.
 std::string dump_json(const nlohmann::json& j);
 
@@ -144,6 +148,8 @@ class Router {
   // A POST/PUT/DELETE of the world routes on the blocking-work thread, under world_mu_.
   void write_world(bool objects, const std::string& key, const std::string& method,
                    nlohmann::json body, const Respond& respond) const;
+  // GET /api/v1/emotions (emotion_routes.cpp): the "emotion" projection's history and alerts.
+  Reply emotions(const Request& request, const Target& t) const;
   // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.
   void reject(const Request& request, const Status& status, Respond respond) const;
 

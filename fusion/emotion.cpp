@@ -92,14 +92,14 @@ Status EmotionHistory::restore(const nlohmann::json& s) {
   }
 }
 
-nlohmann::json EmotionHistory::person(const std::string& key, Micros since,
-                                      std::size_t limit) const {
+nlohmann::json EmotionHistory::person(const std::string& key, Micros since, std::size_t limit,
+                                      Micros until) const {
   const auto it = people_.find(key);
   nlohmann::json h = nlohmann::json::array();
   if (it == people_.end()) return {{"key", key}, {"history", h}, {"alerts", 0}};
   std::vector<const Entry*> picked;
   for (const auto& en : it->second.history)
-    if (en.at >= since) picked.push_back(&en);
+    if (en.at >= since && (until == 0 || en.at < until)) picked.push_back(&en);
   const std::size_t from = limit && picked.size() > limit ? picked.size() - limit : 0;
   for (std::size_t i = from; i < picked.size(); ++i)
     h.push_back(
@@ -110,6 +110,15 @@ nlohmann::json EmotionHistory::person(const std::string& key, Micros since,
           {"history", h},
           {"alerts", it->second.alerts},
           {"negative_since", it->second.run ? nlohmann::json(it->second.run->since) : nullptr}};
+}
+
+std::vector<std::string> EmotionHistory::keys(const std::string& user,
+                                              const std::string& person) const {
+  std::vector<std::string> out;
+  for (const auto& [key, p] : people_)
+    if ((user.empty() || p.user_id == user) && (person.empty() || p.person_id == person))
+      out.push_back(key);
+  return out;
 }
 
 }  // namespace hri

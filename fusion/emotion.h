@@ -19,6 +19,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "storage/events/reducer.h"
 
@@ -41,8 +42,12 @@ class EmotionHistory final : public Reducer {
   nlohmann::json snapshot() const override;
   Status restore(const nlohmann::json& snapshot) override;
 
-  // One person's history for the API: newest last, at most `limit` (0: all) with at >= since.
-  nlohmann::json person(const std::string& key, Micros since = 0, std::size_t limit = 0) const;
+  // One person's history for the API: newest last, at most `limit` (0: all) with
+  // since <= at (and at < until when until is not 0).
+  nlohmann::json person(const std::string& key, Micros since = 0, std::size_t limit = 0,
+                        Micros until = 0) const;
+  // The keys of the people whose user_id is `user` and person_id is `person` ("" any).
+  std::vector<std::string> keys(const std::string& user, const std::string& person) const;
 
  private:
   struct Entry {

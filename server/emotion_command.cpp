@@ -33,6 +33,7 @@ int emotion_command(const std::vector<std::string>& args) {
     }
   }
   emotion::TrainOptions o;
+  o.variants = emotion::default_variants();
   if (v.count("--seed")) {
     try {
       o.seed = std::stoull(v["--seed"]);
@@ -64,24 +65,11 @@ int emotion_command(const std::vector<std::string>& args) {
   }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf(
-      "emotion model %s: %zu clips, %zu frames, C=%.3f sigma=%.3f cv_error=%.3f (%d folds, %d "
-      "evaluations), %.1f s\n",
-      v["--out"].c_str(), set->clips.size(), samples.size(), rep.c, rep.sigma, rep.cv_error,
-      rep.folds, rep.evaluations, secs);
+      "emotion model %s: %zu clips, %zu frames, variant %s, C=%.3f sigma=%.3f cv_error=%.3f (%d "
+      "folds, %d evaluations), %.1f s\n",
+      v["--out"].c_str(), set->clips.size(), samples.size(), rep.variant.c_str(), rep.c, rep.sigma,
+      rep.cv_error, rep.folds, rep.evaluations, secs);
   return 0;
-}
-
-Result<nlohmann::json> load_emotion_model_status(const std::string& path) {
-  if (path.empty())
-    return nlohmann::json{{"state", "no model"},
-                          {"message", "no emotion_model configured: emotions are not estimated"}};
-  auto model = emotion::Classifier::load(path);
-  if (!model.ok()) return model.status().with_context("emotion_model");
-  return nlohmann::json{{"state", "loaded"},
-                        {"model", path},
-                        {"classes", model->classes()},
-                        {"C", model->c()},
-                        {"sigma", model->sigma()}};
 }
 
 }  // namespace hri

@@ -25,6 +25,7 @@
 #include "server/command_webhook.h"
 #include "server/config.h"
 #include "server/emotion_command.h"
+#include "server/emotion_wiring.h"
 #include "server/eval.h"
 #include "server/hands_wiring.h"
 #include "server/people_wiring.h"
@@ -248,11 +249,15 @@ int cmd_serve(const std::vector<std::string>& args) {
   }
 
   // The emotion model (issue 10): without one, /health says "no model" and nothing is guessed.
-  auto emotion_health = load_emotion_model_status(cfg.emotion_model);
-  if (!emotion_health.ok()) {
+  // Its follower turns body.skeleton events into emotion.estimate (server/emotion_wiring.h).
+  auto emotion = EmotionWiring::create(**log, cfg.emotion_model);
+  if (emotion.ok()) {
+    if (Status s = (*emotion)->start(); !s.ok()) emotion = s;
+  }
+  if (!emotion.ok()) {
     (*speech)->stop();
     host.stop();
-    return fail(emotion_health.status(), "serve");
+    return fail(emotion.status(), "serve");
   }
 
   // Perception first, so the API's health report can read its state from the start.
@@ -325,13 +330,14 @@ int cmd_serve(const std::vector<std::string>& args) {
   SpeechWiring* speech_ptr = speech->get();
   CommandWebhook* webhook_ptr = webhook.get();
   PeopleWiring* people_ptr = people->get();
+  EmotionWiring* emotion_ptr = emotion->get();
   ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr,
-                     emotion = *emotion_health]() -> nlohmann::json {
+                     emotion_ptr]() -> nlohmann::json {
     return {{"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
             {"speech", speech_ptr->status_json()},
             {"people", people_ptr->status_json()},
             {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()},
-            {"emotion", emotion}};
+            {"emotion", emotion_ptr->status_json()}};
   };
   ao.speech = (*speech)->service();
   ao.people = *people;
@@ -364,6 +370,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   if (sensing) sensing->stop();
   api.stop();
   (*people)->stop();
+  (*emotion)->stop();
   replays->stop();
   if (webhook) webhook->stop();
   (*speech)->stop();

@@ -165,6 +165,21 @@ std::array<double, kPostureFeatureCount> posture_features(const Body& b) {
   return out;
 }
 
+std::array<double, kTrunkFeatureCount> trunk_features(const Body& b) {
+  const Frame fr = body_frame(b);
+  auto lean = [&](int from, int to) {
+    const V d = fr.local(v(b.joints[to]) - v(b.joints[from]));
+    return std::pair{std::atan2(d.x(), d.z()), std::atan2(d.y(), d.z())};
+  };
+  const auto [lateral, frontal] = lean(kHipCenter, kShoulderCenter);
+  const double upper = lean(kSpine, kShoulderCenter).second;
+  const double lower = lean(kHipCenter, kSpine).second;
+  const V shoulders = 0.5 * (v(b.joints[kShoulderLeft]) + v(b.joints[kShoulderRight]));
+  const double droop = safe_div((shoulders - v(b.joints[kShoulderCenter])).dot(fr.u),
+                                dist(b, kShoulderLeft, kShoulderRight));
+  return {lateral, frontal, upper - lower, droop};
+}
+
 namespace {
 
 // Mean over the window [lo, hi] of |d/dt p| for a point function p(frame).
@@ -207,6 +222,7 @@ std::vector<double> frame_features(const std::vector<Body>& seq, int i, double d
   const double vert =
       mean_speed(seq, lo, hi, dt_s, [](const Body& b) { return V(0, b.joints[kHipCenter].y, 0); });
   for (double m : {hands, acc, head, feet, floor, vert}) x.push_back(m / h);
+  for (double t : trunk_features(seq[i])) x.push_back(t);
   return x;
 }
 
@@ -217,7 +233,8 @@ double motion_energy(const std::vector<Body>& seq, int i, double dt_s, int half_
   for (int j = 0; j < kJointCount; ++j) {
     if (j == kHipCenter) continue;
     e += mean_speed(seq, lo, hi, dt_s,
-                    [j](const Body& b) { return v(b.joints[j]) - v(b.joints[kHipCenter]); });
+                    // A plain vector, not an Eigen expression of temporaries (which dangle).
+                    [j](const Body& b) -> V { return v(b.joints[j]) - v(b.joints[kHipCenter]); });
   }
   return e / (kJointCount - 1) / body_height(seq[i]);
 }

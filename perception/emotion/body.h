@@ -25,6 +25,11 @@
 //          second (height = leg length + hip centre to head): mean speed of the hands, mean
 //          acceleration magnitude of the hands (per second), head speed, ankle speed, hip
 //          centre speed on the floor, hip centre vertical speed.
+//   45..48 trunk (not in Table 7-1; the slumped or upright trunk that 7.1 lists among the cues):
+//          the lean of HipCenter->ShoulderCenter lateral and frontal, radians; the trunk's
+//          frontal bend (the frontal lean of Spine->ShoulderCenter minus that of
+//          HipCenter->Spine, radians; 0 for a source without a Spine joint); the shoulders'
+//          mean height over ShoulderCenter, over the shoulder width (drooping < 0).
 // Limb lengths are measured in the same frame, so the features do not depend on body size.
 #pragma once
 
@@ -83,10 +88,15 @@ enum class HandShape : int { kNone = 0, kOpen = 1, kClosed = 2 };
 
 inline constexpr int kPostureFeatureCount = 38;
 inline constexpr int kMotionFeatureCount = 6;
-inline constexpr int kFeatureCount = kPostureFeatureCount + 1 + kMotionFeatureCount;
+inline constexpr int kTrunkFeatureCount = 4;
+inline constexpr int kFeatureCount =
+    kPostureFeatureCount + 1 + kMotionFeatureCount + kTrunkFeatureCount;
 
 // Table 7-1's 38 components of one body.
 std::array<double, kPostureFeatureCount> posture_features(const Body& b);
+
+// The trunk features (45..48 above) of one body.
+std::array<double, kTrunkFeatureCount> trunk_features(const Body& b);
 
 // The whole vector of frame `i` of a sequence sampled every `dt_s` seconds; the motion features
 // use frames i - half_window .. i + half_window (clipped to the sequence; online callers pass the

@@ -18,17 +18,19 @@ namespace hri::emotion {
 // Standardisation, LDA projection and the SVM.
 struct Classifier::Impl {
   std::vector<std::string> classes;
-  Eigen::VectorXd mean, scale;  // x' = (x - mean) / scale
-  Eigen::MatrixXd lda;          // dims x feature_count
+  int input_count = 0;
+  TrainVariant variant;         // features: the used indices, always filled
+  Eigen::VectorXd mean, scale;  // x' = (x[features] - mean) / scale
+  Eigen::MatrixXd lda;          // dims x features
   double c = 1, sigma = 1, cv_error = -1;
   TrainOptions options;
   cv::Ptr<cv::ml::SVM> svm;
 
   Eigen::VectorXd project(const std::vector<double>& x) const {
-    const Eigen::VectorXd v =
-        (Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size())) - mean)
-            .cwiseQuotient(scale);
-    return lda * v;
+    Eigen::VectorXd v(static_cast<Eigen::Index>(variant.features.size()));
+    for (std::size_t k = 0; k < variant.features.size(); ++k)
+      v[static_cast<Eigen::Index>(k)] = x[static_cast<std::size_t>(variant.features[k])];
+    return lda * (v - mean).cwiseQuotient(scale);
   }
 };
 
@@ -99,11 +101,22 @@ cv::Mat labels_of(const std::vector<Sample>& s, const std::vector<int>& idx) {
   return m;
 }
 
-cv::Ptr<cv::ml::SVM> train_svm(const cv::Mat& x, const cv::Mat& y, double c, double sigma) {
+cv::Ptr<cv::ml::SVM> train_svm(const cv::Mat& x, const cv::Mat& y, double c, double sigma,
+                               bool balanced) {
   auto svm = cv::ml::SVM::create();
   svm->setType(cv::ml::SVM::C_SVC);
   svm->setKernel(cv::ml::SVM::RBF);
   svm->setC(c);
+  if (balanced) {
+    // Weights in the order of the sorted labels present, as OpenCV applies them.
+    std::map<int, int> count;
+    for (int r = 0; r < y.rows; ++r) ++count[y.at<int>(r)];
+    cv::Mat w(static_cast<int>(count.size()), 1, CV_64F);
+    int k = 0;
+    for (const auto& [label, n] : count)
+      w.at<double>(k++) = static_cast<double>(y.rows) / (static_cast<double>(count.size()) * n);
+    svm->setClassWeights(w);
+  }
   svm->setGamma(1.0 / (2.0 * sigma * sigma));  // (7.5)
   svm->setTermCriteria(
       cv::TermCriteria(cv::TermCriteria::MAX_ITER + cv::TermCriteria::EPS, 10000, 1e-6));
@@ -130,21 +143,49 @@ Status check(const std::vector<Sample>& samples, const std::vector<std::string>&
   return Status::Ok();
 }
 
+// The samples with only the variant's features (which it fills in when empty).
+std::vector<Sample> select_features(const std::vector<Sample>& samples, TrainVariant* v) {
+  const int d = static_cast<int>(samples[0].x.size());
+  if (v->features.empty()) {
+    v->features.resize(static_cast<std::size_t>(d));
+    std::iota(v->features.begin(), v->features.end(), 0);
+  }
+  std::vector<Sample> out = samples;
+  for (Sample& s : out) {
+    std::vector<double> x;
+    for (int i : v->features) x.push_back(s.x[static_cast<std::size_t>(i)]);
+    s.x = std::move(x);
+  }
+  return out;
+}
+
+Status check_variant(const TrainVariant& v, int d) {
+  for (std::size_t k = 0; k < v.features.size(); ++k)
+    if (v.features[k] < 0 || v.features[k] >= d || (k && v.features[k] <= v.features[k - 1]))
+      return Status::InvalidArgument("emotion training: variant '" + v.name +
+                                     "' names features outside the input or out of order");
+  return Status::Ok();
+}
+
+// `samples` hold the variant's features only.
 Classifier::Impl make_impl(const std::vector<Sample>& samples,
                            const std::vector<std::string>& classes, double c, double sigma,
-                           const TrainOptions& o) {
+                           const TrainOptions& o, const TrainVariant& variant, int input_count) {
   std::vector<int> all(samples.size());
   std::iota(all.begin(), all.end(), 0);
   const Linear lin = fit_linear(samples, all, static_cast<int>(classes.size()), o);
   Classifier::Impl impl;
   impl.classes = classes;
+  impl.variant = variant;
+  impl.input_count = input_count;
   impl.mean = lin.mean;
   impl.scale = lin.scale;
   impl.lda = lin.lda;
   impl.c = c;
   impl.sigma = sigma;
   impl.options = o;
-  impl.svm = train_svm(project_rows(lin, samples, all), labels_of(samples, all), c, sigma);
+  impl.svm = train_svm(project_rows(lin, samples, all), labels_of(samples, all), c, sigma,
+                       variant.balanced);
   return impl;
 }
 
@@ -182,15 +223,27 @@ Result<Classifier> Classifier::fit(const std::vector<Sample>& samples,
   if (Status st = check(samples, classes); !st.ok()) return st;
   if (!(c > 0) || !(sigma > 0))
     return Status::InvalidArgument("emotion training: C and sigma must be positive");
+  const int d = static_cast<int>(samples[0].x.size());
+  TrainVariant v = options.variants.empty() ? TrainVariant{} : options.variants.front();
+  if (Status st = check_variant(v, d); !st.ok()) return st;
+  const std::vector<Sample> used = select_features(samples, &v);
   Classifier out;
-  out.impl_ = std::make_shared<const Impl>(make_impl(samples, classes, c, sigma, options));
+  out.impl_ = std::make_shared<const Impl>(make_impl(used, classes, c, sigma, options, v, d));
   return out;
 }
 
-Result<Classifier> Classifier::train(const std::vector<Sample>& samples,
-                                     const std::vector<std::string>& classes,
-                                     const TrainOptions& options, TrainReport* report) {
-  if (Status st = check(samples, classes); !st.ok()) return st;
+namespace {
+
+struct Search {
+  NelderMeadResult best;
+  int evaluations = 0;
+  int folds = 0;
+};
+
+// The Nelder-Mead search of (C, sigma) over group-fold cross-validation (7.2.2.2-3) on samples
+// that hold the variant's features.
+Search search(const std::vector<Sample>& samples, int classes, const TrainOptions& options,
+              bool balanced) {
   std::vector<int> groups;
   for (const auto& s : samples) groups.push_back(s.group);
   const std::vector<int> fold = group_folds(groups, options.folds, options.seed);
@@ -205,7 +258,7 @@ Result<Classifier> Classifier::train(const std::vector<Sample>& samples,
     for (std::size_t i = 0; i < samples.size(); ++i)
       (fold[i] == f ? va : tr).push_back(static_cast<int>(i));
     if (tr.empty() || va.empty()) continue;
-    const Linear lin = fit_linear(samples, tr, static_cast<int>(classes.size()), options);
+    const Linear lin = fit_linear(samples, tr, classes, options);
     splits.push_back({project_rows(lin, samples, tr), labels_of(samples, tr),
                       project_rows(lin, samples, va), labels_of(samples, va)});
   }
@@ -216,7 +269,7 @@ Result<Classifier> Classifier::train(const std::vector<Sample>& samples,
     if (splits.empty()) return 0.0;
     int wrong = 0, total = 0;
     for (const Split& s : splits) {
-      auto svm = train_svm(s.xt, s.yt, x[0], x[1]);
+      auto svm = train_svm(s.xt, s.yt, x[0], x[1], balanced);
       cv::Mat pred;
       svm->predict(s.xv, pred);
       for (int r = 0; r < s.xv.rows; ++r)
@@ -240,17 +293,46 @@ Result<Classifier> Classifier::train(const std::vector<Sample>& samples,
   nm.tol_f = 1e-4;
   nm.tol_x = 1e-3;
   std::vector<NelderMeadResult> each;
-  const NelderMeadResult best = nelder_mead_starts(objective, starts, nm, &each);
-  if (report) {
-    report->c = best.x[0];
-    report->sigma = best.x[1];
-    report->cv_error = best.f;
-    report->evaluations = 0;
-    for (const auto& r : each) report->evaluations += r.evals;
-    report->folds = static_cast<int>(splits.size());
+  Search out;
+  out.best = nelder_mead_starts(objective, starts, nm, &each);
+  for (const auto& r : each) out.evaluations += r.evals;
+  out.folds = static_cast<int>(splits.size());
+  return out;
+}
+
+}  // namespace
+
+Result<Classifier> Classifier::train(const std::vector<Sample>& samples,
+                                     const std::vector<std::string>& classes,
+                                     const TrainOptions& options, TrainReport* report) {
+  if (Status st = check(samples, classes); !st.ok()) return st;
+  const int d = static_cast<int>(samples[0].x.size());
+  std::vector<TrainVariant> variants = options.variants;
+  if (variants.empty()) variants.emplace_back();
+  TrainReport rep;
+  std::optional<Search> best;
+  TrainVariant chosen;
+  std::vector<Sample> chosen_samples;
+  for (TrainVariant v : variants) {
+    if (Status st = check_variant(v, d); !st.ok()) return st;
+    std::vector<Sample> used = select_features(samples, &v);
+    Search r = search(used, static_cast<int>(classes.size()), options, v.balanced);
+    rep.evaluations += r.evaluations;
+    rep.variant_errors.emplace_back(v.name, r.best.f);
+    if (!best || r.best.f < best->best.f) {
+      best = r;
+      chosen = v;
+      chosen_samples = std::move(used);
+    }
   }
-  Impl impl = make_impl(samples, classes, best.x[0], best.x[1], options);
-  impl.cv_error = best.f;
+  rep.c = best->best.x[0];
+  rep.sigma = best->best.x[1];
+  rep.cv_error = best->best.f;
+  rep.folds = best->folds;
+  rep.variant = chosen.name;
+  if (report) *report = rep;
+  Impl impl = make_impl(chosen_samples, classes, rep.c, rep.sigma, options, chosen, d);
+  impl.cv_error = rep.cv_error;
   Classifier out;
   out.impl_ = std::make_shared<const Impl>(std::move(impl));
   return out;
@@ -264,7 +346,8 @@ int Classifier::predict(const std::vector<double>& x) const {
 }
 
 const std::vector<std::string>& Classifier::classes() const { return impl_->classes; }
-int Classifier::feature_count() const { return static_cast<int>(impl_->mean.size()); }
+int Classifier::feature_count() const { return impl_->input_count; }
+const std::string& Classifier::variant() const { return impl_->variant.name; }
 double Classifier::c() const { return impl_->c; }
 double Classifier::sigma() const { return impl_->sigma; }
 
@@ -284,6 +367,9 @@ std::string Classifier::serialize() const {
                       {"version", kModelVersion},
                       {"classes", impl_->classes},
                       {"feature_count", feature_count()},
+                      {"variant", impl_->variant.name},
+                      {"features", impl_->variant.features},
+                      {"balanced", impl_->variant.balanced},
                       {"mean", to_vec(impl_->mean)},
                       {"scale", to_vec(impl_->scale)},
                       {"lda", lda},
@@ -318,9 +404,13 @@ Result<Classifier> Classifier::deserialize(const std::string& text) {
     const auto mean = j.at("mean").get<std::vector<double>>();
     const auto scale = j.at("scale").get<std::vector<double>>();
     const auto lda = j.at("lda").get<std::vector<std::vector<double>>>();
-    const int d = j.at("feature_count").get<int>();
+    impl.input_count = j.at("feature_count").get<int>();
+    impl.variant.name = j.at("variant").get<std::string>();
+    impl.variant.features = j.at("features").get<std::vector<int>>();
+    impl.variant.balanced = j.at("balanced").get<bool>();
+    const int d = static_cast<int>(impl.variant.features.size());
     if (static_cast<int>(mean.size()) != d || static_cast<int>(scale.size()) != d || lda.empty() ||
-        impl.classes.size() < 2)
+        impl.classes.size() < 2 || !check_variant(impl.variant, impl.input_count).ok())
       return Status::InvalidArgument("emotion model: inconsistent sizes");
     impl.mean = Eigen::Map<const Eigen::VectorXd>(mean.data(), d);
     impl.scale = Eigen::Map<const Eigen::VectorXd>(scale.data(), d);

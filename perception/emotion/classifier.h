@@ -5,7 +5,8 @@
 // immutable and may be shared by threads.
 //
 // Model file (JSON, version kModelVersion): {"format": "hri-emotion-model", "version", "classes",
-// "feature_count", "mean", "scale" (standardisation), "lda" (dims rows of feature_count),
+// "feature_count" (the input's size), "variant", "features" (the input indices used), "balanced",
+// "mean", "scale" (standardisation of the used features), "lda" (dims rows of the used count),
 // "C", "sigma", "cv_error", "options", "svm" (OpenCV's YAML of the SVM)}.
 #pragma once
 
@@ -21,7 +22,7 @@
 
 namespace hri::emotion {
 
-inline constexpr int kModelVersion = 1;
+inline constexpr int kModelVersion = 2;
 inline constexpr char kModelFormat[] = "hri-emotion-model";
 
 struct Sample {
@@ -36,6 +37,15 @@ struct Sample {
 // folds are the groups. Folds are disjoint and cover every sample.
 std::vector<int> group_folds(const std::vector<int>& groups, int k, std::uint64_t seed);
 
+// One candidate of the model's discrete choices. train() runs the (C, sigma) search for each and
+// keeps the one of least cross-validated error (ties: the earlier), so these choices are made by
+// the same inner cross-validation as C and sigma, never by a test figure.
+struct TrainVariant {
+  std::string name = "all";
+  std::vector<int> features;  // indices of the input vector used, ascending (empty: all)
+  bool balanced = false;      // class weights n / (k n_c) on C: a rarer class costs more
+};
+
 struct TrainOptions {
   int lda_dims = 4;         // thesis 4 (7.2.1.3); at most classes - 1 directions carry
                             // between-class spread, so min(lda_dims, classes - 1) are kept
@@ -46,6 +56,7 @@ struct TrainOptions {
   double c_lo = 0.1, c_hi = 100;         // start box for C (log-uniform)
   double sigma_lo = 0.1, sigma_hi = 10;  // start box for sigma, in LDA units
   std::uint64_t seed = 1;                // starts and folds
+  std::vector<TrainVariant> variants;    // empty: one variant, every feature, unweighted
 };
 
 struct TrainReport {
@@ -53,6 +64,8 @@ struct TrainReport {
   double cv_error = 0;      // the cross-validated frame error at the choice
   int evaluations = 0;      // objective evaluations over all starts
   int folds = 0;            // folds actually used
+  std::string variant;      // the variant chosen
+  std::vector<std::pair<std::string, double>> variant_errors;  // each variant's cv error
 };
 
 class Classifier {
@@ -63,7 +76,7 @@ class Classifier {
   static Result<Classifier> train(const std::vector<Sample>& samples,
                                   const std::vector<std::string>& classes,
                                   const TrainOptions& options, TrainReport* report = nullptr);
-  // Fits with given C and sigma (no search).
+  // Fits with given C and sigma (no search), with the first of options.variants (if any).
   static Result<Classifier> fit(const std::vector<Sample>& samples,
                                 const std::vector<std::string>& classes, double c, double sigma,
                                 const TrainOptions& options = {});
@@ -71,7 +84,8 @@ class Classifier {
   // The class index of one feature vector (its size must be feature_count()).
   int predict(const std::vector<double>& x) const;
   const std::vector<std::string>& classes() const;
-  int feature_count() const;
+  int feature_count() const;  // the input vector's size
+  const std::string& variant() const;
   double c() const;
   double sigma() const;
 

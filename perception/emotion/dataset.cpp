@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numeric>
 
 #include "perception/emotion/bvh.h"
 
@@ -94,6 +95,16 @@ Result<ClipSet> load_clips(const std::string& dir) {
   if (set.clips.empty())
     return Status::NotFound("emotion data: no angry/happy/sad/normal clips in '" + dir + "'");
   return set;
+}
+
+std::vector<TrainVariant> default_variants() {
+  std::vector<int> table(kFeatureCount - kTrunkFeatureCount), all(kFeatureCount);
+  std::iota(table.begin(), table.end(), 0);
+  std::iota(all.begin(), all.end(), 0);
+  return {{"table7-1", table, false},
+          {"table7-1+trunk", all, false},
+          {"table7-1/balanced", table, true},
+          {"table7-1+trunk/balanced", all, true}};
 }
 
 std::vector<Sample> clip_samples(const Clip& clip, int clip_index,

@@ -42,6 +42,11 @@ struct SamplingOptions {
   double keep_fraction = 0.5;  // the more expressive half of the candidates by motion energy (7.4)
 };
 
+// The choices train() makes by its inner cross-validation for frame_features() vectors:
+// Table 7-1 with the hand shape and motion features (0..44), or with the trunk features as well
+// (all), each without and with balanced class weights.
+std::vector<TrainVariant> default_variants();
+
 // The expressive frames of a clip as samples (group = its content's index in `contents`, which
 // grows as new contents appear; clip = `clip_index`).
 std::vector<Sample> clip_samples(const Clip& clip, int clip_index,

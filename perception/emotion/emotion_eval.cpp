@@ -82,6 +82,7 @@ Result<EvalOutcome> eval_emotion(const EvalArgs& args) {
   const int n = static_cast<int>(emotion_classes().size());
   TrainOptions topt;
   topt.seed = args.seed;
+  topt.variants = default_variants();
   std::vector<std::string> contents;
   std::vector<std::vector<Sample>> per_clip;
   const SamplingOptions so;
@@ -109,8 +110,10 @@ Result<EvalOutcome> eval_emotion(const EvalArgs& args) {
     score(*model, per_clip, all, &tally, &clips_json, *data);
     rep << "Training: " << train->clips.size() << " clips, " << samples.size()
         << " frames; C=" << fmt(tr.c) << " sigma=" << fmt(tr.sigma)
-        << " cv_error=" << fmt(tr.cv_error) << " (" << tr.evaluations << " evaluations)\n";
-    folds_json.push_back({{"C", tr.c}, {"sigma", tr.sigma}, {"cv_error", tr.cv_error}});
+        << " cv_error=" << fmt(tr.cv_error) << " variant=" << tr.variant << " (" << tr.evaluations
+        << " evaluations)\n";
+    folds_json.push_back(
+        {{"C", tr.c}, {"sigma", tr.sigma}, {"cv_error", tr.cv_error}, {"variant", tr.variant}});
   } else {
     mode = "nested cross-validation: 5 outer folds by motion content";
     std::vector<int> clip_groups;
@@ -118,7 +121,7 @@ Result<EvalOutcome> eval_emotion(const EvalArgs& args) {
     const std::vector<int> outer = group_folds(clip_groups, 5, args.seed);
     const int k = *std::max_element(outer.begin(), outer.end()) + 1;
     rep << "Outer fold  test contents                              C        sigma   inner "
-           "cv_error  clips right\n";
+           "cv_error  clips right  variant\n";
     for (int f = 0; f < k; ++f) {
       std::vector<Sample> samples;
       std::vector<int> test;
@@ -140,15 +143,18 @@ Result<EvalOutcome> eval_emotion(const EvalArgs& args) {
       if (!model.ok()) return model.status().with_context("outer fold " + std::to_string(f));
       const int before = tally.right;
       score(*model, per_clip, test, &tally, &clips_json, *data);
-      char line[256];
-      std::snprintf(line, sizeof line, "  %d         %-40s %8.3f %8.3f %8.3f        %d/%zu\n", f,
-                    names.c_str(), tr.c, tr.sigma, tr.cv_error, tally.right - before, test.size());
+      char line[320];
+      std::snprintf(line, sizeof line, "  %d         %-40s %8.3f %8.3f %8.3f        %d/%-9zu %s\n",
+                    f, names.c_str(), tr.c, tr.sigma, tr.cv_error, tally.right - before,
+                    test.size(), tr.variant.c_str());
       rep << line;
       folds_json.push_back({{"fold", f},
                             {"contents", names},
                             {"C", tr.c},
                             {"sigma", tr.sigma},
                             {"cv_error", tr.cv_error},
+                            {"variant", tr.variant},
+                            {"variant_errors", tr.variant_errors},
                             {"right", tally.right - before},
                             {"clips", test.size()}});
     }

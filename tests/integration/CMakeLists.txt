@@ -2,6 +2,7 @@
 hri_add_tests(integration_tests
   SOURCES serve_test.cpp sensing_test.cpp hands_test.cpp speech_test.cpp
     speech_recognition_test.cpp dialogue_test.cpp replay_test.cpp world_test.cpp people_test.cpp
+    emotion_test.cpp
   LIBS hri_storage hri_perception hri_test_support SQLite::SQLite3)
 target_include_directories(integration_tests PRIVATE ${PROJECT_SOURCE_DIR})
 add_dependencies(integration_tests hri)

@@ -9,6 +9,7 @@
 #include "perception/emotion/classifier.h"
 #include "perception/emotion/dataset.h"
 #include "perception/emotion/emotion_eval.h"
+#include "perception/emotion/emotion_stage.h"
 #include "perception/emotion/nelder_mead.h"
 
 using namespace hri;
@@ -208,7 +209,7 @@ TEST_CASE("LDA + SVM separates synthetic classes and the model round-trips", "[e
   // A class without samples, and a model of another version.
   CHECK_FALSE(Classifier::train(train, {"a", "b", "c", "d"}, o).ok());
   std::string text = m->serialize();
-  text.replace(text.find("\"version\": 1"), 12, "\"version\": 7");
+  text.replace(text.find("\"version\": 2"), 12, "\"version\": 7");
   auto old = Classifier::deserialize(text);
   REQUIRE_FALSE(old.ok());
   CHECK(old.status().code() == Status::Code::kNotSupported);
@@ -270,4 +271,152 @@ TEST_CASE("hri eval emotion on the shared clips (nested CV)", "[.emotion_eval]")
   std::string line = "emotion:";
   for (const auto& [k, v] : out->metrics) line += " " + k + "=" + v;
   WARN(out->report << line);
+}
+
+namespace {
+
+// A synthetic person at 30 fps: "neutral" stands in a T-pose, "angry" swings the forearms fast,
+// "happy" holds the hands above the head.
+Body synthetic_body(const std::string& kind, double t) {
+  Body b = t_pose();
+  if (kind == "angry") {
+    const double a = 0.25 * std::sin(2 * M_PI * 2.0 * t);
+    b.joints[kHandLeft].y += a;
+    b.joints[kWristLeft].y += a;
+    b.joints[kHandRight].y -= a;
+    b.joints[kWristRight].y -= a;
+  } else if (kind == "happy") {
+    for (Joint j : {kHandLeft, kWristLeft, kHandRight, kWristRight}) b.joints[j].y = 2.0;
+  }
+  return b;
+}
+
+Classifier synthetic_model() {
+  const std::vector<std::string> classes = {"angry", "happy", "neutral"};
+  const double dt = 1.0 / 30;
+  std::vector<Sample> samples;
+  for (int c = 0; c < 3; ++c) {
+    std::vector<Body> seq;
+    for (int f = 0; f < 90; ++f) seq.push_back(synthetic_body(classes[c], f * dt));
+    for (int f = 15; f < 75; f += 6) {
+      Sample s;
+      s.x = frame_features(seq, f, dt, 15);
+      s.label = c;
+      s.group = f % 3;
+      samples.push_back(s);
+    }
+  }
+  auto m = Classifier::fit(samples, classes, 10, 1);
+  REQUIRE(m.ok());
+  return *m;
+}
+
+}  // namespace
+
+TEST_CASE("the online stage classifies a stream, smooths and limits its rate", "[emotion][stage]") {
+  EmotionStage stage(synthetic_model());
+  const std::int64_t frame_us = 33'333;
+  std::vector<StageEstimate> out;
+  std::int64_t t = 1'000'000'000;
+  auto play = [&](const std::string& kind, double seconds, const std::string& person = "p1") {
+    for (int f = 0; f < static_cast<int>(seconds * 30); ++f, t += frame_us) {
+      StageFrame fr{person, t, synthetic_body(kind, t / 1e6), "", ""};
+      if (auto e = stage.push(fr)) out.push_back(*e);
+    }
+  };
+  play("neutral", 6);
+  REQUIRE_FALSE(out.empty());
+  // Nothing before min_candidates candidates were decided (each waits window_s for its motion):
+  // candidates at 0, 0.2 and 0.4 s, the last decided at 0.9 s.
+  CHECK(out.front().at_us - 1'000'000'000 >= 900'000);
+  CHECK(out.front().at_us - 1'000'000'000 < 900'000 + frame_us);
+  for (std::size_t i = 1; i < out.size(); ++i) CHECK(out[i].at_us - out[i - 1].at_us >= 1'000'000);
+  CHECK(out.back().label == "neutral");
+  CHECK(out.back().decided_by == "svm");
+  CHECK(out.back().scores.at("neutral") == Approx(1.0));
+  CHECK(out.back().frames >= 1);
+  // The state follows the body once the window holds the new behaviour.
+  out.clear();
+  play("angry", 6);
+  REQUIRE_FALSE(out.empty());
+  CHECK(out.front().label == "neutral");  // the window still holds the calm seconds
+  CHECK(out.back().label == "angry");
+  // A hand rule decides at once.
+  out.clear();
+  StageFrame v{"p1", t + 2'000'000, synthetic_body("neutral", 0), "victory", ""};
+  t += 2'000'000;
+  auto ruled = stage.push(v);
+  REQUIRE(ruled.has_value());
+  CHECK(ruled->label == "happy");
+  CHECK(ruled->decided_by == "hand_rule");
+  // An older frame is ignored; a second person has a state of their own.
+  StageFrame old{"p1", t - 5'000'000, synthetic_body("neutral", 0), "", ""};
+  CHECK_FALSE(stage.push(old).has_value());
+  CHECK(stage.stale() == 1);
+  play("happy", 4, "p2");
+  REQUIRE_FALSE(out.empty());
+  CHECK(out.back().person_id == "p2");
+  CHECK(out.back().label == "happy");
+}
+
+TEST_CASE("the online stage decides a recorded clip as the offline rule does", "[emotion][stage]") {
+  if (!std::filesystem::exists(kBandai)) {
+    WARN("skipped: " << kBandai << " is absent (../shared/data not installed)");
+    return;
+  }
+  auto set = load_clips(kBandai);
+  REQUIRE(set.ok());
+  // Fitted on every clip but the first of each class, tried on those held out.
+  std::vector<Sample> train;
+  std::vector<std::string> contents;
+  std::set<int> held_labels;
+  std::vector<const Clip*> held;
+  for (std::size_t c = 0; c < set->clips.size(); ++c) {
+    const Clip& clip = set->clips[c];
+    if (held_labels.insert(clip.label).second) {
+      held.push_back(&clip);
+      continue;
+    }
+    for (auto& s : clip_samples(clip, static_cast<int>(c), &contents)) train.push_back(s);
+  }
+  auto model = Classifier::fit(train, emotion_classes(), 10, 1);
+  REQUIRE(model.ok());
+  REQUIRE(held.size() == 4);
+  const SamplingOptions so;
+  for (const Clip* clip : held) {
+    // Offline: the candidates whose motion window the clip holds in full at its end, the more
+    // expressive half of them, their vote.
+    const double dt = clip->dt_s;
+    const int n = static_cast<int>(clip->frames.size());
+    const int step = static_cast<int>(std::lround(so.step_s / dt));
+    const int half = static_cast<int>(std::lround(so.window_s / dt));
+    std::vector<int> cand;
+    std::vector<double> energy;
+    // (The stage's test: the candidate's time plus window_s is not after the last frame's.)
+    const auto us = [](double s) { return static_cast<std::int64_t>(std::llround(s * 1e6)); };
+    for (int f = 0, k = 0; us(k * so.step_s) + us(so.window_s) <= us((n - 1) * dt);
+         f += step, ++k) {
+      cand.push_back(f);
+      energy.push_back(motion_energy(clip->frames, f, dt, half));
+    }
+    std::vector<int> decisions;
+    for (int k : select_expressive(energy, so.keep_fraction))
+      decisions.push_back(model->predict(frame_features(clip->frames, cand[k], dt, half)));
+    const int offline = vote(decisions, 4);
+    // Online: frame by frame, one window over the whole clip, an estimate after every frame.
+    StageOptions o;
+    o.smooth_s = n * dt + 1;
+    o.emit_every_s = 0;
+    o.min_candidates = 1;
+    EmotionStage stage(*model, o);
+    std::optional<StageEstimate> last;
+    for (int f = 0; f < n; ++f) {
+      StageFrame fr{"p", us(f * dt), clip->frames[f], "", ""};
+      if (auto e = stage.push(fr)) last = e;
+    }
+    REQUIRE(last.has_value());
+    CHECK(stage.candidates() == static_cast<std::int64_t>(cand.size()));
+    CHECK(last->frames == static_cast<int>(decisions.size()));
+    CHECK(last->label == emotion_classes()[offline]);
+  }
 }

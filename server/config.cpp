@@ -28,6 +28,9 @@ Status take(const nlohmann::json& j, const char* key, T* out) {
     if (!v || *v < std::numeric_limits<T>::min() || *v > std::numeric_limits<T>::max())
       return wrong;
     *out = static_cast<T>(*v);
+  } else if constexpr (std::is_floating_point_v<T>) {
+    if (!it->is_number()) return wrong;
+    *out = it->get<T>();
   } else {
     if (!it->is_string()) return wrong;
     *out = it->get<T>();

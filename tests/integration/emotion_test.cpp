@@ -143,10 +143,25 @@ TEST_CASE("ServeEstimatesEmotionsFromPostedSkeletonsAndRaisesTheAlert", "[integr
   post_clip(s, *negative, "p1", kT0);
   post_clip(s, *neutral, "p2", kT0, "bob");
 
-  // At most one estimate per person per second of the skeletons' time, after the first window.
-  const auto max_p1 = static_cast<std::size_t>(negative_s) + 1;
-  json est = wait_events(s, "emotion.estimate", 6);
+  // The follower has read every skeleton (and appended what they gave) ...
+  const auto skeletons =
+      static_cast<std::int64_t>(negative->frames.size() + neutral->frames.size());
+  for (int i = 0; i < 200; ++i) {
+    health = call(s, "GET", "/api/v1/health", nullptr, 200);
+    if (health["emotion"]["skeletons"] == skeletons) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  health = call(s, "GET", "/api/v1/health", nullptr, 200);
+  CHECK(health["emotion"]["skeletons"] == skeletons);
+  CHECK(health["emotion"]["rejected"] == 0);
+  const auto appended = health["emotion"]["estimates"].get<std::size_t>();
+  json est = wait_events(s, "emotion.estimate", appended);
   json alerts = wait_events(s, "alert.raised", 1);
+  CHECK(est.size() == appended);
+  // ... at most one estimate per person per second of the skeletons' time, after the first
+  // window.
+  const auto max_p1 = static_cast<std::size_t>(negative_s) + 1;
   std::vector<json> p1, p2;
   for (const auto& e : est) {
     CHECK(e["source"] == "emotion");
@@ -195,11 +210,16 @@ TEST_CASE("ServeEstimatesEmotionsFromPostedSkeletonsAndRaisesTheAlert", "[integr
   CHECK(bad["error"]["field"] == "/query/when");
   call(s, "POST", "/api/v1/emotions", json::object(), 405);
 
-  health = call(s, "GET", "/api/v1/health", nullptr, 200);
-  CHECK(health["emotion"]["skeletons"] ==
-        static_cast<std::int64_t>(negative->frames.size() + neutral->frames.size()));
-  CHECK(health["emotion"]["estimates"] == static_cast<std::int64_t>(est.size()));
-  CHECK(health["emotion"]["rejected"] == 0);
+  // A skeleton that does not map is counted, named and skipped.
+  json bad_skeleton = skeleton_event(*neutral, 0, "p3", kT0 + 60'000'000);
+  bad_skeleton["payload"]["joints"].erase(3);  // Head
+  call(s, "POST", "/api/v1/events", json::array({bad_skeleton}), 201);
+  for (int i = 0; i < 50 && health["emotion"]["rejected"] == 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    health = call(s, "GET", "/api/v1/health", nullptr, 200);
+  }
+  CHECK(health["emotion"]["rejected"] == 1);
+  CHECK(health["emotion"]["last_error"].get<std::string>().find("Head") != std::string::npos);
   CHECK(s.stop_with(SIGTERM) == 0);
 }
 

@@ -1,8 +1,9 @@
 // bench_emotion: the body-posture emotion classifier (perception/emotion/classifier.h) on the
 // shared Bandai Namco clips. (1) Classifying one frame (frame_features + standardise + LDA + SVM)
 // against a baseline in the same run that only computes the features. (2) Training with the
-// Nelder-Mead search (Classifier::train: 5 starts x 40 evaluations x 3 folds) against one fit at
-// the chosen C and sigma (Classifier::fit) in the same run. Goals: <= 0.5 ms a frame, <= 60 s a
+// Nelder-Mead search (Classifier::train as `hri emotion train` runs it: the 4 default variants,
+// each 5 starts x 40 evaluations x 3 folds) against one fit of the chosen variant at its C and
+// sigma (Classifier::fit) in the same run. Goals: <= 0.5 ms a frame, <= 60 s a
 // training.
 #include <chrono>
 #include <cstdio>
@@ -37,12 +38,17 @@ int main() {
   using Clock = std::chrono::steady_clock;
   std::vector<double> train_s, fit_s;
   std::optional<Classifier> model;
+  TrainOptions options;
+  options.variants = default_variants();
   for (int rep = 0; rep < 3; ++rep) {
     TrainReport tr;
     const auto t0 = Clock::now();
-    auto m = Classifier::train(samples, emotion_classes(), {}, &tr);
+    auto m = Classifier::train(samples, emotion_classes(), options, &tr);
     const auto t1 = Clock::now();
-    auto f = Classifier::fit(samples, emotion_classes(), tr.c, tr.sigma);
+    TrainOptions chosen;
+    for (const auto& v : options.variants)
+      if (v.name == tr.variant) chosen.variants = {v};
+    auto f = Classifier::fit(samples, emotion_classes(), tr.c, tr.sigma, chosen);
     const auto t2 = Clock::now();
     if (!m.ok() || !f.ok()) return 1;
     train_s.push_back(std::chrono::duration<double>(t1 - t0).count());

@@ -234,6 +234,20 @@ TEST_CASE("hand-shape rules decide by priority", "[emotion][hands]") {
   CHECK(vote({}, 3) == -1);
 }
 
+TEST_CASE("motion energy is zero for a still body and grows with the motion", "[emotion][body]") {
+  std::vector<Body> still(31, t_pose()), moving = still, faster = still;
+  for (int f = 0; f < 31; ++f) {
+    moving[f].joints[kHandLeft].y += 0.01 * f;  // 0.3 m/s at 30 fps
+    faster[f].joints[kHandLeft].y += 0.02 * f;
+  }
+  const double dt = 1.0 / 30;
+  CHECK(motion_energy(still, 15, dt, 15) == Approx(0).margin(1e-12));
+  const double e1 = motion_energy(moving, 15, dt, 15), e2 = motion_energy(faster, 15, dt, 15);
+  // One joint of 19 at 0.3 m/s, over a 1.7 m body.
+  CHECK(e1 == Approx(0.3 / 19 / 1.7).epsilon(1e-6));
+  CHECK(e2 == Approx(2 * e1).epsilon(1e-6));
+}
+
 TEST_CASE("expressive frames are the high-energy ones", "[emotion][body]") {
   CHECK(select_expressive({1, 5, 2, 4}, 0.5) == std::vector<int>{1, 3});
   CHECK(select_expressive({1, 5, 2, 4}, 1.0).size() == 4);

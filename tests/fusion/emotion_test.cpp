@@ -81,3 +81,22 @@ TEST_CASE("the emotion projection snapshots and restores", "[emotion][fusion]") 
   a.apply(erased, &oa);
   CHECK(a.person("person:p1")["history"].size() == 4);
 }
+
+TEST_CASE("the history's keys and time range for the API", "[emotion][fusion]") {
+  EmotionHistory h(ten_seconds());
+  std::vector<Event> out;
+  for (int t = 0; t < 6; ++t) {
+    Event e = estimate(t, "happy", "p1");
+    e.user_id = "ann";
+    h.apply(e, &out);
+    h.apply(estimate(t, "neutral", "p2"), &out);
+  }
+  CHECK(h.keys("", "") == std::vector<std::string>{"ann", "person:p2"});
+  CHECK(h.keys("ann", "") == std::vector<std::string>{"ann"});
+  CHECK(h.keys("", "p2") == std::vector<std::string>{"person:p2"});
+  CHECK(h.keys("ann", "p2").empty());
+  const auto range = h.person("ann", 2'000'000, 0, 4'000'000)["history"];
+  REQUIRE(range.size() == 2);  // 2 s and 3 s: `until` is exclusive
+  CHECK(range[0]["at"] == 2'000'000);
+  CHECK(h.person("ann", 0, 3)["history"].size() == 3);  // the newest 3
+}

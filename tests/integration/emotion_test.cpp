@@ -15,6 +15,7 @@
 #include "perception/emotion/classifier.h"
 #include "perception/emotion/dataset.h"
 #include "tests/integration/hri_process.h"
+#include "tests/integration/http_call.h"
 #include "tests/support/api_client.h"
 #include "tests/test_util.h"
 
@@ -26,14 +27,6 @@ namespace {
 
 const std::string kBandai = HRI_SOURCE_DIR "/../shared/data/bandai-namco-motion-emotion";
 constexpr std::int64_t kT0 = 1'700'000'000'000'000;
-
-json call(const HriServer& s, const std::string& method, const std::string& target,
-          const json& body, int status) {
-  auto r = http_request("127.0.0.1", s.port(), method, target, body.is_null() ? "" : body.dump());
-  INFO(method << " " << target << " -> " << r.status << " " << r.body.substr(0, 2000));
-  REQUIRE(r.status == status);
-  return json::parse(r.body);
-}
 
 // Frame f of the clip as a body.skeleton event (kinect20 names, metres, +Y up).
 json skeleton_event(const emotion::Clip& clip, std::size_t f, const std::string& person,

@@ -63,6 +63,7 @@ Perception::Perception(std::unique_ptr<FrameSource> source, std::unique_ptr<Face
       hands_(std::move(hands)),
       pointing_(std::move(pointing)),
       attention_(std::move(attention)),
+      skeletons_(options.sim_skeleton_hz > 0 ? options.sim_skeleton_hz : 10.0),
       sink_(sink),
       options_(options),
       source_name_(source_->name()),
@@ -264,6 +265,8 @@ void Perception::run(std::stop_token stop) {
       const auto people = presence_.people();
       if (identity_)
         for (Event& e : identity_->process(frame, people)) events.push_back(std::move(e));
+      if (options_.sim_skeleton_hz > 0)
+        for (Event& e : skeletons_.process(frame, people)) events.push_back(std::move(e));
       if (hands_) {
         const auto t1 = Clock::now();
         for (Event& e : hands_->process(*r, people)) events.push_back(std::move(e));

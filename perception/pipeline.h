@@ -26,6 +26,7 @@
 #include "perception/pointing/attention.h"
 #include "perception/pointing/pointing_stage.h"
 #include "perception/presence.h"
+#include "perception/sim_skeletons.h"
 #include "perception/source.h"
 #include "perception/vision/face_tracker.h"
 
@@ -44,6 +45,9 @@ struct PerceptionOptions {
   // Identification by face (thesis 3.3): off unless asked for (server/ turns it on); the gallery
   // comes from server/ through identity()->set_gallery.
   IdentityStageOptions identity;
+  // The simulator's ground-truth joints as body.skeleton events (perception/sim_skeletons.h), at
+  // most this many a second per person; 0: none. Frames without truth give nothing.
+  double sim_skeleton_hz = 0;
   // Audio the source captured or synthesised (the simulator's speech); called on the perception
   // thread. Unset: clips are counted and dropped (stats().audio_dropped says how many).
   std::function<void(AudioClip)> on_audio;
@@ -131,6 +135,7 @@ class Perception {
   std::unique_ptr<PointingStage> pointing_;    // process() on the perception thread only
   std::unique_ptr<AttentionStage> attention_;  // process() on the perception thread only
   std::unique_ptr<IdentityStage> identity_;    // process() on the perception thread only
+  SimSkeletons skeletons_;                     // perception thread only
   EventSink& sink_;
   PerceptionOptions options_;
   std::string source_name_;

@@ -268,6 +268,10 @@ int cmd_serve(const std::vector<std::string>& args) {
     po.session = "sensing-" + new_uuid_v7().substr(0, 8);
     po.stall_after_s = static_cast<double>(cfg.stall_after_ms) / 1000.0;
     po.identity.enabled = cfg.identification;
+    // The simulator's truth joints stand in for a skeleton tracker when there is an emotion
+    // model to read them (issue 10); 5 a second is the emotion stage's candidate rate.
+    if ((plan->spec.rfind("sim:", 0) == 0 || plan->demo) && !cfg.emotion_model.empty())
+      po.sim_skeleton_hz = 5;
     ClipOrigin origin;
     origin.source = plan->spec.rfind("sim:", 0) == 0 ? "simulator" : "microphone";
     origin.mode = plan->source->mode();

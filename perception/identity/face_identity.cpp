@@ -40,6 +40,10 @@ constexpr int kMaxCandidates = 5;
 constexpr int kMinCropSide = 24;
 constexpr const char* kPrefix = "hri-face-v";
 
+struct Thresholds {
+  double accept_distance, ambiguity_margin;
+};
+
 // The uniform-pattern bin of each 8-bit LBP code.
 struct UniformTable {
   std::uint8_t bin[256];
@@ -267,6 +271,56 @@ struct FaceIdentifier::Impl {
   };
   std::vector<GalleryEntry> users;  // templates moved into `stored`
   std::vector<Stored> stored;
+  // The gallery's whitened PCA (set_gallery; empty basis: plain Hellinger distances).
+  cv::Mat mean;       // 1 x kValues, CV_32F (values / 255)
+  cv::Mat basis;      // kValues x m, CV_32F, the whitening folded in
+  cv::Mat projected;  // stored.size() x m, CV_32F, unit rows
+
+  void learn() {
+    mean.release();
+    basis.release();
+    projected.release();
+    const int n = static_cast<int>(stored.size());
+    std::vector<int> seen;
+    for (const auto& s : stored)
+      if (std::find(seen.begin(), seen.end(), s.user) == seen.end()) seen.push_back(s.user);
+    // One template per person shows no within-person variation to whiten: Hellinger then.
+    const int people = static_cast<int>(seen.size());
+    if (n < options.learn_min_templates || people < 2 || n < 2 * people) return;
+    cv::Mat x(n, kValues, CV_32F);
+    for (int i = 0; i < n; ++i)
+      cv::Mat(1, kValues, CV_32F, stored[i].values.data()).copyTo(x.row(i));
+    x /= 255.0;
+    cv::reduce(x, mean, 0, cv::REDUCE_AVG);
+    for (int i = 0; i < n; ++i) x.row(i) -= mean;
+    cv::Mat gram = x * x.t();
+    cv::Mat evals, evecs;
+    cv::eigen(gram, evals, evecs);  // descending; rows are the eigenvectors
+    const int keep = std::min(n - 1, static_cast<int>(std::lround(options.learn_keep * (n - 1))));
+    std::vector<int> comps;
+    for (int i = options.learn_skip; i < keep; ++i)
+      if (evals.at<float>(i) > 1e-6f * evals.at<float>(0)) comps.push_back(i);
+    if (comps.empty()) return;
+    cv::Mat u(static_cast<int>(comps.size()), n, CV_32F);
+    for (size_t j = 0; j < comps.size(); ++j) {
+      const double lambda = evals.at<float>(comps[j]);
+      cv::Mat row = evecs.row(comps[j]) * std::pow(lambda, -(1.0 + options.whiten_power) / 2);
+      row.copyTo(u.row(static_cast<int>(j)));
+    }
+    basis = x.t() * u.t();  // kValues x m
+    projected = x * basis;
+    for (int i = 0; i < n; ++i) cv::normalize(projected.row(i), projected.row(i));
+  }
+
+  // A probe's unit vector in the learned space.
+  cv::Mat project(const std::vector<float>& values) const {
+    cv::Mat p = cv::Mat(1, kValues, CV_32F, const_cast<float*>(values.data())) / 255.0 - mean;
+    cv::Mat y = p * basis;
+    cv::normalize(y, y);
+    return y;
+  }
+
+  Result<EncodedFace> encode(const cv::Mat& crop, bool search_eyes) const;
 
   // The largest frontal face in `grey` at least `min_frac` of its smaller side (padded so that a
   // face filling the image is found; searched at about 96 px so that a crop costs little).
@@ -342,6 +396,46 @@ struct FaceIdentifier::Impl {
   }
 };
 
+Result<EncodedFace> FaceIdentifier::Impl::encode(const cv::Mat& crop, bool search_eyes) const {
+  if (crop.empty() || crop.cols < kMinCropSide || crop.rows < kMinCropSide)
+    return Status::InvalidArgument("face crop is empty or smaller than " +
+                                   std::to_string(kMinCropSide) + " px");
+  const cv::Mat grey = to_grey(crop);
+  EncodedFace out;
+  // The face box inside the crop: the cascade's when it finds one covering most of the crop,
+  // else the crop itself (it is a detector's box already).
+  cv::Rect box(0, 0, grey.cols, grey.rows);
+  if (auto f = find_face(grey, 0.5)) box = *f;
+  // The eye cascades cost most of an encoding: only when they align or encode_image asks.
+  std::optional<std::pair<cv::Point2f, cv::Point2f>> eyes;
+  if (search_eyes) {
+    eyes = find_eyes(grey, box);
+    if (!eyes && box != cv::Rect(0, 0, grey.cols, grey.rows))
+      eyes = find_eyes(grey, cv::Rect(0, 0, grey.cols, grey.rows));
+  }
+  cv::Point2f l, r;
+  out.eyes_found = eyes.has_value();
+  if (eyes && options.align_by_eyes) {
+    std::tie(l, r) = *eyes;
+  } else {
+    l = {box.x + kBoxEyeX0 * box.width, box.y + kBoxEyeY * box.height};
+    r = {box.x + kBoxEyeX1 * box.width, box.y + kBoxEyeY * box.height};
+  }
+  // Similarity transform taking (l, r) to (kLeftEye, kRightEye).
+  const cv::Point2f d = r - l, D = kRightEye - kLeftEye;
+  const double s = std::hypot(D.x, D.y) / std::max(1e-3, static_cast<double>(std::hypot(d.x, d.y)));
+  const double angle = std::atan2(d.y, d.x) - std::atan2(D.y, D.x);
+  const double c = s * std::cos(-angle), sn = s * std::sin(-angle);
+  cv::Mat m = (cv::Mat_<double>(2, 3) << c, -sn, 0, sn, c, 0);
+  m.at<double>(0, 2) = kLeftEye.x - (c * l.x - sn * l.y);
+  m.at<double>(1, 2) = kLeftEye.y - (sn * l.x + c * l.y);
+  cv::warpAffine(grey, out.aligned, m, cv::Size(kWidth, kHeight), cv::INTER_LINEAR,
+                 cv::BORDER_REPLICATE);
+  out.box = box;
+  out.face.values = describe(out.aligned);
+  return out;
+}
+
 FaceIdentifier::FaceIdentifier(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 FaceIdentifier::~FaceIdentifier() = default;
 
@@ -366,39 +460,7 @@ Result<std::unique_ptr<FaceIdentifier>> FaceIdentifier::create(const IdentityOpt
 const IdentityOptions& FaceIdentifier::options() const { return impl_->options; }
 
 Result<EncodedFace> FaceIdentifier::encode_crop(const cv::Mat& crop) const {
-  if (crop.empty() || crop.cols < kMinCropSide || crop.rows < kMinCropSide)
-    return Status::InvalidArgument("face crop is empty or smaller than " +
-                                   std::to_string(kMinCropSide) + " px");
-  const cv::Mat grey = to_grey(crop);
-  EncodedFace out;
-  // The face box inside the crop: the cascade's when it finds one covering most of the crop,
-  // else the crop itself (it is a detector's box already).
-  cv::Rect box(0, 0, grey.cols, grey.rows);
-  if (auto f = impl_->find_face(grey, 0.5)) box = *f;
-  auto eyes = impl_->find_eyes(grey, box);
-  if (!eyes && box != cv::Rect(0, 0, grey.cols, grey.rows))
-    eyes = impl_->find_eyes(grey, cv::Rect(0, 0, grey.cols, grey.rows));
-  cv::Point2f l, r;
-  out.eyes_found = eyes.has_value();
-  if (eyes && impl_->options.align_by_eyes) {
-    std::tie(l, r) = *eyes;
-  } else {
-    l = {box.x + kBoxEyeX0 * box.width, box.y + kBoxEyeY * box.height};
-    r = {box.x + kBoxEyeX1 * box.width, box.y + kBoxEyeY * box.height};
-  }
-  // Similarity transform taking (l, r) to (kLeftEye, kRightEye).
-  const cv::Point2f d = r - l, D = kRightEye - kLeftEye;
-  const double s = std::hypot(D.x, D.y) / std::max(1e-3, static_cast<double>(std::hypot(d.x, d.y)));
-  const double angle = std::atan2(d.y, d.x) - std::atan2(D.y, D.x);
-  const double c = s * std::cos(-angle), sn = s * std::sin(-angle);
-  cv::Mat m = (cv::Mat_<double>(2, 3) << c, -sn, 0, sn, c, 0);
-  m.at<double>(0, 2) = kLeftEye.x - (c * l.x - sn * l.y);
-  m.at<double>(1, 2) = kLeftEye.y - (sn * l.x + c * l.y);
-  cv::warpAffine(grey, out.aligned, m, cv::Size(kWidth, kHeight), cv::INTER_LINEAR,
-                 cv::BORDER_REPLICATE);
-  out.box = box;
-  out.face.values = describe(out.aligned);
-  return out;
+  return impl_->encode(crop, impl_->options.align_by_eyes);
 }
 
 Result<EncodedFace> FaceIdentifier::encode_image(std::string_view bytes) const {
@@ -434,7 +496,7 @@ Result<EncodedFace> FaceIdentifier::encode_image(std::string_view bytes) const {
   // Already a tight face crop (ORL-like): face-sized and both eyes found in it.
   const double aspect = static_cast<double>(grey.cols) / grey.rows;
   if (std::max(grey.cols, grey.rows) <= 400 && aspect >= 0.6 && aspect <= 1.2) {
-    auto enc = encode_crop(grey);
+    auto enc = impl_->encode(grey, /*search_eyes=*/true);
     if (enc.ok() && enc->eyes_found) return enc;
   }
   return Status::NotFound("no face in the image");
@@ -451,9 +513,11 @@ void FaceIdentifier::set_gallery(std::vector<GalleryEntry> gallery) {
     g.templates.clear();
     impl_->users.push_back(std::move(g));
   }
+  impl_->learn();
 }
 
 size_t FaceIdentifier::gallery_size() const { return impl_->stored.size(); }
+bool FaceIdentifier::gallery_learned() const { return !impl_->basis.empty(); }
 
 IdentityDecision FaceIdentifier::identify(const std::vector<FaceTemplate>& probe,
                                           double height_m) const {
@@ -461,14 +525,43 @@ IdentityDecision FaceIdentifier::identify(const std::vector<FaceTemplate>& probe
   const auto& users = impl_->users;
   std::vector<double> best(users.size(), 1e9);
   bool any = false;
+  const bool learned = !impl_->basis.empty();
   for (const auto& p : probe) {
     if (p.version != 1 || p.values.size() != static_cast<size_t>(kValues)) continue;
+    if (learned) {
+      // Cosine distance in the gallery's whitened space, scaled to 0..1.
+      const cv::Mat pr = impl_->project(p.values);
+      const cv::Mat sims = impl_->projected * pr.t();
+      for (size_t i = 0; i < impl_->stored.size(); ++i) {
+        const double d = std::clamp((1.0 - sims.at<float>(static_cast<int>(i))) / 2, 0.0, 1.0);
+        auto& b = best[impl_->stored[i].user];
+        b = std::min(b, d);
+        any = true;
+      }
+      continue;
+    }
     for (const auto& s : impl_->stored) {
       best[s.user] = std::min(best[s.user], template_distance(p.values, s.values));
       any = true;
     }
   }
   if (!any) return out;
+  if (learned) {
+    // Score normalisation for the open set: each person's distance as the probe's z-score among
+    // every enrolled person's (0.5 + z / 20, clamped to 0..1), so that one threshold suits probes
+    // that are near everyone and probes that are far from everyone.
+    double sum = 0, sq = 0;
+    int n = 0;
+    for (double b : best)
+      if (b < 1e9) {
+        sum += b;
+        sq += b * b;
+        ++n;
+      }
+    const double mu = sum / n, sd = std::sqrt(std::max(1e-12, sq / n - mu * mu));
+    for (double& b : best)
+      if (b < 1e9) b = std::clamp(0.5 + (b - mu) / sd / 20, 0.0, 1.0);
+  }
   // One candidate per user id (two entries may share an id).
   std::map<std::string, std::pair<double, int>> per_user;
   for (size_t i = 0; i < users.size(); ++i) {
@@ -483,7 +576,9 @@ IdentityDecision FaceIdentifier::identify(const std::vector<FaceTemplate>& probe
     const double d = ranked[i].first;
     out.candidates.push_back({users[ranked[i].second].user_id, std::clamp(1.0 - d, 0.0, 1.0), d});
   }
-  const auto& o = impl_->options;
+  const auto& opt = impl_->options;
+  const Thresholds o = learned ? Thresholds{opt.accept_distance, opt.ambiguity_margin}
+                               : Thresholds{opt.plain_accept_distance, opt.plain_ambiguity_margin};
   const double d1 = ranked[0].first;
   out.score = out.candidates[0].score;
   if (d1 > o.accept_distance) {
@@ -504,7 +599,8 @@ IdentityDecision FaceIdentifier::identify(const std::vector<FaceTemplate>& probe
     bool all_known = true;
     for (int i : close) {
       if (users[i].height_m <= 0) all_known = false;
-      if (users[i].height_m > 0 && std::abs(users[i].height_m - height_m) <= o.height_tolerance_m) {
+      if (users[i].height_m > 0 &&
+          std::abs(users[i].height_m - height_m) <= opt.height_tolerance_m) {
         ++fits;
         fit = i;
       }

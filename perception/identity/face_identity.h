@@ -68,6 +68,8 @@ class FaceIdentifier {
   // replaces the previous gallery. Templates of another version or length are left out.
   void set_gallery(std::vector<GalleryEntry> gallery);
   size_t gallery_size() const;  // templates
+  // Whether the gallery's whitened PCA was learned (distances in its space), or not (Hellinger).
+  bool gallery_learned() const;
   // Identify one person from one or more templates of the same face track, with their measured
   // height (0: unknown): open-set decision + the height cue when the best scores are close
   // (thesis 3.3). An empty probe or gallery -> kUnknown with no candidates.

@@ -1,6 +1,7 @@
 #include "perception/identity/identity_eval.h"
 
 #include <algorithm>
+#include <climits>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -20,7 +21,6 @@ struct Person {
   std::string id;
   std::vector<std::string> images;  // file names, in numeric order
   std::vector<FaceTemplate> faces;  // encoded, same order
-  int eyes_found = 0;
 };
 
 // Folders of images, the folder name being the person; encoded once.
@@ -46,7 +46,6 @@ Result<std::vector<Person>> load_people(const std::string& dir, const FaceIdenti
       if (img.empty()) continue;  // README.orig and the like
       auto e = id.encode_crop(img);
       if (!e.ok()) continue;
-      p.eyes_found += e->eyes_found;
       p.images.push_back(name);
       p.faces.push_back(std::move(e->face));
     }
@@ -134,7 +133,7 @@ std::pair<double, double> fit_thresholds(const std::vector<Probe>& fit) {
     if (!p.raw.candidates.empty()) accepts.push_back(p.raw.candidates[0].distance);
   std::sort(accepts.begin(), accepts.end());
   double best_accept = 0, best_margin = 0, best = -1;
-  for (double margin : {0.0, 0.0025, 0.005, 0.0075, 0.01, 0.015, 0.02}) {
+  for (double margin : {0.0, 0.0025, 0.005, 0.0075, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05}) {
     for (double a : accepts) {
       const Tally t = score(fit, a, margin);
       if (t.fa() > 0.05) continue;
@@ -168,20 +167,31 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
   IdentityOptions raw_options;
   raw_options.accept_distance = 1.0;
   raw_options.ambiguity_margin = 0.0;
+  raw_options.plain_accept_distance = 1.0;
+  raw_options.plain_ambiguity_margin = 0.0;
   auto created = FaceIdentifier::create(raw_options);
   if (!created.ok()) return created.status();
   FaceIdentifier& id = **created;
+  // The same recogniser without the learned projection (Hellinger distances), for comparison.
+  IdentityOptions plain_options = raw_options;
+  plain_options.learn_min_templates = INT_MAX;
+  auto created_plain = FaceIdentifier::create(plain_options);
+  if (!created_plain.ok()) return created_plain.status();
+  FaceIdentifier& plain = **created_plain;
   const IdentityOptions defaults;
+  // The default thresholds of the space the identifier's gallery is in.
+  auto default_thresholds = [&](const FaceIdentifier& f) {
+    return f.gallery_learned()
+               ? std::make_pair(defaults.accept_distance, defaults.ambiguity_margin)
+               : std::make_pair(defaults.plain_accept_distance, defaults.plain_ambiguity_margin);
+  };
 
   auto data = load_people(*args.data, id);
   if (!data.ok()) return data.status();
   std::ostringstream rep;
   EvalOutcome out;
-  int images = 0, eyes = 0;
-  for (const auto& p : *data) {
-    images += static_cast<int>(p.faces.size());
-    eyes += p.eyes_found;
-  }
+  int images = 0;
+  for (const auto& p : *data) images += static_cast<int>(p.faces.size());
 
   if (args.train) {
     auto train = load_people(*args.train, id);
@@ -195,12 +205,14 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
       for (const auto& f : p.faces) q.emplace_back(enrolled ? p.id : "", &f);
     }
     const auto probes = run_probes(id, gallery, q);
-    const Tally t = score(probes, defaults.accept_distance, defaults.ambiguity_margin);
+    const auto [accept, margin] = default_thresholds(id);
+    const Tally t = score(probes, accept, margin);
     rep << "identity: " << train->size() << " people enrolled from " << *args.train << ", "
         << images << " images of " << data->size() << " people identified from " << *args.data
-        << " (eyes found in " << eyes << ")\n"
-        << "thresholds: the IdentityOptions defaults (accept_distance " << defaults.accept_distance
-        << ", ambiguity_margin " << defaults.ambiguity_margin << ")\n";
+        << "\n"
+        << "thresholds: the IdentityOptions defaults for "
+        << (id.gallery_learned() ? "the learned space" : "Hellinger distances") << " (" << accept
+        << ", ambiguity margin " << margin << ")\n";
     char h[256];
     std::snprintf(h, sizeof h, kHeader, "");
     rep << h << row("defaults", t);
@@ -237,8 +249,9 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
     (half[i] == 0 ? fit_strangers : report_strangers) += stranger[i];
   }
   rep << "identity: " << images << " images of " << data->size() << " people in " << *args.data
-      << " (eyes found in " << eyes << "; aligned by "
-      << (defaults.align_by_eyes ? "the eyes when found" : "the face box") << ")\n"
+      << " (aligned by " << (defaults.align_by_eyes ? "the eyes when found" : "the face box")
+      << "; distances in the gallery's whitened PCA when it has " << defaults.learn_min_templates
+      << "+ templates, else Hellinger)\n"
       << "split (seed " << args.seed << "): fit half " << fit_people << " people (" << fit_strangers
       << " strangers), report half " << report_people << " people (" << report_strangers
       << " strangers); strangers are never enrolled\n"
@@ -268,23 +281,57 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
     const auto [accept, margin] = fit_thresholds(fit);
     const Tally fitted_fit = score(fit, accept, margin);
     const Tally fitted = score(report, accept, margin);
-    const Tally with_defaults = score(report, defaults.accept_distance, defaults.ambiguity_margin);
+    const auto [default_accept, default_margin] = default_thresholds(id);
+    const Tally with_defaults = score(report, default_accept, default_margin);
+    // The Hellinger distances alone (no learned projection), thresholds fitted the same way.
+    const auto plain_fit = run_probes(plain, gallery, fit_q);
+    const auto [plain_accept, plain_margin] = fit_thresholds(plain_fit);
+    const Tally plain_report =
+        score(run_probes(plain, gallery, report_q), plain_accept, plain_margin);
     char h[256];
     std::snprintf(h, sizeof h, kHeader, ("k = " + std::to_string(k)).c_str());
     rep << "\n" << h;
     rep << row("fit half, fitted", fitted_fit) << row("report half, fitted", fitted)
-        << row("report half, defaults", with_defaults);
+        << row("report half, defaults", with_defaults)
+        << row("report, Hellinger only", plain_report);
     rep << "  fitted: accept_distance " << fmt("%.4f", accept) << ", ambiguity_margin "
-        << fmt("%.4f", margin) << " (defaults " << defaults.accept_distance << ", "
-        << defaults.ambiguity_margin << ")\n";
-    out.details["k"][std::to_string(k)] = {{"accept_distance", accept},
+        << fmt("%.4f", margin) << " (" << (id.gallery_learned() ? "learned space" : "Hellinger")
+        << "; defaults " << default_accept << ", " << default_margin << "); Hellinger only "
+        << fmt("%.4f", plain_accept) << ", " << fmt("%.4f", plain_margin) << "\n";
+    out.details["k"][std::to_string(k)] = {{"learned", id.gallery_learned()},
+                                           {"accept_distance", accept},
                                            {"ambiguity_margin", margin},
                                            {"fit", fitted_fit.to_json()},
                                            {"report", fitted.to_json()},
-                                           {"report_defaults", with_defaults.to_json()}};
+                                           {"report_defaults", with_defaults.to_json()},
+                                           {"report_hellinger", plain_report.to_json()}};
     if (k == 5) k5 = fitted;
     out.metrics.push_back({"rank1_k" + std::to_string(k), fmt("%.3f", fitted.rank1())});
     out.metrics.push_back({"false_accept_k" + std::to_string(k), fmt("%.3f", fitted.fa())});
+  }
+  // The issue's baseline protocol (OpenCV's LBPH 0.949, Eigenfaces 0.957, Fisherfaces 0.897):
+  // the first 5 images of every person with 8 enrolled, the other 3 identified, closed set.
+  {
+    std::vector<GalleryEntry> gallery;
+    std::vector<std::pair<std::string, const FaceTemplate*>> q;
+    for (const auto& p : *data) {
+      if (p.faces.size() != 8) continue;
+      gallery.push_back({p.id, 0, {p.faces.begin(), p.faces.begin() + 5}});
+      for (size_t j = 5; j < p.faces.size(); ++j) q.emplace_back(p.id, &p.faces[j]);
+    }
+    const Tally learned = score(run_probes(id, gallery, q), 1.0, 0.0);
+    const Tally hellinger = score(run_probes(plain, gallery, q), 1.0, 0.0);
+    rep << "\nthe issue's baseline protocol: the first 5 images of each of " << gallery.size()
+        << " people enrolled, the other 3 identified (" << learned.enrolled
+        << " probes), closed-set rank-1\n"
+        << "  this recogniser " << fmt("%.3f", learned.closed()) << " (Hellinger only "
+        << fmt("%.3f", hellinger.closed())
+        << "); OpenCV as measured in issue 8: LBPH 0.949, Eigenfaces 0.957, Fisherfaces 0.897\n";
+    out.details["baseline_protocol"] = {{"people", gallery.size()},
+                                        {"probes", learned.enrolled},
+                                        {"closed_rank1", learned.closed()},
+                                        {"closed_rank1_hellinger", hellinger.closed()}};
+    out.metrics.push_back({"baseline_protocol_rank1", fmt("%.3f", learned.closed())});
   }
   out.report = rep.str();
   out.metrics.insert(out.metrics.begin(), {{"rank1", fmt("%.3f", k5.rank1())},

@@ -43,9 +43,19 @@ struct IdentityDecision {
 struct IdentityOptions {
   // Thresholds: the k = 5 fit of `hri eval identity --data ../shared/data/orl-faces` (seed 1),
   // chosen on the fit half of the people (best rank-1 with false accepts <= 5%), reported on the
-  // other half (perception/README.md "Identification").
-  double accept_distance = 0.526;  // open set: a best distance above this -> unknown
-  double ambiguity_margin = 0.02;  // best two users closer than this -> height cue, else ambiguous
+  // other half (perception/README.md "Identification"). accept_distance / ambiguity_margin apply
+  // to distances in the gallery's learned space (learn_min_templates or more templates), the
+  // plain_ ones to Hellinger distances (smaller galleries).
+  double accept_distance = 0.3262;  // open set: a best distance above this -> unknown
+  double ambiguity_margin = 0.0;    // best two users closer than this -> height cue, else ambiguous
+  double plain_accept_distance = 0.526;  // the same for Hellinger distances
+  double plain_ambiguity_margin = 0.02;
+  // The gallery's whitened PCA (learned at set_gallery time from the enrolled templates): with at
+  // least this many templates, of at least two people, two per person on average; else Hellinger.
+  int learn_min_templates = 20;
+  double learn_keep = 0.6;           // fraction of the n - 1 components kept (largest first)
+  int learn_skip = 2;                // leading components dropped (lighting, pose)
+  double whiten_power = 1.0;         // components scaled by variance^(-power / 2)
   double height_tolerance_m = 0.06;  // the height cue decides only when one candidate's height is
                                      // within this and the other's is not
   // Warp by the detected eyes (true) or by the frontal face cascade's box in the crop (false).

@@ -286,7 +286,8 @@ struct FaceIdentifier::Impl {
       if (std::find(seen.begin(), seen.end(), s.user) == seen.end()) seen.push_back(s.user);
     // One template per person shows no within-person variation to whiten: Hellinger then.
     const int people = static_cast<int>(seen.size());
-    if (n < options.learn_min_templates || people < 2 || n < 2 * people) return;
+    if (n < options.learn_min_templates || people < options.learn_min_people || n < 2 * people)
+      return;
     cv::Mat x(n, kValues, CV_32F);
     for (int i = 0; i < n; ++i)
       cv::Mat(1, kValues, CV_32F, stored[i].values.data()).copyTo(x.row(i));

@@ -51,8 +51,12 @@ struct IdentityOptions {
   double plain_accept_distance = 0.526;  // the same for Hellinger distances
   double plain_ambiguity_margin = 0.02;
   // The gallery's whitened PCA (learned at set_gallery time from the enrolled templates): with at
-  // least this many templates, of at least two people, two per person on average; else Hellinger.
+  // least this many templates and people, two templates per person on average; else Hellinger.
+  // Its distances (z-normalised over the enrolled people) depend on the gallery's size: the
+  // thresholds above were fitted with 30 people enrolled and do not transfer to a handful
+  // (15 ORL people: half the right answers rejected), so smaller galleries stay with Hellinger.
   int learn_min_templates = 20;
+  int learn_min_people = 25;
   double learn_keep = 0.6;           // fraction of the n - 1 components kept (largest first)
   int learn_skip = 2;                // leading components dropped (lighting, pose)
   double whiten_power = 1.0;         // components scaled by variance^(-power / 2)

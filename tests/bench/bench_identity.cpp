@@ -1,7 +1,9 @@
 // bench_identity: face identification per face crop (perception/identity/face_identity.h) with 50
-// enrolled people x 5 templates: encode_crop (cascades, alignment, Tan-Triggs, LBP) and identify,
-// against a baseline in the same run, OpenCV's LBPHFaceRecognizer (radius 1, 8 neighbours, 8 x 8
-// grid) trained on the same 250 crops, predicting the same probes. Crops are ORL faces
+// enrolled people x 5 templates: encode_crop (face cascade, alignment, Tan-Triggs, LBP) and
+// identify (the gallery's whitened PCA), beside encode_crop with align_by_eyes (the eye cascades
+// too: what every crop cost before they were skipped), against a baseline in the same run, OpenCV's
+// LBPHFaceRecognizer (radius 1, 8 neighbours, 8 x 8 grid) trained on the same 250 crops, predicting
+// the same probes. Crops are ORL faces
 // (../shared/data/orl-faces; people beyond its 39 reuse its images under new names); without the
 // data it skips loudly.
 #include <chrono>
@@ -35,6 +37,10 @@ int main() {
   auto created = FaceIdentifier::create();
   if (!created.ok() || people.empty()) return 1;
   FaceIdentifier& id = **created;
+  IdentityOptions by_eyes;
+  by_eyes.align_by_eyes = true;
+  auto created_eyes = FaceIdentifier::create(by_eyes);
+  if (!created_eyes.ok()) return 1;
   constexpr int kPeople = 50, kTemplates = 5;
   std::vector<GalleryEntry> gallery;
   std::vector<cv::Mat> lbph_images;
@@ -58,7 +64,7 @@ int main() {
 
   using clock = std::chrono::steady_clock;
   auto ms = [](clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); };
-  std::vector<double> encode, identify, total, base;
+  std::vector<double> encode, identify, total, base, eyes;
   int sink = 0;
   for (int rep = 0; rep < 3; ++rep) {
     for (const auto& m : probes) {
@@ -71,7 +77,10 @@ int main() {
       double conf = 0;
       lbph->predict(m, label, conf);
       const auto t3 = clock::now();
+      sink += static_cast<int>((*created_eyes)->encode_crop(m).value().face.values.size());
+      const auto t4 = clock::now();
       sink += static_cast<int>(d.candidates.size()) + label;
+      eyes.push_back(ms(t4 - t3));
       encode.push_back(ms(t1 - t0));
       identify.push_back(ms(t2 - t1));
       total.push_back(ms(t2 - t0));
@@ -79,16 +88,18 @@ int main() {
     }
   }
   const double me = bench::median(encode), mi = bench::median(identify), mt = bench::median(total),
-               mb = bench::median(base);
+               mb = bench::median(base), mey = bench::median(eyes);
   std::printf("%zu probes x 3, %d people x %d templates (%zu in the gallery)\n", probes.size(),
               kPeople, kTemplates, id.gallery_size());
   std::printf("  %-34s %8.3f ms\n", "encode_crop (median)", me);
-  std::printf("  %-34s %8.3f ms\n", "identify (median)", mi);
+  std::printf("  %-34s %8.3f ms\n", "encode_crop, align_by_eyes (median)", mey);
+  std::printf("  %-34s %8.3f ms (%s)\n", "identify (median)", mi,
+              id.gallery_learned() ? "whitened PCA" : "Hellinger");
   std::printf("  %-34s %8.3f ms\n", "encode + identify (median)", mt);
   std::printf("  %-34s %8.3f ms\n", "baseline: OpenCV LBPH predict", mb);
   std::printf(
       "bench_identity: people=%d encode_ms=%.3f identify_ms=%.3f per_crop_ms=%.3f "
-      "lbph_ms=%.3f ratio=%.2f (sink %d)\n",
-      kPeople, me, mi, mt, mb, mt / mb, sink % 7);
+      "encode_by_eyes_ms=%.3f lbph_ms=%.3f ratio=%.2f (sink %d)\n",
+      kPeople, me, mi, mt, mey, mb, mt / mb, sink % 7);
   return 0;
 }

@@ -126,6 +126,49 @@ TEST_CASE("set_gallery replaces the previous gallery", "[identity]") {
   CHECK(id->identify({a}, 0).candidates.empty());
 }
 
+TEST_CASE("A gallery with several templates per person learns its space; one each stays Hellinger",
+          "[identity]") {
+  auto id = make();
+  // 26 synthetic people (brightness, eye spacing, a mark), three shifted shots each.
+  std::vector<GalleryEntry> gallery;
+  std::vector<GalleryEntry> singles;
+  cv::RNG rng(7);
+  auto shot = [&](int person) {
+    cv::Mat m = synthetic_face(person % 6);
+    cv::circle(m, {46, 26 + 4 * (person / 6)}, 6, cv::Scalar(90), -1);
+    // Each shot a little shifted and brighter or darker.
+    const cv::Mat shift =
+        (cv::Mat_<double>(2, 3) << 1, 0, rng.uniform(-1.5, 1.5), 0, 1, rng.uniform(-1.5, 1.5));
+    cv::Mat out;
+    cv::warpAffine(m, out, shift, m.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    out.convertTo(out, CV_8U, rng.uniform(0.85, 1.15));
+    return out;
+  };
+  for (int p = 0; p < 26; ++p) {
+    GalleryEntry g{"p" + std::to_string(p), 0, {}};
+    for (int s = 0; s < 3; ++s) g.templates.push_back(id->encode_crop(shot(p))->face);
+    singles.push_back({g.user_id, 0, {g.templates[0]}});
+    gallery.push_back(std::move(g));
+  }
+  id->set_gallery(singles);
+  CHECK(!id->gallery_learned());
+  id->set_gallery(gallery);
+  CHECK(id->gallery_learned());
+  CHECK(id->gallery_size() == 78);
+  for (int p = 0; p < 26; p += 5) {
+    const auto d = id->identify({id->encode_crop(shot(p))->face}, 0);
+    REQUIRE(d.candidates.size() == 5);
+    for (size_t i = 0; i + 1 < d.candidates.size(); ++i)
+      CHECK(d.candidates[i].distance <= d.candidates[i + 1].distance);
+    CHECK(d.candidates[0].distance >= 0);
+    CHECK(d.candidates[4].distance <= 1);
+  }
+  // Too few templates: Hellinger again.
+  gallery.resize(20);
+  id->set_gallery(gallery);
+  CHECK(!id->gallery_learned());
+}
+
 TEST_CASE("On ORL faces an enrolled person is found and a stranger comes out unknown",
           "[identity][data]") {
   if (!std::filesystem::is_directory(kOrl)) {
@@ -148,6 +191,7 @@ TEST_CASE("On ORL faces an enrolled person is found and a stranger comes out unk
   }
   id->set_gallery(gallery);
   CHECK(id->gallery_size() == 25);
+  CHECK(!id->gallery_learned());  // five people: Hellinger distances
   int found = 0;
   for (const auto& [who, path] :
        std::vector<std::pair<std::string, std::string>>{{"s3", "/s3/8.pgm"},
@@ -172,6 +216,54 @@ TEST_CASE("On ORL faces an enrolled person is found and a stranger comes out unk
   auto up =
       id->encode_image(std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
   CHECK(up.ok());
+}
+
+TEST_CASE("On ORL faces a gallery of 30 people is identified in its learned space",
+          "[identity][data]") {
+  if (!std::filesystem::is_directory(kOrl)) {
+    WARN("skipped: " << kOrl << " is absent (../shared/data not installed)");
+    return;
+  }
+  auto id = make();
+  // Each person's images in numeric order: the first 5 enrolled, the other 3 identified.
+  auto images = [&](const std::string& who) {
+    std::vector<std::pair<int, std::string>> files;
+    for (const auto& f : std::filesystem::directory_iterator(kOrl + "/" + who))
+      files.emplace_back(std::stoi(f.path().stem().string()), f.path().string());
+    std::sort(files.begin(), files.end());
+    std::vector<FaceTemplate> out;
+    for (const auto& [n, path] : files) out.push_back(encode_file(*id, path));
+    return out;
+  };
+  std::vector<GalleryEntry> gallery;
+  std::vector<std::pair<std::string, FaceTemplate>> probes;
+  for (int n = 3; n <= 33; ++n) {
+    if (n == 15) continue;  // not in this copy of ORL
+    const std::string who = "s" + std::to_string(n);
+    auto faces = images(who);
+    REQUIRE(faces.size() == 8);
+    gallery.push_back({who, 0, {faces.begin(), faces.begin() + 5}});
+    for (size_t j = 5; j < faces.size(); ++j) probes.emplace_back(who, faces[j]);
+  }
+  id->set_gallery(gallery);
+  REQUIRE(id->gallery_learned());
+  int named_right = 0, named_wrong = 0;
+  for (const auto& [who, face] : probes) {
+    const auto d = id->identify({face}, 0);
+    named_right += d.user_id == who;
+    named_wrong += !d.user_id.empty() && d.user_id != who;
+  }
+  CHECK(probes.size() == 90);
+  CHECK(named_right >= 80);
+  CHECK(named_wrong <= 2);
+  int strangers_named = 0, stranger_probes = 0;
+  for (const std::string who : {"s34", "s35", "s36", "s37"}) {
+    for (const auto& face : images(who)) {
+      ++stranger_probes;
+      strangers_named += !id->identify({face}, 0).user_id.empty();
+    }
+  }
+  CHECK(strangers_named <= stranger_probes / 8);
 }
 
 }  // namespace

@@ -14,11 +14,15 @@
 //              square-rooted (Hellinger) and quantised to bytes (values 0..255)
 // Distance between two templates: Euclidean distance of the square-rooted histograms (so the
 // Hellinger distance, summed over cells), scaled to 0..1 (kDistanceScale in the .cpp); a person's
-// distance is the smallest over their templates and the probe's.
+// distance is the smallest over their templates and the probe's. With a large enough gallery
+// (IdentityOptions::learn_min_people ...) set_gallery learns the gallery's whitened PCA instead:
+// the cosine distance there, (1 - cos) / 2, z-normalised over the enrolled people's distances to
+// the probe (0.5 + z / 20, clamped), with the accept_distance / ambiguity_margin thresholds; the
+// Hellinger distance uses the plain_ ones.
 //
 // Decision (identify): d1 / d2 = the best and second-best person's distances.
-//   d1 > accept_distance                         -> kUnknown
-//   d2 - d1 < ambiguity_margin (or one person)   -> the height cue when the probe's height and
+//   d1 > accept distance                         -> kUnknown
+//   d2 - d1 < ambiguity margin (or one person)   -> the height cue when the probe's height and
 //                                                   both candidates' heights are known and
 //                                                   exactly one is within height_tolerance_m
 //                                                   (kFaceAndHeight), else kAmbiguous

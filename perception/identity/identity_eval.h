@@ -17,8 +17,13 @@
 //   People with fewer than k + 1 images are strangers only at that k.
 // Per k: closed-set rank-1 (the best candidate, no rejection), open-set rank-1, enrolled probes
 //   rejected (unknown) or ambiguous, strangers accepted / ambiguous / unknown.
+// Beside, per k: the same recogniser with Hellinger distances only (its thresholds fitted the same
+//   way). Then the issue's baseline protocol: the first 5 images (in numeric order) of every
+//   person with 8 enrolled, the other 3 identified, closed-set rank-1 (LBPH 0.949, Eigenfaces
+//   0.957, Fisherfaces 0.897 in the issue).
 // Last line: `identity: rank1=… false_accept=… closed_rank1=…` (k = 5 report half, fitted
-//   thresholds; with --train: the defaults) then k-specific keys `rank1_k1=…`, ….
+//   thresholds; with --train: the defaults) then k-specific keys `rank1_k1=…`, …,
+//   `baseline_protocol_rank1=…`.
 #pragma once
 
 #include "storage/events/evaluation.h"

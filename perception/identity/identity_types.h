@@ -44,7 +44,7 @@ struct IdentityOptions {
   // Thresholds: the k = 5 fit of `hri eval identity --data ../shared/data/orl-faces` (seed 1),
   // chosen on the fit half of the people (best rank-1 with false accepts <= 5%), reported on the
   // other half (perception/README.md "Identification"). accept_distance / ambiguity_margin apply
-  // to distances in the gallery's learned space (learn_min_templates or more templates), the
+  // to distances in the gallery's learned space (see learn_min_people below), the
   // plain_ ones to Hellinger distances (smaller galleries).
   double accept_distance = 0.3262;  // open set: a best distance above this -> unknown
   double ambiguity_margin = 0.0;    // best two users closer than this -> height cue, else ambiguous

@@ -13,6 +13,13 @@ using namespace hri;
 
 const std::string kOrl = HRI_SOURCE_DIR "/../shared/data/orl-faces";
 
+// The data tests skip loudly without ORL.
+bool have_orl() {
+  if (std::filesystem::is_directory(kOrl)) return true;
+  WARN("skipped: " << kOrl << " is absent (../shared/data not installed)");
+  return false;
+}
+
 std::unique_ptr<FaceIdentifier> make(const IdentityOptions& o = {}) {
   auto r = FaceIdentifier::create(o);
   REQUIRE(r.ok());
@@ -171,10 +178,7 @@ TEST_CASE("A gallery with several templates per person learns its space; one eac
 
 TEST_CASE("On ORL faces an enrolled person is found and a stranger comes out unknown",
           "[identity][data]") {
-  if (!std::filesystem::is_directory(kOrl)) {
-    WARN("skipped: " << kOrl << " is absent (../shared/data not installed)");
-    return;
-  }
+  if (!have_orl()) return;
   auto id = make();
   // Enrol five images each of s3, s4, s6, s9, s12 (shared images); s20 is the stranger.
   std::vector<GalleryEntry> gallery;
@@ -220,10 +224,7 @@ TEST_CASE("On ORL faces an enrolled person is found and a stranger comes out unk
 
 TEST_CASE("On ORL faces a gallery of 30 people is identified in its learned space",
           "[identity][data]") {
-  if (!std::filesystem::is_directory(kOrl)) {
-    WARN("skipped: " << kOrl << " is absent (../shared/data not installed)");
-    return;
-  }
+  if (!have_orl()) return;
   auto id = make();
   // Each person's images in numeric order: the first 5 enrolled, the other 3 identified.
   auto images = [&](const std::string& who) {

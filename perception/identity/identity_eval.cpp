@@ -250,8 +250,9 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
   }
   rep << "identity: " << images << " images of " << data->size() << " people in " << *args.data
       << " (aligned by " << (defaults.align_by_eyes ? "the eyes when found" : "the face box")
-      << "; distances in the gallery's whitened PCA when it has " << defaults.learn_min_templates
-      << "+ templates, else Hellinger)\n"
+      << "; distances in the gallery's whitened PCA with " << defaults.learn_min_people
+      << "+ people, " << defaults.learn_min_templates
+      << "+ templates and 2+ per person on average, else Hellinger)\n"
       << "split (seed " << args.seed << "): fit half " << fit_people << " people (" << fit_strangers
       << " strangers), report half " << report_people << " people (" << report_strangers
       << " strangers); strangers are never enrolled\n"

@@ -45,8 +45,9 @@ struct EncodedFace {
   FaceTemplate face;
   cv::Mat aligned;          // normalised grey crop that was encoded (CV_8U, 72 x 88)
   cv::Rect box;             // where the face was in the input
-  bool eyes_found = false;  // the eye cascades found a plausible pair (used to align when
-                            // IdentityOptions::align_by_eyes)
+  bool eyes_found = false;  // the eye cascades found a plausible pair; they are searched only
+                            // when IdentityOptions::align_by_eyes (to align) or by
+                            // encode_image's tight-crop check, else false
 };
 
 // Thread: create and set_gallery from one thread; the const methods are safe to call

@@ -14,11 +14,15 @@
 //              square-rooted (Hellinger) and quantised to bytes (values 0..255)
 // Distance between two templates: Euclidean distance of the square-rooted histograms (so the
 // Hellinger distance, summed over cells), scaled to 0..1 (kDistanceScale in the .cpp); a person's
-// distance is the smallest over their templates and the probe's.
+// distance is the smallest over their templates and the probe's. With a large enough gallery
+// (IdentityOptions::learn_min_people ...) set_gallery learns the gallery's whitened PCA instead:
+// the cosine distance there, (1 - cos) / 2, z-normalised over the enrolled people's distances to
+// the probe (0.5 + z / 20, clamped), with the accept_distance / ambiguity_margin thresholds; the
+// Hellinger distance uses the plain_ ones.
 //
 // Decision (identify): d1 / d2 = the best and second-best person's distances.
-//   d1 > accept_distance                         -> kUnknown
-//   d2 - d1 < ambiguity_margin (or one person)   -> the height cue when the probe's height and
+//   d1 > accept distance                         -> kUnknown
+//   d2 - d1 < ambiguity margin (or one person)   -> the height cue when the probe's height and
 //                                                   both candidates' heights are known and
 //                                                   exactly one is within height_tolerance_m
 //                                                   (kFaceAndHeight), else kAmbiguous
@@ -41,8 +45,9 @@ struct EncodedFace {
   FaceTemplate face;
   cv::Mat aligned;          // normalised grey crop that was encoded (CV_8U, 72 x 88)
   cv::Rect box;             // where the face was in the input
-  bool eyes_found = false;  // the eye cascades found a plausible pair (used to align when
-                            // IdentityOptions::align_by_eyes)
+  bool eyes_found = false;  // the eye cascades found a plausible pair; they are searched only
+                            // when IdentityOptions::align_by_eyes (to align) or by
+                            // encode_image's tight-crop check, else false
 };
 
 // Thread: create and set_gallery from one thread; the const methods are safe to call
@@ -68,6 +73,8 @@ class FaceIdentifier {
   // replaces the previous gallery. Templates of another version or length are left out.
   void set_gallery(std::vector<GalleryEntry> gallery);
   size_t gallery_size() const;  // templates
+  // Whether the gallery's whitened PCA was learned (distances in its space), or not (Hellinger).
+  bool gallery_learned() const;
   // Identify one person from one or more templates of the same face track, with their measured
   // height (0: unknown): open-set decision + the height cue when the best scores are close
   // (thesis 3.3). An empty probe or gallery -> kUnknown with no candidates.

@@ -104,7 +104,9 @@ const std::vector<EvalTask>& eval_tasks() {
        eval_pointing_task},
       {"speech", "pocketsphinx words with phone-loop confidence; espeak-ng command sentences",
        "speech-commands-v0.01-mini (<word>/<file>.wav), or 'sentences'", eval_speech_mapped},
-      {"identity", "face identification (eye alignment, Tan-Triggs, LBP) with open-set rejection",
+      {"identity",
+       "face identification (Tan-Triggs, LBP, a whitened space learned from large galleries) with "
+       "open-set rejection and the height cue",
        "orl-faces (<person>/<image>)", eval_identity},
       {"multimodal",
        "first-cycle command understanding in the three conditions of thesis 6.3 (default: "

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "perception/identity/face_identity.h"
+#include "perception/identity/identity_sim.h"
 
 namespace hri {
 namespace {
@@ -159,10 +160,41 @@ std::vector<Probe> run_probes(FaceIdentifier& id, const std::vector<GalleryEntry
 
 }  // namespace
 
+// Without --data: the simulated protocol (identity_sim.h), two people of different heights with
+// alike faces, the height cue deciding, and pairs of the same height left ambiguous.
+Result<EvalOutcome> eval_identity_simulated(const EvalArgs& args) {
+  auto r = eval_identity_sim({}, args.seed);
+  if (!r.ok()) return r.status();
+  std::ostringstream rep;
+  rep << "Simulated scenes (seed " << args.seed
+      << "): two people with the same rendered face, enrolled by learning-mode capture with\n"
+         "identical galleries (twins), identified in fresh runs; only the measured height tells "
+         "them apart.\n\n| heights (m) | skin | probe | measured height (m) | outcome |\n"
+         "|---|---|---|---|---|\n";
+  for (const auto& row : r->rows) {
+    char h[64];
+    std::snprintf(h, sizeof h, "%.2f / %.2f", row["heights"][0].get<double>(),
+                  row["heights"][1].get<double>());
+    char m[32];
+    std::snprintf(m, sizeof m, "%.3f", row["measured_height_m"].get<double>());
+    rep << "| " << h << " | " << row["skin"].get<std::string>() << " | "
+        << row["probe"].get<std::string>() << " | " << m << " | "
+        << row["outcome"].get<std::string>() << " |\n";
+  }
+  EvalOutcome out;
+  out.report = rep.str();
+  out.metrics = {
+      {"height_decided",
+       std::to_string(r->height_decided) + "/" + std::to_string(r->expected_height)},
+      {"ambiguous", std::to_string(r->ambiguous) + "/" + std::to_string(r->expected_ambiguous)},
+      {"wrong", std::to_string(r->wrong)},
+      {"probes", std::to_string(r->probes)}};
+  out.details = {{"rows", r->rows}};
+  return out;
+}
+
 Result<EvalOutcome> eval_identity(const EvalArgs& args) {
-  if (!args.data)
-    return Status::InvalidArgument(
-        "hri eval identity needs --data DIR (orl-faces format: <person>/<image>)");
+  if (!args.data) return eval_identity_simulated(args);
   // The raw run: no rejection and no margin, so each probe's candidates decide every threshold.
   IdentityOptions raw_options;
   raw_options.accept_distance = 1.0;

@@ -3,6 +3,7 @@
 add_library(hri_api
   api_server.cpp
   routes.cpp
+  auth.cpp
   teaching_routes.cpp
   speech_routes.cpp
   replay_routes.cpp

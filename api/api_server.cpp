@@ -157,6 +157,8 @@ class WsSource {
   virtual bool done() const = 0;
   virtual void set_notify(std::function<void()> fn) = 0;
   virtual void close() = 0;
+  // Messages to send again now (command.stop not yet acknowledged); default none.
+  virtual std::vector<std::string> resend() { return {}; }
 };
 
 // WS /api/v1/stream and /api/v1/commands/stream: catch-up then live events, one text message
@@ -170,8 +172,26 @@ class SubscriptionSource final : public WsSource {
     if (!ready.ok()) return ready.status();
     std::vector<std::string> out;
     out.reserve(ready->size());
-    for (const EventPtr& e : *ready)
-      if (spec_.passes(*e)) out.push_back(api::dump_json(to_json(*e)));
+    for (const EventPtr& e : *ready) {
+      if (!spec_.passes(*e)) continue;
+      nlohmann::json j = to_json(*e);
+      if (spec_.redact) spec_.redact(j);
+      out.push_back(api::dump_json(j));
+      if (spec_.stop_pending && e->type == "command.stop" && e->payload.is_object())
+        sent_stops_.emplace_back(e->payload.value("command_id", ""), out.back());
+    }
+    return out;
+  }
+  std::vector<std::string> resend() override {
+    std::vector<std::string> out;
+    for (auto it = sent_stops_.begin(); it != sent_stops_.end();) {
+      if (spec_.stop_pending(it->first)) {
+        out.push_back(it->second);
+        ++it;
+      } else {
+        it = sent_stops_.erase(it);  // acknowledged (or unknown): never again
+      }
+    }
     return out;
   }
   bool catching_up() const override { return sub_->catching_up(); }
@@ -181,7 +201,8 @@ class SubscriptionSource final : public WsSource {
 
  private:
   std::unique_ptr<Subscription> sub_;
-  const api::StreamSpec spec_;  // which modes pass
+  const api::StreamSpec spec_;                                   // which modes pass
+  std::vector<std::pair<std::string, std::string>> sent_stops_;  // stop id, message as sent
 };
 
 // WS /api/v1/replays/{id}/stream: a replay job's state, progress and result messages.
@@ -203,16 +224,26 @@ class FeedSource final : public WsSource {
 
 class WsSession final : public Session, public std::enable_shared_from_this<WsSession> {
  public:
-  WsSession(beast::tcp_stream&& stream, std::unique_ptr<WsSource> sub, Shared& shared)
+  // `safety`: the command stream's heartbeat and stop re-sending (StreamSpec); none for others.
+  WsSession(beast::tcp_stream&& stream, std::unique_ptr<WsSource> sub, Shared& shared,
+            const api::StreamSpec* safety = nullptr)
       : Session(shared),
         ws_(std::move(stream)),
         ex_(ws_.get_executor()),
         sub_(std::move(sub)),
-        close_timer_(ex_) {}
+        close_timer_(ex_),
+        resend_timer_(ex_) {
+    if (safety) {
+      heartbeat_ = safety->heartbeat;
+      on_lost_ = safety->on_lost;
+      stop_resend_ = safety->stop_resend;
+    }
+  }
 
   ~WsSession() override { detach_subscription(); }
 
   const asio::any_io_executor& executor() const { return ex_; }
+  void set_peer(std::string peer) { peer_ = std::move(peer); }
 
   // On the strand of the HTTP session that read the upgrade request (the same strand as ours).
   void run(http::request<http::string_body> req) {
@@ -227,7 +258,14 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
       post_to(gate, weak, [](WsSession& s) { s.drain(); });
     });
     beast::get_lowest_layer(ws_).expires_never();  // the websocket stream keeps its own timeouts
-    ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
+    auto timeouts = websocket::stream_base::timeout::suggested(beast::role_type::server);
+    if (heartbeat_.count() > 0) {
+      // Beast pings after half the idle time and fails the read with `timeout` when the client
+      // answered nothing (no pong, no frame) for the whole of it.
+      timeouts.idle_timeout = heartbeat_;
+      timeouts.keep_alive_pings = true;
+    }
+    ws_.set_option(timeouts);
     ws_.set_option(websocket::stream_base::decorator(
         [](websocket::response_type& res) { res.set(http::field::server, "hri"); }));
     ws_.read_message_max(kWsReadLimit);
@@ -250,6 +288,18 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
     accepted_ = true;
     do_read();
     drain();
+    if (stop_resend_.count() > 0) arm_resend();
+  }
+
+  // Every stop_resend: the command.stop messages not yet acknowledged go out again.
+  void arm_resend() {
+    resend_timer_.expires_after(stop_resend_);
+    resend_timer_.async_wait([self = shared_from_this()](beast::error_code ec) {
+      if (ec || self->closing_ || !self->sub_) return;
+      for (std::string& m : self->sub_->resend()) self->queue_.push_back(std::move(m));
+      self->do_write();
+      self->arm_resend();
+    });
   }
 
   // Keeps one read outstanding so pings, pongs and close frames are processed. Client text is
@@ -259,6 +309,11 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
                    beast::bind_front_handler(&WsSession::on_read, shared_from_this()));
   }
   void on_read(beast::error_code ec, size_t) {
+    if (ec == beast::error::timeout && on_lost_ && !closing_) {
+      auto lost = std::move(on_lost_);
+      lost("navigation client " + peer_ + " missed the command stream's heartbeat for " +
+           std::to_string(heartbeat_.count()) + " ms");
+    }
     if (ec) return finish();  // closed by the peer, or torn down
     read_buffer_.consume(read_buffer_.size());
     do_read();
@@ -329,6 +384,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
   void begin_close(websocket::close_code code, std::string reason) {
     if (closing_) return;
     closing_ = true;
+    resend_timer_.cancel();
     detach_subscription();
     // Drop what was not sent yet; the message being written must stay alive until on_write.
     while (queue_.size() > (writing_ ? 1u : 0u)) queue_.pop_back();
@@ -349,6 +405,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
     finished_ = closing_ = true;
     detach_subscription();
     close_timer_.cancel();
+    resend_timer_.cancel();
     beast::error_code ec;
     beast::get_lowest_layer(ws_).socket().close(ec);
   }
@@ -370,6 +427,11 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
   beast::flat_buffer read_buffer_;
   std::deque<std::string> queue_;  // outgoing messages; front() is in flight while writing_
   asio::steady_timer close_timer_;
+  asio::steady_timer resend_timer_;
+  std::chrono::milliseconds heartbeat_{0};
+  std::function<void(const std::string&)> on_lost_;
+  std::chrono::milliseconds stop_resend_{0};
+  std::string peer_ = "unknown";
   bool accepted_ = false;
   bool writing_ = false;
   bool closing_ = false;   // no more events are queued or sent
@@ -465,8 +527,12 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     keep_alive_ = req.keep_alive();
     if (websocket::is_upgrade(req)) return upgrade(std::move(req));
 
-    api::Request request{std::string(req.method_string()), std::string(req.target()),
-                         std::move(req.body()), peer_};
+    api::Request request{std::string(req.method_string()),
+                         std::string(req.target()),
+                         std::move(req.body()),
+                         peer_,
+                         std::string(req[http::field::authorization]),
+                         std::nullopt};
     in_flight_ = true;
     const std::uint64_t id = ++request_id_;
     deadline_.expires_after(kReplyTimeout);
@@ -488,6 +554,11 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     const std::string raw_target(req.target());
     auto target = api::parse_target(raw_target);
     if (!target.ok()) return write_reply(api::error_reply(target.status()));
+    // The one access check, as for plain requests (a WebSocket upgrade is a GET).
+    api::Request access{
+        "GET", raw_target, {}, peer_, std::string(req[http::field::authorization]), std::nullopt};
+    if (auto refusal = shared_.router.check_access(access, *target))
+      return write_reply(std::move(*refusal));
     if (const std::string job = api::Router::replay_stream_id(target->path); !job.empty())
       return upgrade_replay(std::move(req), job);
     if (!api::Router::is_stream_path(target->path))
@@ -496,16 +567,29 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
           " (use /api/v1/stream, /api/v1/commands/stream or /api/v1/replays/{id}/stream)")));
     auto spec = shared_.router.stream_spec(raw_target);
     if (!spec.ok()) return write_reply(api::error_reply(spec.status()));
+    if (shared_.router.hides_personal(access)) {
+      const api::Router* router = &shared_.router;
+      spec->redact = [router](nlohmann::json& j) { router->hide_personal(j); };
+    }
     if (shared_.stopping.load())
       return write_reply(api::error_reply(Status::Unavailable("server shutting down")));
     auto sub = shared_.log.subscribe(spec->subscribe);
     if (!sub) return write_reply(api::error_reply(Status::Unavailable("the event log is closed")));
     upgraded_ = true;
     deadline_.cancel();
-    std::make_shared<WsSession>(
+    const bool commands = target->path == api::kCommandStreamPath;
+    api::StreamSpec safety;
+    if (commands) {
+      safety.heartbeat = spec->heartbeat;
+      safety.on_lost = spec->on_lost;
+      safety.stop_resend = spec->stop_resend;
+    }
+    auto session = std::make_shared<WsSession>(
         std::move(stream_),
-        std::make_unique<SubscriptionSource>(std::move(sub), std::move(spec).value()), shared_)
-        ->run(std::move(req));
+        std::make_unique<SubscriptionSource>(std::move(sub), std::move(spec).value()), shared_,
+        commands ? &safety : nullptr);
+    session->set_peer(peer_);
+    session->run(std::move(req));
     // This session has no operation left and ends here; the stream lives on in the WsSession.
   }
 

@@ -19,7 +19,9 @@
 //   GET, POST /api/v1/objects              the world model's objects (api/README.md "World model")
 //   GET, PUT, DELETE /api/v1/objects/{id}  one object (PUT: object.registered or object.moved)
 //   GET, POST /api/v1/places               named places; GET, PUT, DELETE /api/v1/places/{name}
-//   GET  /…                                static files of the dashboard (web/)
+//   GET, POST /api/v1/tokens, DELETE /api/v1/tokens/{id}   access tokens (admin; api/auth.h)
+//   POST /api/v1/commands/cancel           operator.request cancel: the running command is
+//   cancelled GET  /…                                static files of the dashboard (web/)
 //
 // Errors are JSON: {"error":{"code":…,"message":…,"field":…}}.
 //
@@ -27,6 +29,7 @@
 // I/O threads. The EventLog and ReducerHost must outlive the ApiServer.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -42,6 +45,9 @@ class HandTeacher;
 class PeopleService;
 class ReplayService;
 class SpeechService;
+namespace api {
+class TokenStore;
+}
 }  // namespace hri
 
 namespace hri {
@@ -70,6 +76,17 @@ struct ApiOptions {
   // Turns uploaded images and live captures into face templates for the people routes
   // (api/people.h). Unset: POST /api/v1/users/{id}/faces answers 503.
   std::shared_ptr<PeopleService> people;
+  // Access control (api/auth.h, README "Access"): the tokens that may use the API. Unset: no
+  // access control (tests, and `auth: "off"` in the configuration).
+  std::shared_ptr<api::TokenStore> tokens;
+  // WS /api/v1/commands/stream (api/README.md "Heartbeat and stop acknowledgement"): the server
+  // pings every nav_heartbeat/2; a live-mode client that answers nothing for nav_heartbeat is
+  // dropped, and an operator.request stop {by: "watchdog"} recorded (the dialogue turns it into
+  // command.stop). A command.stop sent and not acknowledged is sent again every stop_resend.
+  std::chrono::milliseconds nav_heartbeat{10000};
+  std::chrono::milliseconds stop_resend{1000};
+  // Whether auditors see personal payload fields; false: they read {"$hidden": true}.
+  bool auditor_sees_personal = false;
 };
 
 class ApiServer {

@@ -33,6 +33,7 @@ constexpr std::string_view kCommands = "/api/v1/commands";
 constexpr std::string_view kCommandsSlash = "/api/v1/commands/";
 constexpr std::string_view kDecisions = "/api/v1/decisions/";
 constexpr std::string_view kStopPath = "/api/v1/commands/stop";
+constexpr std::string_view kCancelPath = "/api/v1/commands/cancel";
 constexpr size_t kDefaultLimit = 100;
 constexpr auto kApplyWait = std::chrono::seconds(5);  // the host catching up before a check
 constexpr size_t kMaxMessage = 1000;                  // characters of a report's message
@@ -297,6 +298,7 @@ class CommandDesk {
     std::string kind;
     CommandReport report;
     Respond respond;
+    std::string source;  // the reporting principal (source_of)
   };
 
   CommandDesk(EventLog& log, ReducerHost* host) : log_(log), host_(host) {}
@@ -367,7 +369,7 @@ class CommandDesk {
     const Command* c = &*found;
     Event e;
     e.type = "command." + job.kind;
-    e.source = "api:navigation";
+    e.source = job.source;
     e.mode = c->mode;
     e.session = c->session;
     e.occurred_at = now_micros();
@@ -396,9 +398,10 @@ std::shared_ptr<CommandDesk> make_command_desk(EventLog& log, ReducerHost* host)
   return std::make_shared<CommandDesk>(log, host);
 }
 
-// POST /api/v1/commands/stop {"by"?, "reason"?}: operator.request stop, which the dialogue turns
+// POST /api/v1/commands/stop and /cancel {"by"?, "reason"?}: operator.request stop or cancel
+// (fusion/dialogue.h). Stop: the dialogue turns
 // into command.stop at once. 202 {seq} once the request is durable.
-void Router::post_stop(Request request, Respond respond) const {
+void Router::post_operator(Request request, std::string action, Respond respond) const {
   nlohmann::json body = nlohmann::json::object();
   if (!request.body.empty()) {
     auto parsed = parse_object_body(request);
@@ -411,10 +414,10 @@ void Router::post_stop(Request request, Respond respond) const {
           Status::InvalidArgument(std::string(f) + " must be a string", std::string("/") + f)));
   Event e;
   e.type = "operator.request";
-  e.source = "api:" + request.peer;
+  e.source = source_of(request, "api:" + request.peer);
   e.session = "operator";
   e.occurred_at = now_micros();
-  e.payload = {{"action", "stop"}, {"by", body.value("by", "api:" + request.peer)}};
+  e.payload = {{"action", action}, {"by", body.value("by", e.source)}};
   if (body.contains("reason")) e.payload["reason"] = body["reason"];
   if (Status s = log_.catalogue().validate(e); !s.ok()) return respond(error_reply(s));
   Status s = log_.append_async({std::move(e)}, [respond](Result<AppendResult> r) {
@@ -446,7 +449,11 @@ void Router::commands(Request request, const Target& t, Respond respond) const {
   }
   if (path == kStopPath) {
     if (request.method != "POST") return respond(method_not_allowed(request, path, "POST"));
-    return post_stop(std::move(request), std::move(respond));
+    return post_operator(std::move(request), "stop", std::move(respond));
+  }
+  if (path == kCancelPath) {
+    if (request.method != "POST") return respond(method_not_allowed(request, path, "POST"));
+    return post_operator(std::move(request), "cancel", std::move(respond));
   }
   std::string_view rest = std::string_view(path).substr(kCommandsSlash.size());
   const size_t slash = rest.find('/');
@@ -499,7 +506,8 @@ void Router::post_report(Request request, std::string id, std::string kind, Resp
       }
     }
   }
-  desk_->submit({std::move(id), std::move(kind), std::move(report), std::move(respond)});
+  desk_->submit({std::move(id), std::move(kind), std::move(report), std::move(respond),
+                 source_of(request, "api:navigation")});
 }
 
 Reply Router::list_commands(const Target& t) const {
@@ -624,13 +632,44 @@ Result<StreamSpec> Router::command_stream_spec(const Target& t) const {
         reports = false;
       else
         return bad_query(name, "must be 1 or 0, got '" + value + "'");
-    } else {
-      return bad_query(name, "is unknown (known: after, mode, reports)");
+    } else if (name != "token") {  // ?token= is the WebSocket's credential (check_access)
+      return bad_query(name, "is unknown (known: after, mode, reports, token)");
     }
   }
   if (spec.modes.empty()) spec.modes.push_back(Mode::kLive);
-  if (reports)
+  spec.heartbeat = options_.nav_heartbeat;
+  spec.stop_resend = options_.stop_resend;
+  spec.stop_pending = [this](const std::string& id) {
+    bool pending = false;
+    if (host_) {
+      (void)host_->inspect(CommandsProjection::kName, [&](const Reducer& r) {
+        const auto* p = dynamic_cast<const CommandsProjection*>(&r);
+        const Command* c = p ? p->book().find(id) : nullptr;
+        pending = c && c->status == CommandState::kIssued;
+      });
+    }
+    return pending;
+  };
+  // Only a client executing live commands moves the real robot: losing it must stop it.
+  if (std::find(spec.modes.begin(), spec.modes.end(), Mode::kLive) != spec.modes.end()) {
+    spec.on_lost = [this](const std::string& why) {
+      Event e;
+      e.type = "operator.request";
+      e.source = "api:watchdog";
+      e.session = "operator";
+      e.occurred_at = now_micros();
+      e.payload = {{"action", "stop"}, {"by", "watchdog"}, {"reason", why.substr(0, 200)}};
+      std::fprintf(stderr, "hri api: %s: stopping the robot\n", why.c_str());
+      (void)log_.append_async({std::move(e)}, [](Result<AppendResult>) {});
+    };
+  }
+  if (reports) {
     for (const char* k : kReportKinds) spec.subscribe.types.push_back(std::string("command.") + k);
+  } else {
+    // Cancellations the server decided reach the navigation stack: it must abandon the command.
+    spec.subscribe.types.push_back("command.cancelled");
+    spec.server_cancels_only = true;
+  }
   return spec;
 }
 

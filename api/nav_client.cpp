@@ -74,7 +74,8 @@ Result<HttpUrl> parse_http_url(const std::string& url) {
 
 Result<HttpAnswer> http_exchange(const HttpUrl& url, const std::string& method,
                                  const std::string& target, const std::string& body,
-                                 std::chrono::milliseconds timeout) {
+                                 std::chrono::milliseconds timeout,
+                                 const std::string& bearer_token) {
   asio::io_context ioc;
   beast::tcp_stream stream(ioc);
   beast::error_code ec;
@@ -87,6 +88,7 @@ Result<HttpAnswer> http_exchange(const HttpUrl& url, const std::string& method,
   req.set(http::field::user_agent, "hri-nav-client");
   req.set(http::field::connection, "close");
   if (!body.empty()) req.set(http::field::content_type, "application/json");
+  if (!bearer_token.empty()) req.set(http::field::authorization, "Bearer " + bearer_token);
   req.body() = body;
   req.prepare_payload();
   http::response<http::string_body> res;
@@ -141,6 +143,8 @@ struct NavClient::Impl {
   std::condition_variable cv;
   std::deque<NavDelivery> commands;  // GUARDED_BY(mu) waiting command.issued
   std::deque<NavDelivery> stops;     // GUARDED_BY(mu) waiting command.stop
+  std::string executing;             // GUARDED_BY(mu) the command being executed, "" none
+  bool cancelled = false;            // GUARDED_BY(mu) the server cancelled `executing`
   bool stopping = false;             // GUARDED_BY(mu)
   std::atomic<bool> stop_requested{false};
   std::mutex run_mu;
@@ -172,6 +176,12 @@ struct NavClient::Impl {
       if (ec) return reconnect("connect: " + ec.message());
       beast::get_lowest_layer(*ws).socket().set_option(tcp::no_delay(true), ec);
       const std::string target = stream_target();
+      if (!options.token.empty()) {
+        ws->set_option(websocket::stream_base::decorator(
+            [token = options.token](websocket::request_type& req) {
+              req.set(http::field::authorization, "Bearer " + token);
+            }));
+      }
       ws->async_handshake(url.host + ":" + url.port, target, [this, target](beast::error_code ec) {
         if (ec) return reconnect("handshake: " + ec.message());
         beast::get_lowest_layer(*ws).expires_never();
@@ -221,6 +231,18 @@ struct NavClient::Impl {
     d.received_at_us = received_at;
     if (d.seq > last_seq.load()) last_seq.store(d.seq);
     if (self.on_delivery) self.on_delivery(d);
+    if (d.type == "command.cancelled") {
+      // The server cancelled a command (the dialogue: "cancel", the dashboard's button): abandon
+      // it where it is. A waiting one is dropped; the server already recorded it as final.
+      std::lock_guard lock(mu);
+      if (d.command_id == executing) cancelled = true;
+      commands.erase(
+          std::remove_if(commands.begin(), commands.end(),
+                         [&](const NavDelivery& c) { return c.command_id == d.command_id; }),
+          commands.end());
+      cv.notify_all();
+      return;
+    }
     if (d.type != "command.issued" && d.type != "command.stop") return;  // reports=1 streams
     {
       std::lock_guard lock(mu);
@@ -255,7 +277,7 @@ struct NavClient::Impl {
     }
     const std::string base = url.path.substr(0, url.path.size() - (url.path.back() == '/' ? 1 : 0));
     auto answer = http_exchange(url, "POST", base + "/api/v1/commands/" + id + "/" + kind,
-                                body.dump(), options.http_timeout);
+                                body.dump(), options.http_timeout, options.token);
     if (!answer.ok()) {
       r.error = answer.status().message();
     } else {
@@ -284,11 +306,30 @@ struct NavClient::Impl {
   // Waits one step; false when a stop (or stop()) cut it short.
   bool wait_step() {
     std::unique_lock lock(mu);
-    return !cv.wait_for(lock, options.step, [&] { return stopping || !stops.empty(); });
+    return !cv.wait_for(lock, options.step,
+                        [&] { return stopping || cancelled || !stops.empty(); });
   }
 
   // Executes one command; returns false when a stop interrupted it (not reported yet).
   bool execute(const NavDelivery& d) {
+    {
+      std::lock_guard lock(mu);
+      executing = d.command_id;
+      cancelled = false;
+    }
+    const bool finished = execute_steps(d);
+    bool abandoned = false;
+    {
+      std::lock_guard lock(mu);
+      executing.clear();
+      std::swap(abandoned, cancelled);
+    }
+    if (!abandoned) return finished;
+    log("abandoned " + d.command_id + ": cancelled by the server");
+    return true;
+  }
+
+  bool execute_steps(const NavDelivery& d) {
     const nlohmann::json& p = d.envelope["payload"];
     const std::string action = p.value("action", "");
     if (report(d.command_id, "accepted", "").http_status != 201) return true;
@@ -402,7 +443,8 @@ Status NavClient::run() {
     // From now: a navigation stack that starts must not execute yesterday's commands.
     for (;;) {
       if (d.stop_requested.load()) return Status::Ok();
-      auto health = http_exchange(d.url, "GET", "/api/v1/health", "", d.options.http_timeout);
+      auto health = http_exchange(d.url, "GET", "/api/v1/health", "", d.options.http_timeout,
+                                  d.options.token);
       if (health.ok() && health->status == 200) {
         try {
           d.last_seq.store(nlohmann::json::parse(health->body).at("last_seq").get<std::int64_t>());

@@ -35,6 +35,7 @@ struct NavClientOptions {
   std::int64_t after = -1;  // stream from this seq; -1: from the log's last seq at start
   std::chrono::milliseconds reconnect_delay{200};  // wait before reconnecting a dropped socket
   std::chrono::milliseconds http_timeout{5000};    // one report request
+  std::string token;  // a navigation token (README "Access"); "" when the server's auth is off
 };
 
 struct NavDelivery {
@@ -100,6 +101,7 @@ struct HttpAnswer {
 // Any thread; for the client's reports and the server's command webhook.
 Result<HttpAnswer> http_exchange(const HttpUrl& url, const std::string& method,
                                  const std::string& target, const std::string& body,
-                                 std::chrono::milliseconds timeout);
+                                 std::chrono::milliseconds timeout,
+                                 const std::string& bearer_token = {});
 
 }  // namespace hri

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cctype>
 #include <charconv>
+#include <cstdio>
 #include <cstring>
 #include <exception>
 #include <filesystem>
@@ -14,6 +15,8 @@
 #include <memory>
 #include <optional>
 #include <sstream>
+
+#include "storage/events/catalogue.h"
 
 namespace hri::api {
 namespace {
@@ -205,6 +208,8 @@ bool Router::is_stream_path(std::string_view path) {
 }
 
 bool StreamSpec::passes(const Event& e) const {
+  if (server_cancels_only && e.type == "command.cancelled" && !starts_with(e.source, "reducer:"))
+    return false;
   return modes.empty() || std::find(modes.begin(), modes.end(), e.mode) != modes.end();
 }
 
@@ -222,6 +227,19 @@ void Router::handle(Request request, Respond respond) const {
   try {
     auto target = parse_target(request.target);
     if (!target.ok()) return respond(error_reply(target.status()));
+    if (auto refusal = check_access(request, *target)) return respond(std::move(*refusal));
+    if (hides_personal(request)) {
+      respond = [this, respond = std::move(respond)](Reply r) {
+        if (r.content_type == "application/json" && r.status < 300) {
+          nlohmann::json j = nlohmann::json::parse(r.body, nullptr, false);
+          if (!j.is_discarded()) {
+            hide_personal(j);
+            r.body = dump_json(j);
+          }
+        }
+        respond(std::move(r));
+      };
+    }
     const std::string& path = target->path;
     const bool get = request.method == "GET";
     if (path == "/api/v1/health") {
@@ -256,6 +274,8 @@ void Router::handle(Request request, Respond respond) const {
       return respond(
           projection(std::string_view(path).substr(std::strlen("/api/v1/projections/"))));
     }
+    if (path == "/api/v1/tokens" || starts_with(path, "/api/v1/tokens/"))
+      return respond(tokens(request, *target));
     if (is_command_path(path)) return commands(std::move(request), *target, std::move(respond));
     if (is_world_path(path)) return world(std::move(request), *target, std::move(respond));
     if (is_speech_path(path)) return speech(std::move(request), *target, std::move(respond));
@@ -337,7 +357,11 @@ void Router::post_events(Request request, Respond respond) const {
     auto parsed = event_from_json(item);
     if (!parsed.ok()) return reject(request, contextual(parsed.status()), std::move(respond));
     Event e = std::move(parsed).value();
-    if (e.source.empty()) e.source = "api";
+    if (request.principal) {
+      e.source = request.principal->source() + (e.source.empty() ? "" : "/" + e.source);
+    } else if (e.source.empty()) {
+      e.source = "api";
+    }
     // A derived type is refused whatever its payload (403 before any schema complaint); an
     // unknown type falls through to validate() and its 400 naming /type.
     const EventType* type = catalogue.latest(e.type);
@@ -347,6 +371,12 @@ void Router::post_events(Request request, Respond respond) const {
           contextual(Status::PermissionDenied(
               "type " + e.type + " is derived: only the server's reducers write it", "/type")),
           std::move(respond));
+    }
+    if (request.principal && !may_post_type(request.principal->role, e.type)) {
+      return respond(error_reply(contextual(
+          Status::PermissionDenied("role " + std::string(role_name(request.principal->role)) +
+                                       " may not post " + e.type + " events (README \"Access\")",
+                                   "/type"))));
     }
     if (Status s = catalogue.validate(e); !s.ok())
       return reject(request, contextual(s), std::move(respond));
@@ -476,11 +506,127 @@ Result<EventLog::SubscribeOptions> Router::stream_options(std::string_view targe
     } else if (name == "user") {
       if (value.empty()) return bad_param(name, "must not be empty");
       o.user = value;
-    } else {
-      return bad_param(name, "is unknown (known: after, type, user)");
+    } else if (name != "token") {  // ?token= is the WebSocket's credential (check_access)
+      return bad_param(name, "is unknown (known: after, type, user, token)");
     }
   }
   return o;
+}
+
+std::string source_of(const Request& request, std::string_view fallback) {
+  return request.principal ? request.principal->source() : std::string(fallback);
+}
+
+std::optional<Reply> Router::check_access(Request& request, const Target& target) const {
+  if (!options_.tokens) return std::nullopt;
+  const RouteRule rule = route_rule(request.method, target.path);
+  if (rule.open) return std::nullopt;
+  auto refuse = [&](int status, const std::string& why) {
+    std::fprintf(stderr, "hri auth: refused %s %s from %s: %s\n", request.method.c_str(),
+                 target.path.c_str(), request.peer.c_str(), why.c_str());
+    Reply r = error_reply(Status::PermissionDenied(why), status);
+    if (status == 401) r.headers.emplace_back("WWW-Authenticate", "Bearer realm=\"hri\"");
+    if (status == 429) r.headers.emplace_back("Retry-After", "60");
+    return r;
+  };
+  if (limiter_->blocked(request.peer))
+    return refuse(429, "too many failed attempts from this address; try again later");
+  std::string secret = bearer_secret(request.authorization);
+  if (secret.empty() && is_stream_path(target.path)) {
+    for (const auto& [name, value] : target.query)
+      if (name == "token") secret = value;
+  }
+  if (secret.empty()) {  // not counted: a client that forgot its token is not guessing one
+    return refuse(401, "this route needs a token: send \"Authorization: Bearer <token>\"");
+  }
+  auto principal = options_.tokens->authenticate(secret);
+  if (!principal.ok()) {
+    limiter_->failed(request.peer);
+    return refuse(401, principal.status().message());
+  }
+  if (!allowed(rule, principal->role)) {
+    return refuse(403, "role " + std::string(role_name(principal->role)) + " (token " +
+                           principal->token_id + ") may not " + request.method + " " + target.path);
+  }
+  request.principal = std::move(*principal);
+  return std::nullopt;
+}
+
+bool Router::hides_personal(const Request& request) const {
+  return request.principal && request.principal->role == Role::kAuditor &&
+         !options_.auditor_sees_personal;
+}
+
+void Router::hide_personal(nlohmann::json& j) const {
+  if (j.is_array()) {
+    for (auto& item : j) hide_personal(item);
+    return;
+  }
+  if (!j.is_object()) return;
+  auto type = j.find("type");
+  auto payload = j.find("payload");
+  if (type != j.end() && type->is_string() && payload != j.end() && payload->is_object()) {
+    if (const EventType* et = log_.catalogue().latest(type->get<std::string>())) {
+      for (const std::string& field : et->personal) {
+        auto f = payload->find(field);
+        if (f != payload->end() && !f->is_null()) *f = {{"$hidden", true}};
+      }
+    }
+  }
+  for (auto& [key, value] : j.items())
+    if (key != "payload") hide_personal(value);
+}
+
+Reply Router::tokens(const Request& request, const Target& t) const {
+  if (!options_.tokens)
+    return error_reply(Status::Unavailable("access control is off on this server (auth: off)"));
+  TokenStore& store = *options_.tokens;
+  const std::string& path = t.path;
+  if (path == "/api/v1/tokens") {
+    if (request.method == "GET") {
+      nlohmann::json list = nlohmann::json::array();
+      for (const TokenInfo& i : store.list()) {
+        list.push_back({{"id", i.id},
+                        {"name", i.name},
+                        {"role", std::string(role_name(i.role))},
+                        {"created_ms", i.created_ms},
+                        {"last_used_ms",
+                         i.last_used_ms ? nlohmann::json(i.last_used_ms) : nlohmann::json(nullptr)},
+                        {"revoked", i.revoked_ms != 0}});
+      }
+      return json_reply(200, {{"tokens", list}});
+    }
+    if (request.method != "POST") return method_not_allowed(request, path, "GET, POST");
+    auto body = parse_object_body(request);
+    if (!body.ok()) return error_reply(body.status());
+    const auto name = body->find("name");
+    const auto role = body->find("role");
+    if (name == body->end() || !name->is_string())
+      return error_reply(Status::InvalidArgument("name must be a string", "/name"));
+    std::optional<Role> r;
+    if (role != body->end() && role->is_string()) r = role_from_name(role->get<std::string>());
+    if (!r) {
+      return error_reply(Status::InvalidArgument(
+          "role must be one of robot, navigation, caregiver, auditor, admin", "/role"));
+    }
+    auto made = store.create(name->get<std::string>(), *r);
+    if (!made.ok()) return error_reply(made.status());
+    std::fprintf(stderr, "hri auth: token %s (%s, %s) created by %s\n", made->info.id.c_str(),
+                 made->info.name.c_str(), std::string(role_name(*r)).c_str(),
+                 source_of(request, "api").c_str());
+    return json_reply(201, {{"id", made->info.id},
+                            {"name", made->info.name},
+                            {"role", std::string(role_name(*r))},
+                            {"token", made->secret}});
+  }
+  const std::string id = path.substr(std::strlen("/api/v1/tokens/"));
+  if (id.empty() || id.find('/') != std::string::npos)
+    return error_reply(Status::NotFound("no route for " + path));
+  if (request.method != "DELETE") return method_not_allowed(request, path, "DELETE");
+  if (Status s = store.revoke(id); !s.ok()) return error_reply(s);
+  std::fprintf(stderr, "hri auth: token %s revoked by %s\n", id.c_str(),
+               source_of(request, "api").c_str());
+  return json_reply(200, {{"id", id}, {"revoked", true}});
 }
 
 }  // namespace hri::api

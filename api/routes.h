@@ -8,6 +8,7 @@
 // on any number of I/O threads at once. The EventLog and ReducerHost must outlive it.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -19,6 +20,7 @@
 #include <vector>
 
 #include "api/api_server.h"
+#include "api/auth.h"
 #include "storage/event_log.h"
 #include "storage/events/status.h"
 #include "storage/reducer_host.h"
@@ -26,11 +28,18 @@
 namespace hri::api {
 
 struct Request {
-  std::string method;  // "GET", "POST", … as sent
-  std::string target;  // origin-form request target: path and optional "?query"
-  std::string body;    // the whole body (its size is already within ApiOptions::body_limit)
-  std::string peer;    // "address:port" of the client; names the quarantine source
+  std::string method;         // "GET", "POST", … as sent
+  std::string target;         // origin-form request target: path and optional "?query"
+  std::string body;           // the whole body (its size is already within ApiOptions::body_limit)
+  std::string peer;           // "address:port" of the client; names the quarantine source
+  std::string authorization;  // the Authorization header ("" when absent)
+  // Set by Router::check_access when a token authenticated (never when access control is off).
+  std::optional<Principal> principal;
 };
+
+// What a route writes in the `source` of the events it appends: the principal
+// (Principal::source()) when there is one, else `fallback`.
+std::string source_of(const Request& request, std::string_view fallback);
 
 struct Reply {
   int status = 200;
@@ -59,6 +68,20 @@ Result<Target> parse_target(std::string_view target);
 struct StreamSpec {
   EventLog::SubscribeOptions subscribe;
   std::vector<Mode> modes;
+  // Passes command.cancelled only when a reducer wrote it (the server cancelled the command;
+  // the navigation stack's own reports come with ?reports=1 only).
+  bool server_cancels_only = false;
+  // The command stream's safety (api/README.md "Heartbeat and stop acknowledgement"): the
+  // idle bound of the WebSocket (the server pings at half of it; 0: Beast's default), what to do
+  // when the client missed it (null: nothing), and how often a command.stop sent and not yet
+  // acknowledged (stop_pending) is sent again (0: never).
+  std::chrono::milliseconds heartbeat{0};
+  std::function<void(const std::string& why)> on_lost;
+  std::chrono::milliseconds stop_resend{0};
+  std::function<bool(const std::string& stop_id)> stop_pending;
+  // Applied to each event's JSON before it is sent (hides personal fields from auditors); unset:
+  // none.
+  std::function<void(nlohmann::json&)> redact;
   bool passes(const Event& e) const;
 };
 
@@ -87,6 +110,19 @@ std::string dump_json(const nlohmann::json& j);
 class Router {
  public:
   Router(const ApiOptions& options, EventLog& log, ReducerHost* host, RunBlocking run_blocking);
+
+  // The one access check (api/auth.h, README "Access"), before any dispatch: for the request's
+  // method and path, the token of its Authorization header (or, on the WebSocket streams, of
+  // ?token=) must name a role the permission table allows. nullopt: allowed, and
+  // request.principal set when a token was checked; otherwise the refusal to send (401 no or
+  // bad token, 403 a role without the right, 429 too many failed attempts). Failures are
+  // counted per client address and logged on stderr. Always allowed when access control is off
+  // (ApiOptions::tokens unset).
+  std::optional<Reply> check_access(Request& request, const Target& target) const;
+  // Hides personal fields ({"$hidden": true}) of every event found in `j` when `request` comes
+  // from an auditor and the configuration does not let auditors see them.
+  bool hides_personal(const Request& request) const;
+  void hide_personal(nlohmann::json& j) const;
 
   // Answers one plain HTTP request (not a WebSocket upgrade). `respond` is called exactly once,
   // before handle() returns or later from another thread. Never throws.
@@ -137,7 +173,8 @@ class Router {
   Reply get_command(std::string_view id) const;
   void post_report(Request request, std::string id, std::string kind, Respond respond) const;
   Reply decision(std::string_view seq_text) const;
-  void post_stop(Request request, Respond respond) const;  // POST /api/v1/commands/stop
+  // POST /api/v1/commands/stop and /cancel: an operator.request with that action.
+  void post_operator(Request request, std::string action, Respond respond) const;
   Result<StreamSpec> command_stream_spec(const Target& t) const;
   // The world routes (world_routes.cpp): /api/v1/objects[/{id}] and /api/v1/places[/{name}].
   static bool is_world_path(std::string_view path);
@@ -145,6 +182,8 @@ class Router {
   // A POST/PUT/DELETE of the world routes on the blocking-work thread, under world_mu_.
   void write_world(bool objects, const std::string& key, const std::string& method,
                    nlohmann::json body, const Respond& respond) const;
+  // GET, POST /api/v1/tokens and DELETE /api/v1/tokens/{id} (admin).
+  Reply tokens(const Request& request, const Target& t) const;
   // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.
   void reject(const Request& request, const Status& status, Respond respond) const;
 
@@ -152,6 +191,7 @@ class Router {
   EventLog& log_;
   ReducerHost* host_;  // may be null: no projections
   RunBlocking run_blocking_;
+  std::shared_ptr<FailureLimiter> limiter_ = std::make_shared<FailureLimiter>();
   std::shared_ptr<CommandDesk> desk_;  // the reports' thread; shared by copies of the Router
   // Serialises the world routes' check-then-append (the only mutable state of a Router).
   mutable std::mutex world_mu_;

@@ -20,6 +20,8 @@ using nlohmann::json;
 constexpr char kUserIdentified[] = "user.identified";  // the People issue's type
 constexpr char kUserErased[] = "user.erased";
 constexpr char kOperatorRequest[] = "operator.request";  // the Safety issue's type
+// Cancel (fusion/dialogue.h): the words, and the posture the command table leaves unmapped.
+constexpr char kCancelPosture[] = "fist";
 constexpr Micros kSecond = 1000000;
 
 Micros micros(double s) { return Micros(std::llround(s * 1e6)); }
@@ -118,8 +120,10 @@ struct Running {
   std::string id, action, object;
   std::string status;  // issued | accepted | in_progress ("" when none runs)
   std::vector<CommandStep> steps;
+  Micros issued_at = 0;  // event time of command.issued (timeouts count from it)
 };
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(Running, id, action, object, status, steps)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(Running, id, action, object, status, steps,
+                                                issued_at)
 
 std::string join(const std::vector<std::string>& v, const std::string& sep) {
   std::string s;
@@ -164,9 +168,20 @@ Dialogue::Dialogue(std::shared_ptr<const CommandTable> table, DialogueOptions op
 
 Dialogue::~Dialogue() = default;
 
+namespace {
+// When the running command times out (fusion/dialogue.h "Timeouts"), or nullopt.
+std::optional<Micros> command_deadline(const Dialogue::State& s, const DialogueOptions& o) {
+  if (s.running.status.empty() || s.running.issued_at == 0) return std::nullopt;
+  const double bound = s.running.status == "issued" ? o.accept_timeout_s : o.done_timeout_s;
+  if (bound <= 0) return std::nullopt;
+  return s.running.issued_at + static_cast<Micros>(bound * 1e6);
+}
+}  // namespace
+
 std::optional<Micros> Dialogue::wake_at() const {
   std::optional<Micros> w;
   if (s_->waiting) w = s_->waiting->deadline;
+  if (auto t = command_deadline(*s_, options_)) w = w ? std::min(*w, *t) : *t;
   if (s_->pending.active() && s_->pending.deadline > 0)
     w = w ? std::min(*w, s_->pending.deadline) : s_->pending.deadline;
   return w;
@@ -230,6 +245,9 @@ class DialogueImpl {
               const std::string& reason);
   void status(const std::string& state, const std::string& text, bool speak);
   void stop(const std::string& mode, const std::string& trigger, double confidence);
+  // Cancels the running command (command.cancelled, distinct from stop: the robot abandons the
+  // task where it is, no stop manoeuvre), or drops the conversation when none runs.
+  void cancel(const std::string& mode, const std::string& trigger);
   void issue(bool confirmed);
   void result(const Decision& d, const Evidence& ev, const std::string& outcome,
               const std::string& rule, const std::string& summary);
@@ -300,6 +318,10 @@ void DialogueImpl::run() {
     stop("api", p.value("by", "api"), 1.0);
     return;
   }
+  if (e_.type == kOperatorRequest && p.is_object() && p.value("action", "") == "cancel") {
+    cancel("api", p.value("by", "api"));
+    return;
+  }
   if (e_.type == kServerStarted) {  // a restart forgets the conversation, not the robot's state
     s_.waiting.reset();
     s_.pending = Pending{};
@@ -329,6 +351,23 @@ void DialogueImpl::run() {
 }
 
 void DialogueImpl::check_deadlines() {
+  if (auto t = command_deadline(s_, o_); t && s_.now >= *t) {
+    // Not accepted, or not done, in time: failed, and the person is told.
+    const bool accepted = s_.running.status != "issued";
+    const double bound = accepted ? o_.done_timeout_s : o_.accept_timeout_s;
+    CommandReport r;
+    r.command_id = s_.running.id;
+    char text[96];
+    std::snprintf(text, sizeof text, "timed out: not %s within %g s",
+                  accepted ? "done" : "accepted", bound);
+    r.message = text;
+    emit(kCommandFailed, r, {e_.seq});
+    s_.running.status.clear();
+    status("failed",
+           accepted ? "the task took too long; I stopped trying"
+                    : "the navigation did not take the task; I could not do it",
+           true);
+  }
   if (s_.waiting && s_.now >= s_.waiting->deadline) {
     Waiting w = std::move(*s_.waiting);
     s_.waiting.reset();
@@ -397,6 +436,16 @@ void DialogueImpl::on_utterance() {
             stop("speech", word.text, word.confidence);
             return;
           }
+  }
+  // Cancel: "cancel" or "never mind" among the heard words (not the rejected ones: unlike stop,
+  // a misheard cancel would abandon a task the person wanted).
+  for (size_t i = 0; i < w.words.size(); ++i) {
+    const std::string& t = w.words[i].text;
+    if (t == "cancel" ||
+        (t == "never" && i + 1 < w.words.size() && w.words[i + 1].text == "mind")) {
+      cancel("speech", t == "cancel" ? "cancel" : "never mind");
+      return;
+    }
   }
   // An utterance soon after one still waiting continues it ("pick up … that cup").
   if (s_.waiting && w.start - s_.waiting->end <= micros(o_.merge_s)) {
@@ -476,6 +525,10 @@ void DialogueImpl::on_hand_gesture() {
     if (repeat) return;  // held: the same gesture again
   }
   s_.hand.push_back({e_.seq, e_.type, e_.occurred_at, p});
+  if (!meaning && e_.type == kGesturePosture && name == kCancelPosture) {
+    cancel("posture", name);
+    return;
+  }
   if (!meaning) return;
   const ActionDef* a = meaning->action.empty() ? nullptr : table_.action(meaning->action);
   if (a && a->stop) {
@@ -1104,6 +1157,28 @@ void DialogueImpl::stop(const std::string& mode, const std::string& trigger, dou
   say("Stopping.", "status", {e_.seq});
 }
 
+void DialogueImpl::cancel(const std::string& mode, const std::string& trigger) {
+  s_.waiting.reset();
+  if (!running()) {
+    if (s_.pending.active()) {
+      s_.pending = Pending{};
+      emit(kRobotStatus, RobotStatus{"waiting", "", s_.holding, "waiting for a command"}, {e_.seq});
+      say("Okay, never mind.", "status", {e_.seq});
+    }
+    return;
+  }
+  CommandReport r;
+  r.command_id = s_.running.id;
+  r.message = "cancelled (" + mode + ": " + trigger + ")";
+  emit(kCommandCancelled, r, {e_.seq});
+  s_.running.status.clear();
+  s_.pending = Pending{};
+  emit(kRobotStatus,
+       RobotStatus{"waiting", r.command_id, s_.holding, "task cancelled; waiting for a command"},
+       {e_.seq});
+  say("Cancelled.", "status", {e_.seq});
+}
+
 void DialogueImpl::issue(bool confirmed) {
   Pending& pd = s_.pending;
   const ActionDef* a = table_.action(pd.action);
@@ -1150,7 +1225,7 @@ void DialogueImpl::issue(bool confirmed) {
     for (const auto& lp : learn_from_confirmation(vs, s_.world, vs.front().eye, pd.object))
       emit(kProfilePointing, lp, pd.causes, pd.user);
   }
-  s_.running = Running{c.command_id, c.action, pd.object, "issued", c.steps};
+  s_.running = Running{c.command_id, c.action, pd.object, "issued", c.steps, e_.occurred_at};
   ++s_.history[pd.user][c.action];
   emit(kRobotStatus, RobotStatus{"working", c.command_id, s_.holding, "working on the task"},
        pd.causes);

@@ -24,6 +24,16 @@
 // command.stop is derived from that event at once, preempting the running command and any
 // dialogue.
 //
+// Cancel: operator.request {action: cancel} (POST /api/v1/commands/cancel), the words "cancel" or
+// "never mind" heard in an utterance, or the posture "fist" (which the command table leaves
+// unmapped; a table that gives it a meaning wins): command.cancelled of the running command
+// (unlike stop, no stop manoeuvre: the navigation stack abandons the task), robot.status
+// waiting and "Cancelled."; with no command running, a pending question is dropped.
+//
+// Timeouts: a running command not accepted within accept_timeout_s, or not done within
+// done_timeout_s of its command.issued (event time; clock.tick wakes the reducer), becomes
+// command.failed ("timed out: ...") and the robot says it could not do it.
+//
 // Thread: the Reducer contract (the fusion thread; snapshot under the host's lock).
 #pragma once
 
@@ -57,6 +67,11 @@ struct DialogueOptions {
   double posture_repeat_s = 3.0;  // the same posture again within this is the same gesture
   double gesture_window_s = 3.0;  // hand gestures this close to an utterance are its evidence
   double gesture_alone_wait_s = 4.0;  // a gesture meaning an action waits this long for words
+  // Timeouts of the running command, event time from its command.issued (0: none): not accepted
+  // within accept_timeout_s, or not done within done_timeout_s → command.failed and the robot
+  // says so. Off by default here; the server's configuration sets 10 s and 600 s.
+  double accept_timeout_s = 0;
+  double done_timeout_s = 0;
 };
 
 class Dialogue final : public Reducer {

@@ -120,6 +120,26 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "emotion_alert_s", &c.emotion_alert_s)).ok()) return s;
   if (!(c.emotion_alert_s >= 0))
     return Status::InvalidArgument("emotion_alert_s must be >= 0", "/emotion_alert_s");
+  if (!(s = take(j, "auth", &c.auth)).ok()) return s;
+  if (c.auth != "on" && c.auth != "off")
+    return Status::InvalidArgument("auth must be \"on\" or \"off\"", "/auth");
+  if (!(s = take(j, "tokens_file", &c.tokens_file)).ok()) return s;
+  if (!(s = take(j, "admin_token_file", &c.admin_token_file)).ok()) return s;
+  if (!(s = take(j, "auditor_sees_personal", &c.auditor_sees_personal)).ok()) return s;
+  if (!(s = take(j, "tls_cert", &c.tls_cert)).ok()) return s;
+  if (!(s = take(j, "tls_key", &c.tls_key)).ok()) return s;
+  if (!(s = take(j, "insecure_bind", &c.insecure_bind)).ok()) return s;
+  if (!(s = take(j, "nav_heartbeat_ms", &c.nav_heartbeat_ms)).ok()) return s;
+  if (!(s = take(j, "stop_resend_ms", &c.stop_resend_ms)).ok()) return s;
+  if (!(s = take(j, "command_accept_timeout_s", &c.command_accept_timeout_s)).ok()) return s;
+  if (!(s = take(j, "command_done_timeout_s", &c.command_done_timeout_s)).ok()) return s;
+  if (c.nav_heartbeat_ms < 0 || c.stop_resend_ms < 0 || !(c.command_accept_timeout_s >= 0) ||
+      !(c.command_done_timeout_s >= 0))
+    return Status::InvalidArgument(
+        "nav_heartbeat_ms, stop_resend_ms and the command timeouts "
+        "must be >= 0");
+  if (c.tls_cert.empty() != c.tls_key.empty())
+    return Status::InvalidArgument("tls_cert and tls_key go together", "/tls_key");
   if (c.command_webhook.rfind("https://", 0) == 0)
     return Status::InvalidArgument(
         "command_webhook: https is not supported, use http://host:port/path", "/command_webhook");
@@ -209,7 +229,18 @@ nlohmann::json Config::to_json() const {
           {"face_image_days", face_image_days},
           {"identification", identification},
           {"emotion_model", emotion_model},
-          {"emotion_alert_s", emotion_alert_s}};
+          {"emotion_alert_s", emotion_alert_s},
+          {"auth", auth},
+          {"tokens_file", tokens_file},
+          {"admin_token_file", admin_token_file},
+          {"auditor_sees_personal", auditor_sees_personal},
+          {"tls_cert", tls_cert},
+          {"tls_key", tls_key},
+          {"insecure_bind", insecure_bind},
+          {"nav_heartbeat_ms", nav_heartbeat_ms},
+          {"stop_resend_ms", stop_resend_ms},
+          {"command_accept_timeout_s", command_accept_timeout_s},
+          {"command_done_timeout_s", command_done_timeout_s}};
 }
 
 std::string Config::hash() const {

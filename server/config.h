@@ -68,6 +68,26 @@ struct Config {
   // negative state in seconds of event time (fusion/emotion.h).
   std::string emotion_model;
   double emotion_alert_s = 120;
+  // Access (api/auth.h, README "Access"): "on" (default) or "off" (no tokens asked: tests, a
+  // developer's loopback). tokens_file holds the tokens' hashes ("" = <db>.tokens.json); on a
+  // first start with no admin token one is made and its secret written to admin_token_file
+  // ("" = <db>.admin-token), mode 0600. Auditors see personal fields only when
+  // auditor_sees_personal. Binding to a non-loopback address needs tls_cert and tls_key (PEM)
+  // unless insecure_bind is set.
+  std::string auth = "on";
+  std::string tokens_file;
+  std::string admin_token_file;
+  bool auditor_sees_personal = false;
+  std::string tls_cert;
+  std::string tls_key;
+  bool insecure_bind = false;
+  // Safety of motion (api/README.md "Heartbeat and stop acknowledgement", fusion/dialogue.h):
+  // the command stream's heartbeat bound and stop re-send interval, and the running command's
+  // timeouts in seconds of event time (0: none).
+  std::int64_t nav_heartbeat_ms = 10000;
+  std::int64_t stop_resend_ms = 1000;
+  double command_accept_timeout_s = 10;
+  double command_done_timeout_s = 600;
 
   // Reads a JSON object of the options above; unknown keys and wrong types are errors that name
   // the key.

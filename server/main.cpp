@@ -1,9 +1,13 @@
 // The `hri` command line: serve, verify, export, eval (README "CLI").
+#include <fcntl.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +20,7 @@
 #include <vector>
 
 #include "api/api_server.h"
+#include "api/auth.h"
 #include "api/nav_client.h"
 #include "perception/hands/posture_eval.h"
 #include "perception/pipeline.h"
@@ -56,6 +61,7 @@ constexpr char kUsage[] =
     "DIR]\n"
     "          [--source auto|none|kinect|fakenect:DIR|recorded:DIR|sim:SCENARIO]\n"
     "          [--speaker ALSA_DEVICE] [--mic ALSA_DEVICE]   speak robot.say / listen (off)\n"
+    "          [--auth on|off]   access tokens (README \"Access\"; default on)\n"
     "          run the server (defaults: ./var/hri.db, 127.0.0.1:8080, source auto: a Kinect, or\n"
     "          the bundled demo scenario into ./var/demo.db); SIGINT/SIGTERM stop it cleanly\n"
     "  verify  --db PATH [--key PUBKEY]\n"
@@ -75,7 +81,7 @@ constexpr char kUsage[] =
     "  record  --source SPEC --out DIR [--frames N | --seconds S] [--fast]\n"
     "          copy frames from a source (kinect, fakenect:DIR, ...) into a recorded folder\n"
     "  nav-client [--url http://127.0.0.1:8080] [--mode live|simulated]... [--step-ms 300]\n"
-    "          [--fail ACTION]... [--after SEQ] [--once]\n"
+    "          [--fail ACTION]... [--after SEQ] [--once]   token: $HRI_TOKEN (navigation role)\n"
     "          the reference navigation stack: execute streamed commands, report their lifecycle\n"
     "  version print the version\n";
 
@@ -140,9 +146,57 @@ int fail(const Status& s, const char* what) {
   return 1;
 }
 
+bool is_loopback(const std::string& bind) {
+  return bind == "localhost" || bind == "::1" || bind.rfind("127.", 0) == 0;
+}
+
+// Access (README "Access"): the token store, the first admin token, the bind rule.
+Status setup_access(const Config& cfg, ApiOptions* ao) {
+  // Never serve plain HTTP while the configuration believes it asked for TLS.
+  if (!cfg.tls_cert.empty()) {
+    return Status::NotSupported(
+        "tls_cert: this build does not serve TLS yet; keep the bind on loopback behind a "
+        "TLS-terminating proxy",
+        "/tls_cert");
+  }
+  if (!is_loopback(cfg.bind) && cfg.tls_cert.empty() && !cfg.insecure_bind) {
+    return Status::InvalidArgument("binding to " + cfg.bind +
+                                       " (not loopback) needs TLS: set tls_cert and tls_key, or "
+                                       "insecure_bind: true to override",
+                                   "/bind");
+  }
+  if (cfg.auth == "off") {
+    std::printf("hri: access control is off (auth: off): every client may use every route\n");
+    return Status::Ok();
+  }
+  const std::string tokens_path =
+      cfg.tokens_file.empty() ? cfg.db + ".tokens.json" : cfg.tokens_file;
+  auto store = api::TokenStore::open(tokens_path);
+  if (!store.ok()) return store.status();
+  if (!(*store)->has_admin()) {
+    const std::string admin_path =
+        cfg.admin_token_file.empty() ? cfg.db + ".admin-token" : cfg.admin_token_file;
+    auto made = (*store)->create("admin (first start)", api::Role::kAdmin);
+    if (!made.ok()) return made.status();
+    const int fd = ::open(admin_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    if (fd < 0) return Status::IoError("cannot write the admin token to " + admin_path);
+    (void)::fchmod(fd, 0600);
+    const std::string line = made->secret + "\n";
+    const bool ok = ::write(fd, line.data(), line.size()) == static_cast<ssize_t>(line.size());
+    ::close(fd);
+    if (!ok) return Status::IoError("cannot write the admin token to " + admin_path);
+    std::printf("hri: admin token written to %s (readable only by this user)\n",
+                admin_path.c_str());
+  }
+  std::printf("hri: access control on, tokens in %s\n", tokens_path.c_str());
+  ao->tokens = std::shared_ptr<api::TokenStore>(std::move(*store));
+  ao->auditor_sees_personal = cfg.auditor_sees_personal;
+  return Status::Ok();
+}
+
 int cmd_serve(const std::vector<std::string>& args) {
   Flags f = parse_flags(args, {"--db", "--bind", "--port", "--config", "--web-root", "--schema-dir",
-                               "--source", "--speaker", "--mic"});
+                               "--source", "--speaker", "--mic", "--auth"});
   if (!f.error.empty()) {
     std::fprintf(stderr, "hri serve: %s\n%s", f.error.c_str(), kUsage);
     return 2;
@@ -161,6 +215,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   if (f.values.count("--source")) cfg.source = f.values["--source"];
   if (f.values.count("--speaker")) cfg.speaker = f.values["--speaker"];
   if (f.values.count("--mic")) cfg.mic = f.values["--mic"];
+  if (f.values.count("--auth")) cfg.auth = f.values["--auth"];
   if (f.values.count("--port")) {
     auto p = to_int("--port", f.values["--port"]);
     if (!p.ok() || *p < 0 || *p > 65535) {
@@ -313,7 +368,15 @@ int cmd_serve(const std::vector<std::string>& args) {
   }
 
   ApiOptions ao;
+  if (Status s = setup_access(cfg, &ao); !s.ok()) {
+    if (sensing) sensing->stop();
+    (*speech)->stop();
+    host.stop();
+    return fail(s, "serve");
+  }
   ao.bind = cfg.bind;
+  ao.nav_heartbeat = std::chrono::milliseconds(cfg.nav_heartbeat_ms);
+  ao.stop_resend = std::chrono::milliseconds(cfg.stop_resend_ms);
   ao.port = static_cast<std::uint16_t>(cfg.port);
   ao.threads = cfg.http_threads;
   ao.body_limit = static_cast<size_t>(cfg.body_limit);
@@ -566,6 +629,8 @@ int cmd_nav_client(const std::vector<std::string>& args) {
     }
   }
   if (!modes.empty()) o.modes = modes;
+  // A navigation token from the environment, not the command line (where `ps` shows it).
+  if (const char* token = std::getenv("HRI_TOKEN")) o.token = token;
   NavClient client(o);
   client.on_log = [](const std::string& line) {
     std::printf("nav-client: %s\n", line.c_str());

@@ -41,7 +41,10 @@ std::vector<std::unique_ptr<Reducer>> make_reducers(const Config& cfg) {
   r.push_back(std::make_unique<WorldModel>());
   r.push_back(std::make_unique<PointingProfilesModel>());
   r.push_back(std::make_unique<CommandsProjection>());  // fusion/commands.h
-  r.push_back(std::make_unique<Dialogue>(table));
+  DialogueOptions dialogue;
+  dialogue.accept_timeout_s = cfg.command_accept_timeout_s;
+  dialogue.done_timeout_s = cfg.command_done_timeout_s;
+  r.push_back(std::make_unique<Dialogue>(table, dialogue));
   PeopleOptions people;
   people.face_image_days = static_cast<int>(cfg.face_image_days);
   r.push_back(std::make_unique<People>(people));  // fusion/people.h

@@ -10,3 +10,8 @@ hri_add_tests(command_api_tests
   SOURCES command_routes_test.cpp
   LIBS hri_api hri_server_lib hri_test_support SQLite::SQLite3)
 target_include_directories(command_api_tests PRIVATE ${PROJECT_SOURCE_DIR})
+# Access control: tokens, roles, the permission table (api/auth.h).
+hri_add_tests(auth_api_tests
+  SOURCES auth_test.cpp safety_test.cpp
+  LIBS hri_api hri_test_support SQLite::SQLite3)
+target_include_directories(auth_api_tests PRIVATE ${PROJECT_SOURCE_DIR})

@@ -6,6 +6,7 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <functional>
 
 #include "storage/events/catalogue.h"
 #include "storage/events/dialogue_events.h"
@@ -573,4 +574,89 @@ TEST_CASE("ALookAtOneOfTheCupsAnswersWhichCupButALookAtTheRobotDoesNot", "[dialo
   out = look(14.0, Harness::centre(Harness::kCup2));
   CHECK(text_of(out) == "Do you want me to pick up the red cup number 2?");
   CHECK(find(out, kFusionResult)->payload["trigger"] == kAttentionVector);
+}
+
+TEST_CASE("CancelFromTheDashboardSpeechAndPostureCancelsTheRunningCommandNotStop",
+          "[dialogue][cancel]") {
+  struct Way {
+    std::string name;
+    std::function<std::vector<Event>(Harness&)> act;
+  };
+  const std::vector<Way> ways = {
+      {"api",
+       [](Harness& h) {
+         return h.event("operator.request", {{"action", "cancel"}, {"by", "carer:jo"}}, 3.0);
+       }},
+      {"speech cancel",
+       [](Harness& h) {
+         return h.say(3.0, {{"cancel", 0.8}});
+       }},
+      {"speech never mind",
+       [](Harness& h) {
+         return h.say(3.0, {{"oh", 0.7}, {"never", 0.8}, {"mind", 0.8}});
+       }},
+      {"posture", [](Harness& h) { return h.posture(3.0, "fist"); }},
+  };
+  for (const Way& w : ways) {
+    INFO(w.name);
+    Harness h;
+    h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+    const Event* c = find(h.log(), kCommandIssued);
+    REQUIRE(c);
+    const std::string id = c->payload["command_id"];
+    h.report("accepted", id, 2);
+    auto out = w.act(h);
+    CHECK_FALSE(find(out, kCommandStop));
+    const Event* cancelled = find(out, kCommandCancelled);
+    REQUIRE(cancelled);
+    CHECK(cancelled->payload["command_id"] == id);
+    CHECK(find(out, kRobotStatus)->payload["state"] == "waiting");
+    CHECK(text_of(out).find("Cancelled") != std::string::npos);
+    // Nothing runs now: a new command is not "busy".
+    out = h.say(6.0, {{"turn", 0.9}, {"right", 0.9}});
+    CHECK(find(out, kCommandIssued));
+  }
+  // A rejected "cancel" (unlike a rejected "stop") does nothing.
+  Harness h;
+  h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+  CHECK_FALSE(find(h.say(3.0, {{"~cancel", 0.2}}), kCommandCancelled));
+}
+
+TEST_CASE("ACommandNotAcceptedOrNotDoneInTimeFailsAndTheRobotSaysSo", "[dialogue][timeout]") {
+  DialogueOptions o;
+  o.accept_timeout_s = 5;
+  o.done_timeout_s = 30;
+  {
+    Harness h(o);
+    h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+    const std::string id = find(h.log(), kCommandIssued)->payload["command_id"];
+    CHECK_FALSE(find(h.tick(5.5), kCommandFailed));  // 4.5 s after the issue (at 1.0 + words)
+    auto out = h.tick(7.0);
+    const Event* failed = find(out, kCommandFailed);
+    REQUIRE(failed);
+    CHECK(failed->payload["command_id"] == id);
+    CHECK(failed->payload["message"].get<std::string>().find("not accepted") != std::string::npos);
+    CHECK(find(out, kRobotStatus)->payload["state"] == "failed");
+    CHECK_FALSE(text_of(out).empty());
+    CHECK_FALSE(find(h.tick(20.0), kCommandFailed));  // once
+  }
+  {
+    Harness h(o);
+    h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+    const std::string id = find(h.log(), kCommandIssued)->payload["command_id"];
+    h.report("accepted", id, 2);
+    CHECK_FALSE(find(h.tick(20.0), kCommandFailed));
+    const Event* failed = find(h.tick(32.0), kCommandFailed);
+    REQUIRE(failed);
+    CHECK(failed->payload["message"].get<std::string>().find("not done") != std::string::npos);
+  }
+  {
+    Harness h(o);
+    h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+    const std::string id = find(h.log(), kCommandIssued)->payload["command_id"];
+    h.report("accepted", id, 2);
+    h.report("done", id, 3);
+    CHECK_FALSE(find(h.tick(40.0), kCommandFailed));
+    CHECK(h.dialogue().wake_at() == std::nullopt);
+  }
 }

@@ -96,6 +96,10 @@ class HriServer {
     // Perception off unless the test names a source: the default (auto) would play the demo.
     if (std::find(args.begin(), args.end(), "--source") == args.end())
       full.insert(full.end(), {"--source", "none"});
+    // Access control off unless the test asks for it (README "Access"; a deployment's default
+    // is on): the tests that exercise tokens pass "--auth", "on".
+    if (std::find(args.begin(), args.end(), "--auth") == args.end())
+      full.insert(full.end(), {"--auth", "off"});
     full.insert(full.end(), args.begin(), args.end());
     if (pipe(fds_) != 0) throw std::runtime_error("pipe failed");
     pid_ = detail::spawn(full, fds_[1], wrapper);

@@ -1,0 +1,373 @@
+// Access control (api/auth.h, README "Access") over real loopback HTTP and WebSocket: the role ×
+// route matrix, per-type rights on POST /events, derived types refused to admins, revocation,
+// the principal in `source`, auditors' hidden personal fields, the failed-attempt limiter and the
+// token file.
+#include "api/auth.h"
+
+#include <sys/stat.h>
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "api/api_server.h"
+#include "fusion/commands.h"
+#include "storage/reducer_host.h"
+#include "tests/support/api_client.h"
+#include "tests/test_util.h"
+
+using namespace hri;
+using namespace std::chrono_literals;
+using json = nlohmann::json;
+using api::Role;
+
+namespace {
+
+constexpr Micros kT0 = 1'700'000'000'000'000;
+
+class AuthServer {
+ public:
+  explicit AuthServer(bool auditor_sees_personal = false) {
+    LogOptions lo;
+    lo.path = dir_.file("log.db");
+    lo.checkpoint_every = 0;
+    auto opened = EventLog::open(lo, test::catalogue());
+    REQUIRE(opened.ok());
+    log_ = std::move(opened.value());
+    host_ = std::make_unique<ReducerHost>(*log_);
+    host_->add(std::make_unique<CommandsProjection>());
+    REQUIRE(host_->start().ok());
+    auto store = api::TokenStore::open(dir_.file("tokens.json"));
+    REQUIRE(store.ok());
+    tokens_ = std::shared_ptr<api::TokenStore>(std::move(*store));
+    for (Role r :
+         {Role::kRobot, Role::kNavigation, Role::kCaregiver, Role::kAuditor, Role::kAdmin}) {
+      auto made = tokens_->create(std::string(api::role_name(r)) + "-test", r);
+      REQUIRE(made.ok());
+      secrets_[r] = made->secret;
+      ids_[r] = made->info.id;
+    }
+    ApiOptions ao;
+    ao.bind = "127.0.0.1";
+    ao.port = 0;
+    ao.tokens = tokens_;
+    ao.auditor_sees_personal = auditor_sees_personal;
+    api_ = std::make_unique<ApiServer>(ao, *log_, host_.get());
+    REQUIRE(api_->start().ok());
+  }
+  ~AuthServer() {
+    api_.reset();
+    host_->stop();
+    host_.reset();
+    log_.reset();
+  }
+
+  test::HttpResponse call(const std::string& method, const std::string& target,
+                          const std::string& secret, const std::string& body = {}) {
+    test::Headers h;
+    if (!secret.empty()) h.emplace_back("Authorization", "Bearer " + secret);
+    if (!body.empty()) h.emplace_back("Content-Type", "application/json");
+    return test::http_request("127.0.0.1", api_->port(), method, target, body, h);
+  }
+  test::HttpResponse call(const std::string& method, const std::string& target,
+                          std::optional<Role> role, const std::string& body = {}) {
+    return call(method, target, role ? secrets_.at(*role) : std::string(), body);
+  }
+  const std::string& secret(Role r) const { return secrets_.at(r); }
+  const std::string& id(Role r) const { return ids_.at(r); }
+  std::uint16_t port() const { return api_->port(); }
+  EventLog& log() { return *log_; }
+  api::TokenStore& tokens() { return *tokens_; }
+  std::string dir() const { return dir_.path(); }
+
+ private:
+  test::TempDir dir_;
+  std::unique_ptr<EventLog> log_;
+  std::unique_ptr<ReducerHost> host_;
+  std::shared_ptr<api::TokenStore> tokens_;
+  std::unique_ptr<ApiServer> api_;
+  std::map<Role, std::string> secrets_;
+  std::map<Role, std::string> ids_;
+};
+
+json sample(std::int64_t n) {
+  return {{"type", "test.sample"},
+          {"session", "s1"},
+          {"occurred_at", kT0 + n},
+          {"payload", {{"n", n}}}};
+}
+
+bool refused(int status) { return status == 401 || status == 403; }
+
+}  // namespace
+
+TEST_CASE("Role x route matrix: each role reaches exactly its routes, no token reaches none",
+          "[auth]") {
+  AuthServer s;
+  // Which roles may use each route, written out here (not computed from the table): r robot,
+  // n navigation, c caregiver, a auditor, d admin. "open": no token needed.
+  struct Row {
+    std::string method, target, body, roles;
+  };
+  const std::string event = sample(1).dump();
+  const std::vector<Row> rows = {
+      {"GET", "/api/v1/health", "", "open"},
+      {"GET", "/", "", "open"},
+      {"GET", "/api/v1/schema", "", "rncad"},
+      {"POST", "/api/v1/events", event, "rcd"},  // test.sample: robot, caregiver? see below
+      {"GET", "/api/v1/events", "", "cad"},
+      {"GET", "/api/v1/events/1", "", "cad"},
+      {"GET", "/api/v1/projections", "", "ncad"},
+      {"GET", "/api/v1/projections/commands", "", "ncad"},
+      {"GET", "/api/v1/projections/people", "", "cd"},
+      {"GET", "/api/v1/commands", "", "ncad"},
+      {"GET", "/api/v1/commands/none", "", "ncad"},
+      {"POST", "/api/v1/commands/none/accepted", "{}", "nd"},
+      {"POST", "/api/v1/commands/stop", "{}", "rncd"},
+      {"POST", "/api/v1/commands/cancel", "{}", "cd"},
+      {"GET", "/api/v1/decisions/1", "", "cad"},
+      {"GET", "/api/v1/objects", "", "rncad"},
+      {"GET", "/api/v1/places/kitchen", "", "rncad"},
+      {"POST", "/api/v1/objects", "{}", "rcd"},
+      {"PUT", "/api/v1/places/kitchen", "{}", "cd"},
+      {"DELETE", "/api/v1/objects/cup1", "", "rcd"},
+      {"POST", "/api/v1/audio", "", "rcd"},
+      {"GET", "/api/v1/utterances/1.wav", "", "rcd"},
+      {"GET", "/api/v1/users", "", "cd"},
+      {"POST", "/api/v1/users", "{}", "cd"},
+      {"GET", "/api/v1/users/u1", "", "cd"},
+      {"PATCH", "/api/v1/users/u1", "{}", "cd"},
+      {"DELETE", "/api/v1/users/u1", "", "d"},
+      {"POST", "/api/v1/users/u1/faces", "{}", "cd"},
+      {"POST", "/api/v1/users/u1/postures", "{}", "cd"},
+      {"POST", "/api/v1/users/u1/word_map/training", "{}", "cd"},
+      {"GET", "/api/v1/replays", "", "ad"},
+      {"POST", "/api/v1/replays", "{}", "ad"},
+      {"GET", "/api/v1/tokens", "", "d"},
+      {"POST", "/api/v1/tokens", "{}", "d"},
+      {"DELETE", "/api/v1/tokens/nosuch", "", "d"},
+      {"GET", "/api/v1/nosuchroute", "", "d"},
+  };
+  const std::map<char, Role> letters = {{'r', Role::kRobot},
+                                        {'n', Role::kNavigation},
+                                        {'c', Role::kCaregiver},
+                                        {'a', Role::kAuditor},
+                                        {'d', Role::kAdmin}};
+  for (const Row& row : rows) {
+    const bool open = row.roles == "open";
+    {
+      auto r = s.call(row.method, row.target, std::nullopt, row.body);
+      INFO(row.method << " " << row.target << " without a token: " << r.status << " " << r.body);
+      if (open) {
+        CHECK_FALSE(refused(r.status));
+      } else {
+        CHECK(r.status == 401);
+        CHECK(r.header("WWW-Authenticate").find("Bearer") == 0);
+      }
+    }
+    for (const auto& [letter, role] : letters) {
+      // test.sample is not in the per-type table: only admin and robot may post it.
+      auto r = s.call(row.method, row.target, role, row.body);
+      const bool may = open || row.roles.find(letter) != std::string::npos;
+      INFO(row.method << " " << row.target << " as " << api::role_name(role) << ": " << r.status
+                      << " " << r.body);
+      if (row.target == "/api/v1/events" && row.method == "POST" && role == Role::kCaregiver) {
+        // The route is the caregiver's, the type is not: refused per type, naming /type.
+        CHECK(r.status == 403);
+        CHECK(json::parse(r.body)["error"]["field"] == "/type");
+        continue;
+      }
+      if (may)
+        CHECK_FALSE(refused(r.status));
+      else
+        CHECK(r.status == 403);
+    }
+  }
+}
+
+TEST_CASE("POST /events is checked per type, derived types stay 403 for an admin", "[auth]") {
+  AuthServer s;
+  const json pose = {{"type", "robot.pose"},
+                     {"session", "s1"},
+                     {"occurred_at", kT0},
+                     {"payload", {{"x", 0.0}, {"y", 0.0}, {"yaw_deg", 0.0}}}};
+  auto robot = s.call("POST", "/api/v1/events", Role::kRobot, pose.dump());
+  CHECK(robot.status == 403);
+  auto nav = s.call("POST", "/api/v1/events", Role::kNavigation, pose.dump());
+  INFO(nav.body);
+  CHECK(nav.status == 201);
+  // A batch with one type the role may not post appends nothing.
+  const std::int64_t before = s.log().last_seq();
+  auto batch =
+      s.call("POST", "/api/v1/events", Role::kNavigation, json::array({pose, sample(2)}).dump());
+  CHECK(batch.status == 403);
+  CHECK(json::parse(batch.body)["error"]["field"] == "/1/type");
+  CHECK(s.log().last_seq() == before);
+
+  const json derived = {{"type", "command.stop"},
+                        {"session", "s1"},
+                        {"occurred_at", kT0},
+                        {"payload", {{"command_id", "x"}}}};
+  auto admin = s.call("POST", "/api/v1/events", Role::kAdmin, derived.dump());
+  CHECK(admin.status == 403);
+  CHECK(admin.body.find("derived") != std::string::npos);
+}
+
+TEST_CASE("Written events carry the principal in source", "[auth]") {
+  AuthServer s;
+  json e = sample(3);
+  e["source"] = "kinect-1";
+  REQUIRE(s.call("POST", "/api/v1/events", Role::kRobot, e.dump()).status == 201);
+  REQUIRE(s.call("POST", "/api/v1/commands/stop", Role::kCaregiver, R"({"by":"Ann"})").status ==
+          202);
+  auto events = s.log().read(Query{});
+  REQUIRE(events.ok());
+  REQUIRE(events->size() >= 2);
+  CHECK((*events)[0].source == "token:" + s.id(Role::kRobot) + "/kinect-1");
+  CHECK((*events)[1].type == "operator.request");
+  CHECK((*events)[1].source == "token:" + s.id(Role::kCaregiver));
+  CHECK((*events)[1].payload["by"] == "Ann");
+}
+
+TEST_CASE("A revoked token is refused at once; tokens are listed with their last use", "[auth]") {
+  AuthServer s;
+  auto made =
+      s.call("POST", "/api/v1/tokens", Role::kAdmin, R"({"name":"dashboard","role":"caregiver"})");
+  REQUIRE(made.status == 201);
+  const json m = json::parse(made.body);
+  const std::string secret = m["token"];
+  CHECK(secret.rfind("hri_", 0) == 0);
+  CHECK(s.call("GET", "/api/v1/events", secret).status == 200);
+
+  auto list = s.call("GET", "/api/v1/tokens", Role::kAdmin);
+  REQUIRE(list.status == 200);
+  bool found = false;
+  for (const auto& t : json::parse(list.body)["tokens"]) {
+    CHECK_FALSE(t.contains("hash"));
+    if (t["id"] != m["id"]) continue;
+    found = true;
+    CHECK(t["role"] == "caregiver");
+    CHECK(t["last_used_ms"].is_number());
+    CHECK(t["revoked"] == false);
+  }
+  CHECK(found);
+  CHECK(list.body.find(secret) == std::string::npos);
+
+  REQUIRE(s.call("DELETE", "/api/v1/tokens/" + m["id"].get<std::string>(), Role::kAdmin).status ==
+          200);
+  auto after = s.call("GET", "/api/v1/events", secret);
+  CHECK(after.status == 401);
+  CHECK(after.body.find("revoked") != std::string::npos);
+  CHECK(s.call("DELETE", "/api/v1/tokens/nosuch", Role::kAdmin).status == 404);
+  CHECK(s.call("POST", "/api/v1/tokens", Role::kAdmin, R"({"name":"x","role":"root"})").status ==
+        400);
+}
+
+TEST_CASE("Auditors read personal fields as hidden unless the configuration allows", "[auth]") {
+  for (bool sees : {false, true}) {
+    AuthServer s(sees);
+    Event e;
+    e.type = "test.personal";
+    e.session = "s1";
+    e.user_id = "u1";
+    e.occurred_at = kT0;
+    e.payload = {{"name", "Ann Smith"}, {"note", "kitchen"}};
+    REQUIRE(s.log().append({e}).ok());
+    auto audit = s.call("GET", "/api/v1/events", Role::kAuditor);
+    auto care = s.call("GET", "/api/v1/events", Role::kCaregiver);
+    REQUIRE(audit.status == 200);
+    REQUIRE(care.status == 200);
+    const json a = json::parse(audit.body)["events"][0]["payload"];
+    const json c = json::parse(care.body)["events"][0]["payload"];
+    CHECK(c["name"] == "Ann Smith");
+    CHECK(a["note"] == "kitchen");
+    if (sees)
+      CHECK(a["name"] == "Ann Smith");
+    else
+      CHECK(a["name"] == json{{"$hidden", true}});
+    auto one = s.call("GET", "/api/v1/events/1", Role::kAuditor);
+    CHECK((json::parse(one.body)["payload"]["name"] == "Ann Smith") == sees);
+
+    // The stream, with the token in the query.
+    test::WsClient ws("127.0.0.1", s.port(),
+                      "/api/v1/stream?after=0&token=" + s.secret(Role::kAuditor));
+    auto msg = ws.read(5s);
+    REQUIRE(msg);
+    CHECK((json::parse(*msg)["payload"]["name"] == "Ann Smith") == sees);
+  }
+}
+
+TEST_CASE("WebSocket upgrades need a token of a role with the right", "[auth]") {
+  AuthServer s;
+  CHECK_THROWS_WITH(test::WsClient("127.0.0.1", s.port(), "/api/v1/stream"),
+                    Catch::Contains("401"));
+  CHECK_THROWS_WITH(
+      test::WsClient("127.0.0.1", s.port(), "/api/v1/stream?token=" + s.secret(Role::kRobot)),
+      Catch::Contains("403"));
+  test::WsOptions o;
+  test::WsClient nav("127.0.0.1", s.port(),
+                     "/api/v1/commands/stream?token=" + s.secret(Role::kNavigation), o);
+  SUCCEED("navigation opened the command stream");
+}
+
+TEST_CASE("Failed attempts are rate-limited per address", "[auth]") {
+  AuthServer s;
+  int limited = 0;
+  for (int i = 0; i < 12; ++i) {
+    auto r = s.call("GET", "/api/v1/events", std::string("hri_wrong"));
+    if (r.status == 429) ++limited;
+  }
+  CHECK(limited >= 1);
+  // Even a good token is refused while the address is blocked.
+  auto r = s.call("GET", "/api/v1/events", Role::kCaregiver);
+  CHECK(r.status == 429);
+  CHECK_FALSE(r.header("Retry-After").empty());
+}
+
+TEST_CASE("The token file holds hashes only, mode 0600, and survives a reopen", "[auth]") {
+  test::TempDir dir;
+  const std::string path = dir.file("tokens.json");
+  std::string secret, id;
+  {
+    auto store = api::TokenStore::open(path);
+    REQUIRE(store.ok());
+    auto made = (*store)->create("nav", Role::kNavigation);
+    REQUIRE(made.ok());
+    secret = made->secret;
+    id = made->info.id;
+    CHECK_FALSE((*store)->has_admin());
+  }
+  struct stat st {};
+  REQUIRE(::stat(path.c_str(), &st) == 0);
+  CHECK((st.st_mode & 0777) == 0600);
+  std::ifstream in(path);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  CHECK(text.find(secret) == std::string::npos);
+  CHECK(text.find(secret.substr(4)) == std::string::npos);
+
+  auto again = api::TokenStore::open(path);
+  REQUIRE(again.ok());
+  auto p = (*again)->authenticate(secret);
+  REQUIRE(p.ok());
+  CHECK(p->role == Role::kNavigation);
+  CHECK(p->token_id == id);
+  CHECK_FALSE((*again)->authenticate(secret + "x").ok());
+  CHECK_FALSE((*again)->authenticate("").ok());
+  REQUIRE((*again)->revoke(id).ok());
+  auto third = api::TokenStore::open(path);
+  REQUIRE(third.ok());
+  CHECK_FALSE((*third)->authenticate(secret).ok());
+}
+
+TEST_CASE("Bearer parsing", "[auth]") {
+  CHECK(api::bearer_secret("Bearer abc") == "abc");
+  CHECK(api::bearer_secret("bearer  abc ") == "abc");
+  CHECK(api::bearer_secret("Basic abc").empty());
+  CHECK(api::bearer_secret("").empty());
+}

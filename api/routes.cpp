@@ -219,7 +219,9 @@ Result<StreamSpec> Router::stream_spec(std::string_view target) const {
   if (t->path == kCommandStreamPath) return command_stream_spec(*t);
   auto o = stream_options(target);
   if (!o.ok()) return o.status();
-  return StreamSpec{std::move(o).value(), {}};
+  StreamSpec spec;
+  spec.subscribe = std::move(o).value();
+  return spec;
 }
 
 void Router::handle(Request request, Respond respond) const {

@@ -180,8 +180,9 @@ class Router {
   static bool is_world_path(std::string_view path);
   void world(Request request, const Target& t, Respond respond) const;
   // A POST/PUT/DELETE of the world routes on the blocking-work thread, under world_mu_.
+  // `source`: the writer (source_of the request).
   void write_world(bool objects, const std::string& key, const std::string& method,
-                   nlohmann::json body, const Respond& respond) const;
+                   nlohmann::json body, const std::string& source, const Respond& respond) const;
   // GET, POST /api/v1/tokens and DELETE /api/v1/tokens/{id} (admin).
   Reply tokens(const Request& request, const Target& t) const;
   // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.

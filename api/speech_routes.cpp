@@ -174,7 +174,8 @@ void Router::post_audio(Request request, const Target& t, Respond respond) const
   }
   if (!options_.speech) return respond(error_reply(no_service()));
   run_blocking_([this, rr = std::move(rr), user = std::move(user), person = std::move(person),
-                 append, body = std::move(request.body), respond = std::move(respond)]() mutable {
+                 append, source = source_of(request, "upload"), body = std::move(request.body),
+                 respond = std::move(respond)]() mutable {
     auto heard = options_.speech->recognise_wav(body, rr);
     if (!heard.ok()) return respond(error_reply(as_client_error(heard.status())));
     if (heard->source.empty()) heard->source = rr.source;
@@ -183,7 +184,7 @@ void Router::post_audio(Request request, const Target& t, Respond respond) const
     if (!append) return respond(json_reply(200, {{"utterance", utterance}}));
     Event e;
     e.type = kSpeechUtterance;
-    e.source = "upload";
+    e.source = source;
     e.session = "upload";
     e.user_id = user;
     e.occurred_at = heard->start;
@@ -252,47 +253,47 @@ void Router::word_map_training(Request request, const Target& t, Respond respond
     recordings.push_back({prompt->get<std::string>(), std::move(*bytes)});
   }
   if (!options_.speech) return respond(error_reply(no_service()));
-  run_blocking_(
-      [this, user, replace, recordings = std::move(recordings), respond = std::move(respond)] {
-        auto learned = options_.speech->train_word_map(user, recordings);
-        if (!learned.ok()) return respond(error_reply(as_client_error(learned.status())));
-        // The service's answer: {"entries": [profile.word_map payloads], "report": {...}}.
-        std::vector<Event> batch;
-        auto event = [&user](nlohmann::json payload) {
-          Event e;
-          e.type = kProfileWordMap;
-          e.source = "api";
-          e.session = "word_map_training";
-          e.user_id = user;
-          e.occurred_at = now_micros();
-          e.payload = std::move(payload);
-          return e;
-        };
-        if (replace) batch.push_back(event({{"op", "clear"}, {"trained_from", "prompts"}}));
-        const nlohmann::json entries = learned->value("entries", nlohmann::json::array());
-        if (!entries.is_array())
-          return respond(error_reply(
-              Status::Corruption("the speech service's word map entries are not an array")));
-        for (const auto& entry : entries) batch.push_back(event(entry));
-        for (size_t i = 0; i < batch.size(); ++i)
-          if (Status s = log_.catalogue().validate(batch[i]); !s.ok())
-            return respond(error_reply(s.with_context("learned entry " + std::to_string(i))));
-        nlohmann::json reply = {{"user_id", user},
-                                {"replace", replace},
-                                {"entries", entries},
-                                {"report", learned->value("report", nlohmann::json::object())}};
-        if (batch.empty()) {
-          reply["seqs"] = nlohmann::json::array();
-          return respond(json_reply(201, reply));
-        }
-        Status s = log_.append_async(std::move(batch), [respond, reply](Result<AppendResult> r) {
-          if (!r.ok()) return respond(error_reply(r.status()));
-          nlohmann::json out = reply;
-          out["seqs"] = r->seqs;
-          respond(json_reply(201, out));
-        });
-        if (!s.ok()) respond(error_reply(s));
-      });
+  run_blocking_([this, user, replace, recordings = std::move(recordings),
+                 respond = std::move(respond), source = source_of(request, "api")] {
+    auto learned = options_.speech->train_word_map(user, recordings);
+    if (!learned.ok()) return respond(error_reply(as_client_error(learned.status())));
+    // The service's answer: {"entries": [profile.word_map payloads], "report": {...}}.
+    std::vector<Event> batch;
+    auto event = [&user, &source](nlohmann::json payload) {
+      Event e;
+      e.type = kProfileWordMap;
+      e.source = source;
+      e.session = "word_map_training";
+      e.user_id = user;
+      e.occurred_at = now_micros();
+      e.payload = std::move(payload);
+      return e;
+    };
+    if (replace) batch.push_back(event({{"op", "clear"}, {"trained_from", "prompts"}}));
+    const nlohmann::json entries = learned->value("entries", nlohmann::json::array());
+    if (!entries.is_array())
+      return respond(error_reply(
+          Status::Corruption("the speech service's word map entries are not an array")));
+    for (const auto& entry : entries) batch.push_back(event(entry));
+    for (size_t i = 0; i < batch.size(); ++i)
+      if (Status s = log_.catalogue().validate(batch[i]); !s.ok())
+        return respond(error_reply(s.with_context("learned entry " + std::to_string(i))));
+    nlohmann::json reply = {{"user_id", user},
+                            {"replace", replace},
+                            {"entries", entries},
+                            {"report", learned->value("report", nlohmann::json::object())}};
+    if (batch.empty()) {
+      reply["seqs"] = nlohmann::json::array();
+      return respond(json_reply(201, reply));
+    }
+    Status s = log_.append_async(std::move(batch), [respond, reply](Result<AppendResult> r) {
+      if (!r.ok()) return respond(error_reply(r.status()));
+      nlohmann::json out = reply;
+      out["seqs"] = r->seqs;
+      respond(json_reply(201, out));
+    });
+    if (!s.ok()) respond(error_reply(s));
+  });
 }
 
 }  // namespace hri::api

@@ -87,10 +87,10 @@ void Router::users(Request request, const Target& t, Respond respond) const {
         });
     if (!s.ok()) respond(error_reply(s));
   };
-  auto event = [user = p.user, type](nlohmann::json payload) {
+  auto event = [user = p.user, type, source = source_of(request, "api")](nlohmann::json payload) {
     Event e;
     e.type = type;
-    e.source = "api";
+    e.source = source;
     e.session = "teaching";
     e.user_id = user;
     e.occurred_at = now_micros();

@@ -76,10 +76,11 @@ Reply conflict(const std::string& message, const std::string& field) {
 
 // A world event from the API, checked against the catalogue; a payload error names the body's
 // field ("/position", not "/payload/position": the body is the payload).
-Result<Event> make_event(const Catalogue& catalogue, const char* type, nlohmann::json payload) {
+Result<Event> make_event(const Catalogue& catalogue, const std::string& source, const char* type,
+                         nlohmann::json payload) {
   Event e;
   e.type = type;
-  e.source = "api";
+  e.source = source;
   e.session = "world";
   e.occurred_at = now_micros();
   e.payload = std::move(payload);
@@ -175,9 +176,10 @@ void Router::world(Request request, const Target& t, Respond respond) const {
 
   // The check, the append and the wait for the projection block: off the I/O thread, one write
   // at a time.
-  run_blocking_([this, p, method, body = std::move(body), respond]() mutable {
+  run_blocking_([this, p, method, body = std::move(body), respond,
+                 source = source_of(request, "api")]() mutable {
     try {
-      write_world(p.objects, p.key, method, std::move(body), respond);
+      write_world(p.objects, p.key, method, std::move(body), source, respond);
     } catch (const std::exception& e) {
       respond(error_reply(Status::IoError(std::string("internal error: ") + e.what())));
     }
@@ -185,7 +187,8 @@ void Router::world(Request request, const Target& t, Respond respond) const {
 }
 
 void Router::write_world(bool objects, const std::string& key, const std::string& method,
-                         nlohmann::json body, const Respond& respond) const {
+                         nlohmann::json body, const std::string& source,
+                         const Respond& respond) const {
   std::lock_guard<std::mutex> lock(world_mu_);
   auto view = read_world(log_, host_, kWriteWait);
   if (!view.ok()) return respond(error_reply(view.status()));
@@ -206,14 +209,14 @@ void Router::write_world(bool objects, const std::string& key, const std::string
     if (method == "DELETE") {
       if (!w.object(key))
         return respond(error_reply(Status::NotFound("no object '" + key + "'", "/path/object_id")));
-      auto e = make_event(catalogue, kObjectRemoved, ObjectRemoved{key});
+      auto e = make_event(catalogue, source, kObjectRemoved, ObjectRemoved{key});
       if (!e.ok()) return respond(error_reply(e.status()));
       return commit(std::move(*e), {{"removed", key}}, 200);
     }
     if (method == "PUT" && !w.object(key))
       return respond(error_reply(Status::NotFound(
           "no object '" + key + "' (POST /api/v1/objects registers one)", "/path/object_id")));
-    auto e = make_event(catalogue, kObjectRegistered, body);
+    auto e = make_event(catalogue, source, kObjectRegistered, body);
     if (!e.ok()) return respond(error_reply(e.status()));
     WorldObject o = e->payload.get<WorldObject>();
     if (Status s = check_addressable("an object id", o.id, "/object_id"); !s.ok())
@@ -233,7 +236,7 @@ void Router::write_world(bool objects, const std::string& key, const std::string
         return respond(json_reply(200, {{"seq", nullptr}, {"event", nullptr}, {"object", o}}));
       ObjectMoved m{o.id, o.position, std::nullopt};
       if (place_changed) m.place = o.place;
-      auto moved = make_event(catalogue, kObjectMoved, m);
+      auto moved = make_event(catalogue, source, kObjectMoved, m);
       if (!moved.ok()) return respond(error_reply(moved.status()));
       return commit(std::move(*moved), {{"object", o}, {"event", kObjectMoved}}, 200);
     }
@@ -243,14 +246,14 @@ void Router::write_world(bool objects, const std::string& key, const std::string
   if (method == "DELETE") {
     if (!w.place(key))
       return respond(error_reply(Status::NotFound("no place '" + key + "'", "/path/name")));
-    auto e = make_event(catalogue, kPlaceRemoved, PlaceRemoved{key});
+    auto e = make_event(catalogue, source, kPlaceRemoved, PlaceRemoved{key});
     if (!e.ok()) return respond(error_reply(e.status()));
     return commit(std::move(*e), {{"removed", key}}, 200);
   }
   if (method == "PUT" && !w.place(key))
     return respond(error_reply(Status::NotFound(
         "no place '" + key + "' (POST /api/v1/places defines one)", "/path/name")));
-  auto e = make_event(catalogue, kPlaceDefined, body);
+  auto e = make_event(catalogue, source, kPlaceDefined, body);
   if (!e.ok()) return respond(error_reply(e.status()));
   WorldPlace pl = e->payload.get<WorldPlace>();
   if (Status s = check_addressable("a place name", pl.name, "/name"); !s.ok())

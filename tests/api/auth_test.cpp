@@ -247,8 +247,10 @@ TEST_CASE("A revoked token is refused at once; tokens are listed with their last
 
   auto list = s.call("GET", "/api/v1/tokens", Role::kAdmin);
   REQUIRE(list.status == 200);
+  INFO(list.body);
   bool found = false;
-  for (const auto& t : json::parse(list.body)["tokens"]) {
+  const json listed = json::parse(list.body);
+  for (const auto& t : listed["tokens"]) {
     CHECK_FALSE(t.contains("hash"));
     if (t["id"] != m["id"]) continue;
     found = true;

@@ -116,10 +116,14 @@ TEST_CASE("A navigation client that misses the heartbeat gets the robot stopped"
 
 TEST_CASE("A client that keeps reading answers the heartbeat and nothing is stopped", "[safety]") {
   SafetyServer s(400ms, 0ms);
-  test::WsClient reader("127.0.0.1", s.port(), "/api/v1/commands/stream");
-  const auto until = std::chrono::steady_clock::now() + 1500ms;
-  while (std::chrono::steady_clock::now() < until) (void)reader.read(100ms);
-  CHECK_FALSE(reader.closed());
+  {
+    test::WsClient reader("127.0.0.1", s.port(), "/api/v1/commands/stream");
+    const auto until = std::chrono::steady_clock::now() + 1500ms;
+    while (std::chrono::steady_clock::now() < until) (void)reader.read(100ms);
+    CHECK_FALSE(reader.closed());
+    CHECK(s.of("operator.request").empty());
+  }  // closed politely: a client that says goodbye stops nothing either
+  std::this_thread::sleep_for(600ms);
   CHECK(s.of("operator.request").empty());
   // A simulated-only client moves no real robot: losing it stops nothing.
   test::WsClient sim("127.0.0.1", s.port(), "/api/v1/commands/stream?mode=simulated");

@@ -534,7 +534,7 @@ std::optional<Reply> Router::check_access(Request& request, const Target& target
   if (limiter_->blocked(request.peer))
     return refuse(429, "too many failed attempts from this address; try again later");
   std::string secret = bearer_secret(request.authorization);
-  if (secret.empty() && is_stream_path(target.path)) {
+  if (secret.empty() && (is_stream_path(target.path) || !replay_stream_id(target.path).empty())) {
     for (const auto& [name, value] : target.query)
       if (name == "token") secret = value;
   }

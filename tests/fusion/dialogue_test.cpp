@@ -646,7 +646,8 @@ TEST_CASE("ACommandNotAcceptedOrNotDoneInTimeFailsAndTheRobotSaysSo", "[dialogue
     const std::string id = find(h.log(), kCommandIssued)->payload["command_id"];
     h.report("accepted", id, 2);
     CHECK_FALSE(find(h.tick(20.0), kCommandFailed));
-    const Event* failed = find(h.tick(32.0), kCommandFailed);
+    const auto out = h.tick(32.0);
+    const Event* failed = find(out, kCommandFailed);
     REQUIRE(failed);
     CHECK(failed->payload["message"].get<std::string>().find("not done") != std::string::npos);
   }

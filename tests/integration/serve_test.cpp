@@ -1,6 +1,7 @@
 // The real `hri` binary over real loopback HTTP: start-up and shutdown records, the CLI's
 // verify/export/eval contracts, bad input, and a kill -9 crash test.
 #include <sqlite3.h>
+#include <sys/stat.h>
 
 #include <atomic>
 #include <catch2/catch.hpp>
@@ -359,4 +360,44 @@ TEST_CASE("FullDiskFailsTheAppendClearlyAndLeavesNothingHalfWritten", "[integrat
   auto v = run_hri({"verify", "--db", db});
   INFO(v.out);
   CHECK(v.exit_code == 0);
+}
+
+TEST_CASE("ServeWithAuthMakesAnOwnerOnlyAdminTokenAndRefusesRequestsWithoutOne",
+          "[integration][auth]") {
+  TempDir dir;
+  const std::string db = dir.file("hri.db");
+  std::string secret;
+  {
+    HriServer server({"--db", db, "--auth", "on"});
+    CHECK_THAT(server.output(), Catch::Contains(db + ".admin-token"));
+    struct stat st {};
+    REQUIRE(::stat((db + ".admin-token").c_str(), &st) == 0);
+    CHECK((st.st_mode & 0777) == 0600);
+    REQUIRE(::stat((db + ".tokens.json").c_str(), &st) == 0);
+    CHECK((st.st_mode & 0777) == 0600);
+    std::ifstream(db + ".admin-token") >> secret;
+    REQUIRE(secret.rfind("hri_", 0) == 0);
+    CHECK(http_request("127.0.0.1", server.port(), "GET", "/api/v1/health").status == 200);
+    CHECK(http_request("127.0.0.1", server.port(), "GET", "/api/v1/events").status == 401);
+    auto ok = http_request("127.0.0.1", server.port(), "GET", "/api/v1/tokens", "",
+                           {{"Authorization", "Bearer " + secret}});
+    CHECK(ok.status == 200);
+    CHECK(server.stop_with(SIGTERM) == 0);
+  }
+  // A restart keeps the tokens and makes no second admin token.
+  HriServer again({"--db", db, "--auth", "on"});
+  CHECK_THAT(again.output(), !Catch::Contains("admin token written"));
+  CHECK(http_request("127.0.0.1", again.port(), "GET", "/api/v1/events", "",
+                     {{"Authorization", "Bearer " + secret}})
+            .status == 200);
+  CHECK(again.stop_with(SIGTERM) == 0);
+}
+
+TEST_CASE("ServeRefusesANonLoopbackBindWithoutTlsUnlessOverridden", "[integration][auth]") {
+  TempDir dir;
+  auto r = run_hri(
+      {"serve", "--port", "0", "--source", "none", "--db", dir.file("a.db"), "--bind", "0.0.0.0"},
+      std::chrono::seconds(30));
+  CHECK(r.exit_code != 0);
+  CHECK_THAT(r.out, Catch::Contains("needs TLS"));
 }

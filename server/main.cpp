@@ -154,7 +154,7 @@ bool is_loopback(const std::string& bind) {
 Status setup_access(const Config& cfg, ApiOptions* ao) {
   // Never serve plain HTTP while the configuration believes it asked for TLS.
   if (!cfg.tls_cert.empty()) {
-    return Status::NotSupported(
+    return Status::InvalidArgument(
         "tls_cert: this build does not serve TLS yet; keep the bind on loopback behind a "
         "TLS-terminating proxy",
         "/tls_cert");

@@ -19,6 +19,7 @@
 #include "api/api_server.h"
 #include "fusion/commands.h"
 #include "storage/reducer_host.h"
+#include "tests/api/loopback_server.h"
 #include "tests/support/api_client.h"
 #include "tests/test_util.h"
 
@@ -31,49 +32,24 @@ namespace {
 
 constexpr Micros kT0 = 1'700'000'000'000'000;
 
+std::vector<std::unique_ptr<Reducer>> commands_only() {
+  std::vector<std::unique_ptr<Reducer>> r;
+  r.push_back(std::make_unique<CommandsProjection>());
+  return r;
+}
+
+// A server with access control on and one token of each role.
 class AuthServer {
  public:
-  explicit AuthServer(bool auditor_sees_personal = false) {
-    LogOptions lo;
-    lo.path = dir_.file("log.db");
-    lo.checkpoint_every = 0;
-    auto opened = EventLog::open(lo, test::catalogue());
-    REQUIRE(opened.ok());
-    log_ = std::move(opened.value());
-    host_ = std::make_unique<ReducerHost>(*log_);
-    host_->add(std::make_unique<CommandsProjection>());
-    REQUIRE(host_->start().ok());
-    auto store = api::TokenStore::open(dir_.file("tokens.json"));
-    REQUIRE(store.ok());
-    tokens_ = std::shared_ptr<api::TokenStore>(std::move(*store));
-    for (Role r :
-         {Role::kRobot, Role::kNavigation, Role::kCaregiver, Role::kAuditor, Role::kAdmin}) {
-      auto made = tokens_->create(std::string(api::role_name(r)) + "-test", r);
-      REQUIRE(made.ok());
-      secrets_[r] = made->secret;
-      ids_[r] = made->info.id;
-    }
-    ApiOptions ao;
-    ao.bind = "127.0.0.1";
-    ao.port = 0;
-    ao.tokens = tokens_;
-    ao.auditor_sees_personal = auditor_sees_personal;
-    api_ = std::make_unique<ApiServer>(ao, *log_, host_.get());
-    REQUIRE(api_->start().ok());
-  }
-  ~AuthServer() {
-    api_.reset();
-    host_->stop();
-    host_.reset();
-    log_.reset();
-  }
+  explicit AuthServer(bool auditor_sees_personal = false)
+      : tokens_(make_tokens()), server_(options(auditor_sees_personal), commands_only()) {}
 
   test::HttpResponse call(const std::string& method, const std::string& target,
                           const std::string& secret, const std::string& body = {}) {
     test::Headers h;
     if (!secret.empty()) h.emplace_back("Authorization", "Bearer " + secret);
     if (!body.empty()) h.emplace_back("Content-Type", "application/json");
-    return test::http_request("127.0.0.1", api_->port(), method, target, body, h);
+    return test::http_request("127.0.0.1", port(), method, target, body, h);
   }
   test::HttpResponse call(const std::string& method, const std::string& target,
                           std::optional<Role> role, const std::string& body = {}) {
@@ -81,19 +57,35 @@ class AuthServer {
   }
   const std::string& secret(Role r) const { return secrets_.at(r); }
   const std::string& id(Role r) const { return ids_.at(r); }
-  std::uint16_t port() const { return api_->port(); }
-  EventLog& log() { return *log_; }
-  api::TokenStore& tokens() { return *tokens_; }
-  std::string dir() const { return dir_.path(); }
+  std::uint16_t port() const { return server_.port(); }
+  EventLog& log() { return server_.log(); }
 
  private:
-  test::TempDir dir_;
-  std::unique_ptr<EventLog> log_;
-  std::unique_ptr<ReducerHost> host_;
-  std::shared_ptr<api::TokenStore> tokens_;
-  std::unique_ptr<ApiServer> api_;
+  std::shared_ptr<api::TokenStore> make_tokens() {
+    auto store = api::TokenStore::open(dir_.file("tokens.json"));
+    REQUIRE(store.ok());
+    std::shared_ptr<api::TokenStore> tokens(std::move(*store));
+    for (Role r :
+         {Role::kRobot, Role::kNavigation, Role::kCaregiver, Role::kAuditor, Role::kAdmin}) {
+      auto made = tokens->create(std::string(api::role_name(r)) + "-test", r);
+      REQUIRE(made.ok());
+      secrets_[r] = made->secret;
+      ids_[r] = made->info.id;
+    }
+    return tokens;
+  }
+  ApiOptions options(bool auditor_sees_personal) const {
+    ApiOptions ao;
+    ao.tokens = tokens_;
+    ao.auditor_sees_personal = auditor_sees_personal;
+    return ao;
+  }
+
+  test::TempDir dir_;  // the token file
   std::map<Role, std::string> secrets_;
   std::map<Role, std::string> ids_;
+  std::shared_ptr<api::TokenStore> tokens_;
+  test::LoopbackServer server_;
 };
 
 json sample(std::int64_t n) {

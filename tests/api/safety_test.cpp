@@ -15,6 +15,7 @@
 #include "fusion/dialogue.h"
 #include "storage/events/dialogue_events.h"
 #include "storage/reducer_host.h"
+#include "tests/api/loopback_server.h"
 #include "tests/support/api_client.h"
 #include "tests/test_util.h"
 
@@ -24,45 +25,37 @@ using json = nlohmann::json;
 
 namespace {
 
+ApiOptions safety_options(std::chrono::milliseconds heartbeat, std::chrono::milliseconds resend) {
+  ApiOptions ao;
+  ao.nav_heartbeat = heartbeat;
+  ao.stop_resend = resend;
+  return ao;
+}
+
+std::vector<std::unique_ptr<Reducer>> commands_and_dialogue() {
+  std::vector<std::unique_ptr<Reducer>> r;
+  r.push_back(std::make_unique<CommandsProjection>());
+  r.push_back(std::make_unique<Dialogue>());
+  return r;
+}
+
+// Access control off; the command projection and the dialogue running.
 class SafetyServer {
  public:
-  explicit SafetyServer(std::chrono::milliseconds heartbeat, std::chrono::milliseconds resend) {
-    LogOptions lo;
-    lo.path = dir_.file("log.db");
-    lo.checkpoint_every = 0;
-    auto opened = EventLog::open(lo, test::catalogue());
-    REQUIRE(opened.ok());
-    log_ = std::move(opened.value());
-    host_ = std::make_unique<ReducerHost>(*log_);
-    host_->add(std::make_unique<CommandsProjection>());
-    host_->add(std::make_unique<Dialogue>());
-    REQUIRE(host_->start().ok());
-    ApiOptions ao;
-    ao.bind = "127.0.0.1";
-    ao.port = 0;
-    ao.nav_heartbeat = heartbeat;
-    ao.stop_resend = resend;
-    api_ = std::make_unique<ApiServer>(ao, *log_, host_.get());
-    REQUIRE(api_->start().ok());
-  }
-  ~SafetyServer() {
-    api_.reset();
-    host_->stop();
-    host_.reset();
-    log_.reset();
-  }
-  std::uint16_t port() const { return api_->port(); }
-  EventLog& log() { return *log_; }
+  SafetyServer(std::chrono::milliseconds heartbeat, std::chrono::milliseconds resend)
+      : server_(safety_options(heartbeat, resend), commands_and_dialogue()) {}
+  std::uint16_t port() const { return server_.port(); }
+  EventLog& log() { return server_.log(); }
   test::HttpResponse post(const std::string& target, const std::string& body = "{}") {
     return test::http_request("127.0.0.1", port(), "POST", target, body,
                               {{"Content-Type", "application/json"}});
   }
-  void settle() { REQUIRE(host_->wait_applied(log_->last_seq(), 5s)); }
+  void settle() { REQUIRE(server_.host().wait_applied(log().last_seq(), 5s)); }
   // Events of `type` in the log now.
   std::vector<Event> of(const std::string& type) {
     Query q;
     q.types = {type};
-    auto r = log_->read(q);
+    auto r = log().read(q);
     REQUIRE(r.ok());
     return *r;
   }
@@ -76,10 +69,7 @@ class SafetyServer {
   }
 
  private:
-  test::TempDir dir_;
-  std::unique_ptr<EventLog> log_;
-  std::unique_ptr<ReducerHost> host_;
-  std::unique_ptr<ApiServer> api_;
+  test::LoopbackServer server_;
 };
 
 Event utterance(std::vector<std::string> words) {

@@ -227,7 +227,8 @@ TEST_CASE("Written events carry the principal in source", "[auth]") {
   CHECK((*events)[1].payload["by"] == "Ann");
 }
 
-TEST_CASE("A revoked token is refused at once; tokens are listed with their last use", "[auth]") {
+TEST_CASE("A revoked token is refused at once, and tokens are listed with their last use",
+          "[auth]") {
   AuthServer s;
   auto made =
       s.call("POST", "/api/v1/tokens", Role::kAdmin, R"({"name":"dashboard","role":"caregiver"})");

@@ -38,7 +38,8 @@ function ensureModules() {
 // `hri serve` on a free port; resolves with {port, proc, output}.
 function startServer(db, port = 0) {
   return new Promise((resolve, reject) => {
-    const proc = spawn(hriBin, ["serve", "--db", db, "--port", String(port), "--source", "none", "--web-root", path.join(root, "web")],
+    // --auth off as the C++ integration tests run it: the flow here is the dashboard, not access.
+    const proc = spawn(hriBin, ["serve", "--db", db, "--port", String(port), "--source", "none", "--auth", "off", "--web-root", path.join(root, "web")],
       { stdio: ["ignore", "pipe", "pipe"] });
     let output = "";
     const timer = setTimeout(() => reject(new Error(`hri serve did not listen within 30 s:\n${output}`)), 30000);

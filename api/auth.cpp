@@ -99,7 +99,7 @@ const std::vector<Rule>& rules() {
       {"DELETE", "/api/v1/users/*", {}},  // erasure: admin only
       {"GET", "/api/v1/users/**", {kCare}},
       {"POST,PUT,PATCH,DELETE", "/api/v1/users/**", {kCare}},  // enrolment with consent
-      {"GET", "/api/v1/emotions", {kCare}},  // emotional states: personal
+      {"GET", "/api/v1/emotions", {kCare}},                    // emotional states: personal
       {"GET,POST", "/api/v1/replays/**", {kAudit}},
       {"GET,POST,DELETE", "/api/v1/tokens/**", {}},
   };

@@ -10,7 +10,7 @@ Result<nlohmann::json> erase_person(EventLog& log, ReducerHost* host, const Eras
   if (r.user_id.empty()) return Status::InvalidArgument("no user id to erase", "/user_id");
   Event e;
   e.type = kUserErased;
-  e.source = "api";
+  e.source = r.requested_by;  // who asked (the token's principal through the API)
   e.session = "people";
   e.user_id = r.user_id;
   e.occurred_at = now_micros();

@@ -170,10 +170,12 @@ void Router::people_now(Request request, const Target& t, Respond respond) const
     reply["seq"] = r->seqs.back();
     respond(json_reply(status, reply));
   };
-  auto event = [](const char* type, const std::string& user, json payload) {
+  // Who writes: the token's principal (source_of), else the API.
+  const std::string writer = source_of(request, "api:" + request.peer);
+  auto event = [writer](const char* type, const std::string& user, json payload) {
     Event e;
     e.type = type;
-    e.source = "api";
+    e.source = writer;
     e.session = "people";
     e.user_id = user;
     e.occurred_at = now_micros();
@@ -235,7 +237,7 @@ void Router::people_now(Request request, const Target& t, Respond respond) const
     en.source = "api";
     json consent = b["consent"];
     if (!consent.contains("given_at")) consent["given_at"] = now_micros();
-    if (!consent.contains("recorded_by")) consent["recorded_by"] = "api:" + request.peer;
+    if (!consent.contains("recorded_by")) consent["recorded_by"] = writer;
     if (!consent.contains("keeps")) consent["keeps"] = json::array({"name", "face_templates"});
     Event e = event(kUserEnrolled, user, json(en));
     e.payload["consent"] = consent;
@@ -272,7 +274,7 @@ void Router::people_now(Request request, const Target& t, Respond respond) const
       ErasureRequest er;
       er.user_id = p.user;
       if (!name.empty()) er.needles = {name, lower(name)};
-      er.requested_by = "api:" + request.peer;
+      er.requested_by = writer;
       auto r = erase_person(log_, host_, er);
       if (!r.ok()) return respond(error_reply(r.status()));
       return respond(json_reply(200, *r));

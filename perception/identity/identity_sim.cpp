@@ -17,23 +17,6 @@ namespace {
 
 using json = nlohmann::json;
 
-class CollectSink : public EventSink {
- public:
-  Status emit(std::vector<Event> batch) override {
-    std::lock_guard lock(mu_);
-    for (auto& e : batch) events_.push_back(std::move(e));
-    return Status::Ok();
-  }
-  std::vector<Event> take() {
-    std::lock_guard lock(mu_);
-    return std::move(events_);
-  }
-
- private:
-  std::mutex mu_;
-  std::vector<Event> events_;
-};
-
 json scene(const std::string& id, double height, const std::string& skin, double duration_s,
            double leave_at, double back_after) {
   json p = {{"id", id},           {"height_m", height},
@@ -81,7 +64,7 @@ Result<SimPlay> play_identity_scene(const std::string& id, double height, const 
   so.realtime = false;
   so.fast_speech = true;
   so.seed = seed;
-  CollectSink sink;
+  MemorySink sink;
   PerceptionOptions o;
   o.identity.enabled = true;
   o.hands.enabled = false;

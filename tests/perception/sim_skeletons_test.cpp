@@ -13,27 +13,6 @@
 using namespace hri;
 using json = nlohmann::json;
 
-namespace {
-
-class Sink : public EventSink {
- public:
-  Status emit(std::vector<Event> batch) override {
-    std::lock_guard lock(mu_);
-    for (auto& e : batch) events_.push_back(std::move(e));
-    return Status::Ok();
-  }
-  std::vector<Event> take() {
-    std::lock_guard lock(mu_);
-    return std::move(events_);
-  }
-
- private:
-  std::mutex mu_;
-  std::vector<Event> events_;
-};
-
-}  // namespace
-
 TEST_CASE("SimulatedSkeletonsComeAsKinect20BodiesOfThePresencePerson", "[perception][skeleton]") {
   const json scenario = {{"format", "hri-scenario/1"},
                          {"duration_s", 3},
@@ -47,7 +26,7 @@ TEST_CASE("SimulatedSkeletonsComeAsKinect20BodiesOfThePresencePerson", "[percept
   REQUIRE(sc.ok());
   SourceOptions so;
   so.realtime = false;
-  Sink sink;
+  MemorySink sink;
   PerceptionOptions o;
   o.hands.enabled = false;
   o.attention.enabled = false;

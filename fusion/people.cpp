@@ -109,6 +109,10 @@ const Person* People::find_by_name(const std::string& name) const {
   return nullptr;
 }
 
+bool People::dialogue_waiting() const {
+  return dialogue_asked_at_ > 0 && now_ - dialogue_asked_at_ < micros(options_.dialogue_wait_s);
+}
+
 std::optional<Micros> People::wake_at() const {
   if (question_) return question_->deadline;
   return std::nullopt;
@@ -214,6 +218,7 @@ void People::apply(const Event& e, std::vector<Event>* out) {
     return;
   }
   if (e.type == kCommandIssued) {
+    dialogue_asked_at_ = 0;  // the dialogue's question was answered
     auto it = users_.find(uid);
     if (it == users_.end()) return;
     ++it->second.asked_actions[p.value("action", "")];
@@ -255,13 +260,22 @@ void People::apply(const Event& e, std::vector<Event>* out) {
     heard(e, out);
     return;
   }
+  // The dialogue asked something since: the person answers the robot's latest question, so ours
+  // is dropped, and none is asked while theirs waits (a "yes" must confirm one thing only).
+  if (e.type == kDialoguePrompt && e.source != "reducer:people" &&
+      p.value("awaits", "none") != "none") {
+    question_.reset();
+    dialogue_asked_at_ = e.occurred_at;
+    return;
+  }
+  if (e.type == kCommandIssued || e.type == kCommandStop) dialogue_asked_at_ = 0;
   if (question_ && now_ >= question_->deadline) question_.reset();  // unanswered: let it go
 }
 
 void People::identity_reported(const Event& e, std::vector<Event>* out, bool first_sighting) {
   const json& p = e.payload;
   const std::string status = p.value("status", "");
-  if (question_) return;
+  if (question_ || dialogue_waiting()) return;
   // A person who has just come into view: greet them by name, or offer to learn a stranger.
   if (first_sighting && status == "identified" && options_.greet) {
     const std::string user = event_user_id(e);
@@ -391,7 +405,7 @@ void People::heard(const Event& e, std::vector<Event>* out) {
     }
     return;
   }
-  if (!asks_to_learn(words)) return;
+  if (!asks_to_learn(words) || dialogue_waiting()) return;
   // "learn my face": the person in view (the only one, or the one not yet known).
   std::string person;
   for (const auto& [pid, pr] : present_)
@@ -510,6 +524,7 @@ json People::snapshot() const {
           {"present", present_},
           {"question", question_ ? json(*question_) : json(nullptr)},
           {"now", now_},
+          {"dialogue_asked_at", dialogue_asked_at_},
           {"hands", hands_.snapshot()},
           {"words", words_.snapshot()},
           {"pointing", pointing_.to_json()},
@@ -525,6 +540,7 @@ Status People::restore(const json& j) {
     r.present_ = j.at("present").get<std::map<std::string, Presence>>();
     if (!j.at("question").is_null()) r.question_ = j.at("question").get<IdentityQuestion>();
     r.now_ = j.at("now").get<Micros>();
+    r.dialogue_asked_at_ = j.value("dialogue_asked_at", Micros{0});
     if (Status s = r.hands_.restore(j.at("hands")); !s.ok()) return s;
     if (Status s = r.words_.restore(j.at("words")); !s.ok()) return s;
     if (Status s = r.pointing_.from_json(j.at("pointing")); !s.ok()) return s;

@@ -89,7 +89,9 @@ struct PeopleOptions {
   bool offer_learning = true;           // after "no" to every candidate, offer to learn the person
   bool offer_learning_on_sight = true;  // ... and to a stranger when they come into view
   bool greet = true;                    // greet a known person by name when they come into view
-  int face_image_days = 30;  // the default retention of raw face images (consent may say)
+  double dialogue_wait_s = 20.0;  // after the dialogue's own question, ask nothing for this long
+                                  // (unless a command settles it first)
+  int face_image_days = 30;       // the default retention of raw face images (consent may say)
 };
 
 // The question the identity dialogue waits on.
@@ -149,6 +151,8 @@ class People final : public Reducer {
   std::map<std::string, Presence> present_;
   std::optional<IdentityQuestion> question_;
   Micros now_ = 0;
+  Micros dialogue_asked_at_ = 0;  // the dialogue's latest question awaiting an answer, 0: none
+  bool dialogue_waiting() const;
   HandProfiles hands_;
   WordMaps words_{WordMap{}};
   PointingProfiles pointing_;

@@ -298,6 +298,40 @@ TEST_CASE("PeopleDoesNotGreetOrOfferWhenToldNotTo", "[fusion][people]") {
   CHECK(out.empty());
 }
 
+TEST_CASE("PeopleLeavesTheFloorToTheDialoguesOwnQuestion", "[fusion][people]") {
+  Harness h;
+  auto out =
+      h.event(kUserIdentified, UserIdentified{"p1", "f1", "", "unknown", "face", 0.1, 1.7, {}, 3},
+              1, "", "kinect0");
+  REQUIRE(of_type(out, "dialogue.prompt").size() == 1);  // the offer to learn them
+  // The dialogue then asks its own question: the "yes" that follows is the command's, not a
+  // consent to be learned.
+  h.event("dialogue.prompt",
+          {{"turn", "t1"},
+           {"kind", "confirm"},
+           {"awaits", "yes_no"},
+           {"text", "Do you want me to pick up the cup?"}},
+          2, "", "reducer:dialogue");
+  CHECK_FALSE(h.people.question());
+  out = h.say({"yes"}, 3);
+  CHECK(out.empty());
+  // While the dialogue waits, a stranger is not asked either; once a command settles it, they are.
+  out = h.event(kUserIdentified, UserIdentified{"p2", "f2", "", "unknown", "face", 0.1, 1.7, {}, 3},
+                4, "", "kinect0");
+  CHECK(out.empty());
+  h.event("command.issued",
+          {{"command_id", "cmd-9"},
+           {"action", "pick_up"},
+           {"targets", json::array()},
+           {"steps", json::array()},
+           {"text", "pick up cup 1"},
+           {"turn", "t1"}},
+          5, "", "reducer:dialogue");
+  out = h.event(kUserIdentified, UserIdentified{"p3", "f3", "", "unknown", "face", 0.1, 1.7, {}, 3},
+                6, "", "kinect0");
+  CHECK(of_type(out, "dialogue.prompt").size() == 1);
+}
+
 TEST_CASE("NameFromAnswerDropsTheLeadIn", "[fusion][people]") {
   CHECK(name_from_answer({"my", "name", "is", "anna", "smith"}) == "Anna Smith");
   CHECK(name_from_answer({"i'm", "bob"}) == "Bob");

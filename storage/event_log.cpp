@@ -476,7 +476,7 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
         break;
       }
       case Request::Kind::kSaveCheckpoint: {
-        auto key = writer_key(kCheckpointSubject, nullptr);
+        auto key = writer_key(kCheckpointSubject, &new_keys);  // forgotten on a rollback
         if (!key.ok()) {
           (*results)[i] = key.status();
           break;

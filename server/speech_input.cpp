@@ -43,6 +43,8 @@ SpokenWordEvent to_word(const speech::RecognisedWord& w, Micros start) {
 }
 
 constexpr char kRecogniserName[] = "pocketsphinx 5prealpha en-us";
+constexpr Micros kSecond = 1000000;
+constexpr Micros kNameAnswer = 15 * kSecond;  // how long after the question an answer counts
 
 }  // namespace
 
@@ -248,8 +250,16 @@ void SpeechInput::recognise_job(Job job) {
       ++failed_;
       return;
     }
+    // The answer to "What is your name?" (a clip starting within kNameAnswerS of the question)
+    // in general mode, once; everything else in the domain mode.
+    speech::RecognitionMode mode = speech::RecognitionMode::kDomain;
+    const Micros asked = name_asked_at_.load();
+    if (asked > 0 && clip.start_us >= asked - kSecond && clip.start_us <= asked + kNameAnswer) {
+      mode = speech::RecognitionMode::kGeneral;
+      name_asked_at_ = 0;
+    }
     const auto t0 = std::chrono::steady_clock::now();
-    auto r = rec->recognise(clip.samples, speech::RecognitionMode::kDomain);
+    auto r = rec->recognise(clip.samples, mode);
     const double secs =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!r.ok()) {
@@ -288,12 +298,25 @@ void SpeechInput::follow(std::stop_token st) {
   EventLog::SubscribeOptions so;
   so.after = 0;
   so.types = VocabularyFold::types();
+  so.types.push_back("dialogue.prompt");
   auto sub = log_.subscribe(so);
   while (!st.stop_requested()) {
     auto r = sub->next(256, std::chrono::milliseconds(100));
     if (!r.ok()) return;  // the log closed
     std::lock_guard vlock(vocab_mutex_);
-    for (const EventPtr& e : *r) vocabulary_dirty_ |= fold_.apply(*e);
+    for (const EventPtr& e : *r) {
+      if (e->type == "dialogue.prompt") {
+        // "What is your name?": a name is no command word, so the answer is heard in general
+        // mode; any other question ends that.
+        const std::string awaits = e->payload.value("awaits", "none");
+        if (awaits == "name")
+          name_asked_at_ = e->occurred_at;
+        else if (awaits != "none")
+          name_asked_at_ = 0;
+        continue;
+      }
+      vocabulary_dirty_ |= fold_.apply(*e);
+    }
     if (vocabulary_dirty_ && recogniser()) {
       if (Status s = apply_vocabulary(); !s.ok())
         std::fprintf(stderr, "hri: speech vocabulary: %s\n", s.to_string().c_str());

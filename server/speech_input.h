@@ -128,6 +128,9 @@ class SpeechInput {
   VocabularyFold fold_;
   bool vocabulary_dirty_ = false;
   std::atomic<std::int64_t> vocabulary_words_{0}, vocabulary_missing_{0};
+  // When the people reducer last asked "What is your name?" (dialogue.prompt awaits name), event
+  // time; 0: no name awaited. The next clip from then is recognised in general mode.
+  std::atomic<Micros> name_asked_at_{0};
   std::string vocabulary_id_;  // GUARDED_BY(mutex_)
 
   std::jthread worker_, follower_;

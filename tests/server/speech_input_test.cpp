@@ -187,3 +187,56 @@ TEST_CASE("SpeechInput regenerates the grammar when an object type is registered
   CHECK(s.payload["words"][1]["start"].get<Micros>() >
         s.payload["words"][0]["start"].get<Micros>());
 }
+
+TEST_CASE("SpeechInput hears the answer to 'What is your name?' in general mode, once") {
+  auto spoken = sim::synthesize_speech("my name is robert", "en-us", 160);
+  if (!spoken.ok()) {
+    WARN("SKIPPED: espeak-ng unavailable: " << spoken.status().to_string());
+    return;
+  }
+  test::TempDir dir;
+  LogOptions lo;
+  lo.path = dir.file("hri.db");
+  auto log = EventLog::open(lo, Catalogue::builtin());
+  REQUIRE(log.ok());
+  SpeechInput input(**log, {});
+  input.start();
+  for (int i = 0; i < 600 && input.status_json()["state"] == "loading"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  REQUIRE(input.status_json()["state"] == "ready");
+  const Micros asked = now_micros();
+  Event prompt;
+  prompt.type = "dialogue.prompt";
+  prompt.source = "reducer:people";
+  prompt.session = "test";
+  prompt.occurred_at = asked;
+  prompt.payload = {
+      {"turn", "id-1"}, {"kind", "ask_name"}, {"awaits", "name"}, {"text", "What is your name?"}};
+  REQUIRE((*log)->append({prompt}).ok());
+  // The follower sees the question before the answer comes.
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  auto modes = [&](size_t n) {
+    std::vector<std::string> out;
+    for (int i = 0; i < 600; ++i) {
+      Query q;
+      q.types = {"speech.utterance"};
+      auto got = (*log)->read(q);
+      REQUIRE(got.ok());
+      out.clear();
+      for (const auto& e : *got) out.push_back(e.payload.value("mode", ""));
+      if (out.size() >= n) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return out;
+  };
+  AudioClip answer;
+  answer.start_us = asked + 2'000'000;
+  answer.samples = spoken->samples;
+  REQUIRE(input.submit(answer, {}).ok());
+  CHECK(modes(1) == std::vector<std::string>{"general"});
+  // The next clip is a command again.
+  answer.start_us = asked + 6'000'000;
+  REQUIRE(input.submit(answer, {}).ok());
+  CHECK(modes(2) == std::vector<std::string>{"general", "domain"});
+  input.stop();
+}

@@ -82,43 +82,51 @@ bool Router::is_people_path(std::string_view path) { return people_path(path).ha
 
 Status Router::check_consent(const std::vector<Event>& batch) const {
   if (!host_) return Status::Ok();
-  std::map<std::string, std::set<std::string>> keeps;  // user → what their consent keeps
   bool needed = false;
   for (const Event& e : batch)
     needed = needed || e.type == kProfileFace || e.type == kProfilePerson;
   if (!needed) return Status::Ok();
-  // An enrolment just posted may not be folded yet (rare: these events are few).
-  (void)host_->wait_applied(log_.last_seq(), std::chrono::milliseconds(1000));
-  Status s = host_->inspect("people", [&](const Reducer& r) {
-    for (const auto& [id, p] : static_cast<const People&>(r).users())
-      keeps[id] = std::set<std::string>(p.consent.keeps.begin(), p.consent.keeps.end());
-  });
-  if (!s.ok()) return Status::Ok();  // no projection to ask: nothing to check against
-  for (size_t i = 0; i < batch.size(); ++i) {
-    const Event& e = batch[i];
-    const std::string user = e.user_id.value_or("");
-    const std::string where = batch.size() > 1 ? "/" + std::to_string(i) : "";
-    if (e.type == kUserEnrolled && e.payload.contains("consent")) {
-      const json& k = e.payload["consent"].value("keeps", json::array());
-      keeps[user] = std::set<std::string>(k.begin(), k.end());
-      continue;
+  auto check = [&]() -> Status {
+    std::map<std::string, std::set<std::string>> keeps;  // user → what their consent keeps
+    Status s = host_->inspect("people", [&](const Reducer& r) {
+      for (const auto& [id, p] : static_cast<const People&>(r).users())
+        keeps[id] = std::set<std::string>(p.consent.keeps.begin(), p.consent.keeps.end());
+    });
+    if (!s.ok()) return Status::Ok();  // no projection to ask: nothing to check against
+    for (size_t i = 0; i < batch.size(); ++i) {
+      const Event& e = batch[i];
+      const std::string user = e.user_id.value_or("");
+      const std::string where = batch.size() > 1 ? "/" + std::to_string(i) : "";
+      if (e.type == kUserEnrolled && e.payload.contains("consent")) {
+        const json& k = e.payload["consent"].value("keeps", json::array());
+        keeps[user] = std::set<std::string>(k.begin(), k.end());
+        continue;
+      }
+      if (e.type != kProfileFace && e.type != kProfilePerson) continue;
+      auto it = keeps.find(user);
+      if (it == keeps.end())
+        return Status::PermissionDenied(
+            "a " + e.type + " for " + (user.empty() ? "nobody" : user) +
+                ", who is not enrolled: nothing personal is kept without consent "
+                "(POST /api/v1/users records it)",
+            where + "/user_id");
+      if (e.type == kProfileFace && e.payload.contains("template") &&
+          !it->second.count("face_templates"))
+        return Status::PermissionDenied(user + "'s consent does not keep face templates",
+                                        where + "/payload/template");
+      if (e.type == kProfileFace && e.payload.contains("image") && !it->second.count("face_images"))
+        return Status::PermissionDenied(user + "'s consent does not keep face images",
+                                        where + "/payload/image");
     }
-    if (e.type != kProfileFace && e.type != kProfilePerson) continue;
-    auto it = keeps.find(user);
-    if (it == keeps.end())
-      return Status::PermissionDenied("a " + e.type + " for " + (user.empty() ? "nobody" : user) +
-                                          ", who is not enrolled: nothing personal is kept "
-                                          "without consent (POST /api/v1/users records it)",
-                                      where + "/user_id");
-    if (e.type == kProfileFace && e.payload.contains("template") &&
-        !it->second.count("face_templates"))
-      return Status::PermissionDenied(user + "'s consent does not keep face templates",
-                                      where + "/payload/template");
-    if (e.type == kProfileFace && e.payload.contains("image") && !it->second.count("face_images"))
-      return Status::PermissionDenied(user + "'s consent does not keep face images",
-                                      where + "/payload/image");
-  }
-  return Status::Ok();
+    return Status::Ok();
+  };
+  Status s = check();
+  // Refused, but an enrolment just posted may not be folded yet: wait for the projection (this
+  // I/O thread blocks only on a refusal, at most a second) and ask once more.
+  if (!s.ok() && host_->applied_seq() < log_.last_seq() &&
+      host_->wait_applied(log_.last_seq(), std::chrono::milliseconds(1000)))
+    s = check();
+  return s;
 }
 
 void Router::people(Request request, const Target& t, Respond respond) const {

@@ -164,7 +164,8 @@ class EventLog::Impl {
   std::int64_t last_checkpoint_head_ = 0;  // writer thread: head_seq of the last checkpoint
   bool last_is_checkpoint_ = false;        // writer thread
   std::unordered_map<std::string, std::string> wkeys_;  // writer thread: subject -> key
-  int lock_fd_ = -1;  // flock'ed <path>.lock while open for writing
+  bool truncate_wal_ = false;  // writer thread: the group scrubbed bytes out of the quarantine
+  int lock_fd_ = -1;           // flock'ed <path>.lock while open for writing
 
   mutable std::mutex head_mu_;
   std::string head_hash_;  // GUARDED_BY(head_mu_)
@@ -387,15 +388,17 @@ void EventLog::Impl::writer_loop() {
       transactions_.fetch_add(1, std::memory_order_relaxed);
       events_.fetch_add(committed.size(), std::memory_order_relaxed);
       if (!shredded.empty()) {
-        {
-          std::lock_guard<std::mutex> l(kmu_);
-          for (const auto& subj : shredded) rkeys_.erase(subj);
-        }
-        // Push the pages that held the keys out of the WAL (secure_delete zeroed them).
+        std::lock_guard<std::mutex> l(kmu_);
+        for (const auto& subj : shredded) rkeys_.erase(subj);
+      }
+      if (!shredded.empty() || truncate_wal_) {
+        // Push the pages that held the keys (or scrubbed bytes) out of the WAL (secure_delete
+        // zeroed them).
         sqlite3_wal_checkpoint_v2(wdb_.get(), nullptr, SQLITE_CHECKPOINT_TRUNCATE, nullptr,
                                   nullptr);
       }
     }
+    truncate_wal_ = false;
     // Acknowledge only now: the transaction has committed (or failed as a whole).
     for (size_t i = 0; i < group.size(); ++i) {
       Status r = s.ok() ? results[i] : s;
@@ -520,7 +523,7 @@ Status EventLog::Impl::process_group(std::vector<Request>& group, std::vector<St
         }
         if (rs.ok()) (*seqs)[i].push_back(removed);
         (*results)[i] = rs;
-        if (rs.ok() && removed > 0) shredded->push_back("");  // checkpoint the WAL
+        if (rs.ok() && removed > 0) truncate_wal_ = true;
         break;
       }
       case Request::Kind::kShred: {

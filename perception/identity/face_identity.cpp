@@ -11,6 +11,7 @@
 #include <optional>
 #include <tuple>
 
+#include "perception/base64.h"
 #ifndef HRI_OPENCV_DATA_DIR
 #define HRI_OPENCV_DATA_DIR "/usr/share/opencv4"
 #endif
@@ -145,52 +146,6 @@ double template_distance(const std::vector<float>& a, const std::vector<float>& 
   return std::sqrt(s) / kDistanceScale;
 }
 
-constexpr char kB64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-
-std::string base64(const std::vector<std::uint8_t>& in) {
-  std::string out;
-  out.reserve((in.size() + 2) / 3 * 4);
-  for (size_t i = 0; i < in.size(); i += 3) {
-    const std::uint32_t n = (std::uint32_t{in[i]} << 16) |
-                            (i + 1 < in.size() ? std::uint32_t{in[i + 1]} << 8 : 0) |
-                            (i + 2 < in.size() ? std::uint32_t{in[i + 2]} : 0);
-    out += kB64[(n >> 18) & 63];
-    out += kB64[(n >> 12) & 63];
-    out += i + 1 < in.size() ? kB64[(n >> 6) & 63] : '=';
-    out += i + 2 < in.size() ? kB64[n & 63] : '=';
-  }
-  return out;
-}
-
-bool unbase64(std::string_view in, std::vector<std::uint8_t>& out) {
-  if (in.size() % 4 != 0) return false;
-  auto val = [](char c) -> int {
-    if (c >= 'A' && c <= 'Z') return c - 'A';
-    if (c >= 'a' && c <= 'z') return c - 'a' + 26;
-    if (c >= '0' && c <= '9') return c - '0' + 52;
-    if (c == '+') return 62;
-    if (c == '/') return 63;
-    return -1;
-  };
-  for (size_t i = 0; i < in.size(); i += 4) {
-    int v[4];
-    int pad = 0;
-    for (int k = 0; k < 4; ++k) {
-      if (in[i + k] == '=' && i + 4 == in.size() && k >= 2) {
-        v[k] = 0;
-        ++pad;
-      } else if (pad > 0 || (v[k] = val(in[i + k])) < 0) {
-        return false;
-      }
-    }
-    const std::uint32_t n = (v[0] << 18) | (v[1] << 12) | (v[2] << 6) | v[3];
-    out.push_back(static_cast<std::uint8_t>(n >> 16));
-    if (pad < 2) out.push_back(static_cast<std::uint8_t>(n >> 8));
-    if (pad < 1) out.push_back(static_cast<std::uint8_t>(n));
-  }
-  return true;
-}
-
 cv::Mat to_grey(const cv::Mat& m) {
   cv::Mat g;
   if (m.channels() == 3)
@@ -228,7 +183,7 @@ std::string encode_template(const FaceTemplate& t) {
   bytes.reserve(t.values.size());
   for (float v : t.values)
     bytes.push_back(static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L)));
-  return kPrefix + std::to_string(t.version) + ":" + base64(bytes);
+  return kPrefix + std::to_string(t.version) + ":" + base64_encode(bytes);
 }
 
 Result<FaceTemplate> decode_template(std::string_view text) {
@@ -247,9 +202,9 @@ Result<FaceTemplate> decode_template(std::string_view text) {
     return Status::InvalidArgument("face template version " + std::to_string(version) +
                                    " is not supported (this build reads version 1): re-enrol "
                                    "the face");
-  std::vector<std::uint8_t> bytes;
-  if (!unbase64(text.substr(colon + 1), bytes))
-    return Status::InvalidArgument("face template is not valid base64");
+  const auto decoded = base64_decode(text.substr(colon + 1));
+  if (!decoded) return Status::InvalidArgument("face template is not valid base64");
+  const std::vector<std::uint8_t>& bytes = *decoded;
   if (bytes.size() != static_cast<size_t>(kValues))
     return Status::InvalidArgument("face template has " + std::to_string(bytes.size()) +
                                    " values, version 1 has " + std::to_string(kValues));

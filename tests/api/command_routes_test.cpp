@@ -25,6 +25,7 @@
 #include "server/command_webhook.h"
 #include "storage/events/dialogue_events.h"
 #include "storage/reducer_host.h"
+#include "tests/api/loopback_server.h"
 #include "tests/support/api_client.h"
 #include "tests/test_util.h"
 
@@ -36,32 +37,16 @@ namespace {
 
 constexpr Micros kT0 = 1'700'000'000'000'000;
 
-class Server {
+// The commands projection behind a loopback API (tests/api/loopback_server.h).
+std::vector<std::unique_ptr<Reducer>> commands_only() {
+  std::vector<std::unique_ptr<Reducer>> r;
+  r.push_back(std::make_unique<CommandsProjection>());
+  return r;
+}
+
+class Server : public test::LoopbackServer {
  public:
-  Server() {
-    LogOptions lo;
-    lo.path = dir_.file("log.db");
-    lo.checkpoint_every = 0;
-    auto opened = EventLog::open(lo, test::catalogue());
-    REQUIRE(opened.ok());
-    log_ = std::move(opened.value());
-    host_ = std::make_unique<ReducerHost>(*log_);
-    host_->add(std::make_unique<CommandsProjection>());
-    REQUIRE(host_->start().ok());
-    ApiOptions ao;
-    ao.bind = "127.0.0.1";
-    ao.port = 0;
-    api_ = std::make_unique<ApiServer>(ao, *log_, host_.get());
-    REQUIRE(api_->start().ok());
-  }
-  ~Server() {
-    api_.reset();
-    host_->stop();
-    host_.reset();
-    log_.reset();
-  }
-  EventLog& log() { return *log_; }
-  std::uint16_t port() const { return api_->port(); }
+  Server() : LoopbackServer(ApiOptions{}, commands_only()) {}
   std::string url() const { return "http://127.0.0.1:" + std::to_string(port()); }
 
   test::HttpResponse get(const std::string& target) {
@@ -71,19 +56,13 @@ class Server {
     return test::http_request("127.0.0.1", port(), "POST", target, body);
   }
   std::int64_t append(Event e) {
-    auto r = log_->append({std::move(e)});
+    auto r = log().append({std::move(e)});
     INFO(r.status().to_string());
     REQUIRE(r.ok());
     return r->seqs.at(0);
   }
   // The projection has seen everything appended so far.
-  void settle() { REQUIRE(host_->wait_applied(log_->last_seq(), 5s)); }
-
- private:
-  test::TempDir dir_;
-  std::unique_ptr<EventLog> log_;
-  std::unique_ptr<ReducerHost> host_;
-  std::unique_ptr<ApiServer> api_;
+  void settle() { REQUIRE(host().wait_applied(log().last_seq(), 5s)); }
 };
 
 Event command(const std::string& id, const std::string& action, int steps,

@@ -79,7 +79,8 @@ TEST_CASE("IdentityStageReidentifiesAPersonWhoLeftAndCameBack", "[identity][sim]
   INFO(ids.size() << " decisions");
   REQUIRE(ids.size() >= 2);
   for (const auto& d : ids) CHECK(d.user_id == "u-anna");
-  CHECK(r.events.size() > 0);
+  // The second decision is about the face that came back (a new track), not the first again.
+  CHECK(ids.back().face_id != ids.front().face_id);
 }
 
 TEST_CASE("TheHeightCueTellsTwoPeopleWithAlikeFacesApart", "[identity][sim]") {

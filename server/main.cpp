@@ -24,6 +24,7 @@
 #include "api/nav_client.h"
 #include "perception/hands/posture_eval.h"
 #include "perception/pipeline.h"
+#include "perception/sim/scenario.h"
 #include "perception/sources/freenect_capture.h"
 #include "perception/sources/record_command.h"
 #include "perception/vision/vision_eval.h"
@@ -37,6 +38,7 @@
 #include "server/reducers.h"
 #include "server/replay.h"
 #include "server/sensing.h"
+#include "server/sim_scene.h"
 #include "server/speech_training.h"
 #include "server/speech_wiring.h"
 #include "storage/chain.h"
@@ -339,6 +341,20 @@ int cmd_serve(const std::vector<std::string>& args) {
         if (std::string user = id->sole_user(); !user.empty()) o.user_id = std::move(user);
       (void)w->hear(std::move(clip), o);
     };
+    // A simulated room's objects and places stand for what an operator registers at home.
+    if (plan->spec.rfind("sim:", 0) == 0) {
+      auto scene = sim::load_scenario(plan->spec.substr(4));
+      auto reg = scene.ok() ? register_sim_scene(**log, *scene, po.session, plan->source->mode())
+                            : Result<SceneRegistration>(scene.status());
+      if (!reg.ok()) {
+        (*speech)->stop();
+        host.stop();
+        return fail(reg.status(), "serve");
+      }
+      if (reg->objects + reg->places > 0)
+        std::printf("hri: the simulated scene: %d objects and %d places registered\n", reg->objects,
+                    reg->places);
+    }
     sensing = std::make_unique<Sensing>(**log);
     if (Status s = sensing->start(std::move(plan->source), po, cfg.camera_mount); !s.ok()) {
       (*speech)->stop();

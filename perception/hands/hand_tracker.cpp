@@ -107,7 +107,8 @@ struct Filter {
   Vec3 estimate;
   Vec3 still_anchor;
   int still_count = 0;
-  Vec3 velocity;  // smoothed estimate displacement, metres per frame, while holding
+  int same_arm_count = 0;  // frames on the other hand's arm (see same_arm_m in the header)
+  Vec3 velocity;           // smoothed estimate displacement, metres per frame, while holding
   bool had_estimate = false;
 };
 
@@ -380,6 +381,37 @@ struct HandTracker::Impl {
 
   Result<std::array<HandState, 2>> update(const Frame& fr, const HandTrackerInput& in);
 
+  // A filter on the far side of the head from its own shoulder, next to the other filter, which
+  // is on its own side: both are on one arm (a bare forearm above its hand is skin too). After
+  // same_arm_frames such frames the misplaced filter starts again on its own side.
+  void same_arm_check(std::array<HandState, 2>& out, const Frame& fr, const Head& hd) {
+    if (o.same_arm_frames <= 0 || !hd.known) return;
+    const double head_x = hd.has_camera ? hd.camera.x : fr.camera.unproject(hd.u, hd.v, hd.z).x;
+    // How far each estimate lies on its own side of the head (the person's left hand, side 0,
+    // is on the image's right: camera +x).
+    auto own_side = [&](int s) {
+      return s == 0 ? out[0].camera_m.x - head_x : head_x - out[1].camera_m.x;
+    };
+    const bool both =
+        out[0].tracked && out[1].tracked && norm(out[0].camera_m - out[1].camera_m) < o.same_arm_m;
+    for (int s = 0; s < 2; ++s) {
+      Filter& fl = f[s];
+      if (!(both && own_side(s) < -o.same_arm_cross_m && own_side(1 - s) > 0)) {
+        fl.same_arm_count = 0;
+        continue;
+      }
+      if (++fl.same_arm_count < o.same_arm_frames) continue;
+      ++stats.resamples_same_arm;
+      fl.had_estimate = false;
+      fl.velocity = Vec3{};
+      scatter(s, fr, hd);
+      fl.same_arm_count = 0;
+      out[s].tracked = false;
+      out[s].confidence = 0;
+      return;  // the other one is where it belongs
+    }
+  }
+
   // After two hands overlapped in the picture, keeps the assignment (or swaps the filters) that
   // best continues each filter's depth and constant-velocity path from before the overlap.
   void label_check(std::array<HandState, 2>& out, const CameraModel& cam, const Head& hd) {
@@ -462,6 +494,9 @@ Result<std::unique_ptr<HandTracker>> HandTracker::create(HandTrackerOptions o, s
   if (!(o.colour_full > 0) || !(o.neff_full_fraction > 0))
     return bad("colour_full and neff_full_fraction must be > 0");
   if (o.still_frames < 1) return bad("still_frames must be >= 1");
+  if (o.same_arm_frames < 0) return bad("same_arm_frames must be >= 0");
+  if (o.same_arm_m < 0 || o.same_arm_cross_m < 0)
+    return bad("same_arm_m and same_arm_cross_m must be >= 0");
   if (o.palm_front_step_m < 0 || o.palm_near_weight < 0 || o.palm_max_shift_m < 0)
     return bad("palm_front_step_m, palm_near_weight and palm_max_shift_m must be >= 0");
   if (!(o.palm_near_from_m > o.palm_near_full_m))
@@ -808,6 +843,7 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
     }
   }
   (void)depth_hits_total;
+  same_arm_check(out, fr, hd);
   if (o.label_check) label_check(out, cam, hd);
   return out;
 }

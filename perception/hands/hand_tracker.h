@@ -120,6 +120,15 @@ struct HandTrackerOptions {
   double min_neff_fraction = 0.01;  // N_eff below this * N while holding the hand: scatter
   int still_frames = 120;           // 4 s at 30 fps within still_radius_m: scatter
   double still_radius_m = 0.02;
+  // Both filters on one arm (ours): both tracked, their estimates within same_arm_m, one of them
+  // more than same_arm_cross_m on the far side of the head from its own shoulder while the other
+  // is on its own side: after same_arm_frames such frames the misplaced one scatters. With short
+  // sleeves the forearm above a resting hand is skin, and a filter that found it (often with a
+  // higher confidence than the filter on the hand, so no repulsion) stayed there for good: on
+  // the demo scenario the right hand was lost for the whole run in about half the seeds.
+  // Crossed hands are on each other's sides at once, so they do not count.
+  double same_arm_m = 0.25, same_arm_cross_m = 0.08;
+  int same_arm_frames = 15;  // 0: off
   // Scatter region when a face is given, in metres at the head's depth: from the face centre
   // out to region_side_m on the filter's side (and region_cross_m onto the other side), from
   // region_up_m above to region_down_m below it, and z within [head - region_front_m,
@@ -234,6 +243,7 @@ class HandTracker {
     int resamples_low_colour = 0;  // scatters because no particle was on skin
     int resamples_low_neff = 0;    // scatters because N_eff was too small
     int resamples_still = 0;       // scatters because the estimate sat still too long
+    int resamples_same_arm = 0;    // scatters because both filters were on one arm
     int frames = 0;                // frames processed since create/reset
     int no_motion_frames = 0;      // frames with no motion (particles kept)
     double last_neff[2] = {0, 0};  // N_eff of each filter in the last frame

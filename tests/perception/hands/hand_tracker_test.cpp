@@ -308,3 +308,37 @@ TEST_CASE("Crossing hands: after the crossing each tracker is back on its own ha
   INFO("frames on their own hand after crossing: " << own << "/" << n);
   CHECK(own >= 0.9 * n);
 }
+
+TEST_CASE("A filter that settled on the other hand's bare forearm starts again on its own side",
+          "[hands][tracker][sim]") {
+  // The person walks in and stands with both arms hanging (short sleeves): the forearm above the
+  // left hand is skin too, and without the same-arm check the right filter settled on it (seen
+  // in `hri serve --source sim:demo`, about half the seeds).
+  auto errors = [](int same_arm_frames, std::uint64_t seed) {
+    SourceOptions o;
+    o.realtime = false;
+    o.fast_speech = true;
+    o.seed = seed;
+    auto src = open_sim_source("demo", o);
+    REQUIRE(src.ok());
+    HandTrackerOptions opt;
+    opt.same_arm_frames = same_arm_frames;
+    auto t = HandTracker::create(opt, seed);
+    REQUIRE(t.ok());
+    const Run r = run(**src, **t, 320);
+    std::vector<double> right;
+    for (std::size_t i = 130; i < r.err_cm.size(); ++i)  // standing (and waving) from ~4.3 s
+      right.push_back(r.err_cm[i][1] < 0 ? 1e3 : r.err_cm[i][1]);
+    return median_of(right);
+  };
+  int bad_without = 0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    const double with = errors(15, seed), without = errors(0, seed);
+    INFO("seed " << seed << ": right hand median " << with << " cm, without the check " << without
+                 << " cm");
+    CHECK(with < 8);
+    if (without > 20) ++bad_without;
+  }
+  // The scene does provoke the failure the check exists for.
+  CHECK(bad_without >= 1);
+}

@@ -1,0 +1,7 @@
+# The demo scenarios end to end (issue 12): the real `hri` binary playing bundled scenarios in
+# real time, the reference navigation client in this process, replay and verify of each log.
+hri_add_tests(e2e_tests
+  SOURCES e2e_test.cpp
+  LIBS hri_api hri_storage hri_test_support)
+target_include_directories(e2e_tests PRIVATE ${PROJECT_SOURCE_DIR})
+add_dependencies(e2e_tests hri)

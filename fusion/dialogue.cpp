@@ -902,6 +902,15 @@ void DialogueImpl::decide(const Evidence& ev) {
     }
     return;
   }
+  // A stop word or gesture is acted on the moment it arrives (stop wins, 6.2.4); as evidence of
+  // a later decision (a held stop posture beside the next words) it must not become a second,
+  // ordinary command "stop".
+  if (d.action.decided)
+    if (const ActionDef* a = table_.action(d.action.value); a && a->stop) {
+      result(d, ev, "ignored", "stop already acted on",
+             "a stop among the evidence was acted on when it came: nothing more to do");
+      return;
+    }
   const bool new_command = d.action.decided && (!answering || s_.pending.action.empty() ||
                                                 d.action.value != s_.pending.action);
   if (!answering || new_command) {

@@ -312,7 +312,9 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
       if (auto g = p.motion[side]->push(t, camera_to_gesture_frame(h.camera_m), h.tracked))
         motion_event(person_id, user, *g);
 
-      raised[side] = h.tracked && state.position.z - h.room_m.z <= options_.raised_below_face_m;
+      raised[side] = h.tracked && state.position.z - h.room_m.z <= options_.raised_below_face_m &&
+                     std::hypot(h.room_m.x - state.position.x, h.room_m.y - state.position.y) <=
+                         options_.posture_reach_m;
       if (!raised[side]) {
         p.posture[side]->reset();
         p.posture_key[side].clear();

@@ -51,8 +51,14 @@ struct HandsOptions {
   double hand_rate_hz = 15;          // hand.tracked per hand, at least this often while tracked
   double posture_repeat_s = 1.0;     // gesture.posture again while the same posture is held
   double raised_below_face_m = 0.5;  // a hand at most this far below the face is raised
-  double posture_window_m = 0.3;     // the depth detector's window around the tracked hand
-  std::uint64_t seed = 1;            // the trackers' particles (person k gets seed + k)
+  // A posture is shown in front of the body (ours): a hand further than this from the face's
+  // vertical axis (room x-y) is on an outstretched arm, pointing or reaching, and is not matched.
+  // The simulator's holds sit 0.30 m in front of the chest (~0.35 m from the axis); an arm
+  // pointing at a cup on a table puts the hand 0.6-0.75 m out, where the pointing finger seen
+  // from the side matched turn_right (end-to-end demo 2: the person pointed, the robot turned).
+  double posture_reach_m = 0.5;
+  double posture_window_m = 0.3;  // the depth detector's window around the tracked hand
+  std::uint64_t seed = 1;         // the trackers' particles (person k gets seed + k)
 };
 
 // What capture() hands over.

@@ -1,5 +1,7 @@
 #include "perception/sim/scenario.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -40,6 +42,25 @@ std::string type_name(const json& j) {
   if (j.is_array()) return "an array";
   return "an object";
 }
+
+}  // namespace
+
+// The words of `text`, lower case, without the punctuation around them.
+std::vector<std::string> lower_words(const std::string& text) {
+  std::vector<std::string> out;
+  std::istringstream in(text);
+  std::string w;
+  while (in >> w) {
+    std::string k;
+    for (char c : w)
+      if (std::isalnum(static_cast<unsigned char>(c)) || c == '\'')
+        k += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (!k.empty()) out.push_back(k);
+  }
+  return out;
+}
+
+namespace {
 
 // Reads one JSON object, remembering which keys were used so that unknown (misspelt) fields are
 // reported instead of ignored.
@@ -648,6 +669,20 @@ class ScriptParser {
       case ActionKind::kSay:
         a.text = r.need_string("text");
         if (a.text.empty()) fail(r.at("text"), "empty text");
+        if (const json* m = r.get("mumble")) {
+          if (!m->is_array())
+            fail(r.at("mumble"), "expected an array of words, got " + type_name(*m));
+          const std::vector<std::string> words = lower_words(a.text);
+          for (std::size_t i = 0; i < m->size(); ++i) {
+            const std::string at = r.at("mumble") + "/" + std::to_string(i);
+            if (!(*m)[i].is_string()) fail(at, "expected a word, got " + type_name((*m)[i]));
+            std::string w = (*m)[i].get<std::string>();
+            for (char& c : w) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+            if (std::find(words.begin(), words.end(), w) == words.end())
+              fail(at, "'" + w + "' is not a word of the text");
+            a.mumble.push_back(w);
+          }
+        }
         break;
       case ActionKind::kWait:
         break;

@@ -187,6 +187,9 @@ struct Action {
   double size_scale = 1.0;               // gestures: nominal size multiplier (before imperfection)
   int repeats = 0;                       // gestures, cross_hands: cycles (0 = the kind's default)
   std::string text;                      // say
+  // say: words of `text` spoken indistinctly (their audio 30 dB down before the noise is mixed),
+  // as a person mumbles the verb and a recogniser misses it; lower case, each a word of `text`
+  std::vector<std::string> mumble;
   // kWait
   std::string pattern;  // ECMAScript regular expression, searched in robot.say text
   double timeout_s = 10;
@@ -230,6 +233,9 @@ Result<Scenario> load_scenario(const std::string& name_or_path);
 
 // Names of the scenarios compiled into the binary (perception/sim/scenarios/*.json, no ".json").
 std::vector<std::string> bundled_scenario_names();
+// The words of a say's text as `mumble` names them: lower case, punctuation stripped.
+std::vector<std::string> lower_words(const std::string& text);
+
 // The text of a bundled scenario, or nullptr.
 const char* bundled_scenario_text(const std::string& name);
 

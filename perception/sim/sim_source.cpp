@@ -10,6 +10,22 @@
 namespace hri::sim {
 namespace {
 
+// A say's mumbled words (scenario.h): their stretch of the clean synthesis 30 dB down.
+void mumble(const std::vector<std::string>& words, Speech* sp) {
+  if (words.empty()) return;
+  constexpr double kGain = 0.0316;  // -30 dB
+  for (const SpokenWord& w : sp->words) {
+    const auto said = lower_words(w.word);
+    if (said.empty() || std::find(words.begin(), words.end(), said.front()) == words.end())
+      continue;
+    const auto n = static_cast<std::ptrdiff_t>(sp->samples.size());
+    const auto a = std::clamp<std::ptrdiff_t>(std::llround(w.start_s * kSpeechRate), 0, n);
+    const auto b = std::clamp<std::ptrdiff_t>(std::llround(w.end_s * kSpeechRate), a, n);
+    for (auto i = a; i < b; ++i)
+      sp->samples[i] = static_cast<std::int16_t>(std::lround(sp->samples[i] * kGain));
+  }
+}
+
 using nlohmann::json;
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kFrontalDeg = 45;  // face_box is reported while the face turns less than this
@@ -143,6 +159,7 @@ void SimSource::start_utterance(const UtteranceStart& u) {
     } else {
       duration = sp->duration_s;
       ut.words = sp->words;
+      mumble(scenario_.script[u.entry].mumble, &*sp);
       double snr = 0;
       ut.clip.samples = mix_noise(sp->samples, scenario_.speech_snr_db, scenario_.speech_noise,
                                   mix(options_.seed, mix(loop_, 0x5a7 + u.entry)), &snr);

@@ -26,12 +26,14 @@ namespace hri::test {
 class DemoRun {
  public:
   // `scenario` is a bundled name (perception/sim/scenarios/NAME.json); `args` go to hri serve.
-  explicit DemoRun(const std::string& scenario, std::vector<std::string> args = {})
+  // `step` is the navigation client's time per execution step.
+  explicit DemoRun(const std::string& scenario, std::vector<std::string> args = {},
+                   std::chrono::milliseconds step = std::chrono::milliseconds(400))
       : db_(dir_.file("hri.db")), server_(serve_args(scenario, db_, std::move(args))) {
     NavClientOptions o;
     o.url = "http://127.0.0.1:" + std::to_string(server_.port());
     o.modes = {"simulated"};
-    o.step = std::chrono::milliseconds(400);
+    o.step = step;
     o.after = 0;
     nav_ = std::make_unique<NavClient>(o);
     nav_->on_delivery = [this](const NavDelivery& d) {

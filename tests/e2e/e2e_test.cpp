@@ -2,9 +2,12 @@
 // (tests/e2e/demo_run.h): the commands the navigation stack received, the robot's questions, and
 // that `hri replay` reproduces every decision and `hri verify` passes. The scenarios are bundled
 // (perception/sim/scenarios/demo_*.json) and described in tests/e2e/README.md.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <cmath>
 #include <string>
+#include <thread>
 
 #include "tests/e2e/demo_run.h"
 
@@ -62,4 +65,153 @@ TEST_CASE("Demo1BringMeThatCupPointedAtAmongTwoIdenticalCups", "[e2e]") {
   CHECK(d->command_id == p["command_id"]);
   CHECK(d->envelope["payload"]["steps"] == p["steps"]);
   CHECK(run.finish() >= 3);
+}
+
+TEST_CASE("Demo2PickUpTheCupAsksWhichThenThePersonPoints", "[e2e]") {
+  DemoRun run("demo_which_cup");
+  const json issued = run.wait_for(
+      "command.issued", [](const json&) { return true; }, 45s);
+  const auto lines = run.robot_said();
+  INFO(said(lines));
+  REQUIRE_FALSE(issued.is_null());
+  CHECK(issued["payload"]["action"] == "pick_up");
+  CHECK(issued["payload"]["targets"][0]["id"] == "cup2");
+  // The robot asked which cup before anything was pointed at, then confirmed the one shown.
+  const json asks = run.events("dialogue.prompt");
+  bool asked_which = false;
+  for (const auto& a : asks)
+    if (a["payload"]["kind"] == "ask_which" &&
+        a["payload"]["candidates"] == json::array({"cup1", "cup2"}))
+      asked_which = true;
+  CHECK(asked_which);
+  CHECK(std::count(lines.begin(), lines.end(), "Which cup do you want me to pick up?") == 1);
+  CHECK(std::count(lines.begin(), lines.end(),
+                   "Do you want me to pick up the white cup number 2?") == 1);
+  CHECK_FALSE(run.wait_for(
+                     "command.done",
+                     [&](const json& e) {
+                       return e["payload"]["command_id"] == issued["payload"]["command_id"];
+                     },
+                     20s)
+                  .is_null());
+  REQUIRE(first_delivery(run.deliveries(), "command.issued") != nullptr);
+  CHECK(run.deliveries().size() == 1);
+  CHECK(run.finish() >= 4);
+}
+
+TEST_CASE("Demo3TurnLeftWithTheVerbMissedIsInferredAndConfirmed", "[e2e]") {
+  DemoRun run("demo_turn_left");
+  const json issued = run.wait_for(
+      "command.issued", [](const json&) { return true; }, 40s);
+  const auto lines = run.robot_said();
+  INFO(said(lines));
+  REQUIRE_FALSE(issued.is_null());
+  CHECK(issued["payload"]["action"] == "turn");
+  CHECK(issued["payload"]["targets"][0]["id"] == "left");
+  CHECK(issued["payload"]["confirmed"] == true);
+  // The recogniser did not hear the mumbled verb: the words that reached fusion lack it, the
+  // action was inferred from the direction and the robot asked before turning.
+  const json heard = run.events("speech.utterance");
+  REQUIRE_FALSE(heard.empty());
+  std::string words;
+  for (const auto& w : heard[0]["payload"]["words"]) words += w["text"].get<std::string>() + " ";
+  INFO("heard: " << words);
+  CHECK(contains(words, "left"));
+  CHECK_FALSE(contains(words, "turn"));
+  const json results = run.events("fusion.result");
+  bool inferred = false;
+  for (const auto& r : results)
+    if (r["payload"]["action"]["how"] == "inferred" && r["payload"]["action"]["value"] == "turn")
+      inferred = true;
+  CHECK(inferred);
+  CHECK(std::count(lines.begin(), lines.end(), "Do you want me to turn left?") == 1);
+  CHECK_FALSE(run.wait_for(
+                     "command.done",
+                     [&](const json& e) {
+                       return e["payload"]["command_id"] == issued["payload"]["command_id"];
+                     },
+                     20s)
+                  .is_null());
+  CHECK(run.finish() >= 3);
+}
+
+TEST_CASE("Demo4GoThereToAPointedFloorSpotThenGoToTheKitchen", "[e2e]") {
+  DemoRun run("demo_go_there");
+  json spot, kitchen;
+  const auto deadline = std::chrono::steady_clock::now() + 60s;
+  while ((spot.is_null() || kitchen.is_null()) && std::chrono::steady_clock::now() < deadline) {
+    for (const auto& e : run.events("command.issued")) {
+      const json& t = e["payload"]["targets"];
+      if (t.empty()) continue;
+      if (t[0]["kind"] == "spot") spot = e;
+      if (t[0]["kind"] == "place" && t[0]["id"] == "kitchen") kitchen = e;
+    }
+    std::this_thread::sleep_for(250ms);
+  }
+  const auto lines = run.robot_said();
+  INFO(said(lines));
+  REQUIRE_FALSE(spot.is_null());
+  REQUIRE_FALSE(kitchen.is_null());
+  CHECK(spot["payload"]["action"] == "go_to");
+  // The spot pointed at is (1.2, -1.6) on the floor, 1.9 m from the person.
+  const double dx = spot["payload"]["targets"][0]["x"].get<double>() - 1.2;
+  const double dy = spot["payload"]["targets"][0]["y"].get<double>() + 1.6;
+  INFO("spot off by " << std::hypot(dx, dy) << " m");
+  CHECK(std::hypot(dx, dy) < 0.6);
+  CHECK(kitchen["payload"]["action"] == "go_to");
+  CHECK(std::count(lines.begin(), lines.end(), "Do you want me to go to that spot?") == 1);
+  CHECK(std::count(lines.begin(), lines.end(), "Do you want me to go to the kitchen?") == 1);
+  CHECK_FALSE(run.wait_for(
+                     "command.done",
+                     [&](const json& e) {
+                       return e["payload"]["command_id"] == kitchen["payload"]["command_id"];
+                     },
+                     20s)
+                  .is_null());
+  std::vector<std::string> delivered;
+  for (const auto& d : run.deliveries()) delivered.push_back(d.command_id);
+  CHECK(delivered == std::vector<std::string>{spot["payload"]["command_id"].get<std::string>(),
+                                              kitchen["payload"]["command_id"].get<std::string>()});
+  CHECK(run.finish() >= 6);
+}
+
+TEST_CASE("Demo5StopWhileACommandRunsReachesTheNavigationStackFirst", "[e2e]") {
+  // Steps of 2 s: the command still runs when the person says "stop" and shows the stop hand.
+  DemoRun run("demo_stop", {}, 2000ms);
+  const json stop = run.wait_for(
+      "command.stop", [](const json&) { return true; }, 45s);
+  const auto lines = run.robot_said();
+  INFO(said(lines));
+  REQUIRE_FALSE(stop.is_null());
+  const json issued = run.events("command.issued");
+  REQUIRE_FALSE(issued.empty());
+  const std::string running = issued[0]["payload"]["command_id"];
+  CHECK(issued[0]["payload"]["action"] == "bring");
+  CHECK(stop["payload"]["stops"] == json::array({running}));
+  const std::string mode = stop["payload"]["mode"];
+  CHECK((mode == "speech" || mode == "posture"));
+  // The running command was cancelled by the navigation stack, and nothing issued after the
+  // stop is an ordinary command "stop".
+  CHECK_FALSE(run.wait_for(
+                     "command.cancelled",
+                     [&](const json& e) { return e["payload"]["command_id"] == running; }, 10s)
+                  .is_null());
+  std::this_thread::sleep_for(4s);  // the stop hand is still held: no second command from it
+  for (const auto& e : run.events("command.issued")) CHECK(e["payload"]["action"] != "stop");
+  // The stop reached the navigation stack; its latency from the trigger's arrival in the log.
+  const auto ds = run.deliveries();
+  const NavDelivery* d = first_delivery(ds, "command.stop");
+  REQUIRE(d != nullptr);
+  const json trigger = run.events(mode == "speech" ? "speech.utterance" : "gesture.posture");
+  std::int64_t trigger_recorded = 0;
+  for (const auto& t : trigger)
+    if (t["seq"].get<std::int64_t>() < stop["seq"].get<std::int64_t>())
+      trigger_recorded = t["recorded_at"].get<std::int64_t>();
+  const double latency_ms = (d->received_at_us - trigger_recorded) / 1000.0;
+  const double stream_ms = (d->received_at_us - stop["recorded_at"].get<std::int64_t>()) / 1000.0;
+  WARN("demo 5: stop by " << mode << ", trigger logged -> navigation stack " << latency_ms
+                          << " ms (command.stop logged -> navigation stack " << stream_ms
+                          << " ms)");
+  CHECK(latency_ms < 500);
+  CHECK(run.finish() >= 4);
 }

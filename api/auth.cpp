@@ -101,10 +101,49 @@ const std::vector<Rule>& rules() {
       {"POST,PUT,PATCH,DELETE", "/api/v1/users/**", {kCare}},  // enrolment with consent
       {"GET", "/api/v1/emotions", {kCare}},                    // emotional states: personal
       {"GET,POST", "/api/v1/replays/**", {kAudit}},
+      {"GET", "/api/v1/tokens/self", {kRobot, kNav, kCare, kAudit}},  // a token's own role
       {"GET,POST,DELETE", "/api/v1/tokens/**", {}},
   };
   return table;
 }
+
+// The routes route_permissions() reports on, as README "API" names them.
+constexpr std::string_view kNamedRoutes[] = {
+    "GET /api/v1/schema",
+    "POST /api/v1/events",
+    "GET /api/v1/events",
+    "GET /api/v1/events/{seq}",
+    "GET /api/v1/stream",
+    "GET /api/v1/projections",
+    "GET /api/v1/projections/{name}",
+    "GET /api/v1/projections/people",
+    "GET /api/v1/commands",
+    "GET /api/v1/commands/{id}",
+    "GET /api/v1/commands/stream",
+    "POST /api/v1/commands/{id}/{report}",
+    "POST /api/v1/commands/stop",
+    "POST /api/v1/commands/cancel",
+    "GET /api/v1/decisions/{seq}",
+    "GET /api/v1/objects",
+    "POST /api/v1/objects",
+    "GET /api/v1/places",
+    "POST /api/v1/places",
+    "POST /api/v1/audio",
+    "GET /api/v1/utterances/{seq}.wav",
+    "GET /api/v1/users",
+    "POST /api/v1/users",
+    "GET /api/v1/users/{id}",
+    "PATCH /api/v1/users/{id}",
+    "DELETE /api/v1/users/{id}",
+    "POST /api/v1/users/{id}/faces",
+    "GET /api/v1/emotions",
+    "GET /api/v1/replays",
+    "POST /api/v1/replays",
+    "GET /api/v1/tokens",
+    "POST /api/v1/tokens",
+    "DELETE /api/v1/tokens/{id}",
+    "GET /api/v1/tokens/self",
+};
 
 bool method_in(std::string_view methods, std::string_view method) {
   if (methods == "*") return true;
@@ -170,6 +209,25 @@ bool allowed(const RouteRule& rule, std::optional<Role> role) {
   if (!role) return false;
   if (*role == Role::kAdmin) return true;
   return std::find(rule.roles.begin(), rule.roles.end(), *role) != rule.roles.end();
+}
+
+std::vector<std::pair<std::string_view, bool>> route_permissions(Role role) {
+  std::vector<std::pair<std::string_view, bool>> out;
+  for (std::string_view named : kNamedRoutes) {
+    const size_t space = named.find(' ');
+    // Each "{placeholder}" becomes one ordinary segment ("{seq}.wav" → "_.wav").
+    std::string path;
+    for (size_t i = space + 1; i < named.size(); ++i) {
+      if (named[i] != '{') {
+        path += named[i];
+        continue;
+      }
+      path += '_';
+      i = named.find('}', i);
+    }
+    out.emplace_back(named, allowed(route_rule(named.substr(0, space), path), role));
+  }
+  return out;
 }
 
 bool may_post_type(Role role, std::string_view type) {

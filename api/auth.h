@@ -22,6 +22,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "storage/events/status.h"
@@ -117,6 +118,10 @@ RouteRule route_rule(std::string_view method, std::string_view path);
 // the router whatever the role).
 bool may_post_type(Role role, std::string_view type);
 bool allowed(const RouteRule& rule, std::optional<Role> role);
+// What GET /api/v1/tokens/self tells a token about its rights: every route README "API" names
+// ("DELETE /api/v1/users/{id}", a {placeholder} standing for one segment), with whether `role`
+// may use it, computed through route_rule() and allowed() (the one table, not a second one).
+std::vector<std::pair<std::string_view, bool>> route_permissions(Role role);
 
 // The secret of "Authorization: Bearer <secret>" or "" when absent or another scheme.
 std::string bearer_secret(std::string_view authorization);

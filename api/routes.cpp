@@ -252,8 +252,10 @@ void Router::handle(Request request, Respond respond) const {
     const bool get = request.method == "GET";
     if (path == "/api/v1/health") {
       if (!get) return respond(method_not_allowed(request, path, "GET"));
-      nlohmann::json health = {
-          {"status", "ok"}, {"version", options_.version}, {"last_seq", log_.last_seq()}};
+      nlohmann::json health = {{"status", "ok"},
+                               {"version", options_.version},
+                               {"last_seq", log_.last_seq()},
+                               {"auth", options_.tokens ? "on" : "off"}};
       if (options_.health_extra) health.update(options_.health_extra());
       return respond(json_reply(200, health));
     }
@@ -589,6 +591,22 @@ void Router::hide_personal(nlohmann::json& j) const {
 }
 
 Reply Router::tokens(const Request& request, const Target& t) const {
+  if (t.path == "/api/v1/tokens/self") {
+    // Who the caller is and what its role may use (every valid token may ask; the dashboard
+    // offers its views by it). Access control off: no principal, and every route is open.
+    if (request.method != "GET") return method_not_allowed(request, t.path, "GET");
+    const std::optional<Principal>& p = request.principal;
+    nlohmann::json may = nlohmann::json::object();
+    for (const auto& [route, ok] : route_permissions(p ? p->role : Role::kAdmin))
+      may[std::string(route)] = ok;
+    const nlohmann::json none = nullptr;
+    return json_reply(200, {{"auth", options_.tokens ? "on" : "off"},
+                            {"id", p ? nlohmann::json(p->token_id) : none},
+                            {"name", p ? nlohmann::json(p->name) : none},
+                            {"role", p ? nlohmann::json(std::string(role_name(p->role))) : none},
+                            {"source", p ? nlohmann::json(p->source()) : none},
+                            {"permissions", may}});
+  }
   if (!options_.tokens)
     return error_reply(Status::Unavailable("access control is off on this server (auth: off)"));
   TokenStore& store = *options_.tokens;

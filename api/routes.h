@@ -193,7 +193,8 @@ class Router {
                    nlohmann::json body, const std::string& source, const Respond& respond) const;
   // GET /api/v1/emotions (emotion_routes.cpp): the "emotion" projection's history and alerts.
   Reply emotions(const Request& request, const Target& t) const;
-  // GET, POST /api/v1/tokens and DELETE /api/v1/tokens/{id} (admin).
+  // GET, POST /api/v1/tokens and DELETE /api/v1/tokens/{id} (admin); GET /api/v1/tokens/self
+  // (every token: its id, name, role and route_permissions()).
   Reply tokens(const Request& request, const Target& t) const;
   // Stores the rejected body in quarantine on the blocking thread, then replies with `status`.
   void reject(const Request& request, const Status& status, Respond respond) const;

@@ -1,6 +1,7 @@
 // The public REST and WebSocket API, with the signed-in token on every request.
-// The token (the Safety issue's API tokens) is sent as `Authorization: Bearer <token>` and as
-// `?token=` on WebSocket URLs; without one, requests go out unauthenticated.
+// The token (README "Access") is sent as `Authorization: Bearer <token>` and as `?token=` on
+// WebSocket URLs; without one, requests go out unauthenticated. A 401 to a request that carried
+// the token (revoked, unknown) calls session.onRejected once, so the shell can sign out.
 
 const kTokenKey = "hri.token";
 const kWhoKey = "hri.who";
@@ -14,6 +15,8 @@ export const session = {
     else sessionStorage.removeItem(kTokenKey);
   },
   signOut() { sessionStorage.removeItem(kTokenKey); sessionStorage.removeItem(kWhoKey); },
+  onRejected: null,  // (ApiError) => void, set by the shell
+  closed: false,     // set by the shell once the server refused the token
 };
 
 export class ApiError extends Error {
@@ -27,8 +30,11 @@ export class ApiError extends Error {
 
 // request("GET", "/api/v1/users") → parsed JSON; throws ApiError for a non-2xx answer.
 export async function request(method, path, body, { raw = false } = {}) {
+  // Signed out after a refusal: nothing more goes out until the next sign-in (a reload).
+  if (session.closed && path !== "/api/v1/health") throw new ApiError(401, { error: { message: "signed out" } });
   const headers = {};
-  if (session.token) headers.Authorization = `Bearer ${session.token}`;
+  const token = session.token;
+  if (token) headers.Authorization = `Bearer ${token}`;
   let payload;
   if (body instanceof Blob || body instanceof ArrayBuffer) payload = body;
   else if (body !== undefined) {
@@ -39,7 +45,11 @@ export async function request(method, path, body, { raw = false } = {}) {
   const textBody = await r.text();
   let json = null;
   try { json = textBody ? JSON.parse(textBody) : null; } catch { json = null; }
-  if (!r.ok) throw new ApiError(r.status, json);
+  if (!r.ok) {
+    const err = new ApiError(r.status, json);
+    if (r.status === 401 && token && token === session.token) session.onRejected?.(err);
+    throw err;
+  }
   return raw ? textBody : json;
 }
 

@@ -1,13 +1,19 @@
 // The caregiver dashboard's shell: sign-in, the Stop button, health, alerts, tabs, and one event
 // stream that feeds every view. Only the public API (README "API").
+//
+// Roles: after sign-in the shell asks GET /api/v1/tokens/self what the token's role may use
+// (the server's permission table, README "Access"). Each view lists the routes it `needs`; a
+// view is offered only when the role may use all of them, and controls inside views ask
+// ctx.may("METHOD /route") the same way. Nothing here is a second table of roles.
 import { session, get, post, ApiError, EventStream } from "./api.js";
-import { el, clock, debounce } from "./util.js";
+import { el, clock, debounce, text } from "./util.js";
 import * as live from "./live.js";
 import * as timeline from "./timeline.js";
 import * as room from "./room.js";
 import * as people from "./people.js";
 import * as emotion from "./emotion.js";
 import * as audit from "./audit.js";
+import * as tokens from "./tokens.js";
 
 // The types the dashboard follows (the high-rate face.tracked, hand.tracked, clock.tick, … are not).
 const kTypes = [
@@ -19,7 +25,8 @@ const kTypes = [
 // At start-up: up to kHistory followed events from the last 5 × kHistory seqs of the log (a page
 // of GET /events; the stream then catches up from the page's last seq).
 const kHistory = 3000;
-const views = [live, timeline, room, people, emotion, audit];
+const views = [live, timeline, room, people, emotion, audit, tokens];
+let offered = [];  // the views the signed-in role may use
 const $ = (id) => document.getElementById(id);
 
 // ---- alerts the caregiver should not miss -------------------------------------------------------
@@ -50,7 +57,7 @@ function alertFor(e, ctx) {
       return ["stalled", "lost", "error", "ended"].includes(p.state)
         ? ["bad", `Sensor ${p.source || ""} ${p.state}${p.message ? `: ${p.message}` : ""}`] : null;
     case "alert.raised":
-      return ["bad", `${p.person_id}: ${p.label} for ${Math.round(p.duration_s)} s`];
+      return ["bad", `${p.person_id}: ${text(p.label)} for ${Math.round(p.duration_s)} s`];
     default:
       return null;
   }
@@ -72,7 +79,11 @@ const ctx = {
     return open.size > 0;
   },
   who() { return session.who || "dashboard"; },
+  // GET /api/v1/tokens/self: {auth, id, name, role, source, permissions: {"METHOD /route": bool}}.
+  self: null,
+  may(route) { return this.self?.permissions?.[route] === true; },
 };
+const offers = (v) => (v.needs || []).every((route) => ctx.may(route));
 const kKeep = 20000;
 
 function onEvent(e) {
@@ -80,14 +91,21 @@ function onEvent(e) {
   if (ctx.events.length > kKeep) ctx.events.splice(0, ctx.events.length - kKeep);
   const a = alertFor(e, ctx);
   if (a && ctx.ready) alerts.add(`${e.seq}`, a[0], a[1], e.occurred_at);
-  for (const v of views) v.onEvent?.(e, ctx);
+  for (const v of offered) v.onEvent?.(e, ctx);
   if (ctx.ready) healthSoon();
 }
 const healthSoon = debounce(() => refreshHealth(), 1000);
 
 // ---- tabs: arrow keys move between them ---------------------------------------------------------
 function initTabs() {
-  const tabs = [...document.querySelectorAll('[role="tab"]')];
+  for (const v of views) {
+    const on = offered.includes(v);
+    $(`tab-${v.name}`).hidden = !on;
+    if (!on) $(`view-${v.name}`).hidden = true;
+  }
+  $("tabs").hidden = false;
+  const tabs = offered.map((v) => $(`tab-${v.name}`));
+  if (!tabs.length) return;
   const select = (tab) => {
     for (const t of tabs) {
       const on = t === tab;
@@ -97,7 +115,7 @@ function initTabs() {
     }
     const name = tab.id.slice(4);
     history.replaceState(null, "", `#${name}`);
-    views.find((v) => v.name === name)?.shown?.(ctx);
+    offered.find((v) => v.name === name)?.shown?.(ctx);
   };
   tabs.forEach((t, i) => {
     t.addEventListener("click", () => select(t));
@@ -113,22 +131,58 @@ function initTabs() {
 }
 
 // ---- sign-in, Stop, Cancel ----------------------------------------------------------------------
+function showSession() {
+  const signed = !!session.who && !session.closed && (!!ctx.self || !session.token);
+  $("signin").hidden = signed;
+  $("signed-in").hidden = !signed;
+  const self = ctx.self;
+  $("who-label").textContent = !signed ? ""
+    : self?.role ? `${session.who} · ${self.role} (token ${self.name})` : session.who;
+  $("who-label").dataset.role = self?.role || "";
+}
+
 function initSession() {
-  const show = () => {
-    const signed = !!session.who;
-    $("signin").hidden = signed;
-    $("signed-in").hidden = !signed;
-    $("who-label").textContent = signed ? `${session.who}${session.token ? " (token)" : ""}` : "";
-  };
   $("signin").addEventListener("submit", (ev) => {
     ev.preventDefault();
     session.signIn($("who").value.trim(), $("token").value.trim());
     $("token").value = "";
-    show();
     location.reload();  // every request and stream again, with the token
   });
-  $("signout").addEventListener("click", () => { session.signOut(); show(); location.reload(); });
-  show();
+  $("signout").addEventListener("click", () => { session.signOut(); location.reload(); });
+  showSession();
+}
+
+// Signed out: the sign-in form with `why`, no view, nothing more sent (until the next sign-in).
+function signedOut(why) {
+  session.closed = true;
+  sessionStorage.removeItem("hri.token");
+  ctx.stream?.stop();
+  for (const id of ["tabs", "main"]) $(id).hidden = true;
+  for (const v of views) $(`view-${v.name}`).hidden = true;
+  ctx.self = null;
+  showSession();
+  $("who").value = session.who;
+  $("signin-error").textContent = why;
+  $("signin-error").hidden = !why;
+  controls();
+  document.body.dataset.signedIn = "false";
+  document.body.dataset.ready = "true";
+}
+
+// Stop and Cancel, enabled as the role allows; a disabled one says why.
+function controls() {
+  const reasons = [];
+  for (const kind of ["stop", "cancel"]) {
+    const route = `POST /api/v1/commands/${kind}`;
+    const may = ctx.may(route);
+    $(kind).disabled = !may;
+    const why = may ? "" : !ctx.self ? `sign in to ${kind}`
+      : `${kind}: not for your role (${ctx.self.role}; ${route} is refused)`;
+    $(kind).title = may ? $(kind).dataset.title : why;
+    if (why) reasons.push(why);
+  }
+  $("controls-why").textContent = reasons.length ? (ctx.self ? `${reasons.join(" · ")}` : "sign in to stop or cancel") : "";
+  $("controls-why").hidden = !reasons.length;
 }
 
 async function sendOperator(kind) {
@@ -139,10 +193,11 @@ async function sendOperator(kind) {
     alerts.add(`sent-${kind}-${r.seq}`, "info", `${kind} sent (seq ${r.seq})`, Date.now() * 1000);
   } catch (err) {
     const message = err instanceof ApiError && (err.status === 404 || err.status === 405)
-      ? `${kind} is not available on this server yet` : `${kind} failed: ${err.message}`;
+      ? `${kind} is not available on this server yet`
+      : err instanceof ApiError && err.status === 403 ? `${kind} refused: ${err.message}` : `${kind} failed: ${err.message}`;
     alerts.add(`err-${kind}-${Date.now()}`, "bad", message, Date.now() * 1000);
   } finally {
-    button.disabled = false;
+    controls();
   }
 }
 
@@ -162,24 +217,57 @@ async function refreshHealth() {
   }
 }
 
+// Who the token is and what its role may use; null (and signed out) when the server refuses it.
+async function whoAmI() {
+  try {
+    return await get("/api/v1/tokens/self");
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 401) {
+      signedOut("sign-in failed: the server does not know this token (mistyped, or revoked)");
+    } else {
+      signedOut(`sign-in failed: ${err.message}`);
+    }
+    return null;
+  }
+}
+
 async function main() {
+  session.onRejected = () => signedOut("signed out: the server no longer accepts your token (revoked?); sign in again");
   initSession();
-  initTabs();
   $("stop").addEventListener("click", () => sendOperator("stop"));
   $("cancel").addEventListener("click", () => sendOperator("cancel"));
-  for (const v of views) v.init?.(ctx);
+  for (const kind of ["stop", "cancel"]) $(kind).dataset.title = $(kind).title;
   let h = await refreshHealth();
   while (!h) {
     await new Promise((r) => setTimeout(r, 2000));
     h = await refreshHealth();
   }
-  setInterval(refreshHealth, 5000);
+  $("token").required = h.auth === "on";
+  if (h.auth === "on" && !session.token) {
+    return signedOut(session.who ? "this server needs an API token: sign in with one" : "");
+  }
+  ctx.self = await whoAmI();
+  if (!ctx.self) return;
+  offered = views.filter(offers);
+  $("main").hidden = false;
+  showSession();
+  controls();
+  document.body.dataset.signedIn = "true";
+  document.body.dataset.role = ctx.self.role || "";
+  for (const v of offered) v.init?.(ctx);
+  initTabs();
+  $("no-views").hidden = offered.length > 0;
+  $("no-views").textContent = `Your role (${ctx.self.role}) may use none of the dashboard's views.`;
+  // The health poll, and with a token its check: a revoked token signs the page out at once.
+  setInterval(() => { refreshHealth(); if (session.token && !session.closed) get("/api/v1/tokens/self").catch(() => {}); }, 5000);
+  if (!ctx.may("GET /api/v1/stream")) { document.body.dataset.ready = "true"; return; }
   // History first (the last kHistory followed events), then the stream from there on.
   const page = await get(`/api/v1/events?type=${encodeURIComponent(kTypes.join(","))}&after=${Math.max(0, h.last_seq - 5 * kHistory)}&limit=${kHistory}`).catch(() => null);
   const stream = new EventStream(kTypes, onEvent, (s) => {
     $("stream-state").textContent = `stream: ${s}`;
     $("stream-state").className = `pill ${s === "live" ? "ok" : "bad"}`;
   });
+  ctx.stream = stream;
   ctx.ready = false;
   let after = 0;
   if (page) {
@@ -187,8 +275,8 @@ async function main() {
     after = page.events.length ? page.events[page.events.length - 1].seq : page.next_after ?? 0;
   }
   ctx.ready = true;
-  for (const v of views) v.loaded?.(ctx);
-  stream.start(after);
+  for (const v of offered) v.loaded?.(ctx);
+  if (!session.closed) stream.start(after);
   document.body.dataset.ready = "true";
 }
 

@@ -2,10 +2,12 @@
 // `hri verify` result of the replayed copy, and list every decision with its explanation and
 // whether replay reproduced it.
 import { get, request, wsUrl, readEvents } from "./api.js";
-import { el, clock, text } from "./util.js";
+import { el, clock, shown } from "./util.js";
 import { explain } from "./live.js";
 
 export const name = "audit";
+// The routes this view uses (README "API"): offered only to roles that may use them all.
+export const needs = ["GET /api/v1/replays", "POST /api/v1/replays", "GET /api/v1/events", "GET /api/v1/decisions/{seq}"];
 const $ = (id) => document.getElementById(id);
 const kDecisionTypes = "fusion.result,dialogue.prompt,command.issued,command.stop";
 
@@ -40,7 +42,7 @@ async function showDecisions(job) {
     const verdict = d ? d.kind : "same";
     return el("tr", { dataset: { seq: e.seq, replay: verdict } },
       el("td", {}, e.seq), el("td", {}, clock(e.occurred_at)), el("td", {}, e.type),
-      el("td", {}, text(e.payload?.summary || e.payload?.text || e.payload?.action || e.payload?.trigger || "")),
+      el("td", {}, shown(e.payload?.summary || e.payload?.text || e.payload?.action || e.payload?.trigger || "")),
       el("td", { class: d ? "bad" : "ok" }, d ? `${d.kind}${d.fields?.length ? ` (${d.fields.join(", ")})` : ""}` : "reproduced"),
       el("td", {}, el("button", { type: "button", class: "small why", onclick: () => explain(e.seq, $("audit-explanation")) }, "explain")));
   });
@@ -48,7 +50,7 @@ async function showDecisions(job) {
   for (const d of diffs.values()) {
     if (decisions.some((e) => e.seq === d.seq)) continue;
     rows.push(el("tr", { dataset: { seq: d.seq ?? "", replay: d.kind } }, el("td", {}, d.seq ?? "–"), el("td", {}, clock((d.recorded || d.replayed)?.occurred_at)),
-      el("td", {}, d.type), el("td", {}, text((d.recorded || d.replayed)?.payload?.summary || "")), el("td", { class: "bad" }, d.kind), el("td", {}, "")));
+      el("td", {}, d.type), el("td", {}, shown((d.recorded || d.replayed)?.payload?.summary || "")), el("td", { class: "bad" }, d.kind), el("td", {}, "")));
   }
   body.replaceChildren(...(rows.length ? rows : [el("tr", {}, el("td", { colspan: 6, class: "muted" }, "no decisions in the range"))]));
 }

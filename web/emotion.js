@@ -1,8 +1,12 @@
 // Emotion: each person's estimated emotional state over time (the `emotion.estimate` events of the
 // log: one line per label score, the decided label as a band) and the `alert.raised` events.
-import { el, svg, clock, num, debounce } from "./util.js";
+import { el, svg, clock, num, text, debounce } from "./util.js";
 
 export const name = "emotion";
+// The routes this view uses or whose data it shows (README "API"; the estimates come from the
+// event stream, but emotional states are the emotion route's to give): offered only to roles
+// that may use them all.
+export const needs = ["GET /api/v1/stream", "GET /api/v1/emotions"];
 const $ = (id) => document.getElementById(id);
 const kLabelColours = { angry: "#b3362c", sad: "#2f6db3", happy: "#2e7d4f", neutral: "#8a96a3", surprised: "#a08300", fear: "#7a4fb0" };
 const colour = (l) => kLabelColours[l] || "#5b6876";
@@ -25,7 +29,7 @@ function plot(person, list) {
   const alertMarks = raised.filter((a) => a.person === person).map((a) => svg("line", { x1: x(a.at), x2: x(a.at), y1: 0, y2: H - 20, stroke: "#b3362c", "stroke-dasharray": "3 2" }, svg("title", {}, `alert: ${a.label}`)));
   const last = list[list.length - 1];
   return el("figure", { class: "emotion", dataset: { person } },
-    el("figcaption", {}, `${person}: now ${last.label} (${clock(last.at)}), ${list.length} estimates`),
+    el("figcaption", {}, `${person}: now ${text(last.label)} (${clock(last.at)}), ${list.length} estimates`),
     svg("svg", { viewBox: `0 0 ${W} ${H}`, role: "img", "aria-label": `emotion of ${person} over time` },
       svg("line", { x1: pad, x2: W - 10, y1: y(0), y2: y(0), class: "axis" }),
       svg("text", { x: 2, y: y(1) + 4, class: "tick" }, "1"), svg("text", { x: 2, y: y(0) + 4, class: "tick" }, "0"),
@@ -38,7 +42,7 @@ const render = debounce(() => {
   const figs = [...estimates].map(([person, list]) => plot(person, list));
   $("emotion-plots").replaceChildren(...(figs.length ? figs : [el("p", { class: "muted" }, "no emotion.estimate events in the log (no emotion model loaded?)")]));
   $("emotion-alerts").replaceChildren(...(raised.length
-    ? raised.slice().reverse().map((a) => el("li", { class: "bad" }, `${clock(a.at)} ${a.person}: ${a.label} for ${num(a.duration, 0)} s (threshold ${num(a.threshold, 0)} s)`))
+    ? raised.slice().reverse().map((a) => el("li", { class: "bad" }, `${clock(a.at)} ${a.person}: ${text(a.label)} for ${num(a.duration, 0)} s (threshold ${num(a.threshold, 0)} s)`))
     : [el("li", { class: "muted" }, "no alerts")]));
 }, 300);
 

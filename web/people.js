@@ -4,6 +4,10 @@ import { get, post, request } from "./api.js";
 import { el, dateTime, num, text, debounce } from "./util.js";
 
 export const name = "people";
+// The routes this view uses (README "API"): offered only to roles that may use them all; the
+// enrolment form and the erase button only when the role may POST and DELETE them.
+export const needs = ["GET /api/v1/users", "GET /api/v1/users/{id}"];
+let may = () => false;  // ctx.may, from init()
 const $ = (id) => document.getElementById(id);
 let selected = "";
 
@@ -54,7 +58,8 @@ async function showProfile(id) {
       el("h2", {}, `${text(p.name)} `, el("small", {}, p.user_id)),
       el("p", {}, `height ${num(p.height_m)} m · enrolled ${dateTime(p.enrolled_at)} via ${p.enrolled_via || "?"} · last seen ${dateTime(p.last_seen)} · ${p.faces?.length || 0} faces`),
       el("p", {}, `consent by ${p.consent?.given_by || "?"}: keeps ${(p.consent?.keeps || []).join(", ")}`),
-      p.notes ? el("p", {}, `notes: ${text(p.notes)}`) : "",
+      p.notes ? el("p", { class: "notes" }, `notes: ${text(p.notes)}`) : "",
+      may("PATCH /api/v1/users/{id}") ? editForm(p) : "",
       el("h3", {}, "Word map"),
       words.length ? el("table", { class: "wordmap" }, el("tr", {}, el("th", {}, "heard"), el("th", {}, "means"), el("th", {}, "count")),
         words.map((w) => el("tr", {}, el("td", {}, text(w.heard)), el("td", {}, text(w.intended)), el("td", {}, `${w.count ?? ""}${w.of ? ` / ${w.of}` : ""}`))))
@@ -64,10 +69,37 @@ async function showProfile(id) {
       el("h3", {}, "Own motion gestures"), items(p.gestures, "gestures taught"),
       el("h3", {}, "Erase"),
       el("p", {}, "Erasure destroys this person's keys: their name, faces and words become unreadable for good."),
-      el("button", { type: "button", class: "danger", onclick: () => erase(p) }, `Erase ${text(p.name)}…`));
+      may("DELETE /api/v1/users/{id}")
+        ? el("button", { type: "button", class: "danger", onclick: () => erase(p) }, `Erase ${text(p.name)}…`)
+        : el("p", { class: "muted erase-refused" }, "Erasure is for an admin: your role may not erase a person."));
   } catch (err) {
     box.replaceChildren(el("p", { class: "bad" }, `${id}: ${err.message}`));
   }
+}
+
+// Edit the profile's name, height and notes (PATCH: the fields left alone stay).
+function editForm(p) {
+  const value = (v) => (typeof v === "string" || typeof v === "number" ? String(v) : "");
+  const form = el("form", { class: "edit-profile toolbar", "aria-label": `edit ${p.user_id}` },
+    el("label", {}, "Name ", el("input", { name: "name", value: value(p.name), maxlength: 128 })),
+    el("label", {}, "Height (m) ", el("input", { name: "height_m", type: "number", step: "0.01", min: "0.5", max: "2.5", value: value(p.height_m) })),
+    el("label", {}, "Notes ", el("input", { name: "notes", value: value(p.notes), maxlength: 1000 })),
+    el("button", { type: "submit" }, "Save"), el("span", { class: "edit-result", role: "status" }));
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const f = new FormData(form);
+    const body = {};
+    for (const k of ["name", "notes"]) if (f.get(k) !== value(p[k])) body[k] = f.get(k);
+    if (f.get("height_m") !== value(p.height_m) && f.get("height_m")) body.height_m = Number(f.get("height_m"));
+    if (!Object.keys(body).length) return;
+    try {
+      await request("PATCH", `/api/v1/users/${encodeURIComponent(p.user_id)}`, body);
+      await showProfile(p.user_id);
+    } catch (err) {
+      form.querySelector(".edit-result").textContent = `not saved: ${err.message}`;
+    }
+  });
+  return form;
 }
 
 function erase(p) {
@@ -91,7 +123,11 @@ function erase(p) {
   dialog.showModal();
 }
 
-export function init() {
+export function init(ctx) {
+  may = (route) => ctx.may(route);
+  const enrol = may("POST /api/v1/users");
+  $("enrol").hidden = !enrol;
+  $("enrol-heading").hidden = !enrol;
   $("enrol").addEventListener("submit", async (ev) => {
     ev.preventDefault();
     const f = new FormData(ev.target);

@@ -4,6 +4,8 @@ import { get } from "./api.js";
 import { el, svg, num, debounce } from "./util.js";
 
 export const name = "room";
+// The routes this view uses (README "API"): offered only to roles that may use them all.
+export const needs = ["GET /api/v1/stream", "GET /api/v1/objects", "GET /api/v1/places"];
 const $ = (id) => document.getElementById(id);
 const state = { objects: [], places: [], people: new Map(), robot: null, pointing: null, attention: null };
 const kRay = 4;  // metres drawn along a ray

@@ -1,10 +1,12 @@
 // Timeline: the modalities on one time axis (speech words, pointing, attention, hand postures,
 // motion gestures, decisions), lines joining each word to the gesture fusion aligned it with;
 // scroll back with the buttons, the arrow keys or the mouse wheel.
-import { el, clock, num } from "./util.js";
+import { el, clock, num, isHidden, kHidden } from "./util.js";
 import { explain } from "./live.js";
 
 export const name = "timeline";
+// The routes this view uses (README "API"): offered only to roles that may use them all.
+export const needs = ["GET /api/v1/stream", "GET /api/v1/decisions/{seq}"];
 const $ = (id) => document.getElementById(id);
 const kLanes = ["speech", "pointing", "attention", "posture", "motion", "decisions"];
 const kColours = { speech: "#2f6db3", pointing: "#c0571b", attention: "#7a4fb0", posture: "#2e7d4f", motion: "#a08300", decisions: "#b3362c" };
@@ -25,7 +27,7 @@ function add(e) {
   const at = e.occurred_at;
   switch (e.type) {
     case "speech.utterance":
-      if (!Array.isArray(p.words)) { items.push({ lane: "speech", seq: e.seq, t0: p.start || at, t1: p.end || at, label: "[erased]" }); break; }
+      if (!Array.isArray(p.words)) { items.push({ lane: "speech", seq: e.seq, t0: p.start || at, t1: p.end || at, label: isHidden(p.words) ? kHidden : "[erased]" }); break; }
       for (const w of p.words) items.push({ lane: "speech", seq: e.seq, t0: w.start, t1: w.end, label: typeof w.text === "string" ? w.text : "…" });
       break;
     case "pointing.vector":

@@ -39,9 +39,16 @@ export function dateTime(us) {
 export const pct = (x) => (typeof x === "number" ? `${Math.round(x * 100)}%` : "–");
 export const num = (x, d = 2) => (typeof x === "number" ? x.toFixed(d) : "–");
 
-// A personal field erased by `DELETE /users/{id}` reads {"$erased": true}.
+// A personal field erased by `DELETE /users/{id}` reads {"$erased": true}; one the signed-in
+// role may not read (an auditor, unless `auditor_sees_personal`) reads {"$hidden": true}.
 export const isErased = (v) => v && typeof v === "object" && v.$erased === true;
-export const text = (v) => (isErased(v) ? "[erased]" : v ?? "");
+export const isHidden = (v) => v && typeof v === "object" && v.$hidden === true;
+export const kHidden = "[hidden]";
+export const text = (v) => (isErased(v) ? "[erased]" : isHidden(v) ? kHidden : v ?? "");
+// text() as a DOM node: a hidden field becomes a marked span saying why.
+export const shown = (v) => (isHidden(v)
+  ? el("span", { class: "personal-hidden", title: "a personal field your role may not read" }, kHidden)
+  : String(text(v)));
 
 // Calls fn at most once per `ms`, trailing (for refetches triggered by bursts of events).
 export function debounce(fn, ms) {

@@ -202,6 +202,20 @@ TEST_CASE("HealthReportsVersionAndLastSeq", "[api]") {
   CHECK(body_of(ts.get("/api/v1/health"))["last_seq"] == 1);
 }
 
+TEST_CASE("WithAccessControlOffTokensSelfSaysSoAndAllowsEveryRoute", "[api]") {
+  TestServer ts;
+  CHECK(body_of(ts.get("/api/v1/health"))["auth"] == "off");
+  json self = body_of(ts.get("/api/v1/tokens/self"));
+  CHECK(self["auth"] == "off");
+  CHECK(self["role"].is_null());
+  CHECK(self["id"].is_null());
+  REQUIRE(self["permissions"].size() > 10);
+  for (const auto& [route, may] : self["permissions"].items()) {
+    INFO(route);
+    CHECK(may == true);
+  }
+}
+
 TEST_CASE("PostOneEventOrAnArrayReturnsContiguousSeqs", "[api]") {
   TestServer ts;
   REQUIRE(seqs_of(ts.post_events(sample_json(1))) == std::vector<std::int64_t>{1});

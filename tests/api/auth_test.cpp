@@ -144,6 +144,8 @@ TEST_CASE("Role x route matrix: each role reaches exactly its routes, no token r
       {"GET", "/api/v1/tokens", "", "d"},
       {"POST", "/api/v1/tokens", "{}", "d"},
       {"DELETE", "/api/v1/tokens/nosuch", "", "d"},
+      {"GET", "/api/v1/tokens/self", "", "rncad"},
+      {"DELETE", "/api/v1/tokens/self", "", "d"},
       {"GET", "/api/v1/nosuchroute", "", "d"},
   };
   const std::map<char, Role> letters = {{'r', Role::kRobot},
@@ -225,6 +227,52 @@ TEST_CASE("Written events carry the principal in source", "[auth]") {
   CHECK((*events)[1].type == "operator.request");
   CHECK((*events)[1].source == "token:" + s.id(Role::kCaregiver));
   CHECK((*events)[1].payload["by"] == "Ann");
+}
+
+TEST_CASE("GET /tokens/self names the token, its role and the routes the role may use", "[auth]") {
+  AuthServer s;
+  // Expected rights written out here (not computed from the table).
+  const std::map<Role, std::map<std::string, bool>> expect = {
+      {Role::kCaregiver,
+       {{"POST /api/v1/commands/stop", true},
+        {"POST /api/v1/users", true},
+        {"DELETE /api/v1/users/{id}", false},
+        {"POST /api/v1/replays", false},
+        {"GET /api/v1/tokens", false},
+        {"GET /api/v1/emotions", true}}},
+      {Role::kAuditor,
+       {{"POST /api/v1/commands/stop", false},
+        {"GET /api/v1/users", false},
+        {"POST /api/v1/replays", true},
+        {"GET /api/v1/decisions/{seq}", true},
+        {"GET /api/v1/stream", true},
+        {"GET /api/v1/utterances/{seq}.wav", false}}},
+      {Role::kNavigation,
+       {{"POST /api/v1/commands/{id}/{report}", true}, {"GET /api/v1/events", false}}},
+      {Role::kAdmin,
+       {{"DELETE /api/v1/users/{id}", true},
+        {"DELETE /api/v1/tokens/{id}", true},
+        {"POST /api/v1/commands/{id}/{report}", true}}},
+  };
+  for (const auto& [role, routes] : expect) {
+    auto r = s.call("GET", "/api/v1/tokens/self", role);
+    INFO(api::role_name(role) << ": " << r.status << " " << r.body);
+    REQUIRE(r.status == 200);
+    const json self = json::parse(r.body);
+    CHECK(self["auth"] == "on");
+    CHECK(self["id"] == s.id(role));
+    CHECK(self["name"] == std::string(api::role_name(role)) + "-test");
+    CHECK(self["role"] == api::role_name(role));
+    CHECK(self["source"] == "token:" + s.id(role));
+    CHECK(self["permissions"]["GET /api/v1/tokens/self"] == true);
+    for (const auto& [route, may] : routes) {
+      INFO(route);
+      CHECK(self["permissions"].at(route) == may);
+    }
+  }
+  CHECK(s.call("GET", "/api/v1/tokens/self", "hri_" + std::string(64, '0')).status == 401);
+  CHECK(s.call("POST", "/api/v1/tokens/self", Role::kAdmin, "{}").status == 405);
+  CHECK(json::parse(s.call("GET", "/api/v1/health", std::nullopt).body)["auth"] == "on");
 }
 
 TEST_CASE("A revoked token is refused at once, and tokens are listed with their last use",

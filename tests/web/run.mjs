@@ -1,8 +1,10 @@
 // End-to-end tests of the caregiver dashboard (web/) in Debian's headless chromium, driven by
-// playwright-core: starts `hri serve --port 0 --source none` on a fresh log, posts a scripted
-// scenario through the public API (a person enrolled and identified, "pick up the cup" with two
-// cups, a pointing that answers the question, "yes"), and asserts in the DOM what the caregiver
-// must see. Fails on any console error. Screenshots go to --out (artefacts, not assertions).
+// playwright-core: starts `hri serve --port 0 --source none` on a fresh log with access control
+// on, reads the admin token the server writes (`<db>.admin-token`), makes caregiver and auditor
+// tokens through the API, posts a scripted scenario through the public API (a person enrolled and
+// identified, "pick up the cup" with two cups, a pointing that answers the question, "yes"), and
+// asserts in the DOM what each role must see and may do. Fails on any console error but the
+// 401/403s it provokes on purpose. Screenshots go to --out (artefacts, not assertions).
 //
 //   node tests/web/run.mjs --hri build/server/hri [--out build/web-artifacts]
 // Exit 0 all passed, 1 a failure, 77 skipped (no chromium / no node modules could be installed).
@@ -38,8 +40,8 @@ function ensureModules() {
 // `hri serve` on a free port; resolves with {port, proc, output}.
 function startServer(db, port = 0) {
   return new Promise((resolve, reject) => {
-    // --auth off as the C++ integration tests run it: the flow here is the dashboard, not access.
-    const proc = spawn(hriBin, ["serve", "--db", db, "--port", String(port), "--source", "none", "--auth", "off", "--web-root", path.join(root, "web")],
+    // Access control on (the default): every page signs in with a token.
+    const proc = spawn(hriBin, ["serve", "--db", db, "--port", String(port), "--source", "none", "--web-root", path.join(root, "web")],
       { stdio: ["ignore", "pipe", "pipe"] });
     let output = "";
     const timer = setTimeout(() => reject(new Error(`hri serve did not listen within 30 s:\n${output}`)), 30000);
@@ -76,12 +78,20 @@ async function main() {
   const tmp = mkdtempSync(path.join(tmpdir(), "hri-web-"));
   let server = await startServer(path.join(tmp, "hri.db"));
   const base = `http://127.0.0.1:${server.port}`;
-  const api = async (method, route, body) => {
-    const r = await fetch(base + route, { method, headers: body ? { "Content-Type": "application/json" } : {}, body: body ? JSON.stringify(body) : undefined });
+  const adminToken = readFileSync(path.join(tmp, "hri.db.admin-token"), "utf8").trim();
+  // A request with `token` (the admin's by default); throws on a non-2xx answer.
+  const call = async (token, method, route, body) => {
+    const headers = { Authorization: `Bearer ${token}` };
+    if (body) headers["Content-Type"] = "application/json";
+    const r = await fetch(base + route, { method, headers, body: body ? JSON.stringify(body) : undefined });
     const j = await r.json().catch(() => null);
-    if (!r.ok) throw new Error(`${method} ${route}: ${r.status} ${JSON.stringify(j)}`);
+    if (!r.ok) throw Object.assign(new Error(`${method} ${route}: ${r.status} ${JSON.stringify(j)}`), { status: r.status });
     return j;
   };
+  const api = (method, route, body) => call(adminToken, method, route, body);
+  const admin = await api("GET", "/api/v1/tokens/self");
+  const carer = await api("POST", "/api/v1/tokens", { name: "carer-jo", role: "caregiver" });
+  const auditor = await api("POST", "/api/v1/tokens", { name: "auditor-al", role: "auditor" });
   const event = (type, at, payload) => ({ type, occurred_at: at, source: "web-test", session: "web-test", payload });
   const postEvent = async (e) => (await api("POST", "/api/v1/events", e)).seqs[0];
   const nowUs = () => Date.now() * 1000;
@@ -99,33 +109,45 @@ async function main() {
   // Console errors the server's current API makes unavoidable, each allowed only while a probe
   // shows the server lacks the feature (the Safety issue adds both): a browser logs every
   // refused request and WebSocket handshake as a console error.
+  // Each console error is "<page>: <text> (<url>)"; `allowed` holds the exact ones a check
+  // provokes on purpose (a browser logs every refused request as a console error).
   const allowed = [];
-  const probe = await fetch(`${base}/api/v1/commands/cancel`, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ by: "web-test:probe" }) });
+  const escapeRe = (x) => x.replace(/[.*+?^${}()|[\]\\/]/g, "\\$&");
+  const refusal = (who, status, route) => new RegExp(`^${escapeRe(`${who}: Failed to load resource: the server responded with a status of ${status} (${status === 401 ? "Unauthorized" : "Forbidden"}) (${base}${route})`)}$`);
+  const probe = await fetch(`${base}/api/v1/commands/cancel`, { method: "POST", headers: { "Content-Type": "application/json", Authorization: `Bearer ${adminToken}` }, body: JSON.stringify({ by: "web-test:probe" }) });
   const hasCancel = probe.status !== 404 && probe.status !== 405;
   if (!hasCancel) allowed.push(/Failed to load resource: .*status of 40[45].*\/api\/v1\/commands\/cancel/);
-  const tokenProbe = await fetch(`${base}/api/v1/events?limit=1&token=probe`);
-  const knowsTokens = tokenProbe.status !== 400;
-  if (!knowsTokens) allowed.push(/WebSocket connection to .*token=tok-123.* failed: Error during WebSocket handshake: Unexpected response code: 400/);
   if (!hasCancel) console.log("NOTE: the server has no POST /api/v1/commands/cancel yet: Cancel is checked for its quiet refusal");
-  if (!knowsTokens) console.log("NOTE: the server refuses ?token= (no API tokens yet): the token is checked as sent, not as accepted");
   const consoleErrors = [];
   const profile = path.join(tmp, "chromium-profile");
   const browser = await chromium.launchPersistentContext(profile, {
     executablePath: chromiumBin, headless: true, args: kFlags, viewport: { width: 1280, height: 800 },
   });
-  const page = browser.pages()[0] || await browser.newPage();
-  page.on("console", (m) => { if (m.type() === "error") consoleErrors.push(`${m.text()} (${m.location()?.url || ""})`); });
-  page.on("pageerror", (e) => consoleErrors.push(`page error: ${e.message}`));
-  if (process.env.HRI_WEB_DEBUG) page.on("console", (m) => console.log(`console.${m.type()}: ${m.text()}`));
-  const shot = (name) => page.screenshot({ path: path.join(outDir, `${name}.png`), fullPage: true });
-  const tab = async (name) => { await page.click(`#tab-${name}`); await page.waitForSelector(`#view-${name}:not([hidden])`); };
+  // Pages of one context: each tab has its own sessionStorage, so its own sign-in.
+  const watch = (p, who) => {
+    p.on("console", (m) => { if (m.type() === "error") consoleErrors.push(`${who}: ${m.text()} (${m.location()?.url || ""})`); });
+    p.on("pageerror", (e) => consoleErrors.push(`${who}: page error: ${e.message}`));
+    if (process.env.HRI_WEB_DEBUG) p.on("console", (m) => console.log(`${who} console.${m.type()}: ${m.text()}`));
+    return p;
+  };
+  const page = watch(browser.pages()[0] || await browser.newPage(), "admin");
+  const shotOf = (p, name) => p.screenshot({ path: path.join(outDir, `${name}.png`), fullPage: true });
+  const shot = (name) => shotOf(page, name);
+  const tabOf = async (p, name) => { await p.click(`#tab-${name}`); await p.waitForSelector(`#view-${name}:not([hidden])`); };
+  const tab = (name) => tabOf(page, name);
+  const signIn = async (p, who, token) => {
+    await p.goto(base + "/");
+    await p.waitForSelector("body[data-ready=true]");
+    await p.fill("#who", who);
+    await p.fill("#token", token);
+    await p.click("#signin button[type=submit]");
+    await p.waitForSelector("body[data-ready=true]");
+  };
+  const visibleTabs = (p) => p.$$eval('[role="tab"]', (t) => t.filter((x) => !x.hidden).map((x) => x.id.slice(4)));
 
   try {
-    // Sign in (no tokens exist yet: the name is who pressed Stop).
-    await page.goto(base + "/");
-    await page.fill("#who", "carer-jo");
-    await page.click("#signin button[type=submit]");
-    await page.waitForSelector("body[data-ready=true]");
+    // The main flow: an admin (every view); Stop records the name as who pressed it.
+    await signIn(page, "admin-ada", adminToken);
 
     // The scenario: two cups, Anna enrolled and identified as p1, "pick up the cup".
     const t0 = nowUs();
@@ -258,8 +280,8 @@ async function main() {
     await check("the Stop button produces a command.stop recorded with who pressed it; a failed task is an alert", async () => {
       await page.click("#stop");
       const stop = await waitEvent("command.stop", (e) => e.payload.mode === "api");
-      assert(stop.payload.trigger === "dashboard:carer-jo", `trigger ${stop.payload.trigger}`);
-      await page.waitForFunction(() => /Stop \(api, by dashboard:carer-jo\)/.test(document.querySelector("#alerts").textContent), null, { timeout: kWaitMs });
+      assert(stop.payload.trigger === "dashboard:admin-ada", `trigger ${stop.payload.trigger}`);
+      await page.waitForFunction(() => /Stop \(api, by dashboard:admin-ada\)/.test(document.querySelector("#alerts").textContent), null, { timeout: kWaitMs });
       // The navigation stack acknowledges the stop, then fails it: a failed task the caregiver must see.
       await api("POST", `/api/v1/commands/${stop.payload.command_id}/accepted`, {});
       await api("POST", `/api/v1/commands/${stop.payload.command_id}/failed`, { message: "brakes jammed" });
@@ -298,12 +320,126 @@ async function main() {
       await shot("audit-1280x800");
     });
 
+    // ---- roles: each page signs in with its own token; what it offers follows the role ----------
+    const carerPage = watch(await browser.newPage(), "caregiver");
+    const auditPage = watch(await browser.newPage(), "auditor");
+    await check("a caregiver gets Live, Timeline, Room, People and Emotion, enrols and edits, may not erase", async () => {
+      await signIn(carerPage, "carer-jo", carer.token);
+      assert((await carerPage.getAttribute("body", "data-role")) === "caregiver", "the page does not know the role");
+      assert((await carerPage.textContent("#who-label")).includes("carer-jo · caregiver"), await carerPage.textContent("#who-label"));
+      const tabs = await visibleTabs(carerPage);
+      assert(JSON.stringify(tabs) === JSON.stringify(["live", "timeline", "room", "people", "emotion"]), `tabs ${tabs}`);
+      assert(!(await carerPage.isDisabled("#stop")) && !(await carerPage.isDisabled("#cancel")), "Stop or Cancel disabled");
+      assert(await carerPage.isHidden("#controls-why"), "a reason shown for enabled controls");
+      await carerPage.waitForFunction(() => /Anna /.test(document.querySelector("#present")?.textContent || ""), null, { timeout: kWaitMs });
+      await shotOf(carerPage, "caregiver-live");
+      await tabOf(carerPage, "people");
+      assert(await carerPage.isVisible("#enrol"), "no enrolment form for a caregiver");
+      await carerPage.click(`#people-list button[data-user="${anna.user_id}"]`);
+      await carerPage.waitForSelector("#profile form.edit-profile", { timeout: kWaitMs });
+      assert((await carerPage.$$("#profile button.danger")).length === 0, "a caregiver is offered erasure");
+      assert((await carerPage.textContent("#profile .erase-refused")).includes("for an admin"), "erasure refusal not explained");
+      await carerPage.fill("#profile form.edit-profile input[name=notes]", "prefers the left hand");
+      await carerPage.click("#profile form.edit-profile button[type=submit]");
+      await carerPage.waitForFunction(() => /notes: prefers the left hand/.test(document.querySelector("#profile .notes")?.textContent || ""), null, { timeout: kWaitMs });
+      const anna2 = await api("GET", `/api/v1/users/${anna.user_id}`);
+      assert(anna2.notes === "prefers the left hand", `notes ${JSON.stringify(anna2.notes)}`);
+      await shotOf(carerPage, "caregiver-people");
+    });
+
+    await check("a caregiver's Stop is a command.stop caused by a request under the caregiver's token", async () => {
+      await carerPage.click("#stop");
+      const stop = await waitEvent("command.stop", (e) => e.payload.trigger === "dashboard:carer-jo");
+      const request = await api("GET", `/api/v1/events/${stop.caused_by[0]}`);
+      assert(request.type === "operator.request" && request.source === `token:${carer.id}`, `caused by ${JSON.stringify(request)}`);
+      await carerPage.waitForFunction(() => /Stop \(api, by dashboard:carer-jo\)/.test(document.querySelector("#alerts").textContent), null, { timeout: kWaitMs });
+    });
+
+    await check("an auditor gets Timeline, Room and Audit, Stop disabled with the reason, personal fields hidden", async () => {
+      await signIn(auditPage, "auditor-al", auditor.token);
+      assert((await auditPage.getAttribute("body", "data-role")) === "auditor", "the page does not know the role");
+      const tabs = await visibleTabs(auditPage);
+      assert(JSON.stringify(tabs) === JSON.stringify(["timeline", "room", "audit"]), `tabs ${tabs}`);
+      assert(await auditPage.isDisabled("#stop"), "Stop enabled for an auditor");
+      assert(await auditPage.isDisabled("#cancel"), "Cancel enabled for an auditor");
+      const why = await auditPage.textContent("#controls-why");
+      assert(await auditPage.isVisible("#controls-why") && why.includes("stop: not for your role (auditor"), `why: ${why}`);
+      assert(!(await auditPage.isVisible("#enrol")) && (await auditPage.$$("button.danger:visible")).length === 0, "enrol or erase controls in view");
+      await tabOf(auditPage, "timeline");
+      await auditPage.waitForSelector(`#alignments li[data-kind="pointing"][data-seq="${pointingSeq}"]`, { timeout: kWaitMs });
+      await tabOf(auditPage, "audit");
+      await auditPage.waitForSelector('.replay-state[data-state="done"]', { timeout: 60000 });  // the last job
+      await auditPage.fill("#replay-form input[name=from]", "1");
+      await auditPage.click("#replay-form button[type=submit]");
+      await auditPage.waitForSelector('.replay-state[data-state="done"][data-source="live"]', { timeout: 60000 });
+      await auditPage.waitForSelector(`#decisions tr[data-seq="${ask.seq}"] .personal-hidden`, { timeout: kWaitMs });
+      assert((await auditPage.textContent(`#decisions tr[data-seq="${ask.seq}"]`)).includes("[hidden]"), "the question's text is not marked hidden");
+      assert((await auditPage.getAttribute("#verify p", "data-ok")) === "true", await auditPage.textContent("#verify"));
+      await auditPage.click(`#decisions tr[data-seq="${issued.seq}"] button.why`);
+      await auditPage.waitForFunction(() => /command\.issued/.test(document.querySelector("#audit-explanation")?.textContent || ""), null, { timeout: kWaitMs });
+      const body = await auditPage.textContent("body");
+      assert(!body.includes("[object Object]"), "a hidden field rendered as [object Object]");
+      await shotOf(auditPage, "auditor-audit");
+    });
+
+    await check("a 403 from the server still reads as a message (the auditor's Stop forced on)", async () => {
+      allowed.push(refusal("auditor", 403, "/api/v1/commands/stop"));
+      await auditPage.evaluate(() => { document.getElementById("stop").disabled = false; });
+      await auditPage.click("#stop");
+      await auditPage.waitForFunction(() => /stop refused: role auditor \(token [0-9a-f]+\) may not POST \/api\/v1\/commands\/stop/.test(document.querySelector("#alerts").textContent), null, { timeout: kWaitMs });
+      assert(await auditPage.isDisabled("#stop"), "Stop stays enabled after the refusal");
+    });
+
+    await check("a wrong token: a clear sign-in error, no view", async () => {
+      const wrong = watch(await browser.newPage(), "wrong-token");
+      allowed.push(refusal("wrong-token", 401, "/api/v1/tokens/self"));
+      await signIn(wrong, "someone", `hri_${"0".repeat(64)}`);
+      assert((await wrong.textContent("#signin-error")).includes("sign-in failed: the server does not know this token"), await wrong.textContent("#signin-error"));
+      assert(await wrong.isVisible("#signin") && await wrong.isHidden("#main") && await wrong.isHidden("#tabs"), "views offered without a valid token");
+      assert(await wrong.isDisabled("#stop"), "Stop enabled without a valid token");
+      await shotOf(wrong, "signed-out-wrong-token");
+      await wrong.close();
+    });
+
+    await check("an admin sees the tokens with their last use, creates one with a role, revokes one", async () => {
+      await tab("tokens");
+      await page.waitForSelector(`#token-list tr[data-id="${carer.id}"]`, { timeout: kWaitMs });
+      const lastUse = await page.textContent(`#token-list tr[data-id="${carer.id}"] td.last-use`);
+      assert(lastUse !== "never" && lastUse.length > 4, `the caregiver's last use: ${lastUse}`);
+      assert((await page.textContent(`#token-list tr[data-id="${admin.id}"]`)).includes("(you)"), "the own token is not marked");
+      await page.fill("#token-form input[name=name]", "night-carer");
+      await page.selectOption("#token-form select[name=role]", "caregiver");
+      await page.click("#token-form button[type=submit]");
+      await page.waitForSelector("#token-made code.secret", { timeout: kWaitMs });
+      const made = { id: await page.getAttribute("#token-made p", "data-id"), token: await page.textContent("#token-made code.secret") };
+      const madeSelf = await call(made.token, "GET", "/api/v1/tokens/self");
+      assert(madeSelf.role === "caregiver" && madeSelf.name === "night-carer", JSON.stringify(madeSelf));
+      await page.waitForSelector(`#token-list tr[data-id="${made.id}"][data-role="caregiver"]`, { timeout: kWaitMs });
+      await shot("admin-tokens");
+      // Revoke the caregiver's token (the second click confirms): their page is signed out on its next request.
+      allowed.push(refusal("caregiver", 401, "/api/v1/tokens/self"));
+      await page.click(`#token-list tr[data-id="${carer.id}"] button.revoke`);
+      assert(await page.isVisible(`#token-list tr[data-id="${carer.id}"] button.revoke[data-armed=true]`), "revoke did not ask first");
+      await page.click(`#token-list tr[data-id="${carer.id}"] button.revoke`);
+      await page.waitForSelector(`#token-list tr[data-id="${carer.id}"][data-revoked="true"]`, { timeout: kWaitMs });
+      let refused = 0;
+      await call(carer.token, "GET", "/api/v1/tokens/self").catch((e) => { refused = e.status; });
+      assert(refused === 401, `the revoked token still works (${refused})`);
+      await carerPage.waitForSelector("body[data-signed-in=false]", { timeout: kWaitMs });
+      const why = await carerPage.textContent("#signin-error");
+      assert(why.includes("signed out: the server no longer accepts your token"), why);
+      assert(await carerPage.isHidden("#main") && await carerPage.isDisabled("#stop"), "the revoked page still offers views or Stop");
+      await shotOf(carerPage, "caregiver-revoked");
+    });
+    await carerPage.close();
+    await auditPage.close();
+
     await check("the dashboard is usable 768 px wide, and Stop stays in view", async () => {
       await page.setViewportSize({ width: 768, height: 1024 });
       await tab("live");
       const box = await page.locator("#stop").boundingBox();
       assert(box && box.x >= 0 && box.x + box.width <= 768 && box.y >= 0 && box.y < 1024, `Stop at ${JSON.stringify(box)}`);
-      for (const name of ["timeline", "room", "people", "emotion", "audit", "live"]) {
+      for (const name of ["timeline", "room", "people", "emotion", "audit", "tokens", "live"]) {
         await tab(name);
         const wide = await page.evaluate(() => document.documentElement.scrollWidth);
         assert(wide <= 768, `the ${name} view scrolls sideways: ${wide} px`);
@@ -360,20 +496,21 @@ async function main() {
       const seen = [], sockets = [];
       const onRequest = (r) => { if (new URL(r.url()).pathname.startsWith("/api/")) seen.push(r.allHeaders().then((h) => [r.url(), h.authorization])); };
       const onSocket = (ws) => sockets.push(ws.url());
+      assert(await page.isHidden("#main") && await page.isDisabled("#stop"), "signed out, the page still offers views or Stop");
+      const tok = (await api("POST", "/api/v1/tokens", { name: "tok-check", role: "caregiver" })).token;
       page.on("request", onRequest);
       page.on("websocket", onSocket);
       await page.fill("#who", "carer-jo");
-      await page.fill("#token", "tok-123");
+      await page.fill("#token", tok);
       await page.click("#signin button[type=submit]");
-      await page.waitForSelector("body[data-ready=true]");
-      if (knowsTokens) await page.waitForFunction(() => /stream: live/.test(document.querySelector("#stream-state").textContent), null, { timeout: kWaitMs });
-      else await page.waitForTimeout(1000);
+      await page.waitForSelector("body[data-ready=true][data-role=caregiver]");
+      await page.waitForFunction(() => /stream: live/.test(document.querySelector("#stream-state").textContent), null, { timeout: kWaitMs });
       page.off("request", onRequest);
       page.off("websocket", onSocket);
       assert(seen.length > 3, `only ${seen.length} API requests seen`);
-      const bare = (await Promise.all(seen)).filter(([, auth]) => auth !== "Bearer tok-123");
+      const bare = (await Promise.all(seen)).filter(([, auth]) => auth !== `Bearer ${tok}`);
       assert(bare.length === 0, `requests without the token: ${bare.map(([u]) => u).join(", ")}`);
-      assert(sockets.length > 0 && sockets.every((u) => u.includes("token=tok-123")), `stream URLs ${sockets}`);
+      assert(sockets.length > 0 && sockets.every((u) => u.includes(`token=${tok}`)), `stream URLs ${sockets}`);
     });
 
     await check("no console errors", async () => {

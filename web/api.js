@@ -15,6 +15,7 @@ export const session = {
     else sessionStorage.removeItem(kTokenKey);
   },
   signOut() { sessionStorage.removeItem(kTokenKey); sessionStorage.removeItem(kWhoKey); },
+  forgetToken() { sessionStorage.removeItem(kTokenKey); },  // the name stays for the next sign-in
   onRejected: null,  // (ApiError) => void, set by the shell
   closed: false,     // set by the shell once the server refused the token
 };

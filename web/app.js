@@ -155,7 +155,7 @@ function initSession() {
 // Signed out: the sign-in form with `why`, no view, nothing more sent (until the next sign-in).
 function signedOut(why) {
   session.closed = true;
-  sessionStorage.removeItem("hri.token");
+  session.forgetToken();
   ctx.stream?.stop();
   for (const id of ["tabs", "main"]) $(id).hidden = true;
   for (const v of views) $(`view-${v.name}`).hidden = true;

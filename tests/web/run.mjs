@@ -140,7 +140,7 @@ async function main() {
     await p.waitForSelector("body[data-ready=true]");
     await p.fill("#who", who);
     await p.fill("#token", token);
-    await p.click("#signin button[type=submit]");
+    await Promise.all([p.waitForNavigation(), p.click("#signin button[type=submit]")]);  // the form reloads the page
     await p.waitForSelector("body[data-ready=true]");
   };
   const visibleTabs = (p) => p.$$eval('[role="tab"]', (t) => t.filter((x) => !x.hidden).map((x) => x.id.slice(4)));

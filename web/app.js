@@ -171,18 +171,18 @@ function signedOut(why) {
 
 // Stop and Cancel, enabled as the role allows; a disabled one says why.
 function controls() {
-  const reasons = [];
+  const refused = [];
   for (const kind of ["stop", "cancel"]) {
     const route = `POST /api/v1/commands/${kind}`;
     const may = ctx.may(route);
     $(kind).disabled = !may;
-    const why = may ? "" : !ctx.self ? `sign in to ${kind}`
-      : `${kind}: not for your role (${ctx.self.role}; ${route} is refused)`;
-    $(kind).title = may ? $(kind).dataset.title : why;
-    if (why) reasons.push(why);
+    $(kind).title = may ? $(kind).dataset.title
+      : ctx.self ? `${kind}: not for your role (${ctx.self.role}: ${route} is refused)` : `sign in to ${kind}`;
+    if (!may) refused.push(kind);
   }
-  $("controls-why").textContent = reasons.length ? (ctx.self ? `${reasons.join(" · ")}` : "sign in to stop or cancel") : "";
-  $("controls-why").hidden = !reasons.length;
+  $("controls-why").textContent = !refused.length ? ""
+    : ctx.self ? `${refused.join(" and ")}: not for your role (${ctx.self.role})` : `sign in to ${refused.join(" or ")}`;
+  $("controls-why").hidden = !refused.length;
 }
 
 async function sendOperator(kind) {

@@ -2,7 +2,7 @@
 // `hri verify` result of the replayed copy, and list every decision with its explanation and
 // whether replay reproduced it.
 import { get, request, wsUrl, readEvents } from "./api.js";
-import { el, clock, shown } from "./util.js";
+import { el, clock, fieldNode } from "./util.js";
 import { explain } from "./live.js";
 
 export const name = "audit";
@@ -42,7 +42,7 @@ async function showDecisions(job) {
     const verdict = d ? d.kind : "same";
     return el("tr", { dataset: { seq: e.seq, replay: verdict } },
       el("td", {}, e.seq), el("td", {}, clock(e.occurred_at)), el("td", {}, e.type),
-      el("td", {}, shown(e.payload?.summary || e.payload?.text || e.payload?.action || e.payload?.trigger || "")),
+      el("td", {}, fieldNode(e.payload?.summary || e.payload?.text || e.payload?.action || e.payload?.trigger || "")),
       el("td", { class: d ? "bad" : "ok" }, d ? `${d.kind}${d.fields?.length ? ` (${d.fields.join(", ")})` : ""}` : "reproduced"),
       el("td", {}, el("button", { type: "button", class: "small why", onclick: () => explain(e.seq, $("audit-explanation")) }, "explain")));
   });
@@ -50,7 +50,7 @@ async function showDecisions(job) {
   for (const d of diffs.values()) {
     if (decisions.some((e) => e.seq === d.seq)) continue;
     rows.push(el("tr", { dataset: { seq: d.seq ?? "", replay: d.kind } }, el("td", {}, d.seq ?? "–"), el("td", {}, clock((d.recorded || d.replayed)?.occurred_at)),
-      el("td", {}, d.type), el("td", {}, shown((d.recorded || d.replayed)?.payload?.summary || "")), el("td", { class: "bad" }, d.kind), el("td", {}, "")));
+      el("td", {}, d.type), el("td", {}, fieldNode((d.recorded || d.replayed)?.payload?.summary || "")), el("td", { class: "bad" }, d.kind), el("td", {}, "")));
   }
   body.replaceChildren(...(rows.length ? rows : [el("tr", {}, el("td", { colspan: 6, class: "muted" }, "no decisions in the range"))]));
 }

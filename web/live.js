@@ -1,7 +1,7 @@
 // Live: who is with the robot, robot status, the current command with its lifecycle, and the
 // dialogue transcript (what the person said, the robot's questions and confirmations, the answers).
 import { get } from "./api.js";
-import { el, clock, pct, text, shown, debounce } from "./util.js";
+import { el, clock, pct, text, fieldNode, debounce } from "./util.js";
 
 export const name = "live";
 // The routes this view uses (README "API"): offered only to roles that may use them all.
@@ -36,7 +36,7 @@ function whyButton(seq) {
 
 // The words of a fusion.result, the ones the word map changed marked ("heard → meant").
 function decidedWords(words) {
-  if (!Array.isArray(words)) return [el("span", {}, shown(words))];  // erased, or hidden from the role
+  if (!Array.isArray(words)) return [el("span", {}, fieldNode(words))];  // erased, or hidden from the role
   return words.map((w) => (w.heard && w.heard !== w.text)
     ? el("mark", { class: "mapped", title: `heard "${w.heard}", word map: ${w.text}` }, `${w.heard}→${w.text} `)
     : el("span", {}, `${text(w.text)} `));
@@ -47,7 +47,7 @@ function line(e) {
   const t = el("time", {}, clock(e.occurred_at));
   switch (e.type) {
     case "speech.utterance": {
-      const words = Array.isArray(p.words) ? `“${p.words.map((w) => text(w.text)).join(" ")}”` : shown(p.words ?? "");
+      const words = Array.isArray(p.words) ? `“${p.words.map((w) => text(w.text)).join(" ")}”` : fieldNode(p.words ?? "");
       return el("li", { class: "person" }, t, el("b", {}, `${p.person_id || "someone"}: `), words);
     }
     case "fusion.result":
@@ -55,10 +55,10 @@ function line(e) {
         decidedWords(p.words), el("span", { class: "outcome" }, ` → ${p.outcome}${p.rule ? ` (${p.rule})` : ""}`), " ", whyButton(e.seq));
     case "dialogue.prompt":
       lastPrompt = text(p.text);
-      return el("li", { class: "robot question", dataset: { seq: e.seq } }, t, el("b", {}, "robot asks: "), shown(p.text), " ", whyButton(e.seq));
+      return el("li", { class: "robot question", dataset: { seq: e.seq } }, t, el("b", {}, "robot asks: "), fieldNode(p.text), " ", whyButton(e.seq));
     case "robot.say":
       if (text(p.text) === lastPrompt) return null;
-      return el("li", { class: `robot ${p.kind || ""}` }, t, el("b", {}, "robot says: "), shown(p.text));
+      return el("li", { class: `robot ${p.kind || ""}` }, t, el("b", {}, "robot says: "), fieldNode(p.text));
     case "command.issued":
       return el("li", { class: "command", dataset: { seq: e.seq } }, t, el("b", {}, "command: "),
         `${p.action} ${(p.targets || []).map((x) => x.id || `${x.kind}`).join(", ")}${p.confirmed ? " (confirmed)" : ""}`, " ", whyButton(e.seq));

@@ -1,7 +1,7 @@
 // Timeline: the modalities on one time axis (speech words, pointing, attention, hand postures,
 // motion gestures, decisions), lines joining each word to the gesture fusion aligned it with;
 // scroll back with the buttons, the arrow keys or the mouse wheel.
-import { el, clock, num, isHidden, kHidden } from "./util.js";
+import { el, clock, num, text, isHidden, kHidden } from "./util.js";
 import { explain } from "./live.js";
 
 export const name = "timeline";
@@ -147,7 +147,7 @@ function redraw() {
 function renderAlignments() {
   const list = $("alignments");
   const rows = alignments.slice(-30).reverse().map((a) => el("li", { class: a.chosen ? "chosen" : "", dataset: { seq: a.seq, kind: a.kind, decision: a.decision } },
-    `“${a.word}” at ${clock(a.wordAt, true)} ↔ ${a.kind} #${a.seq}: PRS ${num(a.prs)}, Δt ${a.dtMs} ms${a.chosen ? ", chosen" : ""} (decision #${a.decision}) `,
+    `“${text(a.word)}” at ${clock(a.wordAt, true)} ↔ ${a.kind} #${a.seq}: PRS ${num(a.prs)}, Δt ${a.dtMs} ms${a.chosen ? ", chosen" : ""} (decision #${a.decision}) `,
     el("button", { type: "button", class: "small why", "aria-label": `explain decision ${a.decision}`, onclick: () => explain(a.decision, $("tl-explanation")) }, "why?")));
   list.replaceChildren(...(rows.length ? rows : [el("li", { class: "muted" }, "no aligned gestures yet")]));
 }

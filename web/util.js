@@ -46,7 +46,7 @@ export const isHidden = (v) => v && typeof v === "object" && v.$hidden === true;
 export const kHidden = "[hidden]";
 export const text = (v) => (isErased(v) ? "[erased]" : isHidden(v) ? kHidden : v ?? "");
 // text() as a DOM node: a hidden field becomes a marked span saying why.
-export const shown = (v) => (isHidden(v)
+export const fieldNode = (v) => (isHidden(v)
   ? el("span", { class: "personal-hidden", title: "a personal field your role may not read" }, kHidden)
   : String(text(v)));
 

@@ -331,7 +331,7 @@ async function main() {
       assert(JSON.stringify(tabs) === JSON.stringify(["live", "timeline", "room", "people", "emotion"]), `tabs ${tabs}`);
       assert(!(await carerPage.isDisabled("#stop")) && !(await carerPage.isDisabled("#cancel")), "Stop or Cancel disabled");
       assert(await carerPage.isHidden("#controls-why"), "a reason shown for enabled controls");
-      await carerPage.waitForFunction(() => /Anna /.test(document.querySelector("#present")?.textContent || ""), null, { timeout: kWaitMs });
+      await carerPage.waitForFunction(() => /person p1/.test(document.querySelector("#present")?.textContent || ""), null, { timeout: kWaitMs });
       await shotOf(carerPage, "caregiver-live");
       await tabOf(carerPage, "people");
       assert(await carerPage.isVisible("#enrol"), "no enrolment form for a caregiver");
@@ -363,7 +363,7 @@ async function main() {
       assert(await auditPage.isDisabled("#stop"), "Stop enabled for an auditor");
       assert(await auditPage.isDisabled("#cancel"), "Cancel enabled for an auditor");
       const why = await auditPage.textContent("#controls-why");
-      assert(await auditPage.isVisible("#controls-why") && why.includes("stop: not for your role (auditor"), `why: ${why}`);
+      assert(await auditPage.isVisible("#controls-why") && why.includes("stop and cancel: not for your role (auditor)"), `why: ${why}`);
       assert(!(await auditPage.isVisible("#enrol")) && (await auditPage.$$("button.danger:visible")).length === 0, "enrol or erase controls in view");
       await tabOf(auditPage, "timeline");
       await auditPage.waitForSelector(`#alignments li[data-kind="pointing"][data-seq="${pointingSeq}"]`, { timeout: kWaitMs });
@@ -505,6 +505,7 @@ async function main() {
       await page.click("#signin button[type=submit]");
       await page.waitForSelector("body[data-ready=true][data-role=caregiver]");
       await page.waitForFunction(() => /stream: live/.test(document.querySelector("#stream-state").textContent), null, { timeout: kWaitMs });
+      await page.waitForTimeout(1000);  // the views' first (debounced) fetches
       page.off("request", onRequest);
       page.off("websocket", onSocket);
       assert(seen.length > 3, `only ${seen.length} API requests seen`);
@@ -515,6 +516,7 @@ async function main() {
 
     await check("no console errors", async () => {
       const bad = consoleErrors.filter((m) => !allowed.some((re) => re.test(m)));
+      for (const m of consoleErrors.filter((x) => !bad.includes(x))) console.log(`NOTE: provoked on purpose: ${m}`);
       assert(bad.length === 0, bad.join("\n"));
     });
   } finally {

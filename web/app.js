@@ -157,6 +157,9 @@ function signedOut(why) {
   session.closed = true;
   session.forgetToken();
   ctx.stream?.stop();
+  $("stream-state").textContent = "stream: signed out";
+  $("stream-state").className = "pill";
+  $("alerts").replaceChildren();  // what the page may no longer see goes with it
   for (const id of ["tabs", "main"]) $(id).hidden = true;
   for (const v of views) $(`view-${v.name}`).hidden = true;
   ctx.self = null;

@@ -429,6 +429,7 @@ async function main() {
       const why = await carerPage.textContent("#signin-error");
       assert(why.includes("signed out: the server no longer accepts your token"), why);
       assert(await carerPage.isHidden("#main") && await carerPage.isDisabled("#stop"), "the revoked page still offers views or Stop");
+      assert((await carerPage.textContent("#stream-state")) === "stream: signed out" && (await carerPage.$$("#alerts .alert")).length === 0, "the revoked page still streams or shows alerts");
       await shotOf(carerPage, "caregiver-revoked");
     });
     await carerPage.close();

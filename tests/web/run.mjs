@@ -401,6 +401,16 @@ async function main() {
       await wrong.close();
     });
 
+    await check("a navigation token is offered no view, and may still stop the robot", async () => {
+      const nav = await api("POST", "/api/v1/tokens", { name: "nav-stack", role: "navigation" });
+      const navPage = watch(await browser.newPage(), "navigation");
+      await signIn(navPage, "nav", nav.token);
+      assert((await visibleTabs(navPage)).length === 0, `tabs ${await visibleTabs(navPage)}`);
+      assert((await navPage.textContent("#no-views")).includes("Your role (navigation) may use none"), await navPage.textContent("#no-views"));
+      assert(!(await navPage.isDisabled("#stop")) && await navPage.isDisabled("#cancel"), "Stop should be enabled, Cancel not");
+      await navPage.close();
+    });
+
     await check("an admin sees the tokens with their last use, creates one with a role, revokes one", async () => {
       await tab("tokens");
       await page.waitForSelector(`#token-list tr[data-id="${carer.id}"]`, { timeout: kWaitMs });

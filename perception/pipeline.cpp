@@ -187,6 +187,7 @@ void Perception::run(std::stop_token stop) {
   auto window_start = Clock::now();
   std::int64_t window_frames = 0;
   double window_face_ms = 0, window_hands_ms = 0, window_pointing_ms = 0, window_attention_ms = 0;
+  std::vector<double> window_total_ms;  // each frame's whole cost in the window
   bool stalled = false, lost = false;
   Micros last_frame_time = 0;
 
@@ -285,6 +286,11 @@ void Perception::run(std::stop_token stop) {
       }
       last_frame_time = frame.time_us;
       emit(std::move(events));
+      const double total_ms = seconds_since(t0) * 1e3;
+      if (options_.on_frame_timing)
+        options_.on_frame_timing(
+            {frame.index, face_ms, hands_ms, pointing_ms, attention_ms, total_ms});
+      window_total_ms.push_back(total_ms);
 
       for (AudioClip& clip : source_->take_audio()) {
         const bool taken = static_cast<bool>(options_.on_audio);
@@ -307,6 +313,11 @@ void Perception::run(std::stop_token stop) {
         stats_.hands_ms = window_hands_ms / window_frames;
         stats_.pointing_ms = window_pointing_ms / window_frames;
         stats_.attention_ms = window_attention_ms / window_frames;
+        std::sort(window_total_ms.begin(), window_total_ms.end());
+        const auto n = window_total_ms.size();
+        stats_.frame_p50_ms = window_total_ms[n / 2];
+        stats_.frame_p99_ms = window_total_ms[std::min(n - 1, (n * 99 + 99) / 100 - 1)];
+        window_total_ms.clear();
         window_start = Clock::now();
         window_frames = 0;
         window_face_ms = 0;

@@ -32,6 +32,14 @@
 
 namespace hri {
 
+// One frame's processing cost on the perception thread (the source's own time to deliver the
+// frame, e.g. the simulator's rendering, is not in it).
+struct FrameTiming {
+  std::int64_t frame = 0;
+  double face_ms = 0, hands_ms = 0, pointing_ms = 0, attention_ms = 0;
+  double total_ms = 0;  // everything from the frame in hand to its events handed to the sink
+};
+
 struct PerceptionOptions {
   std::string session = "perception";  // session id stamped on the events
   std::string label = "perception";    // the events' source field
@@ -51,6 +59,8 @@ struct PerceptionOptions {
   // Audio the source captured or synthesised (the simulator's speech); called on the perception
   // thread. Unset: clips are counted and dropped (stats().audio_dropped says how many).
   std::function<void(AudioClip)> on_audio;
+  // Each frame's cost, on the perception thread (benchmarks); keep it quick. Unset: none.
+  std::function<void(const FrameTiming&)> on_frame_timing;
 };
 
 struct PerceptionStats {
@@ -66,6 +76,8 @@ struct PerceptionStats {
   double hands_ms = 0;             // mean hands stage cost per frame over the last ~2 s
   double pointing_ms = 0;          // mean pointing stage cost per frame over the last ~2 s
   double attention_ms = 0;         // mean attention stage cost per frame over the last ~2 s
+  double frame_p50_ms = 0;         // median whole-frame cost over the last ~2 s (FrameTiming)
+  double frame_p99_ms = 0;         // its 99th percentile (the frame budget at 30 fps: 33 ms)
   std::int64_t gaze_samples = 0;   // tracker samples accepted by observe_gaze()
   std::int64_t gaze_refused = 0;   // refused by check_gaze_sample (observe_gaze's Status)
   std::int64_t camera_poses = 0;   // frames whose pose came from the camera-pose provider

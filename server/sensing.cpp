@@ -155,6 +155,8 @@ nlohmann::json Sensing::status_json() const {
           {"hands_ms", st.hands_ms},
           {"pointing_ms", st.pointing_ms},
           {"attention_ms", st.attention_ms},
+          {"frame_p50_ms", st.frame_p50_ms},
+          {"frame_p99_ms", st.frame_p99_ms},
           {"hands", hands},
           {"gaze", gaze},
           {"attention", attention},

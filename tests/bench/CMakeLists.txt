@@ -73,3 +73,8 @@ target_include_directories(bench_pointing PRIVATE ${PROJECT_SOURCE_DIR})
 hri_add_bench(bench_identity)
 target_link_libraries(bench_identity PRIVATE hri_perception ${OpenCV_LIBS} opencv_face)
 target_include_directories(bench_identity PRIVATE ${PROJECT_SOURCE_DIR})
+# The whole loop (issue 12): per-frame perception cost in real time, pointing -> decision and
+# stop latencies through the real server and navigation client, and a soak (--soak S).
+hri_add_api_bench(bench_loop)
+target_link_libraries(bench_loop PRIVATE hri_perception)
+add_dependencies(bench_loop hri)

@@ -14,6 +14,8 @@ add_library(hri_api
   emotion_routes.cpp
   erasure.cpp)
 target_include_directories(hri_api PUBLIC ${PROJECT_SOURCE_DIR})
+# TLS (ApiOptions::tls_cert, the nav client's https/wss): OpenSSL's SSL library, private too.
+find_package(OpenSSL REQUIRED COMPONENTS SSL)
 target_link_libraries(hri_api
   PUBLIC hri_storage hri_fusion
-  PRIVATE Boost::system Threads::Threads)
+  PRIVATE Boost::system Threads::Threads OpenSSL::SSL)

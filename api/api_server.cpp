@@ -16,25 +16,38 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
+#include <boost/asio/ssl.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/asio/thread_pool.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
+#include <boost/beast/websocket/ssl.hpp>
 #include <chrono>
+#include <cerrno>
 #include <condition_variable>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <deque>
 #include <map>
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
 #include "api/replay.h"
 #include "api/routes.h"
+
+#include <openssl/err.h>
+#include <openssl/pem.h>
+#include <openssl/ssl.h>
+#include <openssl/x509.h>
 
 namespace hri {
 namespace {
@@ -43,12 +56,20 @@ namespace asio = boost::asio;
 namespace beast = boost::beast;
 namespace http = beast::http;
 namespace websocket = beast::websocket;
+namespace ssl = asio::ssl;
 using tcp = asio::ip::tcp;
+// The two transports of a session: plain TCP, or TLS over it (ApiOptions::tls_cert).
+using PlainStream = beast::tcp_stream;
+using TlsStream = beast::ssl_stream<beast::tcp_stream>;
+template <typename S>
+constexpr bool kIsTls = std::is_same_v<S, TlsStream>;
 
 constexpr auto kIdleTimeout = std::chrono::seconds(30);    // keep-alive wait for the next request
 constexpr auto kWriteTimeout = std::chrono::seconds(30);   // sending one HTTP response
 constexpr auto kReplyTimeout = std::chrono::seconds(30);   // waiting for the storage writer
 constexpr auto kDiscardTimeout = std::chrono::seconds(5);  // reading away a refused body
+constexpr auto kHandshakeTimeout = std::chrono::seconds(10);  // the TLS handshake
+constexpr auto kTlsShutdownTimeout = std::chrono::seconds(5);  // close_notify both ways
 constexpr auto kCloseTimeout =
     std::chrono::seconds(30);                         // WS close handshake (incl. a stuck write)
 constexpr auto kStopGrace = std::chrono::seconds(2);  // stop(): in-flight work may finish
@@ -127,6 +148,103 @@ std::string peer_of(const tcp::socket& s) {
   auto ep = s.remote_endpoint(ec);
   if (ec) return "unknown";
   return ep.address().to_string() + ":" + std::to_string(ep.port());
+}
+
+// --- TLS ------------------------------------------------------------------------------------
+
+// The OpenSSL error queue's oldest entry as text (and the queue cleared).
+std::string openssl_error() {
+  const unsigned long e = ERR_get_error();
+  ERR_clear_error();
+  if (e == 0) return "no detail from OpenSSL";
+  std::array<char, 256> buf{};
+  ERR_error_string_n(e, buf.data(), buf.size());
+  return buf.data();
+}
+
+// The whole of one of the two configured PEM files; `what` is its option name.
+Result<std::string> read_pem_file(const std::string& what, const std::string& path) {
+  const std::string field = "/" + what;
+  if (path.empty())
+    return Status::InvalidArgument(what + " is not set (tls_cert and tls_key go together)", field);
+  std::error_code fs_ec;
+  if (std::filesystem::is_directory(path, fs_ec))
+    return Status::InvalidArgument(what + " " + path + " is a folder, not a PEM file", field);
+  std::ifstream in(path, std::ios::binary);
+  if (!in)
+    return Status::InvalidArgument(
+        what + " " + path + " cannot be read: " + std::strerror(errno), field);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+int refuse_passphrase(char*, int, int, void*) { return 0; }
+
+// Checks the certificate chain and key (PEM, the key unencrypted and matching the first
+// certificate) and loads them into `ctx`, TLS 1.2 and later only. InvalidArgument naming the file
+// and the option (as the field) otherwise.
+Status load_tls(ssl::context& ctx, const std::string& cert_path, const std::string& key_path) {
+  auto cert = read_pem_file("tls_cert", cert_path);
+  if (!cert.ok()) return cert.status();
+  auto key = read_pem_file("tls_key", key_path);
+  if (!key.ok()) return key.status();
+  ERR_clear_error();
+  std::unique_ptr<BIO, decltype(&BIO_free)> cert_bio(
+      BIO_new_mem_buf(cert->data(), static_cast<int>(cert->size())), BIO_free);
+  std::unique_ptr<X509, decltype(&X509_free)> leaf(
+      PEM_read_bio_X509(cert_bio.get(), nullptr, refuse_passphrase, nullptr), X509_free);
+  if (!leaf)
+    return Status::InvalidArgument(
+        "tls_cert " + cert_path + " holds no PEM certificate (" + openssl_error() + ")",
+        "/tls_cert");
+  std::unique_ptr<BIO, decltype(&BIO_free)> key_bio(
+      BIO_new_mem_buf(key->data(), static_cast<int>(key->size())), BIO_free);
+  std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)> pkey(
+      PEM_read_bio_PrivateKey(key_bio.get(), nullptr, refuse_passphrase, nullptr), EVP_PKEY_free);
+  if (!pkey)
+    return Status::InvalidArgument("tls_key " + key_path +
+                                       " holds no unencrypted PEM private key (" +
+                                       openssl_error() + ")",
+                                   "/tls_key");
+  if (X509_check_private_key(leaf.get(), pkey.get()) != 1) {
+    ERR_clear_error();
+    return Status::InvalidArgument(
+        "tls_key " + key_path + " does not match the certificate in tls_cert " + cert_path,
+        "/tls_key");
+  }
+  beast::error_code ec;
+  ctx.set_options(ssl::context::default_workarounds | ssl::context::no_sslv2 |
+                      ssl::context::no_sslv3 | ssl::context::no_tlsv1 |
+                      ssl::context::no_tlsv1_1 | ssl::context::no_compression,
+                  ec);
+  if (!ec && SSL_CTX_set_min_proto_version(ctx.native_handle(), TLS1_2_VERSION) != 1)
+    return Status::IoError("TLS: cannot require TLS 1.2: " + openssl_error());
+  if (!ec) ctx.use_certificate_chain(asio::buffer(*cert), ec);
+  if (ec)
+    return Status::InvalidArgument("tls_cert " + cert_path + ": " + ec.message(), "/tls_cert");
+  ctx.use_private_key(asio::buffer(*key), ssl::context::pem, ec);
+  if (ec) return Status::InvalidArgument("tls_key " + key_path + ": " + ec.message(), "/tls_key");
+  return Status::Ok();
+}
+
+// One line on why a TLS handshake failed, with the usual cause when OpenSSL's words are terse.
+std::string describe_tls_error(const beast::error_code& ec) {
+  if (ec == beast::error::timeout)
+    return "no handshake within " + std::to_string(kHandshakeTimeout.count()) + " s";
+  if (ec == ssl::error::stream_truncated || ec == asio::error::eof ||
+      ec == asio::error::connection_reset)
+    return "the client closed the connection during the handshake (" + ec.message() + ")";
+  if (ec.category() == asio::error::get_ssl_category()) {
+    const int reason = ERR_GET_REASON(static_cast<unsigned long>(ec.value()));
+    if (reason == SSL_R_HTTP_REQUEST || reason == SSL_R_HTTPS_PROXY_REQUEST)
+      return "the client spoke plain HTTP to this https port (" + ec.message() + ")";
+    if (reason == SSL_R_TLSV1_ALERT_UNKNOWN_CA || reason == SSL_R_SSLV3_ALERT_BAD_CERTIFICATE ||
+        reason == SSL_R_SSLV3_ALERT_CERTIFICATE_UNKNOWN)
+      return "the client does not trust this server's certificate (" + ec.message() + ")";
+    if (reason == SSL_R_UNSUPPORTED_PROTOCOL || reason == SSL_R_WRONG_VERSION_NUMBER)
+      return "the client offered no TLS version of 1.2 or later, or no TLS at all (" +
+             ec.message() + ")";
+  }
+  return ec.message();
 }
 
 class Session {
@@ -222,10 +340,11 @@ class FeedSource final : public WsSource {
 // ---------------------------------------------------------------------------------------------
 // WebSocket session: sends its source's messages, one text message each.
 
-class WsSession final : public Session, public std::enable_shared_from_this<WsSession> {
+template <typename Stream>
+class WsSession final : public Session, public std::enable_shared_from_this<WsSession<Stream>> {
  public:
   // `safety`: the command stream's heartbeat and stop re-sending (StreamSpec); none for others.
-  WsSession(beast::tcp_stream&& stream, std::unique_ptr<WsSource> sub, Shared& shared,
+  WsSession(Stream&& stream, std::unique_ptr<WsSource> sub, Shared& shared,
             const api::StreamSpec* safety = nullptr)
       : Session(shared),
         ws_(std::move(stream)),
@@ -247,9 +366,9 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
 
   // On the strand of the HTTP session that read the upgrade request (the same strand as ours).
   void run(http::request<http::string_body> req) {
-    shared_.enroll(this, weak_from_this());
+    shared_.enroll(this, this->weak_from_this());
     if (shared_.stopping.load()) return finish();
-    std::weak_ptr<WsSession> weak = weak_from_this();
+    std::weak_ptr<WsSession> weak = this->weak_from_this();
     auto gate = shared_.gate;
     auto posted = drain_posted_;
     // Runs on the writer thread: at most one drain is queued at a time.
@@ -270,11 +389,11 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
         [](websocket::response_type& res) { res.set(http::field::server, "hri"); }));
     ws_.read_message_max(kWsReadLimit);
     req_ = std::move(req);
-    ws_.async_accept(req_, beast::bind_front_handler(&WsSession::on_accept, shared_from_this()));
+    ws_.async_accept(req_, beast::bind_front_handler(&WsSession::on_accept, this->shared_from_this()));
   }
 
   void shutdown(bool force) override {
-    asio::post(ex_, [self = shared_from_this(), force] {
+    asio::post(ex_, [self = this->shared_from_this(), force] {
       if (force)
         self->finish();
       else
@@ -294,7 +413,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
   // Every stop_resend: the command.stop messages not yet acknowledged go out again.
   void arm_resend() {
     resend_timer_.expires_after(stop_resend_);
-    resend_timer_.async_wait([self = shared_from_this()](beast::error_code ec) {
+    resend_timer_.async_wait([self = this->shared_from_this()](beast::error_code ec) {
       if (ec || self->closing_ || !self->sub_) return;
       for (std::string& m : self->sub_->resend()) self->queue_.push_back(std::move(m));
       self->do_write();
@@ -306,7 +425,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
   // ignored: the stream is one-way.
   void do_read() {
     ws_.async_read(read_buffer_,
-                   beast::bind_front_handler(&WsSession::on_read, shared_from_this()));
+                   beast::bind_front_handler(&WsSession::on_read, this->shared_from_this()));
   }
   void on_read(beast::error_code ec, size_t) {
     if (ec == beast::error::timeout && on_lost_ && !closing_) {
@@ -343,7 +462,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
       if (ready->size() < want) break;
       if (round + 1 == kDrainRounds && !drain_posted_->exchange(true)) {
         // More is ready: yield the thread to other sessions and continue later.
-        asio::post(ex_, [self = shared_from_this()] { self->drain(); });
+        asio::post(ex_, [self = this->shared_from_this()] { self->drain(); });
       }
     }
     // A finished source (a replay's result was the last message) closes once all is sent.
@@ -369,7 +488,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
     writing_ = true;
     ws_.text(true);
     ws_.async_write(asio::buffer(queue_.front()),
-                    beast::bind_front_handler(&WsSession::on_write, shared_from_this()));
+                    beast::bind_front_handler(&WsSession::on_write, this->shared_from_this()));
   }
   void on_write(beast::error_code ec, size_t) {
     writing_ = false;
@@ -392,11 +511,11 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
     if (reason.size() > kCloseReasonMax) reason.resize(kCloseReasonMax);
     // A client that does not read never lets the close frame out: give up after a while.
     close_timer_.expires_after(kCloseTimeout);
-    close_timer_.async_wait([self = shared_from_this()](beast::error_code ec) {
+    close_timer_.async_wait([self = this->shared_from_this()](beast::error_code ec) {
       if (!ec) self->finish();
     });
     ws_.async_close(websocket::close_reason(code, reason),
-                    [self = shared_from_this()](beast::error_code) { self->finish(); });
+                    [self = this->shared_from_this()](beast::error_code) { self->finish(); });
   }
 
   // Tears the connection down; outstanding operations complete with errors and release us.
@@ -418,7 +537,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
     sub_.reset();
   }
 
-  websocket::stream<beast::tcp_stream> ws_;
+  websocket::stream<Stream> ws_;
   const asio::any_io_executor ex_;  // our strand
   std::unique_ptr<WsSource> sub_;
   const std::shared_ptr<std::atomic<bool>> drain_posted_ =
@@ -441,24 +560,32 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
 // ---------------------------------------------------------------------------------------------
 // HTTP/1.1 with keep-alive; hands WebSocket upgrades to WsSession.
 
-class HttpSession final : public Session, public std::enable_shared_from_this<HttpSession> {
+template <typename Stream>
+class HttpSession final : public Session, public std::enable_shared_from_this<HttpSession<Stream>> {
  public:
-  HttpSession(tcp::socket&& socket, Shared& shared)
+  // `stream_args`: the accepted socket (and, for TLS, the ssl::context).
+  template <typename... StreamArgs>
+  HttpSession(Shared& shared, std::string peer, StreamArgs&&... stream_args)
       : Session(shared),
-        peer_(peer_of(socket)),
-        stream_(std::move(socket)),
+        peer_(std::move(peer)),
+        stream_(std::forward<StreamArgs>(stream_args)...),
         ex_(stream_.get_executor()),
         deadline_(ex_) {}
 
   const asio::any_io_executor& executor() const { return ex_; }
 
   void run() {
-    shared_.enroll(this, weak_from_this());
-    asio::dispatch(ex_, [self = shared_from_this()] { self->do_read(); });
+    shared_.enroll(this, this->weak_from_this());
+    asio::dispatch(ex_, [self = this->shared_from_this()] {
+      if constexpr (kIsTls<Stream>)
+        self->handshake();
+      else
+        self->do_read();
+    });
   }
 
   void shutdown(bool force) override {
-    asio::post(ex_, [self = shared_from_this(), force] {
+    asio::post(ex_, [self = this->shared_from_this(), force] {
       self->stopping_ = true;
       if (self->upgraded_) return;
       // Idle (between requests) or forced: close now. Otherwise the reply in flight goes out
@@ -468,14 +595,44 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
   }
 
  private:
+  beast::tcp_stream& tcp() { return beast::get_lowest_layer(stream_); }
+
+  // TLS: the handshake comes first, bounded in time. A failure (a plain-HTTP client, an
+  // untrusted or mismatched certificate on the client's side, a silent peer) is one log line and
+  // the connection closes; nothing is answered.
+  void handshake() {
+    tcp().expires_after(kHandshakeTimeout);
+    stream_.async_handshake(ssl::stream_base::server, [self = this->shared_from_this()](
+                                                          beast::error_code ec) {
+      if (!ec) return self->do_read();
+      if (!self->stopping_ && !self->shared_.stopping.load())
+        std::fprintf(stderr, "hri api: TLS handshake with %s failed: %s\n", self->peer_.c_str(),
+                     describe_tls_error(ec).c_str());
+      self->close_now();
+    });
+  }
+
+  // The client may expect no more from us: TCP half-close, or TLS close_notify (then the socket
+  // closes when the peer answered it, or after kTlsShutdownTimeout).
+  void end_output() {
+    beast::error_code ec;
+    if constexpr (kIsTls<Stream>) {
+      tcp().expires_after(kTlsShutdownTimeout);
+      stream_.async_shutdown(
+          [self = this->shared_from_this()](beast::error_code) { self->close_now(); });
+    } else {
+      stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+    }
+  }
+
   void do_read() {
     if (stopping_ || shared_.stopping.load()) return close_now();
     parser_.emplace();
     parser_->body_limit(shared_.options.body_limit);
     parser_->header_limit(kHeaderLimit);
-    stream_.expires_after(kIdleTimeout);
+    tcp().expires_after(kIdleTimeout);
     http::async_read_header(stream_, buffer_, *parser_,
-                            beast::bind_front_handler(&HttpSession::on_header, shared_from_this()));
+                            beast::bind_front_handler(&HttpSession::on_header, this->shared_from_this()));
   }
 
   // A client that sent "Expect: 100-continue" (curl does for large bodies) waits for an interim
@@ -485,7 +642,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     if (beast::iequals(parser_->get()[http::field::expect], "100-continue")) {
       continue_ = {http::status::continue_, parser_->get().version()};
       return http::async_write(stream_, continue_,
-                               [self = shared_from_this()](beast::error_code ec, size_t) {
+                               [self = this->shared_from_this()](beast::error_code ec, size_t) {
                                  if (ec) return self->close_now();
                                  self->read_body();
                                });
@@ -495,14 +652,11 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
 
   void read_body() {
     http::async_read(stream_, buffer_, *parser_,
-                     beast::bind_front_handler(&HttpSession::on_read, shared_from_this()));
+                     beast::bind_front_handler(&HttpSession::on_read, this->shared_from_this()));
   }
 
   void on_read(beast::error_code ec, size_t) {
-    if (ec == http::error::end_of_stream) {
-      stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
-      return;
-    }
+    if (ec == http::error::end_of_stream) return end_output();
     if (ec == http::error::body_limit) {
       // The body is refused before it is buffered; the rest of it is read away after the reply
       // so the client sees the 413 rather than a reset.
@@ -536,12 +690,12 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     in_flight_ = true;
     const std::uint64_t id = ++request_id_;
     deadline_.expires_after(kReplyTimeout);
-    deadline_.async_wait([self = shared_from_this(), id](beast::error_code ec) {
+    deadline_.async_wait([self = this->shared_from_this(), id](beast::error_code ec) {
       if (!ec)
         self->on_reply(
             id, api::error_reply(Status::Unavailable("the event log did not answer in time")));
     });
-    std::weak_ptr<HttpSession> weak = weak_from_this();
+    std::weak_ptr<HttpSession> weak = this->weak_from_this();
     auto gate = shared_.gate;
     shared_.router.handle(std::move(request), [weak, gate, id](api::Reply reply) {
       post_to(gate, weak, [id, reply = std::move(reply)](HttpSession& s) mutable {
@@ -584,7 +738,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
       safety.on_lost = spec->on_lost;
       safety.stop_resend = spec->stop_resend;
     }
-    auto session = std::make_shared<WsSession>(
+    auto session = std::make_shared<WsSession<Stream>>(
         std::move(stream_),
         std::make_unique<SubscriptionSource>(std::move(sub), std::move(spec).value()), shared_,
         commands ? &safety : nullptr);
@@ -604,7 +758,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     if (!feed.ok()) return write_reply(api::error_reply(feed.status()));
     upgraded_ = true;
     deadline_.cancel();
-    std::make_shared<WsSession>(std::move(stream_), std::make_unique<FeedSource>(std::move(*feed)),
+    std::make_shared<WsSession<Stream>>(std::move(stream_), std::make_unique<FeedSource>(std::move(*feed)),
                                 shared_)
         ->run(std::move(req));
   }
@@ -630,10 +784,10 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     res_.keep_alive(keep);
     res_.prepare_payload();
     writing_ = true;
-    stream_.expires_after(kWriteTimeout);
+    tcp().expires_after(kWriteTimeout);
     http::async_write(
         stream_, res_,
-        [self = shared_from_this(), keep, discard_rest](beast::error_code ec, size_t) {
+        [self = this->shared_from_this(), keep, discard_rest](beast::error_code ec, size_t) {
           self->on_write(ec, keep, discard_rest);
         });
   }
@@ -643,22 +797,20 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     res_ = {};
     if (ec) return close_now();
     if (discard_rest) {
-      stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+      // Plain TCP half-closes; TLS cannot (close_notify ends reading too), so it just reads on.
+      if constexpr (!kIsTls<Stream>) stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
       discard_buffer_.resize(16 * 1024);
-      stream_.expires_after(kDiscardTimeout);
+      tcp().expires_after(kDiscardTimeout);
       return discard();
     }
-    if (!keep) {
-      stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
-      return;
-    }
+    if (!keep) return end_output();
     do_read();
   }
 
   void discard() {
     if (stopping_) return close_now();
     stream_.async_read_some(asio::buffer(discard_buffer_),
-                            [self = shared_from_this()](beast::error_code ec, size_t n) {
+                            [self = this->shared_from_this()](beast::error_code ec, size_t n) {
                               self->discarded_ += n;
                               if (ec || self->discarded_ > kDiscardLimit) return self->close_now();
                               self->discard();
@@ -666,13 +818,14 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
   }
 
   void close_now() {
-    beast::error_code ec;
-    stream_.socket().close(ec);
     deadline_.cancel();
+    if (upgraded_) return;  // the stream moved to a WsSession (a moved-from ssl_stream is empty)
+    beast::error_code ec;
+    tcp().socket().close(ec);
   }
 
   const std::string peer_;
-  beast::tcp_stream stream_;
+  Stream stream_;
   const asio::any_io_executor ex_;  // our strand
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
@@ -703,6 +856,13 @@ class ApiServer::Impl {
 
   Status start() {
     if (started_) return Status::InvalidArgument("the API server was already started");
+    if (!shared_.options.tls_cert.empty() || !shared_.options.tls_key.empty()) {
+      tls_.emplace(ssl::context::tls_server);
+      if (Status s = load_tls(*tls_, shared_.options.tls_cert, shared_.options.tls_key); !s.ok()) {
+        tls_.reset();
+        return s;
+      }
+    }
     const std::string where = shared_.options.bind + ":" + std::to_string(shared_.options.port);
     beast::error_code ec;
     auto address = asio::ip::make_address(shared_.options.bind, ec);
@@ -785,12 +945,19 @@ class ApiServer::Impl {
       return;
     }
     socket.set_option(tcp::no_delay(true), ec);
-    std::make_shared<HttpSession>(std::move(socket), shared_)->run();
+    std::string peer = peer_of(socket);
+    if (tls_)
+      std::make_shared<HttpSession<TlsStream>>(shared_, std::move(peer), std::move(socket), *tls_)
+          ->run();
+    else
+      std::make_shared<HttpSession<PlainStream>>(shared_, std::move(peer), std::move(socket))
+          ->run();
     do_accept();
   }
 
   // Order matters: members are destroyed bottom-up, and sessions withdraw from shared_.
   Shared shared_;
+  std::optional<ssl::context> tls_;  // set: every connection speaks TLS (outlives the sessions)
   asio::thread_pool blocking_{1};  // quarantine writes, off the I/O threads
   std::unique_ptr<asio::io_context> ioc_ = std::make_unique<asio::io_context>();
   std::optional<tcp::acceptor> acceptor_{std::in_place, asio::make_strand(*ioc_)};
@@ -801,6 +968,11 @@ class ApiServer::Impl {
   bool started_ = false;
   bool stopped_ = false;
 };
+
+Status check_tls_files(const std::string& cert, const std::string& key) {
+  ssl::context ctx(ssl::context::tls_server);
+  return load_tls(ctx, cert, key);
+}
 
 ApiServer::ApiServer(ApiOptions options, EventLog& log, ReducerHost* host)
     : impl_(std::make_unique<Impl>(std::move(options), log, host)) {}

@@ -55,6 +55,12 @@ namespace hri {
 struct ApiOptions {
   std::string bind = "127.0.0.1";  // address to listen on
   std::uint16_t port = 8080;       // 0: an ephemeral port (see ApiServer::port())
+  // TLS (README "Access"): PEM files of the certificate chain (the server's first) and its
+  // unencrypted private key. Set: every connection is HTTPS / WSS (TLS 1.2 or later) over the
+  // same routes and access checks; a failed handshake is one line on stderr and the connection
+  // closes. Empty: plain HTTP / WS.
+  std::string tls_cert;
+  std::string tls_key;
   int threads = 2;                 // I/O threads
   size_t body_limit = 4 << 20;     // bytes; a larger request body gets 413
   size_t max_batch = 10000;        // events in one POST; more gets 413
@@ -89,6 +95,11 @@ struct ApiOptions {
   bool auditor_sees_personal = false;
 };
 
+// Whether `cert` and `key` would serve TLS: both readable, PEM, the key unencrypted and matching
+// the certificate. InvalidArgument naming the file (field /tls_cert or /tls_key) otherwise.
+// ApiServer::start() checks the same; this lets start-up refuse before anything else runs.
+Status check_tls_files(const std::string& cert, const std::string& key);
+
 class ApiServer {
  public:
   ApiServer(ApiOptions options, EventLog& log, ReducerHost* host);
@@ -96,7 +107,8 @@ class ApiServer {
   ApiServer(const ApiServer&) = delete;
   ApiServer& operator=(const ApiServer&) = delete;
 
-  // Binds and starts the I/O threads. Fails with IoError naming the address when it cannot bind.
+  // Binds and starts the I/O threads. Fails with IoError naming the address when it cannot bind,
+  // and as check_tls_files() when the TLS files do not serve.
   Status start();
   // The bound port (useful with port 0).
   std::uint16_t port() const;

@@ -11,17 +11,23 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
+#include <boost/asio/ssl.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
+#include <boost/beast/websocket/ssl.hpp>
 #include <condition_variable>
 #include <deque>
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <type_traits>
 
 #include "storage/events/event.h"
+
+#include <openssl/ssl.h>
 
 namespace hri {
 namespace {
@@ -30,9 +36,40 @@ namespace asio = boost::asio;
 namespace beast = boost::beast;
 namespace http = beast::http;
 namespace websocket = beast::websocket;
+namespace ssl = asio::ssl;
 using tcp = asio::ip::tcp;
+using TlsStream = beast::ssl_stream<beast::tcp_stream>;
+template <typename S>
+constexpr bool kIsTls = std::is_same_v<S, TlsStream>;
 
 constexpr auto kConnectTimeout = std::chrono::seconds(5);
+
+// A client context: TLS 1.2 or later, the server's certificate verified against `ca_file` (or
+// the system's store).
+Status make_client_tls(ssl::context& ctx, const std::string& ca_file) {
+  beast::error_code ec;
+  if (SSL_CTX_set_min_proto_version(ctx.native_handle(), TLS1_2_VERSION) != 1)
+    return Status::IoError("TLS: cannot require TLS 1.2");
+  ctx.set_verify_mode(ssl::verify_peer, ec);
+  if (ca_file.empty())
+    ctx.set_default_verify_paths(ec);
+  else
+    ctx.load_verify_file(ca_file, ec);
+  if (ec)
+    return Status::InvalidArgument(
+        (ca_file.empty() ? std::string("the system's trust store") : "ca file " + ca_file) +
+        " gives no certificate to trust: " + ec.message());
+  return Status::Ok();
+}
+
+// One connection's TLS settings: SNI (for a name) and the check that the certificate is for
+// `host` (a name or an IP address).
+void prepare_tls(TlsStream& stream, const std::string& host) {
+  beast::error_code ec;
+  asio::ip::make_address(host, ec);
+  if (ec) SSL_set_tlsext_host_name(stream.native_handle(), host.c_str());
+  stream.set_verify_callback(ssl::host_name_verification(host));
+}
 
 std::string join(const std::vector<std::string>& v, const char* sep) {
   std::string out;
@@ -46,21 +83,19 @@ std::string join(const std::vector<std::string>& v, const char* sep) {
 }  // namespace
 
 Result<HttpUrl> parse_http_url(const std::string& url) {
-  constexpr std::string_view kHttp = "http://";
-  if (url.rfind("https://", 0) == 0)
-    return Status::InvalidArgument("https is not supported: use http://host:port (" + url + ")");
-  if (url.rfind(kHttp, 0) != 0)
-    return Status::InvalidArgument("the URL must look like http://host:port/path, got '" + url +
-                                   "'");
-  std::string rest = url.substr(kHttp.size());
   HttpUrl u;
+  u.tls = url.rfind("https://", 0) == 0;
+  if (!u.tls && url.rfind("http://", 0) != 0)
+    return Status::InvalidArgument("the URL must look like http(s)://host:port/path, got '" + url +
+                                   "'");
+  std::string rest = url.substr(u.tls ? 8 : 7);
   const size_t slash = rest.find('/');
   u.path = slash == std::string::npos ? "/" : rest.substr(slash);
   std::string authority = rest.substr(0, slash);
   const size_t colon = authority.rfind(':');
   if (colon == std::string::npos) {
     u.host = authority;
-    u.port = "80";
+    u.port = u.tls ? "443" : "80";
   } else {
     u.host = authority.substr(0, colon);
     u.port = authority.substr(colon + 1);
@@ -72,34 +107,20 @@ Result<HttpUrl> parse_http_url(const std::string& url) {
   return u;
 }
 
-Result<HttpAnswer> http_exchange(const HttpUrl& url, const std::string& method,
-                                 const std::string& target, const std::string& body,
-                                 std::chrono::milliseconds timeout,
-                                 const std::string& bearer_token) {
-  asio::io_context ioc;
-  beast::tcp_stream stream(ioc);
-  beast::error_code ec;
+namespace {
+
+// connect, (TLS) handshake, write, read on `stream`, all within `timeout` from now.
+template <typename Stream>
+Result<HttpAnswer> exchange_on(asio::io_context& ioc, Stream& stream, const HttpUrl& url,
+                               const tcp::resolver::results_type& endpoints,
+                               http::request<http::string_body>& req,
+                               std::chrono::milliseconds timeout) {
   const std::string where = url.host + ":" + url.port;
-  tcp::resolver resolver(ioc);
-  auto endpoints = resolver.resolve(url.host, url.port, ec);
-  if (ec) return Status::IoError("resolve " + where + ": " + ec.message());
-  http::request<http::string_body> req{http::string_to_verb(method), target, 11};
-  req.set(http::field::host, url.host);
-  req.set(http::field::user_agent, "hri-nav-client");
-  req.set(http::field::connection, "close");
-  if (!body.empty()) req.set(http::field::content_type, "application/json");
-  if (!bearer_token.empty()) req.set(http::field::authorization, "Bearer " + bearer_token);
-  req.body() = body;
-  req.prepare_payload();
   http::response<http::string_body> res;
   beast::flat_buffer buffer;
+  beast::error_code ec;
   std::string step = "connect";
-  stream.expires_after(timeout);
-  stream.async_connect(endpoints, [&](beast::error_code e, const tcp::endpoint&) {
-    if (e) {
-      ec = e;
-      return;
-    }
+  auto send = [&] {
     step = "write";
     http::async_write(stream, req, [&](beast::error_code e, size_t) {
       if (e) {
@@ -109,7 +130,28 @@ Result<HttpAnswer> http_exchange(const HttpUrl& url, const std::string& method,
       step = "read";
       http::async_read(stream, buffer, res, [&](beast::error_code e, size_t) { ec = e; });
     });
-  });
+  };
+  beast::get_lowest_layer(stream).expires_after(timeout);
+  beast::get_lowest_layer(stream).async_connect(
+      endpoints, [&](beast::error_code e, const tcp::endpoint&) {
+        if (e) {
+          ec = e;
+          return;
+        }
+        if constexpr (kIsTls<Stream>) {
+          step = "handshake";
+          prepare_tls(stream, url.host);
+          stream.async_handshake(ssl::stream_base::client, [&](beast::error_code e) {
+            if (e) {
+              ec = e;
+              return;
+            }
+            send();
+          });
+        } else {
+          send();
+        }
+      });
   ioc.run();
   if (ec) {
     if (ec == beast::error::timeout)
@@ -117,8 +159,37 @@ Result<HttpAnswer> http_exchange(const HttpUrl& url, const std::string& method,
                              std::to_string(timeout.count()) + " ms");
     return Status::IoError(step + " " + where + ": " + ec.message());
   }
-  stream.socket().shutdown(tcp::socket::shutdown_both, ec);
+  beast::get_lowest_layer(stream).socket().shutdown(tcp::socket::shutdown_both, ec);
   return HttpAnswer{static_cast<int>(res.result_int()), std::move(res.body())};
+}
+
+}  // namespace
+
+Result<HttpAnswer> http_exchange(const HttpUrl& url, const std::string& method,
+                                 const std::string& target, const std::string& body,
+                                 std::chrono::milliseconds timeout,
+                                 const std::string& bearer_token) {
+  asio::io_context ioc;
+  beast::error_code ec;
+  tcp::resolver resolver(ioc);
+  auto endpoints = resolver.resolve(url.host, url.port, ec);
+  if (ec) return Status::IoError("resolve " + url.host + ":" + url.port + ": " + ec.message());
+  http::request<http::string_body> req{http::string_to_verb(method), target, 11};
+  req.set(http::field::host, url.host);
+  req.set(http::field::user_agent, "hri-nav-client");
+  req.set(http::field::connection, "close");
+  if (!body.empty()) req.set(http::field::content_type, "application/json");
+  if (!bearer_token.empty()) req.set(http::field::authorization, "Bearer " + bearer_token);
+  req.body() = body;
+  req.prepare_payload();
+  if (!url.tls) {
+    beast::tcp_stream stream(ioc);
+    return exchange_on(ioc, stream, url, endpoints, req, timeout);
+  }
+  ssl::context ctx(ssl::context::tls_client);
+  if (Status s = make_client_tls(ctx, url.ca_file); !s.ok()) return s;
+  TlsStream stream(ioc, ctx);
+  return exchange_on(ioc, stream, url, endpoints, req, timeout);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -132,7 +203,9 @@ struct NavClient::Impl {
 
   // Socket side (run()'s thread, inside ioc).
   asio::io_context ioc;
-  std::optional<websocket::stream<beast::tcp_stream>> ws;
+  std::optional<ssl::context> tls;                          // https: made once in run()
+  std::optional<websocket::stream<beast::tcp_stream>> ws;   // http: ws://
+  std::optional<websocket::stream<TlsStream>> wss;          // https: wss://
   std::optional<asio::steady_timer> retry;
   beast::flat_buffer buffer;
   std::atomic<std::int64_t> last_seq{0};
@@ -165,31 +238,57 @@ struct NavClient::Impl {
 
   void connect() {
     if (stop_requested.load()) return;
-    ws.emplace(ioc);
-    beast::get_lowest_layer(*ws).expires_after(kConnectTimeout);
+    if (url.tls) {
+      wss.emplace(ioc, *tls);  // a fresh TLS session per connection
+      connect_on(*wss);
+    } else {
+      ws.emplace(ioc);
+      connect_on(*ws);
+    }
+  }
+
+  template <typename Ws>
+  void connect_on(Ws& s) {
+    beast::get_lowest_layer(s).expires_after(kConnectTimeout);
     beast::error_code ec;
     tcp::resolver resolver(ioc);
     auto endpoints = resolver.resolve(url.host, url.port, ec);
     if (ec) return reconnect("resolve: " + ec.message());
-    beast::get_lowest_layer(*ws).async_connect(endpoints, [this](beast::error_code ec,
-                                                                 const tcp::endpoint&) {
-      if (ec) return reconnect("connect: " + ec.message());
-      beast::get_lowest_layer(*ws).socket().set_option(tcp::no_delay(true), ec);
-      const std::string target = stream_target();
-      if (!options.token.empty()) {
-        ws->set_option(websocket::stream_base::decorator(
-            [token = options.token](websocket::request_type& req) {
-              req.set(http::field::authorization, "Bearer " + token);
-            }));
-      }
-      ws->async_handshake(url.host + ":" + url.port, target, [this, target](beast::error_code ec) {
-        if (ec) return reconnect("handshake: " + ec.message());
-        beast::get_lowest_layer(*ws).expires_never();
-        ws->set_option(websocket::stream_base::timeout::suggested(beast::role_type::client));
-        ++connects;
-        log("connected: ws://" + url.host + ":" + url.port + target);
-        read();
-      });
+    beast::get_lowest_layer(s).async_connect(
+        endpoints, [this, &s](beast::error_code ec, const tcp::endpoint&) {
+          if (ec) return reconnect("connect: " + ec.message());
+          beast::get_lowest_layer(s).socket().set_option(tcp::no_delay(true), ec);
+          if constexpr (std::is_same_v<Ws, websocket::stream<TlsStream>>) {
+            prepare_tls(s.next_layer(), url.host);
+            s.next_layer().async_handshake(ssl::stream_base::client,
+                                           [this, &s](beast::error_code ec) {
+                                             if (ec) return reconnect("TLS handshake: " +
+                                                                      ec.message());
+                                             upgrade(s);
+                                           });
+          } else {
+            upgrade(s);
+          }
+        });
+  }
+
+  template <typename Ws>
+  void upgrade(Ws& s) {
+    const std::string target = stream_target();
+    if (!options.token.empty()) {
+      s.set_option(websocket::stream_base::decorator(
+          [token = options.token](websocket::request_type& req) {
+            req.set(http::field::authorization, "Bearer " + token);
+          }));
+    }
+    s.async_handshake(url.host + ":" + url.port, target, [this, &s, target](beast::error_code ec) {
+      if (ec) return reconnect("handshake: " + ec.message());
+      beast::get_lowest_layer(s).expires_never();
+      s.set_option(websocket::stream_base::timeout::suggested(beast::role_type::client));
+      ++connects;
+      log(std::string(url.tls ? "connected: wss://" : "connected: ws://") + url.host + ":" +
+          url.port + target);
+      read(s);
     });
   }
 
@@ -203,15 +302,16 @@ struct NavClient::Impl {
     });
   }
 
-  void read() {
-    ws->async_read(buffer, [this](beast::error_code ec, size_t) {
+  template <typename Ws>
+  void read(Ws& s) {
+    s.async_read(buffer, [this, &s](beast::error_code ec, size_t) {
       if (ec) return reconnect(ec.message());
       const auto received = std::chrono::steady_clock::now();
       const Micros received_at = now_micros();
       std::string text = beast::buffers_to_string(buffer.data());
       buffer.consume(buffer.size());
       on_message(text, received, received_at);
-      read();
+      read(s);
     });
   }
 
@@ -253,10 +353,9 @@ struct NavClient::Impl {
 
   void close_socket() {
     if (retry) retry->cancel();
-    if (ws) {
-      beast::error_code ec;
-      beast::get_lowest_layer(*ws).socket().close(ec);
-    }
+    beast::error_code ec;
+    if (ws) beast::get_lowest_layer(*ws).socket().close(ec);
+    if (wss) beast::get_lowest_layer(*wss).socket().close(ec);
   }
 
   // --- executor -----------------------------------------------------------------------------
@@ -437,6 +536,11 @@ Status NavClient::run() {
   auto url = parse_http_url(d.options.url);
   if (!url.ok()) return url.status();
   d.url = *url;
+  d.url.ca_file = d.options.ca_file;
+  if (d.url.tls) {
+    d.tls.emplace(ssl::context::tls_client);
+    if (Status s = make_client_tls(*d.tls, d.options.ca_file); !s.ok()) return s;
+  }
   if (d.options.after >= 0) {
     d.last_seq.store(d.options.after);
   } else {

@@ -27,7 +27,7 @@
 namespace hri {
 
 struct NavClientOptions {
-  std::string url = "http://127.0.0.1:8080";  // the hri server (http only)
+  std::string url = "http://127.0.0.1:8080";  // the hri server: http:// (ws) or https:// (wss)
   std::vector<std::string> modes = {"live"};  // modes of the commands to execute
   std::chrono::milliseconds step{300};        // time per execution step (and per progress)
   std::vector<std::string> fail_actions;      // actions reported failed instead of done
@@ -36,6 +36,9 @@ struct NavClientOptions {
   std::chrono::milliseconds reconnect_delay{200};  // wait before reconnecting a dropped socket
   std::chrono::milliseconds http_timeout{5000};    // one report request
   std::string token;  // a navigation token (README "Access"); "" when the server's auth is off
+  // https: a PEM file of the certificates to trust (e.g. the server's own self-signed one);
+  // "": the system's trust store. The server's name or IP must be in its certificate.
+  std::string ca_file;
 };
 
 struct NavDelivery {
@@ -70,7 +73,9 @@ class NavClient {
   std::function<void(const std::string& line)> on_log;  // one line per report and per connect
 
   // Connects (retrying until it can), executes commands until stop() or, with `once`, the first
-  // command finished. InvalidArgument for a URL that is not http://host:port[/].
+  // command finished. InvalidArgument for a URL that is not http(s)://host:port[/], or a ca_file
+  // that holds no certificate. A server whose certificate is not trusted is retried like one
+  // that is down (each attempt logged with the reason).
   Status run();
   void stop();
 
@@ -83,12 +88,16 @@ class NavClient {
   std::unique_ptr<Impl> impl_;
 };
 
-// Splits "http://host:port[/path]"; InvalidArgument naming the problem (https is refused: the
-// clients here speak plain HTTP on a trusted network).
+// Splits "http://host:port[/path]" or "https://…" (port 80 / 443 when absent); InvalidArgument
+// naming the problem.
 struct HttpUrl {
   std::string host;
   std::string port;
   std::string path;  // "/" when absent
+  bool tls = false;  // https: TLS 1.2 or later, the certificate checked against `host`
+  // https: a PEM file of the certificates to trust; "": the system's trust store. Not parsed
+  // from the URL: the caller sets it.
+  std::string ca_file;
 };
 Result<HttpUrl> parse_http_url(const std::string& url);
 
@@ -97,7 +106,9 @@ struct HttpAnswer {
   std::string body;
 };
 // One request on a fresh connection ("Connection: close"), bounded by `timeout` in all (connect,
-// write, read). IoError naming the step that failed (resolve, connect, write, read, timeout).
+// TLS handshake, write, read). IoError naming the step that failed (resolve, connect, handshake
+// (an untrusted certificate: "certificate verify failed"), write, read, timeout);
+// InvalidArgument for an unreadable ca_file.
 // Any thread; for the client's reports and the server's command webhook.
 Result<HttpAnswer> http_exchange(const HttpUrl& url, const std::string& method,
                                  const std::string& target, const std::string& body,

@@ -82,7 +82,8 @@ constexpr char kUsage[] =
     "  record  --source SPEC --out DIR [--frames N | --seconds S] [--fast]\n"
     "          copy frames from a source (kinect, fakenect:DIR, ...) into a recorded folder\n"
     "  nav-client [--url http://127.0.0.1:8080] [--mode live|simulated]... [--step-ms 300]\n"
-    "          [--fail ACTION]... [--after SEQ] [--once]   token: $HRI_TOKEN (navigation role)\n"
+    "          [--fail ACTION]... [--after SEQ] [--once] [--ca PEM]   token: $HRI_TOKEN\n"
+    "          (navigation role); https:// URLs speak wss, trusting --ca (default: the system's)\n"
     "          the reference navigation stack: execute streamed commands, report their lifecycle\n"
     "  version print the version\n";
 
@@ -153,12 +154,11 @@ bool is_loopback(const std::string& bind) {
 
 // Access (README "Access"): the token store, the first admin token, the bind rule.
 Status setup_access(const Config& cfg, ApiOptions* ao) {
-  // Never serve plain HTTP while the configuration believes it asked for TLS.
+  // TLS: the files are checked now, so a bad one stops start-up before the server listens.
   if (!cfg.tls_cert.empty()) {
-    return Status::InvalidArgument(
-        "tls_cert: this build does not serve TLS yet; keep the bind on loopback behind a "
-        "TLS-terminating proxy",
-        "/tls_cert");
+    if (Status s = check_tls_files(cfg.tls_cert, cfg.tls_key); !s.ok()) return s;
+    ao->tls_cert = cfg.tls_cert;
+    ao->tls_key = cfg.tls_key;
   }
   if (!is_loopback(cfg.bind) && cfg.tls_cert.empty() && !cfg.insecure_bind) {
     return Status::InvalidArgument("binding to " + cfg.bind +
@@ -398,9 +398,11 @@ int cmd_serve(const std::vector<std::string>& args) {
   CommandWebhook* webhook_ptr = webhook.get();
   PeopleWiring* people_ptr = people->get();
   EmotionWiring* emotion_ptr = emotion->get();
-  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr,
-                     emotion_ptr]() -> nlohmann::json {
-    return {{"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
+  const bool tls = !ao.tls_cert.empty();
+  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr, emotion_ptr,
+                     tls]() -> nlohmann::json {
+    return {{"tls", tls},
+            {"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
             {"speech", speech_ptr->status_json()},
             {"people", people_ptr->status_json()},
             {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()},
@@ -425,7 +427,8 @@ int cmd_serve(const std::vector<std::string>& args) {
   std::printf("hri: %s\n", plan->message.c_str());
   std::printf("hri %s: log %s (last seq %lld), signing key %s\n", HRI_VERSION, cfg.db.c_str(),
               static_cast<long long>((*log)->last_seq()), (*log)->signing_key_id().c_str());
-  std::printf("listening on http://%s:%u\n", cfg.bind.c_str(), static_cast<unsigned>(api.port()));
+  std::printf("listening on %s://%s:%u\n", ao.tls_cert.empty() ? "http" : "https", cfg.bind.c_str(),
+              static_cast<unsigned>(api.port()));
   std::fflush(stdout);
 
   int sig = 0;
@@ -608,7 +611,8 @@ int cmd_nav_client(const std::vector<std::string>& args) {
       o.once = true;
       continue;
     }
-    if (a != "--url" && a != "--mode" && a != "--step-ms" && a != "--fail" && a != "--after") {
+    if (a != "--url" && a != "--mode" && a != "--step-ms" && a != "--fail" && a != "--after" &&
+        a != "--ca") {
       std::fprintf(stderr, "hri nav-client: unknown option '%s'\n%s", a.c_str(), kUsage);
       return 2;
     }
@@ -619,6 +623,8 @@ int cmd_nav_client(const std::vector<std::string>& args) {
     const std::string& v = args[++i];
     if (a == "--url") {
       o.url = v;
+    } else if (a == "--ca") {
+      o.ca_file = v;
     } else if (a == "--mode") {
       if (!parse_mode(v)) {
         std::fprintf(stderr, "hri nav-client: --mode takes live, simulated or replay\n");

@@ -1,5 +1,5 @@
 // Runs the real `hri` binary as a child process for integration tests: `hri serve` on an
-// ephemeral loopback port (the port is read from its "listening on" line), and one-shot
+// ephemeral port (the port is read from its "listening on http(s)://" line), and one-shot
 // commands (`hri verify`, `hri export`) with their output and exit code.
 #pragma once
 
@@ -105,12 +105,12 @@ class HriServer {
     pid_ = detail::spawn(full, fds_[1], wrapper);
     close(fds_[1]);
     auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-    const std::string marker = "listening on http://";
+    const std::string marker = "listening on http";  // http:// or https://
     while (std::chrono::steady_clock::now() < deadline) {
       if (!detail::read_some(fds_[0], &out_, std::chrono::milliseconds(100))) break;
       auto at = out_.find(marker);
       if (at != std::string::npos && out_.find('\n', at) != std::string::npos) {
-        auto colon = out_.find(':', at + marker.size());
+        auto colon = out_.find(':', out_.find("://", at) + 3);
         port_ = static_cast<std::uint16_t>(std::stoi(out_.substr(colon + 1)));
         return;
       }

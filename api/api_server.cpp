@@ -8,6 +8,11 @@
 // to its strand through a Gate, which refuses once the io_context is about to be destroyed.
 #include "api/api_server.h"
 
+#include <openssl/err.h>
+#include <openssl/pem.h>
+#include <openssl/ssl.h>
+#include <openssl/x509.h>
+
 #include <algorithm>
 #include <array>
 #include <atomic>
@@ -25,14 +30,14 @@
 #include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
 #include <boost/beast/websocket/ssl.hpp>
-#include <chrono>
 #include <cerrno>
+#include <chrono>
 #include <condition_variable>
 #include <cstdio>
 #include <cstring>
+#include <deque>
 #include <filesystem>
 #include <fstream>
-#include <deque>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -43,11 +48,6 @@
 
 #include "api/replay.h"
 #include "api/routes.h"
-
-#include <openssl/err.h>
-#include <openssl/pem.h>
-#include <openssl/ssl.h>
-#include <openssl/x509.h>
 
 namespace hri {
 namespace {
@@ -68,7 +68,7 @@ constexpr auto kIdleTimeout = std::chrono::seconds(30);    // keep-alive wait fo
 constexpr auto kWriteTimeout = std::chrono::seconds(30);   // sending one HTTP response
 constexpr auto kReplyTimeout = std::chrono::seconds(30);   // waiting for the storage writer
 constexpr auto kDiscardTimeout = std::chrono::seconds(5);  // reading away a refused body
-constexpr auto kHandshakeTimeout = std::chrono::seconds(10);  // the TLS handshake
+constexpr auto kHandshakeTimeout = std::chrono::seconds(10);   // the TLS handshake
 constexpr auto kTlsShutdownTimeout = std::chrono::seconds(5);  // close_notify both ways
 constexpr auto kCloseTimeout =
     std::chrono::seconds(30);                         // WS close handshake (incl. a stuck write)
@@ -172,8 +172,8 @@ Result<std::string> read_pem_file(const std::string& what, const std::string& pa
     return Status::InvalidArgument(what + " " + path + " is a folder, not a PEM file", field);
   std::ifstream in(path, std::ios::binary);
   if (!in)
-    return Status::InvalidArgument(
-        what + " " + path + " cannot be read: " + std::strerror(errno), field);
+    return Status::InvalidArgument(what + " " + path + " cannot be read: " + std::strerror(errno),
+                                   field);
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
@@ -201,10 +201,9 @@ Status load_tls(ssl::context& ctx, const std::string& cert_path, const std::stri
   std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)> pkey(
       PEM_read_bio_PrivateKey(key_bio.get(), nullptr, refuse_passphrase, nullptr), EVP_PKEY_free);
   if (!pkey)
-    return Status::InvalidArgument("tls_key " + key_path +
-                                       " holds no unencrypted PEM private key (" +
-                                       openssl_error() + ")",
-                                   "/tls_key");
+    return Status::InvalidArgument(
+        "tls_key " + key_path + " holds no unencrypted PEM private key (" + openssl_error() + ")",
+        "/tls_key");
   if (X509_check_private_key(leaf.get(), pkey.get()) != 1) {
     ERR_clear_error();
     return Status::InvalidArgument(
@@ -213,8 +212,8 @@ Status load_tls(ssl::context& ctx, const std::string& cert_path, const std::stri
   }
   beast::error_code ec;
   ctx.set_options(ssl::context::default_workarounds | ssl::context::no_sslv2 |
-                      ssl::context::no_sslv3 | ssl::context::no_tlsv1 |
-                      ssl::context::no_tlsv1_1 | ssl::context::no_compression,
+                      ssl::context::no_sslv3 | ssl::context::no_tlsv1 | ssl::context::no_tlsv1_1 |
+                      ssl::context::no_compression,
                   ec);
   if (!ec && SSL_CTX_set_min_proto_version(ctx.native_handle(), TLS1_2_VERSION) != 1)
     return Status::IoError("TLS: cannot require TLS 1.2: " + openssl_error());
@@ -389,7 +388,8 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
         [](websocket::response_type& res) { res.set(http::field::server, "hri"); }));
     ws_.read_message_max(kWsReadLimit);
     req_ = std::move(req);
-    ws_.async_accept(req_, beast::bind_front_handler(&WsSession::on_accept, this->shared_from_this()));
+    ws_.async_accept(req_,
+                     beast::bind_front_handler(&WsSession::on_accept, this->shared_from_this()));
   }
 
   void shutdown(bool force) override {
@@ -602,14 +602,14 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
   // the connection closes; nothing is answered.
   void handshake() {
     tcp().expires_after(kHandshakeTimeout);
-    stream_.async_handshake(ssl::stream_base::server, [self = this->shared_from_this()](
-                                                          beast::error_code ec) {
-      if (!ec) return self->do_read();
-      if (!self->stopping_ && !self->shared_.stopping.load())
-        std::fprintf(stderr, "hri api: TLS handshake with %s failed: %s\n", self->peer_.c_str(),
-                     describe_tls_error(ec).c_str());
-      self->close_now();
-    });
+    stream_.async_handshake(ssl::stream_base::server,
+                            [self = this->shared_from_this()](beast::error_code ec) {
+                              if (!ec) return self->do_read();
+                              if (!self->stopping_ && !self->shared_.stopping.load())
+                                std::fprintf(stderr, "hri api: TLS handshake with %s failed: %s\n",
+                                             self->peer_.c_str(), describe_tls_error(ec).c_str());
+                              self->close_now();
+                            });
   }
 
   // The client may expect no more from us: TCP half-close, or TLS close_notify (then the socket
@@ -631,8 +631,9 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     parser_->body_limit(shared_.options.body_limit);
     parser_->header_limit(kHeaderLimit);
     tcp().expires_after(kIdleTimeout);
-    http::async_read_header(stream_, buffer_, *parser_,
-                            beast::bind_front_handler(&HttpSession::on_header, this->shared_from_this()));
+    http::async_read_header(
+        stream_, buffer_, *parser_,
+        beast::bind_front_handler(&HttpSession::on_header, this->shared_from_this()));
   }
 
   // A client that sent "Expect: 100-continue" (curl does for large bodies) waits for an interim
@@ -758,8 +759,8 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     if (!feed.ok()) return write_reply(api::error_reply(feed.status()));
     upgraded_ = true;
     deadline_.cancel();
-    std::make_shared<WsSession<Stream>>(std::move(stream_), std::make_unique<FeedSource>(std::move(*feed)),
-                                shared_)
+    std::make_shared<WsSession<Stream>>(std::move(stream_),
+                                        std::make_unique<FeedSource>(std::move(*feed)), shared_)
         ->run(std::move(req));
   }
 
@@ -958,7 +959,7 @@ class ApiServer::Impl {
   // Order matters: members are destroyed bottom-up, and sessions withdraw from shared_.
   Shared shared_;
   std::optional<ssl::context> tls_;  // set: every connection speaks TLS (outlives the sessions)
-  asio::thread_pool blocking_{1};  // quarantine writes, off the I/O threads
+  asio::thread_pool blocking_{1};    // quarantine writes, off the I/O threads
   std::unique_ptr<asio::io_context> ioc_ = std::make_unique<asio::io_context>();
   std::optional<tcp::acceptor> acceptor_{std::in_place, asio::make_strand(*ioc_)};
   std::optional<asio::steady_timer> accept_retry_{std::in_place, acceptor_->get_executor()};

@@ -61,13 +61,13 @@ struct ApiOptions {
   // closes. Empty: plain HTTP / WS.
   std::string tls_cert;
   std::string tls_key;
-  int threads = 2;                 // I/O threads
-  size_t body_limit = 4 << 20;     // bytes; a larger request body gets 413
-  size_t max_batch = 10000;        // events in one POST; more gets 413
-  size_t page_limit = 10000;       // largest ?limit= on GET /events
-  size_t ws_queue_limit = 10000;   // events a stream client may fall behind before it is closed
-  std::string web_root;            // folder of static files served at / (empty: none)
-  std::string version;             // reported by /health
+  int threads = 2;                // I/O threads
+  size_t body_limit = 4 << 20;    // bytes; a larger request body gets 413
+  size_t max_batch = 10000;       // events in one POST; more gets 413
+  size_t page_limit = 10000;      // largest ?limit= on GET /events
+  size_t ws_queue_limit = 10000;  // events a stream client may fall behind before it is closed
+  std::string web_root;           // folder of static files served at / (empty: none)
+  std::string version;            // reported by /health
   // More fields for /health (the perception source's state); called on an I/O thread, so it
   // must be thread-safe and quick. Unset: none.
   std::function<nlohmann::json()> health_extra;

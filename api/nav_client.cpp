@@ -6,6 +6,8 @@
 // the queue and wakes the executor out of a step's wait, so it is acknowledged at once.
 #include "api/nav_client.h"
 
+#include <openssl/ssl.h>
+
 #include <atomic>
 #include <boost/asio/connect.hpp>
 #include <boost/asio/io_context.hpp>
@@ -26,8 +28,6 @@
 #include <type_traits>
 
 #include "storage/events/event.h"
-
-#include <openssl/ssl.h>
 
 namespace hri {
 namespace {
@@ -203,9 +203,9 @@ struct NavClient::Impl {
 
   // Socket side (run()'s thread, inside ioc).
   asio::io_context ioc;
-  std::optional<ssl::context> tls;                          // https: made once in run()
-  std::optional<websocket::stream<beast::tcp_stream>> ws;   // http: ws://
-  std::optional<websocket::stream<TlsStream>> wss;          // https: wss://
+  std::optional<ssl::context> tls;                         // https: made once in run()
+  std::optional<websocket::stream<beast::tcp_stream>> ws;  // http: ws://
+  std::optional<websocket::stream<TlsStream>> wss;         // https: wss://
   std::optional<asio::steady_timer> retry;
   beast::flat_buffer buffer;
   std::atomic<std::int64_t> last_seq{0};
@@ -254,30 +254,28 @@ struct NavClient::Impl {
     tcp::resolver resolver(ioc);
     auto endpoints = resolver.resolve(url.host, url.port, ec);
     if (ec) return reconnect("resolve: " + ec.message());
-    beast::get_lowest_layer(s).async_connect(
-        endpoints, [this, &s](beast::error_code ec, const tcp::endpoint&) {
-          if (ec) return reconnect("connect: " + ec.message());
-          beast::get_lowest_layer(s).socket().set_option(tcp::no_delay(true), ec);
-          if constexpr (std::is_same_v<Ws, websocket::stream<TlsStream>>) {
-            prepare_tls(s.next_layer(), url.host);
-            s.next_layer().async_handshake(ssl::stream_base::client,
-                                           [this, &s](beast::error_code ec) {
-                                             if (ec) return reconnect("TLS handshake: " +
-                                                                      ec.message());
-                                             upgrade(s);
-                                           });
-          } else {
-            upgrade(s);
-          }
+    beast::get_lowest_layer(s).async_connect(endpoints, [this, &s](beast::error_code ec,
+                                                                   const tcp::endpoint&) {
+      if (ec) return reconnect("connect: " + ec.message());
+      beast::get_lowest_layer(s).socket().set_option(tcp::no_delay(true), ec);
+      if constexpr (std::is_same_v<Ws, websocket::stream<TlsStream>>) {
+        prepare_tls(s.next_layer(), url.host);
+        s.next_layer().async_handshake(ssl::stream_base::client, [this, &s](beast::error_code ec) {
+          if (ec) return reconnect("TLS handshake: " + ec.message());
+          upgrade(s);
         });
+      } else {
+        upgrade(s);
+      }
+    });
   }
 
   template <typename Ws>
   void upgrade(Ws& s) {
     const std::string target = stream_target();
     if (!options.token.empty()) {
-      s.set_option(websocket::stream_base::decorator(
-          [token = options.token](websocket::request_type& req) {
+      s.set_option(
+          websocket::stream_base::decorator([token = options.token](websocket::request_type& req) {
             req.set(http::field::authorization, "Bearer " + token);
           }));
     }

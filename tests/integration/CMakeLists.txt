@@ -9,3 +9,10 @@ add_dependencies(integration_tests hri)
 if(HRI_WITH_FREENECT)
   target_link_libraries(integration_tests PRIVATE PkgConfig::FREENECT)
 endif()
+
+# TLS on a non-loopback bind (issue 11): its own executable, so it needs no perception build.
+hri_add_tests(tls_tests
+  SOURCES tls_test.cpp
+  LIBS hri_api hri_storage hri_test_support)
+target_include_directories(tls_tests PRIVATE ${PROJECT_SOURCE_DIR})
+add_dependencies(tls_tests hri)

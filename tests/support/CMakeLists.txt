@@ -2,4 +2,5 @@
 # private to api_client.cpp; the header uses std types only.
 add_library(hri_test_support STATIC api_client.cpp)
 target_include_directories(hri_test_support PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(hri_test_support PRIVATE Boost::system Threads::Threads)
+find_package(OpenSSL REQUIRED COMPONENTS SSL)  # the wss client (WsOptions::tls_ca)
+target_link_libraries(hri_test_support PRIVATE Boost::system Threads::Threads OpenSSL::SSL)

@@ -6,15 +6,19 @@
 #include <boost/asio/connect.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/ssl.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
+#include <boost/beast/websocket/ssl.hpp>
 #include <cctype>
 #include <deque>
 #include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
+#include <type_traits>
 
 namespace hri::test {
 namespace {
@@ -23,7 +27,9 @@ namespace asio = boost::asio;
 namespace beast = boost::beast;
 namespace http = beast::http;
 namespace websocket = beast::websocket;
+namespace ssl = asio::ssl;
 using tcp = asio::ip::tcp;
+using TlsStream = beast::ssl_stream<beast::tcp_stream>;
 
 constexpr std::uint64_t kResponseBodyLimit = 1ull << 30;
 
@@ -197,7 +203,9 @@ int HttpConnection::connects() const { return impl_->connects; }
 
 struct WsClient::Impl {
   asio::io_context ioc;
-  websocket::stream<beast::tcp_stream> ws{ioc};
+  std::optional<ssl::context> tls;                            // wss: trusts WsOptions::tls_ca
+  std::optional<websocket::stream<beast::tcp_stream>> plain;  // ws
+  std::optional<websocket::stream<TlsStream>> secure;         // wss
   beast::flat_buffer buffer;
   std::deque<std::string> inbox;
   bool reading = false;
@@ -206,23 +214,31 @@ struct WsClient::Impl {
   std::string reason;
   std::string error;
 
+  // Calls `f` with whichever of the two streams this client uses.
+  template <typename F>
+  decltype(auto) with_ws(F&& f) {
+    return secure ? f(*secure) : f(*plain);
+  }
+
   void start_read() {
     if (reading || done) return;
     reading = true;
-    ws.async_read(buffer, [this](beast::error_code ec, size_t) {
-      reading = false;
-      if (ec) {
-        done = true;
-        // A close frame may have arrived even when the closing handshake then failed (the
-        // server gave up waiting for our reply): report its code and reason either way.
-        code = ws.reason().code;
-        reason = std::string(ws.reason().reason.c_str());
-        if (ec != websocket::error::closed) error = ec.message();
-        return;
-      }
-      inbox.push_back(beast::buffers_to_string(buffer.data()));
-      buffer.consume(buffer.size());
-      start_read();
+    with_ws([&](auto& ws) {
+      ws.async_read(buffer, [this, &ws](beast::error_code ec, size_t) {
+        reading = false;
+        if (ec) {
+          done = true;
+          // A close frame may have arrived even when the closing handshake then failed (the
+          // server gave up waiting for our reply): report its code and reason either way.
+          code = ws.reason().code;
+          reason = std::string(ws.reason().reason.c_str());
+          if (ec != websocket::error::closed) error = ec.message();
+          return;
+        }
+        inbox.push_back(beast::buffers_to_string(buffer.data()));
+        buffer.consume(buffer.size());
+        start_read();
+      });
     });
   }
 
@@ -240,29 +256,51 @@ WsClient::WsClient(const std::string& host, std::uint16_t port, const std::strin
                    WsOptions options)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
+  const std::string where = host + ":" + std::to_string(port);
+  if (options.tls_ca.empty()) {
+    m.plain.emplace(m.ioc);
+  } else {
+    beast::error_code ec;
+    m.tls.emplace(ssl::context::tls_client);
+    m.tls->set_verify_mode(ssl::verify_peer, ec);
+    if (!ec) m.tls->load_verify_file(options.tls_ca, ec);
+    if (ec) throw std::runtime_error("cannot trust " + options.tls_ca + ": " + ec.message());
+    m.secure.emplace(m.ioc, *m.tls);
+    m.secure->next_layer().set_verify_callback(ssl::host_name_verification(host));
+  }
   tcp::endpoint ep = resolve(m.ioc, host, port);
-  auto& stream = beast::get_lowest_layer(m.ws);
-  if (options.receive_buffer > 0) {
-    stream.socket().open(ep.protocol());
-    stream.socket().set_option(asio::socket_base::receive_buffer_size(options.receive_buffer));
-  }
-  connect(m.ioc, stream, ep, options.timeout);
-  websocket::response_type res;
-  beast::error_code result;
-  stream.expires_after(options.timeout);
-  m.ws.async_handshake(res, host + ":" + std::to_string(port), target,
-                       [&](beast::error_code ec) { result = ec; });
-  run(m.ioc);
-  if (result) {
-    throw std::runtime_error("WebSocket upgrade of " + target + " failed: " + result.message() +
-                             " (HTTP " + std::to_string(res.result_int()) + " " + res.body() + ")");
-  }
-  stream.expires_never();
+  m.with_ws([&](auto& ws) {
+    auto& stream = beast::get_lowest_layer(ws);
+    if (options.receive_buffer > 0) {
+      stream.socket().open(ep.protocol());
+      stream.socket().set_option(asio::socket_base::receive_buffer_size(options.receive_buffer));
+    }
+    connect(m.ioc, stream, ep, options.timeout);
+    beast::error_code result;
+    if constexpr (std::is_same_v<std::decay_t<decltype(ws)>, websocket::stream<TlsStream>>) {
+      stream.expires_after(options.timeout);
+      ws.next_layer().async_handshake(ssl::stream_base::client,
+                                      [&](beast::error_code ec) { result = ec; });
+      run(m.ioc);
+      if (result)
+        throw std::runtime_error("TLS handshake with " + where + " failed: " + result.message());
+    }
+    websocket::response_type res;
+    stream.expires_after(options.timeout);
+    ws.async_handshake(res, where, target, [&](beast::error_code ec) { result = ec; });
+    run(m.ioc);
+    if (result) {
+      throw std::runtime_error("WebSocket upgrade of " + target + " failed: " + result.message() +
+                               " (HTTP " + std::to_string(res.result_int()) + " " + res.body() +
+                               ")");
+    }
+    stream.expires_never();
+  });
 }
 
 WsClient::~WsClient() {
   beast::error_code ec;
-  beast::get_lowest_layer(impl_->ws).socket().close(ec);
+  impl_->with_ws([&](auto& ws) { beast::get_lowest_layer(ws).socket().close(ec); });
 }
 
 std::optional<std::string> WsClient::read(std::chrono::milliseconds timeout) {
@@ -301,9 +339,11 @@ void WsClient::send_text(const std::string& text) {
   // Shared with the handler: it may outlive this call if the write times out.
   auto state = std::make_shared<std::pair<bool, beast::error_code>>(false, beast::error_code());
   auto data = std::make_shared<std::string>(text);
-  m.ws.text(true);
-  m.ws.async_write(asio::buffer(*data), [state, data](beast::error_code ec, size_t) {
-    *state = {true, ec};
+  m.with_ws([&](auto& ws) {
+    ws.text(true);
+    ws.async_write(asio::buffer(*data), [state, data](beast::error_code ec, size_t) {
+      *state = {true, ec};
+    });
   });
   m.drive(std::chrono::steady_clock::now() + kClientTimeout, [&] { return state->first; });
   if (!state->first || state->second) {

@@ -60,6 +60,9 @@ class HttpConnection {
 struct WsOptions {
   std::chrono::milliseconds timeout = kClientTimeout;  // connect and handshake
   int receive_buffer = 0;  // SO_RCVBUF in bytes before connecting (0: system default)
+  // Non-empty: wss (TLS 1.2+ first), trusting only the certificates in this PEM file; the host
+  // must be in the server's certificate. A failed TLS handshake throws naming it.
+  std::string tls_ca;
 };
 
 // A WebSocket client that only reads. Messages are read only inside read()/read_close(): a

@@ -55,19 +55,13 @@ namespace hri {
 struct ApiOptions {
   std::string bind = "127.0.0.1";  // address to listen on
   std::uint16_t port = 8080;       // 0: an ephemeral port (see ApiServer::port())
-  // TLS (README "Access"): PEM files of the certificate chain (the server's first) and its
-  // unencrypted private key. Set: every connection is HTTPS / WSS (TLS 1.2 or later) over the
-  // same routes and access checks; a failed handshake is one line on stderr and the connection
-  // closes. Empty: plain HTTP / WS.
-  std::string tls_cert;
-  std::string tls_key;
-  int threads = 2;                // I/O threads
-  size_t body_limit = 4 << 20;    // bytes; a larger request body gets 413
-  size_t max_batch = 10000;       // events in one POST; more gets 413
-  size_t page_limit = 10000;      // largest ?limit= on GET /events
-  size_t ws_queue_limit = 10000;  // events a stream client may fall behind before it is closed
-  std::string web_root;           // folder of static files served at / (empty: none)
-  std::string version;            // reported by /health
+  int threads = 2;                 // I/O threads
+  size_t body_limit = 4 << 20;     // bytes; a larger request body gets 413
+  size_t max_batch = 10000;        // events in one POST; more gets 413
+  size_t page_limit = 10000;       // largest ?limit= on GET /events
+  size_t ws_queue_limit = 10000;   // events a stream client may fall behind before it is closed
+  std::string web_root;            // folder of static files served at / (empty: none)
+  std::string version;             // reported by /health
   // More fields for /health (the perception source's state); called on an I/O thread, so it
   // must be thread-safe and quick. Unset: none.
   std::function<nlohmann::json()> health_extra;
@@ -93,11 +87,17 @@ struct ApiOptions {
   std::chrono::milliseconds stop_resend{1000};
   // Whether auditors see personal payload fields; false: they read {"$hidden": true}.
   bool auditor_sees_personal = false;
+  // TLS (README "Access"): PEM files of the certificate chain (the server's first) and its
+  // unencrypted private key. Set: every connection is HTTPS / WSS (TLS 1.2 or later) over the
+  // same routes and access checks; a failed handshake is one line on stderr and the connection
+  // closes. Empty: plain HTTP / WS.
+  std::string tls_cert;
+  std::string tls_key;
 };
 
 // Whether `cert` and `key` would serve TLS: both readable, PEM, the key unencrypted and matching
 // the certificate. InvalidArgument naming the file (field /tls_cert or /tls_key) otherwise.
-// ApiServer::start() checks the same; this lets start-up refuse before anything else runs.
+// ApiServer::start() checks the same; this lets start-up refuse before the server listens.
 Status check_tls_files(const std::string& cert, const std::string& key);
 
 class ApiServer {

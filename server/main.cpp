@@ -398,15 +398,19 @@ int cmd_serve(const std::vector<std::string>& args) {
   CommandWebhook* webhook_ptr = webhook.get();
   PeopleWiring* people_ptr = people->get();
   EmotionWiring* emotion_ptr = emotion->get();
-  const bool tls = !ao.tls_cert.empty();
-  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr, emotion_ptr,
-                     tls]() -> nlohmann::json {
-    return {{"tls", tls},
-            {"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
+  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr,
+                     emotion_ptr]() -> nlohmann::json {
+    return {{"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
             {"speech", speech_ptr->status_json()},
             {"people", people_ptr->status_json()},
             {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()},
             {"emotion", emotion_ptr->status_json()}};
+  };
+  // /api/v1/health says whether this port speaks TLS.
+  ao.health_extra = [inner = std::move(ao.health_extra), tls = !ao.tls_cert.empty()] {
+    nlohmann::json j = inner();
+    j["tls"] = tls;
+    return j;
   };
   ao.speech = (*speech)->service();
   ao.people = *people;

@@ -50,10 +50,11 @@ std::string write_config(const TempDir& dir, const nlohmann::json& config) {
 // `hri serve --bind 0.0.0.0` with the certificate, on an ephemeral port, reached as 127.0.0.1.
 std::vector<std::string> tls_serve_args(const TempDir& dir, const SelfSigned& pki,
                                         const std::string& auth = "off") {
-  return {"--db",     dir.file("hri.db"),
-          "--bind",   "0.0.0.0",
-          "--auth",   auth,
-          "--config", write_config(dir, {{"tls_cert", pki.cert}, {"tls_key", pki.key}})};
+  return {"--db",         dir.file("hri.db"),
+          "--schema-dir", schema_dir(),
+          "--bind",       "0.0.0.0",
+          "--auth",       auth,
+          "--config",     write_config(dir, {{"tls_cert", pki.cert}, {"tls_key", pki.key}})};
 }
 
 Result<HttpAnswer> https_get(std::uint16_t port, const std::string& target,
@@ -258,8 +259,8 @@ TEST_CASE("NavClientWithCaReceivesACommandOverWssAndReportsOverHttps", "[integra
   CHECK(stop["seq"].get<std::int64_t>() > 0);
   CHECK(nav.wait_exit(std::chrono::seconds(30)) == 0);
   INFO(nav.output());
-  CHECK_THAT(nav.output(), Catch::Contains("accepted cmd-"));
-  CHECK_THAT(nav.output(), Catch::Contains("done cmd-"));
+  CHECK_THAT(nav.output(), Catch::Contains("accepted stop-"));
+  CHECK_THAT(nav.output(), Catch::Contains("done stop-"));
   CHECK_THAT(nav.output(), !Catch::Contains("refused"));
   auto commands = call_tls(server, pki.cert, "GET", "/api/v1/commands?status=done", nullptr, 200);
   REQUIRE(commands["commands"].size() == 1);

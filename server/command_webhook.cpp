@@ -14,6 +14,8 @@ Result<std::unique_ptr<CommandWebhook>> CommandWebhook::start(EventLog& log,
                                                               WebhookOptions options) {
   auto url = parse_http_url(options.url);
   if (!url.ok()) return url.status().with_context("command_webhook");
+  if (url->tls)  // no trust setting of its own yet: plain HTTP to a receiver on a trusted network
+    return Status::InvalidArgument("command_webhook: https is not supported: use http://host:port");
   if (options.attempts < 1) options.attempts = 1;
   std::unique_ptr<CommandWebhook> w(new CommandWebhook(log, std::move(options)));
   EventLog::SubscribeOptions so;

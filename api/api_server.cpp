@@ -179,6 +179,11 @@ Result<std::string> read_pem_file(const std::string& what, const std::string& pa
 
 int refuse_passphrase(char*, int, int, void*) { return 0; }
 
+using Bio = std::unique_ptr<BIO, decltype(&BIO_free)>;
+Bio bio_of(const std::string& pem) {
+  return {BIO_new_mem_buf(pem.data(), static_cast<int>(pem.size())), BIO_free};
+}
+
 // Checks the certificate chain and key (PEM, the key unencrypted and matching the first
 // certificate) and loads them into `ctx`, TLS 1.2 and later only. InvalidArgument naming the file
 // and the option (as the field) otherwise.
@@ -188,18 +193,15 @@ Status load_tls(ssl::context& ctx, const std::string& cert_path, const std::stri
   auto key = read_pem_file("tls_key", key_path);
   if (!key.ok()) return key.status();
   ERR_clear_error();
-  std::unique_ptr<BIO, decltype(&BIO_free)> cert_bio(
-      BIO_new_mem_buf(cert->data(), static_cast<int>(cert->size())), BIO_free);
   std::unique_ptr<X509, decltype(&X509_free)> leaf(
-      PEM_read_bio_X509(cert_bio.get(), nullptr, refuse_passphrase, nullptr), X509_free);
+      PEM_read_bio_X509(bio_of(*cert).get(), nullptr, refuse_passphrase, nullptr), X509_free);
   if (!leaf)
     return Status::InvalidArgument(
         "tls_cert " + cert_path + " holds no PEM certificate (" + openssl_error() + ")",
         "/tls_cert");
-  std::unique_ptr<BIO, decltype(&BIO_free)> key_bio(
-      BIO_new_mem_buf(key->data(), static_cast<int>(key->size())), BIO_free);
   std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)> pkey(
-      PEM_read_bio_PrivateKey(key_bio.get(), nullptr, refuse_passphrase, nullptr), EVP_PKEY_free);
+      PEM_read_bio_PrivateKey(bio_of(*key).get(), nullptr, refuse_passphrase, nullptr),
+      EVP_PKEY_free);
   if (!pkey)
     return Status::InvalidArgument(
         "tls_key " + key_path + " holds no unencrypted PEM private key (" + openssl_error() + ")",

@@ -20,8 +20,11 @@
 #include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
 #include <boost/beast/websocket/ssl.hpp>
+#include <cerrno>
 #include <condition_variable>
+#include <cstring>
 #include <deque>
+#include <fstream>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -50,6 +53,9 @@ Status make_client_tls(ssl::context& ctx, const std::string& ca_file) {
   beast::error_code ec;
   if (SSL_CTX_set_min_proto_version(ctx.native_handle(), TLS1_2_VERSION) != 1)
     return Status::IoError("TLS: cannot require TLS 1.2");
+  if (!ca_file.empty() && !std::ifstream(ca_file))
+    return Status::InvalidArgument("ca file " + ca_file +
+                                   " cannot be read: " + std::strerror(errno));
   ctx.set_verify_mode(ssl::verify_peer, ec);
   if (ca_file.empty())
     ctx.set_default_verify_paths(ec);

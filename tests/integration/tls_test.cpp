@@ -30,7 +30,7 @@ struct SelfSigned {
   std::string key;
 };
 
-// Makes one with the `openssl` command; false (the test then skips) when the command is missing.
+// Makes one with the `openssl` command; false (the test then skips, saying so) when it cannot.
 bool make_self_signed(const TempDir& dir, const std::string& name, SelfSigned* out) {
   out->cert = dir.file(name + ".crt");
   out->key = dir.file(name + ".key");
@@ -38,7 +38,9 @@ bool make_self_signed(const TempDir& dir, const std::string& name, SelfSigned* o
       "openssl req -x509 -newkey rsa:2048 -nodes -subj /CN=localhost -addext "
       "subjectAltName=IP:127.0.0.1,DNS:localhost -days 2 -keyout '" +
       out->key + "' -out '" + out->cert + "' > '" + dir.file(name + ".log") + "' 2>&1";
-  return std::system(cmd.c_str()) == 0;
+  if (std::system(cmd.c_str()) == 0) return true;
+  WARN("SKIPPED: the openssl command could not make a self-signed certificate (" + cmd + ")");
+  return false;
 }
 
 std::string write_config(const TempDir& dir, const nlohmann::json& config) {
@@ -126,10 +128,7 @@ class HriChild {
 TEST_CASE("TlsOnANonLoopbackBindServesHttpsAndWssWithAccessControl", "[integration][tls]") {
   TempDir dir;
   SelfSigned pki;
-  if (!make_self_signed(dir, "server", &pki)) {
-    WARN("SKIPPED: the openssl command could not make a self-signed certificate");
-    return;
-  }
+  if (!make_self_signed(dir, "server", &pki)) return;
   HriServer server(tls_serve_args(dir, pki, "on"));
   CHECK_THAT(server.output(), Catch::Contains("listening on https://0.0.0.0:"));
   std::string secret;
@@ -165,10 +164,8 @@ TEST_CASE("TlsRefusesUntrustingClientsAndPlainHttpWithoutAnAnswerAndKeepsServing
           "[integration][tls]") {
   TempDir dir;
   SelfSigned pki, stranger;
-  if (!make_self_signed(dir, "server", &pki) || !make_self_signed(dir, "stranger", &stranger)) {
-    WARN("SKIPPED: the openssl command could not make a self-signed certificate");
+  if (!make_self_signed(dir, "server", &pki) || !make_self_signed(dir, "stranger", &stranger))
     return;
-  }
   HriServer server(tls_serve_args(dir, pki));
 
   // A client that trusts another certificate, or only the system's store, fails its handshake.
@@ -209,10 +206,8 @@ TEST_CASE("TlsRefusesUntrustingClientsAndPlainHttpWithoutAnAnswerAndKeepsServing
 TEST_CASE("ServeRefusesUnusableTlsFilesAtStartUpNamingTheFile", "[integration][tls]") {
   TempDir dir;
   SelfSigned pki, stranger;
-  if (!make_self_signed(dir, "server", &pki) || !make_self_signed(dir, "stranger", &stranger)) {
-    WARN("SKIPPED: the openssl command could not make a self-signed certificate");
+  if (!make_self_signed(dir, "server", &pki) || !make_self_signed(dir, "stranger", &stranger))
     return;
-  }
   const std::string not_pem = dir.file("not-pem.crt");
   std::ofstream(not_pem) << "this is no certificate\n";
   const std::string missing = dir.file("missing.crt");
@@ -245,10 +240,7 @@ TEST_CASE("ServeRefusesUnusableTlsFilesAtStartUpNamingTheFile", "[integration][t
 TEST_CASE("NavClientWithCaReceivesACommandOverWssAndReportsOverHttps", "[integration][tls]") {
   TempDir dir;
   SelfSigned pki;
-  if (!make_self_signed(dir, "server", &pki)) {
-    WARN("SKIPPED: the openssl command could not make a self-signed certificate");
-    return;
-  }
+  if (!make_self_signed(dir, "server", &pki)) return;
   HriServer server(tls_serve_args(dir, pki));
   const std::string url = "https://127.0.0.1:" + std::to_string(server.port());
   HriChild nav({"nav-client", "--url", url, "--ca", pki.cert, "--once", "--step-ms", "10"});
@@ -266,6 +258,11 @@ TEST_CASE("NavClientWithCaReceivesACommandOverWssAndReportsOverHttps", "[integra
   REQUIRE(commands["commands"].size() == 1);
   CHECK(commands["commands"][0]["kind"] == "stop");
 
+  // An unreadable --ca stops the client at once, naming the file.
+  auto bad_ca = run_hri({"nav-client", "--url", url, "--ca", dir.file("none.pem"), "--once"},
+                        std::chrono::seconds(30));
+  CHECK(bad_ca.exit_code == 1);
+  CHECK_THAT(bad_ca.out, Catch::Contains("ca file " + dir.file("none.pem") + " cannot be read"));
   // Without --ca (the system's store) the client cannot reach the server, and says why.
   HriChild untrusting({"nav-client", "--url", url, "--once"});
   CHECK(untrusting.wait_for("certificate verify failed", std::chrono::seconds(30)));

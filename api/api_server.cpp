@@ -1,5 +1,8 @@
 // The transport of the API: listener, HTTP sessions, WebSocket stream sessions (all Beast code
 // of the server is in this file; the routes are in routes.cpp). Design: api/README.md.
+// With ApiOptions::tls_cert every connection is TLS first: HttpSession and WsSession are
+// templates on the stream (beast::tcp_stream or beast::ssl_stream over it), so both transports
+// share every line of the HTTP, upgrade and stream code (api/README.md "TLS").
 //
 // Threads: `threads` I/O threads run one io_context; every session runs on its own strand, so a
 // session's members are touched only from its strand (no locks inside a session). Two other

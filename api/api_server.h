@@ -87,7 +87,18 @@ struct ApiOptions {
   std::chrono::milliseconds stop_resend{1000};
   // Whether auditors see personal payload fields; false: they read {"$hidden": true}.
   bool auditor_sees_personal = false;
+  // TLS (README "Access"): PEM files of the certificate chain (the server's first) and its
+  // unencrypted private key. Set: every connection is HTTPS / WSS (TLS 1.2 or later) over the
+  // same routes and access checks; a failed handshake is one line on stderr and the connection
+  // closes. Empty: plain HTTP / WS.
+  std::string tls_cert;
+  std::string tls_key;
 };
+
+// Whether `cert` and `key` would serve TLS: both readable, PEM, the key unencrypted and matching
+// the certificate. InvalidArgument naming the file (field /tls_cert or /tls_key) otherwise.
+// ApiServer::start() checks the same; this lets start-up refuse before the server listens.
+Status check_tls_files(const std::string& cert, const std::string& key);
 
 class ApiServer {
  public:
@@ -96,7 +107,8 @@ class ApiServer {
   ApiServer(const ApiServer&) = delete;
   ApiServer& operator=(const ApiServer&) = delete;
 
-  // Binds and starts the I/O threads. Fails with IoError naming the address when it cannot bind.
+  // Binds and starts the I/O threads. Fails with IoError naming the address when it cannot bind,
+  // and as check_tls_files() when the TLS files do not serve.
   Status start();
   // The bound port (useful with port 0).
   std::uint16_t port() const;

@@ -84,7 +84,8 @@ constexpr char kUsage[] =
     "  record  --source SPEC --out DIR [--frames N | --seconds S] [--fast]\n"
     "          copy frames from a source (kinect, fakenect:DIR, ...) into a recorded folder\n"
     "  nav-client [--url http://127.0.0.1:8080] [--mode live|simulated]... [--step-ms 300]\n"
-    "          [--fail ACTION]... [--after SEQ] [--once]   token: $HRI_TOKEN (navigation role)\n"
+    "          [--fail ACTION]... [--after SEQ] [--once] [--ca PEM]   token: $HRI_TOKEN\n"
+    "          (navigation role); https:// URLs speak wss, trusting --ca (default: the system's)\n"
     "          the reference navigation stack: execute streamed commands, report their lifecycle\n"
     "  version print the version\n";
 
@@ -155,12 +156,11 @@ bool is_loopback(const std::string& bind) {
 
 // Access (README "Access"): the token store, the first admin token, the bind rule.
 Status setup_access(const Config& cfg, ApiOptions* ao) {
-  // Never serve plain HTTP while the configuration believes it asked for TLS.
+  // TLS: the files are checked now, so a bad one stops start-up before the server listens.
   if (!cfg.tls_cert.empty()) {
-    return Status::InvalidArgument(
-        "tls_cert: this build does not serve TLS yet; keep the bind on loopback behind a "
-        "TLS-terminating proxy",
-        "/tls_cert");
+    if (Status s = check_tls_files(cfg.tls_cert, cfg.tls_key); !s.ok()) return s;
+    ao->tls_cert = cfg.tls_cert;
+    ao->tls_key = cfg.tls_key;
   }
   if (!is_loopback(cfg.bind) && cfg.tls_cert.empty() && !cfg.insecure_bind) {
     return Status::InvalidArgument("binding to " + cfg.bind +
@@ -422,6 +422,12 @@ int cmd_serve(const std::vector<std::string>& args) {
             {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()},
             {"emotion", emotion_ptr->status_json()}};
   };
+  // /api/v1/health says whether this port speaks TLS.
+  ao.health_extra = [inner = std::move(ao.health_extra), tls = !ao.tls_cert.empty()] {
+    nlohmann::json j = inner();
+    j["tls"] = tls;
+    return j;
+  };
   ao.speech = (*speech)->service();
   ao.people = *people;
   // Teaching from uploaded frames, recordings and trajectories works without a camera; live
@@ -441,7 +447,8 @@ int cmd_serve(const std::vector<std::string>& args) {
   std::printf("hri: %s\n", plan->message.c_str());
   std::printf("hri %s: log %s (last seq %lld), signing key %s\n", HRI_VERSION, cfg.db.c_str(),
               static_cast<long long>((*log)->last_seq()), (*log)->signing_key_id().c_str());
-  std::printf("listening on http://%s:%u\n", cfg.bind.c_str(), static_cast<unsigned>(api.port()));
+  std::printf("listening on %s://%s:%u\n", ao.tls_cert.empty() ? "http" : "https", cfg.bind.c_str(),
+              static_cast<unsigned>(api.port()));
   std::fflush(stdout);
 
   int sig = 0;
@@ -624,7 +631,8 @@ int cmd_nav_client(const std::vector<std::string>& args) {
       o.once = true;
       continue;
     }
-    if (a != "--url" && a != "--mode" && a != "--step-ms" && a != "--fail" && a != "--after") {
+    if (a != "--url" && a != "--mode" && a != "--step-ms" && a != "--fail" && a != "--after" &&
+        a != "--ca") {
       std::fprintf(stderr, "hri nav-client: unknown option '%s'\n%s", a.c_str(), kUsage);
       return 2;
     }
@@ -635,6 +643,8 @@ int cmd_nav_client(const std::vector<std::string>& args) {
     const std::string& v = args[++i];
     if (a == "--url") {
       o.url = v;
+    } else if (a == "--ca") {
+      o.ca_file = v;
     } else if (a == "--mode") {
       if (!parse_mode(v)) {
         std::fprintf(stderr, "hri nav-client: --mode takes live, simulated or replay\n");

@@ -20,7 +20,10 @@ Result<std::unique_ptr<Perception>> Perception::create(std::unique_ptr<FrameSour
                                                        EventSink& sink,
                                                        const PerceptionOptions& options) {
   if (!source) return Status::InvalidArgument("perception needs a frame source");
-  auto faces = FaceTracker::create(options.face);
+  // A paced source's frames come at their own rate: the cascade must not hold one up.
+  FaceTrackerOptions face = options.face;
+  if (source->paced()) face.async_detection = true;
+  auto faces = FaceTracker::create(face);
   if (!faces.ok()) return faces.status().with_context("face tracker");
   std::unique_ptr<HandsStage> hands;
   if (options.hands.enabled) {

@@ -45,7 +45,7 @@ struct PerceptionOptions {
   std::string label = "perception";    // the events' source field
   double stall_after_s = 2.0;          // no frame this long → sensor.status stalled
   double reopen_every_s = 1.0;         // retry period for a lost device
-  FaceTrackerOptions face;
+  FaceTrackerOptions face;             // async_detection is turned on for a paced source
   PresenceOptions presence;
   HandsOptions hands;          // hands.enabled = false: no hand tracking or gestures
   PointingOptions pointing;    // pointing.enabled = false (or no hands): no pointing vectors

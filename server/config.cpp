@@ -103,6 +103,7 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "stall_after_ms", &c.stall_after_ms)).ok()) return s;
   if (!(s = take(j, "sim_seed", &c.sim_seed)).ok()) return s;
   if (!(s = take(j, "source_realtime", &c.source_realtime)).ok()) return s;
+  if (!(s = take(j, "sim_navigation", &c.sim_navigation)).ok()) return s;
   if (!(s = take_mount(j, &c.camera_mount)).ok()) return s;
   if (!(s = take(j, "voice", &c.voice)).ok()) return s;
   if (!(s = take(j, "voice_rate_wpm", &c.voice_rate_wpm)).ok()) return s;
@@ -212,6 +213,7 @@ nlohmann::json Config::to_json() const {
           {"stall_after_ms", stall_after_ms},
           {"sim_seed", sim_seed},
           {"source_realtime", source_realtime},
+          {"sim_navigation", sim_navigation},
           {"camera_mount", camera_mount ? nlohmann::json{{"x", camera_mount->x},
                                                          {"y", camera_mount->y},
                                                          {"height_m", camera_mount->height_m},

@@ -34,8 +34,11 @@ struct Config {
   std::string demo_db = "var/demo.db";  // the log the auto-fallback demo writes
   std::int64_t stall_after_ms = 2000;   // no frame this long → sensor.status stalled
   std::int64_t sim_seed = 1;            // the simulator's noise and behaviour seed
-  bool source_realtime = true;          // pace recordings, dumps and scenarios at their frame rate;
-                                        // false: as fast as perception runs (tests, batch runs)
+  // A simulated scene's commands are performed by the reference navigation client, in the
+  // server's process, over its own API (issue 12 "The loop"); it takes simulated commands only.
+  bool sim_navigation = true;
+  bool source_realtime = true;  // pace recordings, dumps and scenarios at their frame rate;
+                                // false: as fast as perception runs (tests, batch runs)
   // The moving camera (issue "Pointing", World model): where the camera sits on the robot,
   // {"x", "y", "height_m", "yaw_deg", "tilt_deg"} (metres from the base centre, x forward;
   // degrees relative to the base heading, tilt + looks down; keys left out take CameraMount's

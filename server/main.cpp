@@ -444,6 +444,31 @@ int cmd_serve(const std::vector<std::string>& args) {
     host.stop();
     return fail(s, "serve");
   }
+  // The loop (issue 12): a simulated scene's commands are performed by the reference navigation
+  // client, in this process, over the API as any navigation stack would; it asks for simulated
+  // commands only, so nothing of the scene reaches a live robot.
+  std::unique_ptr<NavClient> sim_nav;
+  std::thread sim_nav_thread;
+  std::string sim_nav_token;
+  if (cfg.sim_navigation && plan->spec.rfind("sim:", 0) == 0) {
+    NavClientOptions no;
+    const bool any = cfg.bind == "0.0.0.0" || cfg.bind == "::";
+    no.url = std::string(ao.tls_cert.empty() ? "http" : "https") + "://" +
+             (any ? std::string("127.0.0.1") : cfg.bind) + ":" + std::to_string(api.port());
+    no.ca_file = ao.tls_cert;
+    no.modes = {"simulated"};
+    no.step = std::chrono::milliseconds(400);
+    if (ao.tokens) {
+      auto made = ao.tokens->create("simulated navigation (hri serve)", api::Role::kNavigation);
+      if (made.ok()) {
+        no.token = made->secret;
+        sim_nav_token = made->info.id;
+      }
+    }
+    sim_nav = std::make_unique<NavClient>(no);
+    sim_nav_thread = std::thread([c = sim_nav.get()] { (void)c->run(); });
+    std::printf("hri: the reference navigation client performs the simulated commands\n");
+  }
   std::printf("hri: %s\n", plan->message.c_str());
   std::printf("hri %s: log %s (last seq %lld), signing key %s\n", HRI_VERSION, cfg.db.c_str(),
               static_cast<long long>((*log)->last_seq()), (*log)->signing_key_id().c_str());
@@ -457,6 +482,11 @@ int cmd_serve(const std::vector<std::string>& args) {
   std::printf("hri: %s received, shutting down\n", reason);
   std::fflush(stdout);
 
+  if (sim_nav) {
+    sim_nav->stop();
+    sim_nav_thread.join();
+    if (!sim_nav_token.empty()) (void)ao.tokens->revoke(sim_nav_token);
+  }
   if (sensing) sensing->stop();
   api.stop();
   (*people)->stop();

@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 #include <optional>
+#include <thread>
 
 #include "perception/vision/vision_internal.h"
 
@@ -37,6 +40,45 @@ struct FaceTracker::Impl {
   int frames_since_detection = 0;
   bool detected_last = false;
   cv::Mat hsv, mask, backproject, skin_weight;  // scratch
+
+  // async_detection: one frame at a time goes to the detector thread.
+  struct Detection {
+    std::shared_ptr<const Frame> frame;
+    Result<std::vector<FaceCandidate>> faces = std::vector<FaceCandidate>{};
+  };
+  std::mutex mu;
+  std::condition_variable cv_work;
+  std::shared_ptr<const Frame> work;  // GUARDED_BY(mu): the frame to detect in
+  std::optional<Detection> done;      // GUARDED_BY(mu): the last finished detection
+  bool busy = false;                  // GUARDED_BY(mu): a frame is out for detection
+  bool quit = false;                  // GUARDED_BY(mu)
+  std::thread worker;
+
+  ~Impl() {
+    {
+      std::lock_guard lock(mu);
+      quit = true;
+    }
+    cv_work.notify_all();
+    if (worker.joinable()) worker.join();
+  }
+
+  void detect_loop() {
+    for (;;) {
+      std::shared_ptr<const Frame> f;
+      {
+        std::unique_lock lock(mu);
+        cv_work.wait(lock, [&] { return quit || work; });
+        if (quit) return;
+        f = std::move(work);
+        work.reset();
+      }
+      auto faces = detector->detect(*f);
+      std::lock_guard lock(mu);
+      done = Detection{std::move(f), std::move(faces)};
+      busy = false;
+    }
+  }
 
   const SkinModel& skin() const { return detector->skin_model(); }
 
@@ -159,6 +201,48 @@ struct FaceTracker::Impl {
     return out->depth_m >= d.min_depth_m && out->depth_m <= d.max_depth_m;
   }
 
+  // async_detection: hands a copy of `f` to the detector thread unless it is busy.
+  void submit(const Frame& f) {
+    {
+      std::lock_guard lock(mu);
+      if (busy) return;
+      busy = true;
+      work = std::make_shared<const Frame>(f);
+    }
+    if (!worker.joinable()) worker = std::thread([this] { detect_loop(); });
+    cv_work.notify_one();
+    last_detection_us = f.time_us;
+    frames_since_detection = 0;
+  }
+
+  // async_detection: the faces of a finished detection that no track covers start tracks on
+  // the frame they were found in and are followed onto `f`.
+  Status merge_detection(const Frame& f, std::vector<FaceObservation>* out) {
+    std::optional<Detection> d;
+    {
+      std::lock_guard lock(mu);
+      d.swap(done);
+    }
+    if (!d) return Status::Ok();
+    if (!d->faces.ok()) return d->faces.status();
+    detected_last = true;
+    for (const auto& c : *d->faces) {
+      bool known = false;
+      for (const auto& t : tracks) known = known || overlap_small(t.box, c.box) >= 0.3;
+      if (known) continue;
+      Track t = start_track(*d->frame, c);
+      FaceObservation o;
+      if (d->frame->index == f.index) {
+        o = observe(f, t, true, 0);
+      } else if (!follow(f, t, &o)) {
+        continue;
+      }
+      tracks.push_back(std::move(t));
+      out->push_back(o);
+    }
+    return Status::Ok();
+  }
+
   Result<std::vector<FaceObservation>> process(const Frame& f) {
     if (Status s = vision::check_frame(f); !s.ok()) return s;
     if (width == 0) {
@@ -188,6 +272,11 @@ struct FaceTracker::Impl {
         (f.time_us - last_detection_us) / 1e6 >= options.redetect_seconds ||
         (options.redetect_frames > 0 && frames_since_detection >= options.redetect_frames);
     detected_last = false;
+    if (options.async_detection) {
+      if (Status s = merge_detection(f, &out); !s.ok()) return s;
+      if (tracks.empty() || lost || due) submit(f);
+      return out;
+    }
     if (tracks.empty() || lost || due) {
       auto faces = detector->detect(f);
       if (!faces.ok()) return faces.status();

@@ -17,7 +17,8 @@
 // FaceTracker, never reused); a track that continues keeps its number; a lost track simply stops
 // appearing.
 //
-// Thread: single-threaded; call from the perception thread only. Errors: create() returns the
+// Thread: call from the perception thread only (with async_detection the detector runs on a
+// thread the tracker owns). Errors: create() returns the
 // detector's Status (a missing cascade file is NotFound); process() returns InvalidArgument for a
 // frame whose buffers do not match its size or whose size differs from the earlier frames'.
 #pragma once
@@ -57,6 +58,14 @@ struct FaceTrackerOptions {
   bool weight_by_skin = true;       // multiply the back-projection by p(a, b) / max p
   double search_margin = 0.5;       // CAMSHIFT region: the box grown by this times its size
                                     //   on each side
+  // Detection on a thread of its own (ours): a due detection takes a copy of the frame to the
+  // detector thread and process() returns at once with the tracks; its faces join in the first
+  // process() after it finished (their tracks started on the frame they were found in, then
+  // followed onto the current one). The cascade costs ~30 ms a run here, which on the
+  // per-frame path broke the 33 ms frame budget every half second (bench_loop: face p99 32 ms,
+  // frame p99 34-46 ms). Off: detection inline, frame by frame deterministic (evaluations,
+  // tests, unpaced sources); the pipeline turns it on for paced sources.
+  bool async_detection = false;
 };
 
 class FaceTracker {

@@ -176,8 +176,10 @@ struct Served {
 
   Served(const std::string& scenario, std::chrono::milliseconds step) {
     dir = std::make_unique<test::TempDir>();
+    std::ofstream(dir->file("cfg.json")) << R"({"sim_navigation": false})";  // ours instead
     server = std::make_unique<test::HriServer>(
-        std::vector<std::string>{"--db", dir->file("hri.db"), "--source", "sim:" + scenario});
+        std::vector<std::string>{"--db", dir->file("hri.db"), "--source", "sim:" + scenario,
+                                 "--config", dir->file("cfg.json")});
     NavClientOptions o;
     o.url = "http://127.0.0.1:" + std::to_string(server->port());
     o.modes = {"simulated"};

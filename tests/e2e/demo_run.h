@@ -9,6 +9,7 @@
 
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <fstream>
 #include <functional>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -120,7 +121,11 @@ class DemoRun {
  private:
   static std::vector<std::string> serve_args(const std::string& scenario, const std::string& db,
                                              std::vector<std::string> extra) {
-    std::vector<std::string> a = {"--db", db, "--source", "sim:" + scenario};
+    // This test's own navigation client performs the commands (so that it sees each delivery),
+    // not the one serve runs for a simulated scene.
+    const std::string cfg = db + ".config.json";
+    std::ofstream(cfg) << R"({"sim_navigation": false})";
+    std::vector<std::string> a = {"--db", db, "--source", "sim:" + scenario, "--config", cfg};
     a.insert(a.end(), extra.begin(), extra.end());
     return a;
   }

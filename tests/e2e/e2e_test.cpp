@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <string>
 #include <thread>
 
@@ -214,4 +215,37 @@ TEST_CASE("Demo5StopWhileACommandRunsReachesTheNavigationStackFirst", "[e2e]") {
                           << " ms)");
   CHECK(latency_ms < 500);
   CHECK(run.finish() >= 4);
+}
+
+TEST_CASE("TheLoopServeItselfPerformsTheSimulatedCommandsWithAccessControlOn", "[e2e]") {
+  // No navigation client of the test's: serve's own reference client (config sim_navigation,
+  // on by default for a sim: source) performs the scene's command under a navigation token.
+  TempDir dir;
+  const std::string db = dir.file("hri.db");
+  HriServer server({"--db", db, "--source", "sim:demo_turn_left", "--auth", "on"});
+  CHECK_THAT(server.output(), Catch::Contains("reference navigation client"));
+  std::string admin;
+  std::ifstream(db + ".admin-token") >> admin;
+  REQUIRE_FALSE(admin.empty());
+  const Headers auth = {{"Authorization", "Bearer " + admin}};
+  json done;
+  for (int i = 0; i < 160 && (done.is_null() || done.empty()); ++i) {
+    auto r = http_request("127.0.0.1", server.port(), "GET",
+                          "/api/v1/events?type=command.done&limit=10", "", auth);
+    REQUIRE(r.status == 200);
+    done = json::parse(r.body)["events"];
+    std::this_thread::sleep_for(250ms);
+  }
+  REQUIRE_FALSE(done.empty());
+  // Reported by a navigation principal, not by anyone else.
+  CHECK(done[0]["source"].get<std::string>().rfind("token:", 0) == 0);
+  auto tokens = http_request("127.0.0.1", server.port(), "GET", "/api/v1/tokens", "", auth);
+  REQUIRE(tokens.status == 200);
+  INFO(tokens.body);
+  const json listed = json::parse(tokens.body);
+  bool navigation = false;
+  for (const auto& t : listed["tokens"])
+    if (t["role"] == "navigation" && t["revoked"] == false) navigation = true;
+  CHECK(navigation);
+  CHECK(server.stop_with(SIGTERM) == 0);
 }

@@ -2,8 +2,10 @@
 #include "perception/vision/face_tracker.h"
 
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <filesystem>
 #include <opencv2/imgproc.hpp>
+#include <thread>
 
 #include "perception/vision/ntu_dataset.h"
 #include "tests/perception/vision/vision_test_util.h"
@@ -192,4 +194,40 @@ TEST_CASE("After a face is lost, detection is retried on every frame until the f
   REQUIRE(obs->size() == 1);
   CHECK(obs->front().detected);
   CHECK(obs->front().track != track);
+}
+
+TEST_CASE("Detection on its own thread: the face joins a frame or so late and is then tracked") {
+  if (!have_ntu()) return;
+  const Frame base = ntu_frame("P1/G1/1");
+  FaceTrackerOptions o;
+  o.async_detection = true;
+  auto t = FaceTracker::create(o);
+  REQUIRE(t.ok());
+  int first = -1, track = 0;
+  double first_u = 0;
+  for (int i = 0; i < 60; ++i) {
+    auto obs = (*t)->process(shifted(base, 2 * i, i));
+    REQUIRE(obs.ok());
+    INFO("frame " << i);
+    if (first < 0) {
+      // The first frame's detection runs on the other thread: nothing is seen on it.
+      if (i == 0) CHECK(obs->empty());
+      if (obs->empty()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));  // a camera's frame period
+        continue;
+      }
+      first = i;
+      track = obs->front().track;
+      first_u = obs->front().box.x + obs->front().box.w / 2 - 2 * i;
+    }
+    REQUIRE(obs->size() == 1);
+    CHECK(obs->front().track == track);
+    // Started on the frame it was found in, then followed onto this one.
+    CHECK(std::abs(obs->front().box.x + obs->front().box.w / 2 - (first_u + 2 * i)) <
+          obs->front().box.w / 3);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  INFO("the face joined at frame " << first);
+  CHECK(first > 0);
+  CHECK(first < 20);
 }

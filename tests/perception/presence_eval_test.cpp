@@ -33,7 +33,7 @@ TEST_CASE("SimulatedPeopleAreTrackedAndTheirComingAndGoingIsOnTime", "[perceptio
   auto m = metrics_of(*r);
   CHECK(std::stod(m["tracked_20px"]) >= 0.97);
   const auto [appeared_ok, appeared] = ratio(m["appeared_ok"]);
-  CHECK(appeared == 10);  // one per arrival in the 9 bundled scenarios (4 are hands_*)
+  CHECK(appeared == 15);  // one per arrival in the 14 bundled scenarios (4 are hands_*)
   CHECK(appeared_ok == appeared);
   const auto [left_ok, left] = ratio(m["left_ok"]);
   CHECK(left == 4);

@@ -1,5 +1,6 @@
 # The `hri` executable: main, configuration, wiring, and the command line.
 add_library(hri_server_lib STATIC command_webhook.cpp config.cpp emotion_command.cpp eval.cpp
+  eval_report.cpp
   hands_wiring.cpp
   multimodal_eval.cpp reducers.cpp replay.cpp sensing.cpp speech_input.cpp speech_training.cpp
   speech_wiring.cpp people_wiring.cpp emotion_wiring.cpp)

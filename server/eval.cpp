@@ -19,6 +19,7 @@
 #include "perception/presence_eval.h"
 #include "perception/speech/speech_eval.h"
 #include "perception/vision/vision_eval.h"
+#include "server/eval_report.h"
 #include "server/multimodal_eval.h"
 #include "server/speech_training.h"
 #include "storage/events/pointing_events.h"
@@ -139,6 +140,7 @@ static void usage(std::FILE* f) {
       "                     [--json] [--seed N] [--fast] [--every K] [--limit N] [--snr DB]\n"
       "                     [--fit-snr] [--no-postures]\n"
       "       hri eval list\n"
+      "       hri eval all --out DIR [--fast] [--only a,b] [--bench-dir DIR] [--seed N]\n"
       "--train is where templates, definitions or models are fitted; without it the task uses\n"
       "its documented seeded split of --data. --train-subjects / --data-subjects "
       "(comma-separated,\n"
@@ -153,6 +155,7 @@ int run_eval_command(const std::vector<std::string>& args) {
     usage(args.empty() ? stderr : stdout);
     return args.empty() ? 2 : 0;
   }
+  if (args[0] == "all") return run_eval_all({args.begin() + 1, args.end()});
   const auto& tasks = eval_tasks();
   if (args[0] == "list") {
     if (tasks.empty()) std::printf("no evaluation tasks are registered in this build yet\n");

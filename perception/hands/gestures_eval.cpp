@@ -234,7 +234,10 @@ Result<EvalOutcome> eval_gestures(const EvalArgs& args) {
                  {"posture_events", std::to_string(posture_events)},
                  {"holds_recognised", std::to_string(holds_ok) + "/" + std::to_string(holds)},
                  {"seed", std::to_string(args.seed)}};
-  out.details = {{"scenarios", per}, {"motion_recall", recall}, {"posture_error", perr}};
+  out.details = {{"scenarios", per},
+                 {"motion_recall", recall},
+                 {"posture_error", perr},
+                 {"confusion", confusion}};
   return out;
 }
 

@@ -131,6 +131,23 @@ std::string tally_table(const Tally& t, const std::set<std::string>& gestures) {
   return s + b;
 }
 
+// The test split's tally for `hri eval all`'s report: confusion (truth -> decided -> count),
+// recall per gesture, negatives.
+nlohmann::json tally_details(const Tally& t, const std::set<std::string>& gestures,
+                             const std::string& split) {
+  nlohmann::json recall = nlohmann::json::object();
+  for (const auto& g : gestures)
+    if (t.performed.count(g) && t.performed.at(g) > 0)
+      recall[g] = static_cast<double>(t.hit.count(g) ? t.hit.at(g) : 0) / t.performed.at(g);
+  return {{"split", split},
+          {"confusion", t.confusion},
+          {"performed", t.performed},
+          {"hit", t.hit},
+          {"recall", recall},
+          {"negatives", t.negatives},
+          {"negatives_fired", t.negatives_fired}};
+}
+
 // ---- skeleton fitting
 
 // Joints of one data set: per side (0 left, 1 right) shoulder, elbow, wrist, hand, and the body
@@ -511,6 +528,7 @@ Result<EvalOutcome> eval_msr(const EvalArgs& args, const MotionOptions& o) {
                  {"generic_false_positives", fmt("%.3f", generic.fp())},
                  {"data", "msr"},
                  {"tested", std::to_string(test.size())}};
+  out.details = tally_details(learnt, mapped, split);
   return out;
 }
 
@@ -657,6 +675,7 @@ Result<EvalOutcome> eval_ut(const EvalArgs& args, const MotionOptions& o) {
                  {"generic_false_positives", fmt("%.3f", generic.fp())},
                  {"data", "utkinect"},
                  {"tested", std::to_string(test.size())}};
+  out.details = tally_details(learnt, mapped, split);
   return out;
 }
 

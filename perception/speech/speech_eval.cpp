@@ -354,6 +354,7 @@ Result<CommandsResult> run_commands(Recognizer& rec, const EvalArgs& args,
                             {"loop_keywords", res.loop_scored.keyword_rate()},
                             {"loop_oov_rejected", res.loop_scored.rejected_rate()},
                             {"loop_baseline_keywords", res.loop_baseline.keyword_rate()},
+                            {"confusion", res.scored.confusion},  // reported part: label → outcome
                             {"clips", clips}};
   return res;
 }

@@ -29,9 +29,10 @@ using nlohmann::json;
 struct PlanRow {
   const char* id;
   const char* task;
-  const char* dataset;  // folder under the data root; "" when the task needs none
-  const char* data;     // in words
-  const char* split;    // which part fitted, which reported
+  const char* dataset;    // folder under the data root; "" when the task needs none
+  const char* data;       // in words
+  const char* split;      // which part fitted, which reported
+  bool has_fast = false;  // the task has a quick protocol (--fast) that `all --fast` picks
 };
 
 const PlanRow kPlan[] = {
@@ -69,7 +70,8 @@ const PlanRow kPlan[] = {
      "nothing fitted; the height cue's decisions against the truth"},
     {"multimodal", "multimodal", "", "the committed trial set tests/data/multimodal",
      "full mode: SNR fitted on the even-index trials, the odd-index trials reported; --fast: every "
-     "trial, event-level errors from the thesis's rates"},
+     "trial, event-level errors from the thesis's rates",
+     true},
     {"emotion", "emotion", "bandai-namco-motion-emotion", "Bandai Namco motion (38 shared clips)",
      "nested cross-validation: 5 outer folds of whole motion contents, every parameter and "
      "variant chosen inside each outer training part, each clip predicted once"},
@@ -109,7 +111,12 @@ const char* state_name(ReportEntry::State s) {
 std::optional<std::string> details_value(const json& details, const std::string& pointer) {
   try {
     const json& v = details.at(json::json_pointer(pointer));
-    if (v.is_number()) return fmt_num(v.get<double>());
+    if (v.is_number_integer()) return std::to_string(v.get<long long>());
+    if (v.is_number()) {
+      char b[64];
+      std::snprintf(b, sizeof b, "%.3f", v.get<double>());
+      return std::string(b);
+    }
     if (v.is_string()) return v.get<std::string>();
     if (v.is_boolean()) return v.get<bool>() ? "true" : "false";
   } catch (const std::exception&) {
@@ -970,6 +977,7 @@ int run_eval_all(const std::vector<std::string>& args) {
   struct Planned {
     std::string id, dataset, data, split;
     const EvalTask* task;
+    bool has_fast;
   };
   std::vector<Planned> planned;
   const auto& tasks = eval_tasks();
@@ -977,12 +985,13 @@ int run_eval_all(const std::vector<std::string>& args) {
     bool any = false;
     for (const auto& row : kPlan)
       if (row.task == t.name) {
-        planned.push_back({row.id, row.dataset, row.data, row.split, &t});
+        planned.push_back({row.id, row.dataset, row.data, row.split, &t, row.has_fast});
         any = true;
       }
     if (!any)
       planned.push_back({t.name, "", "the task's default (" + t.data_format + ")",
-                         "as the task documents (no plan row in server/eval_report.cpp)", &t});
+                         "as the task documents (no plan row in server/eval_report.cpp)", &t,
+                         false});
   }
   if (!only.empty()) {
     for (const auto& o : only) {
@@ -1025,14 +1034,14 @@ int run_eval_all(const std::vector<std::string>& args) {
     EvalArgs a;
     a.task = p.task->name;
     a.seed = seed;
-    a.fast = fast;
+    a.fast = fast && p.has_fast;
     e.command = "hri eval " + a.task;
     if (!p.dataset.empty()) {
       a.data = (fs::path(data_root) / p.dataset).string();
       e.command += " --data " + *a.data;
       e.data += " (" + *a.data + ")";
     }
-    if (fast) e.command += " --fast";
+    if (a.fast) e.command += " --fast";
     e.command += " --seed " + std::to_string(seed);
     std::fprintf(stderr, "hri eval all: [%zu/%zu] %s: %s (elapsed %.0f s)\n", i + 1, planned.size(),
                  e.id.c_str(), e.command.c_str(), seconds_since(t0));

@@ -163,24 +163,27 @@ TEST_CASE("write_report writes the three files and the plots", "[eval_report]") 
 }
 
 // The CLI on the data this machine has: --fast, three entries of which one has no data folder.
-// The data root is a temporary folder holding a link to the shared skin set only, so motion's
-// MSR skeletons are missing there whatever the machine has.
+// The data root is a temporary folder holding links to the shared skin and UTKinect sets only, so
+// motion's MSR skeletons are missing there whatever the machine has.
 TEST_CASE("hri eval all --fast on three entries, one without its data", "[eval_report][cli]") {
   if (!std::ifstream(HRI_BINARY).good()) {
     WARN("skipped: " HRI_BINARY " is not built (cmake --build build --target hri)");
     return;
   }
-  const std::string skin = HRI_SOURCE_DIR "/../shared/data/skin-segmentation";
-  const bool have_skin = std::filesystem::is_directory(skin);
-  if (!have_skin) WARN("skin-segmentation is absent (../shared/data): skin shows as skipped too");
+  const std::string shared = HRI_SOURCE_DIR "/../shared/data/";
+  const bool have = std::filesystem::is_directory(shared + "skin-segmentation") &&
+                    std::filesystem::is_directory(shared + "utkinect-action3d-joints");
+  if (!have) {
+    WARN("skipped: ../shared/data/skin-segmentation or utkinect-action3d-joints is absent");
+    return;
+  }
   test::TempDir dir;
   std::filesystem::create_directories(dir.path() + "/data");
-  if (have_skin)
-    std::filesystem::create_directory_symlink(skin, dir.path() + "/data/skin-segmentation");
+  for (const char* set : {"skin-segmentation", "utkinect-action3d-joints"})
+    std::filesystem::create_directory_symlink(shared + set, dir.path() + "/data/" + set);
   const std::string out = dir.path() + "/report";
   const std::string cmd = "cd " HRI_SOURCE_DIR " && " HRI_BINARY " eval all --out " + out +
-                          " --fast --only skin,gestures,motion --data-root " + dir.path() +
-                          "/data 2>&1";
+                          " --fast --only skin,motion --data-root " + dir.path() + "/data 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
   REQUIRE(p);
   std::string log;
@@ -189,9 +192,8 @@ TEST_CASE("hri eval all --fast on three entries, one without its data", "[eval_r
   const int rc = WEXITSTATUS(pclose(p));
   INFO(log);
   CHECK(rc == 0);
-  CHECK(log.find("[1/4] skin") != std::string::npos);  // motion has two entries: MSR, UTKinect
-  CHECK(log.find("motion SKIPPED: data folder") != std::string::npos);
-  CHECK(log.find("motion-utkinect SKIPPED") != std::string::npos);
+  CHECK(log.find("[1/3] skin") != std::string::npos);  // motion has two entries: MSR, UTKinect
+  CHECK(log.find("[2/3] motion SKIPPED: data folder") != std::string::npos);
 
   for (const char* f : {"report.md", "report.html", "results.json"})
     REQUIRE(std::filesystem::exists(out + "/" + f));
@@ -199,33 +201,41 @@ TEST_CASE("hri eval all --fast on three entries, one without its data", "[eval_r
   const std::string html = slurp(out + "/report.html");
   const json j = json::parse(slurp(out + "/results.json"));
   CHECK(md.find("mode: **fast**") != std::string::npos);
-  REQUIRE(j["tasks"].size() == 4);
-  for (const auto& t : j["tasks"]) {
-    INFO(t["id"]);
-    if (t["state"] == "ok") {
-      // The Markdown carries the task's summary line with its values.
-      std::string line = t["task"].get<std::string>() + ":";
-      for (const auto& kv : t["metric_order"])
-        line += " " + kv[0].get<std::string>() + "=" + kv[1].get<std::string>();
-      CHECK(md.find(line) != std::string::npos);
-      CHECK(t["summary"] == line);
-    }
-  }
+  REQUIRE(j["tasks"].size() == 3);
   CHECK(j["tasks"][0]["id"] == "skin");
-  CHECK(j["tasks"][0]["state"] == (have_skin ? "ok" : "skipped"));
-  CHECK(j["tasks"][1]["id"] == "gestures");
-  CHECK(j["tasks"][1]["state"] == "ok");
-  CHECK(j["tasks"][2]["state"] == "skipped");
-  CHECK(j["tasks"][2]["reason"].get<std::string>().find("msr-action3d-skeleton is missing") !=
+  CHECK(j["tasks"][1]["id"] == "motion");
+  CHECK(j["tasks"][2]["id"] == "motion-utkinect");
+  CHECK(j["tasks"][0]["state"] == "ok");
+  CHECK(j["tasks"][1]["state"] == "skipped");
+  CHECK(j["tasks"][2]["state"] == "ok");
+  CHECK(j["tasks"][1]["reason"].get<std::string>().find("msr-action3d-skeleton is missing") !=
         std::string::npos);
   CHECK(md.find("| [motion](#motion) | skipped |") != std::string::npos);
-  // Well-formed enough: one document, as many </svg> as <svg, a confusion matrix (gestures).
+  for (const auto& t : j["tasks"]) {
+    if (t["state"] != "ok") continue;
+    INFO(t["id"]);
+    // The Markdown carries the task's summary line with every value.
+    std::string line = t["task"].get<std::string>() + ":";
+    for (const auto& kv : t["metric_order"])
+      line += " " + kv[0].get<std::string>() + "=" + kv[1].get<std::string>();
+    CHECK(t["summary"] == line);
+    CHECK(md.find("- summary: `" + line + "`") != std::string::npos);
+    CHECK(t["metric_order"].size() >= 3);
+  }
+  // The thesis's Table 4-1 beside UTKinect's figure.
+  CHECK(md.find("| Table 4-1 | overall recognition rate of the motion gestures | 0.88 (44/50) | " +
+                j["tasks"][2]["metrics"]["accuracy"].get<std::string>() + " |") !=
+        std::string::npos);
+  // Well-formed enough: one document, balanced elements, a confusion matrix (UTKinect's).
   CHECK(html.rfind("<!DOCTYPE html>", 0) == 0);
   CHECK(count_of(html, "</html>") == 1);
+  CHECK(count_of(html, "<svg ") >= 1);
   CHECK(count_of(html, "<svg ") == count_of(html, "</svg>"));
   CHECK(count_of(html, "<section") == count_of(html, "</section>"));
+  CHECK(count_of(html, "<table>") == count_of(html, "</table>"));
   CHECK(html.find("confusion: rows truth") != std::string::npos);
   CHECK(count_of(html, "<rect class=\"cell\"") >= 4);
   CHECK(html.find("<script") == std::string::npos);
+  CHECK(std::filesystem::exists(out + "/plots/motion-utkinect-1.svg"));
   CHECK(std::regex_search(md, std::regex("Not run: no `--bench-dir`")));
 }

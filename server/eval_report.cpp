@@ -549,8 +549,11 @@ std::vector<ReportPlot> bench_plots(const std::vector<BenchEntry>& benches) {
       std::string unit = "ms", label;
       for (const auto& [k, v] : key_values(line)) {
         // p50_ms=0.8, p99=3.2ms, post_p99_ms=…: a percentile of a latency distribution.
-        const auto p = k.find('p');
-        if (p == std::string::npos || p + 1 >= k.size() || !std::isdigit(k[p + 1])) {
+        bool pct_key = false;
+        for (size_t at = 0; at + 1 < k.size(); ++at)
+          if (k[at] == 'p' && (at == 0 || k[at - 1] == '_') && std::isdigit(k[at + 1]))
+            pct_key = true;
+        if (!pct_key) {
           if (k != "goal" && pct.empty()) label += (label.empty() ? "" : " ") + k + "=" + v;
           continue;
         }
@@ -723,7 +726,8 @@ std::string report_html(const EvalReport& r) {
     << "<title>hri evaluation report</title><style>"
     << "body{font-family:sans-serif;max-width:1100px;margin:1em auto;padding:0 1em;color:#222}"
     << "table{border-collapse:collapse;margin:.6em 0}td,th{border:1px solid #ccc;padding:3px 7px;"
-    << "text-align:left;vertical-align:top}th{background:#f0f0f0}code,pre{font-size:12px}"
+    << "text-align:left;vertical-align:top}td:first-child{white-space:nowrap}th{background:#f0f0f0}"
+       "code,pre{font-size:12px}"
     << "pre{background:#f7f7f7;padding:.6em;overflow-x:auto}.ok{color:#1a7f37}"
     << ".skipped{color:#9a6700;font-weight:bold}.failed{color:#cf222e;font-weight:bold}"
     << ".plots{display:flex;flex-wrap:wrap;gap:1em}section{border-top:2px solid #ddd;"

@@ -159,7 +159,7 @@ TEST_CASE("write_report writes the three files and the plots", "[eval_report]") 
     CHECK(std::filesystem::exists(dir.path() + "/out/" + f));
   CHECK(count_of(slurp(dir.path() + "/out/plots/speed-1.svg"), "<rect class=\"bar\"") == 3);
   const json j = json::parse(slurp(dir.path() + "/out/results.json"));
-  CHECK(j["speed"]["benches"][0]["values"]["p99_ms"] == "2.10");
+  CHECK(j["speed"]["benches"][0]["lines"][0]["values"]["p99_ms"] == "2.10");
 }
 
 // The CLI on the data this machine has: --fast, three entries of which one has no data folder.

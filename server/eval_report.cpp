@@ -33,6 +33,9 @@ struct PlanRow {
   const char* data;       // in words
   const char* split;      // which part fitted, which reported
   bool has_fast = false;  // the task has a quick protocol (--fast) that `all --fast` picks
+  // The task's default run (no --data) reads `dataset` itself and does more than a --data run
+  // (speech: the sentences too); the folder is only checked, under the data root.
+  bool reads_default = false;
 };
 
 const PlanRow kPlan[] = {
@@ -62,7 +65,8 @@ const PlanRow kPlan[] = {
     {"speech", "speech", "speech-commands-v0.01-mini",
      "Speech Commands mini (single words) and espeak-ng command sentences",
      "Speech Commands split by speaker (confidence fitted on one half, reported on the other); "
-     "sentences: word map and confidence trained on three voices, reported on two others"},
+     "sentences: word map and confidence trained on three voices, reported on two others",
+     false, true},
     {"identity", "identity", "orl-faces", "ORL faces (40 people)",
      "seeded split of the people: thresholds fitted on the fit half, rank-1 reported on the "
      "report half"},
@@ -270,6 +274,12 @@ std::vector<std::pair<std::string, std::string>> key_values(const std::string& l
 }
 
 }  // namespace
+
+std::vector<std::string> report_plan_ids() {
+  std::vector<std::string> ids;
+  for (const auto& row : kPlan) ids.push_back(row.id);
+  return ids;
+}
 
 const std::vector<ThesisFigure>& thesis_figures() {
   static const std::vector<ThesisFigure> figures = {
@@ -981,7 +991,7 @@ int run_eval_all(const std::vector<std::string>& args) {
   struct Planned {
     std::string id, dataset, data, split;
     const EvalTask* task;
-    bool has_fast;
+    bool has_fast, reads_default;
   };
   std::vector<Planned> planned;
   const auto& tasks = eval_tasks();
@@ -989,12 +999,13 @@ int run_eval_all(const std::vector<std::string>& args) {
     bool any = false;
     for (const auto& row : kPlan)
       if (row.task == t.name) {
-        planned.push_back({row.id, row.dataset, row.data, row.split, &t, row.has_fast});
+        planned.push_back(
+            {row.id, row.dataset, row.data, row.split, &t, row.has_fast, row.reads_default});
         any = true;
       }
     if (!any)
       planned.push_back({t.name, "", "the task's default (" + t.data_format + ")",
-                         "as the task documents (no plan row in server/eval_report.cpp)", &t,
+                         "as the task documents (no plan row in server/eval_report.cpp)", &t, false,
                          false});
   }
   if (!only.empty()) {
@@ -1040,10 +1051,14 @@ int run_eval_all(const std::vector<std::string>& args) {
     a.seed = seed;
     a.fast = fast && p.has_fast;
     e.command = "hri eval " + a.task;
+    std::optional<std::string> folder;  // the data folder that must exist
     if (!p.dataset.empty()) {
-      a.data = (fs::path(data_root) / p.dataset).string();
-      e.command += " --data " + *a.data;
-      e.data += " (" + *a.data + ")";
+      folder = (fs::path(data_root) / p.dataset).string();
+      e.data += " (" + *folder + (p.reads_default ? ", the task's own default path" : "") + ")";
+      if (!p.reads_default) {
+        a.data = folder;
+        e.command += " --data " + *a.data;
+      }
     }
     if (a.fast) e.command += " --fast";
     e.command += " --seed " + std::to_string(seed);
@@ -1051,9 +1066,9 @@ int run_eval_all(const std::vector<std::string>& args) {
                  e.id.c_str(), e.command.c_str(), seconds_since(t0));
     std::error_code ec;
     const auto t1 = std::chrono::steady_clock::now();
-    if (a.data && !fs::is_directory(*a.data, ec)) {
+    if (folder && !fs::is_directory(*folder, ec)) {
       e.state = ReportEntry::State::kSkipped;
-      e.reason = "data folder " + *a.data + " is missing";
+      e.reason = "data folder " + *folder + " is missing";
       std::fprintf(stderr, "hri eval all: [%zu/%zu] %s SKIPPED: %s\n", i + 1, planned.size(),
                    e.id.c_str(), e.reason.c_str());
     } else {

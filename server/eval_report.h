@@ -36,6 +36,9 @@ struct ThesisFigure {
 // Every thesis figure the report stands beside ours (numbers from docs/thesis.txt).
 const std::vector<ThesisFigure>& thesis_figures();
 
+// The ids of the report's planned entries (kPlan in eval_report.cpp), in run order.
+std::vector<std::string> report_plan_ids();
+
 // A confusion matrix printed in the thesis, shown as a plot beside ours.
 struct ThesisMatrix {
   std::string entry, table, title;

@@ -3,6 +3,7 @@
 // failed entries), and the CLI on two or three quick tasks with one data folder missing.
 #include "server/eval_report.h"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cstdio>
 #include <filesystem>
@@ -71,13 +72,14 @@ EvalReport made_up_report() {
 
 }  // namespace
 
-TEST_CASE("html_escape escapes the five special characters", "[eval_report]") {
+TEST_CASE("eval report: html_escape escapes the five special characters", "[eval_report]") {
   CHECK(html_escape("<a href=\"x\">'&'</a>") ==
         "&lt;a href=&quot;x&quot;&gt;&#39;&amp;&#39;&lt;/a&gt;");
   CHECK(html_escape("plain") == "plain");
 }
 
-TEST_CASE("a confusion matrix SVG has one cell per entry and its counts", "[eval_report]") {
+TEST_CASE("eval report: a confusion matrix SVG has one cell per entry and its counts",
+          "[eval_report]") {
   const std::string svg =
       confusion_svg("t <1>", {"one", "two"}, {"one", "two", "<other>"}, {{5, 1, 0}, {2, 7, 3}});
   CHECK(count_of(svg, "<rect class=\"cell\"") == 6);
@@ -88,7 +90,7 @@ TEST_CASE("a confusion matrix SVG has one cell per entry and its counts", "[eval
   CHECK(svg.find("t &lt;1&gt;") != std::string::npos);
 }
 
-TEST_CASE("a histogram SVG has one bar per bin", "[eval_report]") {
+TEST_CASE("eval report: a histogram SVG has one bar per bin", "[eval_report]") {
   // 0..2.5, 2.5..5, 5..7.5, 7.5..10, 10..12.5: five bins for values up to 11.
   const std::string svg = histogram_svg("err", {0.5, 1, 3, 11}, 2.5, "°");
   CHECK(count_of(svg, "<rect class=\"bar\"") == 5);
@@ -96,7 +98,8 @@ TEST_CASE("a histogram SVG has one bar per bin", "[eval_report]") {
   CHECK(count_of(bars, "<rect class=\"bar\"") == 2);
 }
 
-TEST_CASE("the report writer escapes HTML and plots what the details hold", "[eval_report]") {
+TEST_CASE("eval report: the report writer escapes HTML and plots what the details hold",
+          "[eval_report]") {
   const EvalReport r = made_up_report();
   const std::string html = report_html(r);
   CHECK(html.find("<script>") == std::string::npos);
@@ -131,20 +134,22 @@ TEST_CASE("the report writer escapes HTML and plots what the details hold", "[ev
   CHECK(j["speed"]["ran"] == false);
 }
 
-TEST_CASE("every thesis figure names a planned entry and a value", "[eval_report]") {
+TEST_CASE("eval report: every thesis figure names a planned entry and a value", "[eval_report]") {
+  const auto ids = report_plan_ids();
   for (const auto& f : thesis_figures()) {
     INFO(f.entry << " " << f.table << " " << f.measure);
-    CHECK(!f.entry.empty());
+    CHECK(std::find(ids.begin(), ids.end(), f.entry) != ids.end());
     CHECK(!f.thesis.empty());
     CHECK((f.table.rfind("Table ", 0) == 0 || f.table.rfind("6.3", 0) == 0));
   }
   for (const auto& m : thesis_matrices()) {
+    CHECK(std::find(ids.begin(), ids.end(), m.entry) != ids.end());
     REQUIRE(m.cells.size() == m.rows.size());
     for (const auto& row : m.cells) CHECK(row.size() == m.cols.size());
   }
 }
 
-TEST_CASE("write_report writes the three files and the plots", "[eval_report]") {
+TEST_CASE("eval report: write_report writes the three files and the plots", "[eval_report]") {
   test::TempDir dir;
   EvalReport r = made_up_report();
   r.bench_dir = "build/tests/bench";
@@ -165,7 +170,8 @@ TEST_CASE("write_report writes the three files and the plots", "[eval_report]") 
 // The CLI on the data this machine has: --fast, three entries of which one has no data folder.
 // The data root is a temporary folder holding links to the shared skin and UTKinect sets only, so
 // motion's MSR skeletons are missing there whatever the machine has.
-TEST_CASE("hri eval all --fast on three entries, one without its data", "[eval_report][cli]") {
+TEST_CASE("eval report: hri eval all --fast on three entries, one without its data",
+          "[eval_report][cli]") {
   if (!std::ifstream(HRI_BINARY).good()) {
     WARN("skipped: " HRI_BINARY " is not built (cmake --build build --target hri)");
     return;

@@ -636,14 +636,9 @@ nlohmann::json report_json(const EvalReport& r) {
     }
     speed["benches"] = benches;
   }
-  return {{"command", r.command},
-          {"started", r.started},
-          {"mode", r.fast ? "fast" : "full"},
-          {"seed", r.seed},
-          {"data_root", r.data_root},
-          {"seconds", r.seconds},
-          {"tasks", tasks},
-          {"speed", speed}};
+  return {{"command", r.command},   {"started", r.started},     {"mode", r.fast ? "fast" : "full"},
+          {"seed", r.seed},         {"data_root", r.data_root}, {"seconds", r.seconds},
+          {"complete", r.complete}, {"tasks", tasks},           {"speed", speed}};
 }
 
 std::string report_markdown(const EvalReport& r) {
@@ -660,7 +655,11 @@ std::string report_markdown(const EvalReport& r) {
      << (r.fast ? "each task's quick protocol where it has one: multimodal --fast"
                 : "every task's default protocol")
      << "), seed " << r.seed << ", data root `" << r.data_root << "`\n"
-     << "- tasks: " << ok << " ok, " << skipped << " skipped, " << failed << " failed\n\n";
+     << "- tasks: " << ok << " ok, " << skipped << " skipped, " << failed << " failed\n";
+  if (!r.complete)
+    md << "- **incomplete**: written after entry " << r.entries.size()
+       << "; the run was still going (or was stopped)\n";
+  md << "\n";
   md << "| task | state | time | summary |\n|---|---|---|---|\n";
   for (const auto& e : r.entries)
     md << "| [" << e.id << "](#" << e.id << ") | " << state_name(e.state) << " | "
@@ -745,8 +744,9 @@ std::string report_html(const EvalReport& r) {
   h << "<h1>hri evaluation report</h1><ul><li>command: <code>" << html_escape(r.command)
     << "</code></li><li>started " << html_escape(r.started) << ", took "
     << html_escape(fmt_seconds(r.seconds)) << "</li><li>mode: <b>" << (r.fast ? "fast" : "full")
-    << "</b>, seed " << r.seed << ", data root <code>" << html_escape(r.data_root)
-    << "</code></li></ul>\n";
+    << "</b>, seed " << r.seed << ", data root <code>" << html_escape(r.data_root) << "</code></li>"
+    << (r.complete ? "" : "<li><b>incomplete</b>: the run was still going (or was stopped)</li>")
+    << "</ul>\n";
   h << "<table><tr><th>task</th><th>state</th><th>time</th><th>summary</th></tr>\n";
   for (const auto& e : r.entries)
     h << "<tr><td><a href=\"#" << html_escape(e.id) << "\">" << html_escape(e.id)
@@ -1036,6 +1036,7 @@ int run_eval_all(const std::vector<std::string>& args) {
   report.fast = fast;
   report.seed = seed;
   report.data_root = data_root;
+  report.complete = false;
   const auto t0 = std::chrono::steady_clock::now();
   bool any_failed = false;
   for (size_t i = 0; i < planned.size(); ++i) {
@@ -1099,6 +1100,9 @@ int run_eval_all(const std::vector<std::string>& args) {
           e.outcome.details[k].is_string())
         e.split += "; the task says: " + e.outcome.details[k].get<std::string>();
     report.entries.push_back(std::move(e));
+    report.seconds = seconds_since(t0);
+    if (Status s = write_report(report, *out_dir); !s.ok())
+      std::fprintf(stderr, "hri eval all: %s\n", s.to_string().c_str());
   }
 
   if (bench_dir) {
@@ -1120,9 +1124,13 @@ int run_eval_all(const std::vector<std::string>& args) {
       report.benches.push_back(run_bench(exes[i], bench_timeout));
       for (const auto& l : report.benches.back().lines)
         std::fprintf(stderr, "hri eval all:   %s\n", l.c_str());
+      report.seconds = seconds_since(t0);
+      if (Status s = write_report(report, *out_dir); !s.ok())
+        std::fprintf(stderr, "hri eval all: %s\n", s.to_string().c_str());
     }
   }
   report.seconds = seconds_since(t0);
+  report.complete = true;
   if (Status s = write_report(report, *out_dir); !s.ok()) {
     std::fprintf(stderr, "hri eval all: %s\n", s.to_string().c_str());
     return 1;

@@ -80,6 +80,8 @@ struct EvalReport {
   std::vector<ReportEntry> entries;
   std::optional<std::string> bench_dir;  // absent: the speed section was not run
   std::vector<BenchEntry> benches;
+  bool complete = true;  // false while the run is still going (the files are rewritten after
+                         // every entry, so a stopped run leaves what it had)
 };
 
 // One plot of a report: an inline SVG and what it shows.

@@ -122,6 +122,11 @@ TEST_CASE("eval report: the report writer escapes HTML and plots what the detail
   CHECK(md.find("](plots/made-up-1.svg)") != std::string::npos);
   CHECK(md.find("Speed") != std::string::npos);
   CHECK(md.find("Not run: no `--bench-dir`") != std::string::npos);
+  CHECK(md.find("**incomplete**") == std::string::npos);
+  EvalReport partial = r;
+  partial.complete = false;  // as rewritten after each entry while the run goes on
+  CHECK(report_markdown(partial).find("**incomplete**: written after entry 3") !=
+        std::string::npos);
   // The thesis column for a skipped entry shows its figure and no value of ours.
   CHECK(md.find("| Table 4-2 | posture accuracy | 0.962 (678/705") != std::string::npos);
 

@@ -559,10 +559,10 @@ std::vector<ReportPlot> bench_plots(const std::vector<BenchEntry>& benches) {
       std::string unit = "ms", label;
       for (const auto& [k, v] : key_values(line)) {
         // p50_ms=0.8, p99=3.2ms, post_p99_ms=…: a percentile of a latency distribution.
-        bool pct_key = false;
+        bool pct_key = false;  // not a goal (goal_p99_ms=20)
         for (size_t at = 0; at + 1 < k.size(); ++at)
           if (k[at] == 'p' && (at == 0 || k[at - 1] == '_') && std::isdigit(k[at + 1]))
-            pct_key = true;
+            pct_key = k.rfind("goal", 0) != 0;
         if (!pct_key) {
           if (k != "goal" && pct.empty()) label += (label.empty() ? "" : " ") + k + "=" + v;
           continue;
@@ -859,7 +859,8 @@ std::string shell_quote(const std::string& s) {
   return o + "'";
 }
 
-// Runs one benchmark with --quick under `timeout`, keeping its summary lines.
+// Runs one benchmark with --quick under `timeout`, keeping its summary lines: those that start
+// with its name and hold two or more key=value figures (a header line may hold one by chance).
 BenchEntry run_bench(const fs::path& exe, int timeout_s) {
   BenchEntry b;
   b.name = exe.filename().string();
@@ -885,7 +886,7 @@ BenchEntry run_bench(const fs::path& exe, int timeout_s) {
   while (std::getline(in, line)) {
     all.push_back(line);
     if (line.rfind(b.name + ":", 0) == 0 &&
-        (!key_values(line).empty() || line.find("skipped") != std::string::npos))
+        (key_values(line).size() >= 2 || line.find("skipped") != std::string::npos))
       b.lines.push_back(line);
   }
   if (b.lines.empty() || b.exit_code != 0)

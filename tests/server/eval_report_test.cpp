@@ -161,7 +161,9 @@ TEST_CASE("eval report: write_report writes the three files and the plots", "[ev
   BenchEntry b;
   b.name = "bench_stream";
   b.command = "bench_stream --quick";
-  b.lines = {"bench_stream: subscribers=50 rate=300 p50_ms=0.80 p99_ms=2.10 post_p99_ms=1.00"};
+  b.lines = {
+      "bench_stream: subscribers=50 rate=300 p50_ms=0.80 p99_ms=2.10 post_p99_ms=1.00 "
+      "goal_p99_ms=20 met"};
   r.benches.push_back(b);
   REQUIRE(write_report(r, dir.path() + "/out").ok());
   for (const char* f : {"report.md", "report.html", "results.json", "plots/made-up-1.svg",

@@ -90,6 +90,12 @@ std::string fmt_num(double v) {
   return b;
 }
 
+std::string axis_label(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+
 std::string fmt_seconds(double s) {
   char b[64];
   if (s < 120)
@@ -498,7 +504,7 @@ std::string histogram_svg(const std::string& title, const std::vector<double>& v
   s << "<text x=\"" << left - 4 << "\" y=\"" << top + 10 << "\" text-anchor=\"end\">" << most
     << "</text><text x=\"" << left - 4 << "\" y=\"" << top + plot_h
     << "\" text-anchor=\"end\">0</text>";
-  const size_t label_every = std::max<size_t>(1, count.size() / 10);
+  const size_t label_every = std::max<size_t>(1, (60 + bar - 1) / bar);  // >= 60 px apart
   for (size_t i = 0; i < count.size(); ++i) {
     const int x = left + static_cast<int>(i) * bar;
     const int bh = count[i] * plot_h / most;
@@ -510,7 +516,7 @@ std::string histogram_svg(const std::string& title, const std::vector<double>& v
       << "</title></rect>";
     if (i % label_every == 0)
       s << "<text x=\"" << x << "\" y=\"" << top + plot_h + 14 << "\">"
-        << html_escape(fmt_num(from) + unit) << "</text>";
+        << html_escape(axis_label(from) + unit) << "</text>";
   }
   s << "</svg>";
   return s.str();

@@ -83,6 +83,20 @@ class DemoRun {
     }
   }
 
+  // The first event of `type`, waiting up to `timeout`; null if none.
+  nlohmann::json first(const std::string& type, std::chrono::seconds timeout) const {
+    return wait_for(
+        type, [](const nlohmann::json&) { return true; }, timeout);
+  }
+
+  // The command.done of the command `issued` (a command.issued event), waiting up to `timeout`.
+  nlohmann::json done_of(const nlohmann::json& issued, std::chrono::seconds timeout) const {
+    const nlohmann::json id = issued["payload"]["command_id"];
+    return wait_for(
+        "command.done", [&](const nlohmann::json& e) { return e["payload"]["command_id"] == id; },
+        timeout);
+  }
+
   // What the robot said, in order (robot.say texts).
   std::vector<std::string> robot_said() const {
     std::vector<std::string> out;

@@ -40,8 +40,7 @@ const NavDelivery* first_delivery(const std::vector<NavDelivery>& ds, const std:
 
 TEST_CASE("Demo1BringMeThatCupPointedAtAmongTwoIdenticalCups", "[e2e]") {
   DemoRun run("demo_point_cup");
-  const json issued = run.wait_for(
-      "command.issued", [](const json&) { return true; }, 45s);
+  const json issued = run.first("command.issued", 45s);
   INFO(said(run.robot_said()));
   REQUIRE_FALSE(issued.is_null());
   const json& p = issued["payload"];
@@ -56,9 +55,7 @@ TEST_CASE("Demo1BringMeThatCupPointedAtAmongTwoIdenticalCups", "[e2e]") {
     if (contains(s, "Do you want me to bring") && contains(s, "number 1")) confirmed_id = true;
   CHECK(confirmed_id);
   // The navigation stack received the command and its steps, and performed it.
-  const json done = run.wait_for(
-      "command.done", [&](const json& e) { return e["payload"]["command_id"] == p["command_id"]; },
-      20s);
+  const json done = run.done_of(issued, 20s);
   CHECK_FALSE(done.is_null());
   const auto ds = run.deliveries();
   const NavDelivery* d = first_delivery(ds, "command.issued");
@@ -70,8 +67,7 @@ TEST_CASE("Demo1BringMeThatCupPointedAtAmongTwoIdenticalCups", "[e2e]") {
 
 TEST_CASE("Demo2PickUpTheCupAsksWhichThenThePersonPoints", "[e2e]") {
   DemoRun run("demo_which_cup");
-  const json issued = run.wait_for(
-      "command.issued", [](const json&) { return true; }, 45s);
+  const json issued = run.first("command.issued", 45s);
   const auto lines = run.robot_said();
   INFO(said(lines));
   REQUIRE_FALSE(issued.is_null());
@@ -88,13 +84,7 @@ TEST_CASE("Demo2PickUpTheCupAsksWhichThenThePersonPoints", "[e2e]") {
   CHECK(std::count(lines.begin(), lines.end(), "Which cup do you want me to pick up?") == 1);
   CHECK(std::count(lines.begin(), lines.end(),
                    "Do you want me to pick up the white cup number 2?") == 1);
-  CHECK_FALSE(run.wait_for(
-                     "command.done",
-                     [&](const json& e) {
-                       return e["payload"]["command_id"] == issued["payload"]["command_id"];
-                     },
-                     20s)
-                  .is_null());
+  CHECK_FALSE(run.done_of(issued, 20s).is_null());
   REQUIRE(first_delivery(run.deliveries(), "command.issued") != nullptr);
   CHECK(run.deliveries().size() == 1);
   CHECK(run.finish() >= 4);
@@ -102,8 +92,7 @@ TEST_CASE("Demo2PickUpTheCupAsksWhichThenThePersonPoints", "[e2e]") {
 
 TEST_CASE("Demo3TurnLeftWithTheVerbMissedIsInferredAndConfirmed", "[e2e]") {
   DemoRun run("demo_turn_left");
-  const json issued = run.wait_for(
-      "command.issued", [](const json&) { return true; }, 40s);
+  const json issued = run.first("command.issued", 40s);
   const auto lines = run.robot_said();
   INFO(said(lines));
   REQUIRE_FALSE(issued.is_null());
@@ -126,13 +115,7 @@ TEST_CASE("Demo3TurnLeftWithTheVerbMissedIsInferredAndConfirmed", "[e2e]") {
       inferred = true;
   CHECK(inferred);
   CHECK(std::count(lines.begin(), lines.end(), "Do you want me to turn left?") == 1);
-  CHECK_FALSE(run.wait_for(
-                     "command.done",
-                     [&](const json& e) {
-                       return e["payload"]["command_id"] == issued["payload"]["command_id"];
-                     },
-                     20s)
-                  .is_null());
+  CHECK_FALSE(run.done_of(issued, 20s).is_null());
   CHECK(run.finish() >= 3);
 }
 
@@ -162,13 +145,7 @@ TEST_CASE("Demo4GoThereToAPointedFloorSpotThenGoToTheKitchen", "[e2e]") {
   CHECK(kitchen["payload"]["action"] == "go_to");
   CHECK(std::count(lines.begin(), lines.end(), "Do you want me to go to that spot?") == 1);
   CHECK(std::count(lines.begin(), lines.end(), "Do you want me to go to the kitchen?") == 1);
-  CHECK_FALSE(run.wait_for(
-                     "command.done",
-                     [&](const json& e) {
-                       return e["payload"]["command_id"] == kitchen["payload"]["command_id"];
-                     },
-                     20s)
-                  .is_null());
+  CHECK_FALSE(run.done_of(kitchen, 20s).is_null());
   std::vector<std::string> delivered;
   for (const auto& d : run.deliveries()) delivered.push_back(d.command_id);
   CHECK(delivered == std::vector<std::string>{spot["payload"]["command_id"].get<std::string>(),
@@ -179,8 +156,7 @@ TEST_CASE("Demo4GoThereToAPointedFloorSpotThenGoToTheKitchen", "[e2e]") {
 TEST_CASE("Demo5StopWhileACommandRunsReachesTheNavigationStackFirst", "[e2e]") {
   // Steps of 2 s: the command still runs when the person says "stop" and shows the stop hand.
   DemoRun run("demo_stop", {}, 2000ms);
-  const json stop = run.wait_for(
-      "command.stop", [](const json&) { return true; }, 45s);
+  const json stop = run.first("command.stop", 45s);
   const auto lines = run.robot_said();
   INFO(said(lines));
   REQUIRE_FALSE(stop.is_null());

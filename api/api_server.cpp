@@ -259,6 +259,9 @@ class Session {
   Session& operator=(const Session&) = delete;
   // From any thread: finish politely (false) or close the socket now (true).
   virtual void shutdown(bool force) = 0;
+  // From any thread (the token store's revocation listener): the token `token_id` was revoked.
+  // A stream it opened closes; HTTP requests are checked one by one anyway.
+  virtual void revoked(const std::string& token_id) { (void)token_id; }
 
  protected:
   Shared& shared_;
@@ -327,11 +330,23 @@ class SubscriptionSource final : public WsSource {
   std::vector<std::pair<std::string, std::string>> sent_stops_;  // stop id, message as sent
 };
 
-// WS /api/v1/replays/{id}/stream: a replay job's state, progress and result messages.
+// WS /api/v1/replays/{id}/stream: a replay job's state, progress and result messages. `redact`
+// (when set) is applied to each message, whose differences hold recorded and replayed events.
 class FeedSource final : public WsSource {
  public:
-  explicit FeedSource(std::shared_ptr<ReplayFeed> feed) : feed_(std::move(feed)) {}
-  Result<std::vector<std::string>> poll(size_t max) override { return feed_->poll(max); }
+  FeedSource(std::shared_ptr<ReplayFeed> feed, std::function<void(nlohmann::json&)> redact)
+      : feed_(std::move(feed)), redact_(std::move(redact)) {}
+  Result<std::vector<std::string>> poll(size_t max) override {
+    std::vector<std::string> out = feed_->poll(max);
+    if (!redact_) return out;
+    for (std::string& m : out) {
+      nlohmann::json j = nlohmann::json::parse(m, nullptr, false);
+      if (j.is_discarded()) continue;  // the service writes JSON; nothing else to hide in
+      redact_(j);
+      m = api::dump_json(j);
+    }
+    return out;
+  }
   bool catching_up() const override { return false; }
   bool done() const override { return feed_->done(); }
   void set_notify(std::function<void()> fn) override { feed_->set_notify(std::move(fn)); }
@@ -339,6 +354,7 @@ class FeedSource final : public WsSource {
 
  private:
   std::shared_ptr<ReplayFeed> feed_;
+  const std::function<void(nlohmann::json&)> redact_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -367,6 +383,13 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
 
   const asio::any_io_executor& executor() const { return ex_; }
   void set_peer(std::string peer) { peer_ = std::move(peer); }
+  // The token that opened the stream ("" when access control is off); before run().
+  void set_token(std::string token_id) { token_id_ = std::move(token_id); }
+
+  void revoked(const std::string& token_id) override {
+    if (token_id_.empty() || token_id != token_id_) return;
+    post_to(shared_.gate, this->weak_from_this(), [](WsSession& s) { s.close_revoked(); });
+  }
 
   // On the strand of the HTTP session that read the upgrade request (the same strand as ours).
   void run(http::request<http::string_body> req) {
@@ -410,6 +433,8 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
   void on_accept(beast::error_code ec) {
     if (ec || closing_) return finish();
     accepted_ = true;
+    // Revoked between the upgrade's access check and now: the listener may have missed us.
+    if (revoked_ || token_revoked()) return close_revoked();
     do_read();
     drain();
     if (stop_resend_.count() > 0) arm_resend();
@@ -490,6 +515,7 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
 
   void do_write() {
     if (writing_ || closing_ || queue_.empty()) return;
+    if (token_revoked()) return close_revoked();  // nothing more for a revoked token
     writing_ = true;
     ws_.text(true);
     ws_.async_write(asio::buffer(queue_.front()),
@@ -521,6 +547,24 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
     });
     ws_.async_close(websocket::close_reason(code, reason),
                     [self = this->shared_from_this()](beast::error_code) { self->finish(); });
+  }
+
+  // Whether the token that opened the stream was revoked: a look at the store's count of
+  // revocations, and only when it moved, at the token itself.
+  bool token_revoked() {
+    const auto& store = shared_.options.tokens;
+    if (token_id_.empty() || !store) return false;
+    const std::uint64_t n = store->revocations();
+    if (n == revocations_seen_) return false;
+    revocations_seen_ = n;
+    return !store->valid(token_id_);
+  }
+
+  // Revocation ends the stream at once (README "Access"): 1008 "token revoked", nothing queued
+  // is sent. Before the handshake completed, on_accept closes it.
+  void close_revoked() {
+    revoked_ = true;
+    if (accepted_) begin_close(websocket::close_code::policy_error, "token revoked");
   }
 
   // Tears the connection down; outstanding operations complete with errors and release us.
@@ -556,6 +600,9 @@ class WsSession final : public Session, public std::enable_shared_from_this<WsSe
   std::function<void(const std::string&)> on_lost_;
   std::chrono::milliseconds stop_resend_{0};
   std::string peer_ = "unknown";
+  std::string token_id_;                // const once run() started (read by revoked())
+  std::uint64_t revocations_seen_ = 0;  // TokenStore::revocations() at the last look
+  bool revoked_ = false;                // the token was revoked: close, send nothing more
   bool accepted_ = false;
   bool writing_ = false;
   bool closing_ = false;   // no more events are queued or sent
@@ -720,7 +767,7 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
     if (auto refusal = shared_.router.check_access(access, *target))
       return write_reply(std::move(*refusal));
     if (const std::string job = api::Router::replay_stream_id(target->path); !job.empty())
-      return upgrade_replay(std::move(req), job);
+      return upgrade_replay(std::move(req), job, access);
     if (!api::Router::is_stream_path(target->path))
       return write_reply(api::error_reply(Status::NotFound(
           "no WebSocket endpoint at " + target->path +
@@ -749,11 +796,14 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
         std::make_unique<SubscriptionSource>(std::move(sub), std::move(spec).value()), shared_,
         commands ? &safety : nullptr);
     session->set_peer(peer_);
+    session->set_token(access.principal ? access.principal->token_id : "");
     session->run(std::move(req));
     // This session has no operation left and ends here; the stream lives on in the WsSession.
   }
 
-  void upgrade_replay(http::request<http::string_body> req, const std::string& job) {
+  // `access`: the upgrade request as check_access() left it (its principal).
+  void upgrade_replay(http::request<http::string_body> req, const std::string& job,
+                      const api::Request& access) {
     const auto& service = shared_.router.replay_service();
     if (!service)
       return write_reply(api::error_reply(Status::Unavailable(
@@ -762,11 +812,19 @@ class HttpSession final : public Session, public std::enable_shared_from_this<Ht
       return write_reply(api::error_reply(Status::Unavailable("server shutting down")));
     auto feed = service->watch(job);
     if (!feed.ok()) return write_reply(api::error_reply(feed.status()));
+    std::function<void(nlohmann::json&)> redact;
+    if (shared_.router.hides_personal(access)) {
+      const api::Router* router = &shared_.router;
+      redact = [router](nlohmann::json& j) { router->hide_personal(j); };
+    }
     upgraded_ = true;
     deadline_.cancel();
-    std::make_shared<WsSession<Stream>>(std::move(stream_),
-                                        std::make_unique<FeedSource>(std::move(*feed)), shared_)
-        ->run(std::move(req));
+    auto session = std::make_shared<WsSession<Stream>>(
+        std::move(stream_), std::make_unique<FeedSource>(std::move(*feed), std::move(redact)),
+        shared_);
+    session->set_peer(peer_);
+    session->set_token(access.principal ? access.principal->token_id : "");
+    session->run(std::move(req));
   }
 
   // The router's answer, on our strand. A reply for an older request (after its deadline) is
@@ -885,6 +943,12 @@ class ApiServer::Impl {
     }
     port_.store(acceptor_->local_endpoint(ec).port());
     started_ = true;
+    if (const auto& tokens = shared_.options.tokens) {
+      // Revocation closes the streams the token opened (README "Access").
+      revoke_listener_ = tokens->add_revoke_listener([this](const std::string& id) {
+        for (auto& s : shared_.snapshot()) s->revoked(id);
+      });
+    }
     work_.emplace(ioc_->get_executor());
     do_accept();
     const int n = std::max(1, shared_.options.threads);
@@ -897,6 +961,7 @@ class ApiServer::Impl {
   void stop() {
     if (!started_ || stopped_) return;
     stopped_ = true;
+    if (revoke_listener_) shared_.options.tokens->remove_revoke_listener(*revoke_listener_);
     shared_.stopping.store(true);
     asio::post(acceptor_->get_executor(), [this] {
       beast::error_code ec;
@@ -971,6 +1036,7 @@ class ApiServer::Impl {
   std::optional<asio::executor_work_guard<asio::io_context::executor_type>> work_;
   std::vector<std::thread> threads_;
   std::atomic<std::uint16_t> port_{0};
+  std::optional<int> revoke_listener_;  // TokenStore::add_revoke_listener's handle
   bool started_ = false;
   bool stopped_ = false;
 };

@@ -338,13 +338,41 @@ Result<TokenStore::Made> TokenStore::create(std::string name, Role role) {
 }
 
 Status TokenStore::revoke(std::string_view id) {
-  std::lock_guard lock(mu_);
-  for (TokenInfo& t : tokens_) {
-    if (t.id != id) continue;
-    if (t.revoked_ms == 0) t.revoked_ms = now_ms();
-    return save_locked();
+  Status saved;
+  {
+    std::lock_guard lock(mu_);
+    auto t = std::find_if(tokens_.begin(), tokens_.end(),
+                          [id](const TokenInfo& i) { return i.id == id; });
+    if (t == tokens_.end())
+      return Status::NotFound("no token with id '" + std::string(id) + "'", "/path/id");
+    if (t->revoked_ms == 0) {
+      t->revoked_ms = now_ms();
+      revocations_.fetch_add(1);
+    }
+    saved = save_locked();
   }
-  return Status::NotFound("no token with id '" + std::string(id) + "'", "/path/id");
+  // Refused in memory whether or not the file could be written: its streams close too.
+  const std::string revoked(id);
+  std::lock_guard lock(listeners_mu_);
+  for (auto& [handle, fn] : listeners_) fn(revoked);
+  return saved;
+}
+
+bool TokenStore::valid(std::string_view id) const {
+  std::lock_guard lock(mu_);
+  return std::any_of(tokens_.begin(), tokens_.end(),
+                     [id](const TokenInfo& t) { return t.id == id && t.revoked_ms == 0; });
+}
+
+int TokenStore::add_revoke_listener(std::function<void(const std::string& id)> fn) {
+  std::lock_guard lock(listeners_mu_);
+  listeners_.emplace(++next_listener_, std::move(fn));
+  return next_listener_;
+}
+
+void TokenStore::remove_revoke_listener(int handle) {
+  std::lock_guard lock(listeners_mu_);
+  listeners_.erase(handle);
 }
 
 std::vector<TokenInfo> TokenStore::list() const {

@@ -8,14 +8,17 @@
 // is append-only, exported and replayed, while a token's last use and revocation are mutable
 // operational state that must never leave the machine. A revoked token is refused at once (the
 // store is in memory; the file is rewritten on every change and, for last use, at most once a
-// minute).
+// minute), and the streams it opened are closed at once: the transport listens for revocations
+// (add_revoke_listener) and checks valid() before each message it sends.
 //
 // Thread-safety: TokenStore and FailureLimiter are internally synchronised; the free functions
 // are pure.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -74,6 +77,18 @@ class TokenStore {
   bool has_admin() const;
   const std::string& path() const { return path_; }
 
+  // Whether `id` names a token that is not revoked (false for an unknown id).
+  bool valid(std::string_view id) const;
+  // Counts revocations: a reader that saw the same count before knows valid() has not changed
+  // for any token (a cheap check before each message a stream sends).
+  std::uint64_t revocations() const { return revocations_.load(); }
+  // `fn(id)` runs after each revocation (also a repeated one), on the revoking thread, outside
+  // the store's lock but under the listeners' own: it must be quick and must not add or remove
+  // listeners. Returns the handle remove_revoke_listener takes; after that returns, `fn` is not
+  // running and never runs again.
+  int add_revoke_listener(std::function<void(const std::string& id)> fn);
+  void remove_revoke_listener(int handle);
+
  private:
   explicit TokenStore(std::string path) : path_(std::move(path)) {}
   Status save_locked();  // REQUIRES(mu_)
@@ -82,6 +97,11 @@ class TokenStore {
   mutable std::mutex mu_;
   std::vector<TokenInfo> tokens_;                      // GUARDED_BY(mu_)
   std::chrono::steady_clock::time_point last_save_{};  // GUARDED_BY(mu_)
+  std::atomic<std::uint64_t> revocations_{0};          // written under mu_
+
+  std::mutex listeners_mu_;
+  std::map<int, std::function<void(const std::string&)>> listeners_;  // GUARDED_BY(listeners_mu_)
+  int next_listener_ = 0;                                             // GUARDED_BY(listeners_mu_)
 };
 
 // Counts failed attempts per client address (the port stripped): more than `max_failures`

@@ -89,6 +89,15 @@ std::string num(const nlohmann::json& j, const char* key) {
   return fixed2(it->get<double>());
 }
 
+// "hidden" or "erased" for a personal field an auditor may not see ({"$hidden": true}) or whose
+// person was erased ({"$erased": true}); "" for any other value.
+std::string withheld(const nlohmann::json& v) {
+  if (!v.is_object()) return {};
+  if (v.value("$hidden", false)) return "hidden";
+  if (v.value("$erased", false)) return "erased";
+  return {};
+}
+
 std::string str(const nlohmann::json& j, const char* key) {
   if (!j.is_object()) return {};
   auto it = j.find(key);
@@ -166,6 +175,10 @@ void explain_fusion(const nlohmann::json& p, std::vector<std::string>* lines) {
   if (!str(p, "trigger").empty()) turn += ", trigger " + str(p, "trigger");
   if (!str(p, "person_id").empty()) turn += ", person " + str(p, "person_id");
   lines->push_back(turn);
+  for (const char* personal : {"words", "ignored"})
+    if (p.contains(personal) && !withheld(p[personal]).empty())
+      lines->push_back(std::string(personal == std::string_view("words") ? "heard" : "ignored") +
+                       ": (" + withheld(p[personal]) + ")");
   if (p.contains("words") && p["words"].is_array() && !p["words"].empty()) {
     std::string heard = "heard:";
     for (const nlohmann::json& w : p["words"]) {
@@ -230,7 +243,8 @@ nlohmann::json explain(const Event& e) {
     summary = str(p, "summary");
     explain_fusion(p, &lines);
   } else if (e.type == kDialoguePrompt) {
-    summary = "asked: " + str(p, "text");
+    const std::string kept = p.contains("text") ? withheld(p["text"]) : "";
+    summary = "asked: " + (kept.empty() ? str(p, "text") : "(" + kept + ")");
     lines.push_back("turn " + str(p, "turn") + ": " + str(p, "kind") + ", awaits " +
                     str(p, "awaits"));
     if (!str(p, "action").empty()) lines.push_back("action: " + str(p, "action"));
@@ -436,7 +450,8 @@ void Router::commands(Request request, const Target& t, Respond respond) const {
   const bool get = request.method == "GET";
   if (starts_with(path, kDecisions)) {
     if (!get) return respond(method_not_allowed(request, path, "GET"));
-    return respond(decision(std::string_view(path).substr(kDecisions.size())));
+    return respond(
+        decision(std::string_view(path).substr(kDecisions.size()), hides_personal(request)));
   }
   if (path == kCommands) {
     if (!get) return respond(method_not_allowed(request, path, "GET"));
@@ -576,7 +591,7 @@ Reply Router::get_command(std::string_view id) const {
   return error_reply(Status::NotFound("no command with id '" + std::string(id) + "'"));
 }
 
-Reply Router::decision(std::string_view seq_text) const {
+Reply Router::decision(std::string_view seq_text, bool hide) const {
   std::int64_t seq = 0;
   auto [end, ec] = std::from_chars(seq_text.data(), seq_text.data() + seq_text.size(), seq);
   if (seq_text.empty() || ec != std::errc() || end != seq_text.data() + seq_text.size() ||
@@ -604,9 +619,15 @@ Reply Router::decision(std::string_view seq_text) const {
     else
       causes.push_back({{"seq", c}, {"error", cause.status().to_string()}});
   }
+  nlohmann::json event = hri::to_json(*e);
+  if (hide) {
+    hide_personal(event);
+    hide_personal(causes);
+    e->payload = event.value("payload", nlohmann::json::object());
+  }
   return json_reply(200, {{"seq", seq},
                           {"type", e->type},
-                          {"event", hri::to_json(*e)},
+                          {"event", std::move(event)},
                           {"causes", std::move(causes)},
                           {"explanation", explain(*e)}});
 }

@@ -281,8 +281,18 @@ void Router::handle(Request request, Respond respond) const {
     }
     if (starts_with(path, "/api/v1/projections/")) {
       if (!get) return respond(method_not_allowed(request, path, "GET"));
-      return respond(
-          projection(std::string_view(path).substr(std::strlen("/api/v1/projections/"))));
+      const std::string_view name =
+          std::string_view(path).substr(std::strlen("/api/v1/projections/"));
+      // Snapshots are not events, so their personal parts cannot be hidden field by field: the
+      // dialogue's (an utterance's words while it waits for late gestures, every word map),
+      // the word maps and the emotions are kept from auditors who may not see personal data.
+      if (hides_personal(request) &&
+          (name == "dialogue" || name == "word_maps" || name == "emotion"))
+        return respond(error_reply(Status::PermissionDenied(
+            "projection '" + std::string(name) +
+            "' holds personal data (words heard, word maps, emotions), which auditors read only "
+            "with auditor_sees_personal")));
+      return respond(projection(name));
     }
     if (path == "/api/v1/tokens" || starts_with(path, "/api/v1/tokens/"))
       return respond(tokens(request, *target));

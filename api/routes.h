@@ -180,7 +180,10 @@ class Router {
   Reply list_commands(const Target& t) const;
   Reply get_command(std::string_view id) const;
   void post_report(Request request, std::string id, std::string kind, Respond respond) const;
-  Reply decision(std::string_view seq_text) const;
+  // `hide`: the caller is an auditor kept from personal fields (hides_personal): the event,
+  // its causes and the explanation show them as hidden (the explanation is written from what
+  // the caller may see, so the words heard never reach it through its lines).
+  Reply decision(std::string_view seq_text, bool hide) const;
   // POST /api/v1/commands/stop and /cancel: an operator.request with that action.
   void post_operator(Request request, std::string action, Respond respond) const;
   Result<StreamSpec> command_stream_spec(const Target& t) const;

@@ -1,7 +1,8 @@
 // Access control (api/auth.h, README "Access") over real loopback HTTP and WebSocket: the role ×
 // route matrix, per-type rights on POST /events, derived types refused to admins, revocation,
-// the principal in `source`, auditors' hidden personal fields, the failed-attempt limiter and the
-// token file.
+// the principal in `source`, auditors' hidden personal fields (also where a decision's explanation
+// or a replay's differences would quote the words heard), revocation closing open streams, the
+// failed-attempt limiter and the token file.
 #include "api/auth.h"
 
 #include <sys/stat.h>
@@ -12,12 +13,19 @@
 #include <iterator>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
+#include <thread>
+#include <utility>
 #include <vector>
 
 #include "api/api_server.h"
+#include "api/replay.h"
 #include "fusion/commands.h"
+#include "fusion/dialogue.h"
+#include "fusion/word_map.h"
 #include "storage/reducer_host.h"
 #include "tests/api/loopback_server.h"
 #include "tests/support/api_client.h"
@@ -32,17 +40,25 @@ namespace {
 
 constexpr Micros kT0 = 1'700'000'000'000'000;
 
-std::vector<std::unique_ptr<Reducer>> commands_only() {
+// The command projection, and with `dialogue` the dialogue manager (spoken commands) and the
+// word maps.
+std::vector<std::unique_ptr<Reducer>> reducers(bool dialogue) {
   std::vector<std::unique_ptr<Reducer>> r;
   r.push_back(std::make_unique<CommandsProjection>());
+  if (dialogue) {
+    r.push_back(std::make_unique<Dialogue>());
+    r.push_back(std::make_unique<WordMaps>());
+  }
   return r;
 }
 
 // A server with access control on and one token of each role.
 class AuthServer {
  public:
-  explicit AuthServer(bool auditor_sees_personal = false)
-      : tokens_(make_tokens()), server_(options(auditor_sees_personal), commands_only()) {}
+  explicit AuthServer(bool auditor_sees_personal = false, bool dialogue = false,
+                      std::shared_ptr<ReplayService> replay = nullptr)
+      : tokens_(make_tokens()),
+        server_(options(auditor_sees_personal, std::move(replay)), reducers(dialogue)) {}
 
   test::HttpResponse call(const std::string& method, const std::string& target,
                           const std::string& secret, const std::string& body = {}) {
@@ -74,10 +90,11 @@ class AuthServer {
     }
     return tokens;
   }
-  ApiOptions options(bool auditor_sees_personal) const {
+  ApiOptions options(bool auditor_sees_personal, std::shared_ptr<ReplayService> replay) const {
     ApiOptions ao;
     ao.tokens = tokens_;
     ao.auditor_sees_personal = auditor_sees_personal;
+    ao.replay = std::move(replay);
     return ao;
   }
 
@@ -413,4 +430,238 @@ TEST_CASE("Bearer parsing", "[auth]") {
   CHECK(api::bearer_secret("bearer  abc ") == "abc");
   CHECK(api::bearer_secret("Basic abc").empty());
   CHECK(api::bearer_secret("").empty());
+}
+
+namespace {
+
+// A replay service with one job, "r1", whose feed holds `message` and never finishes (its stream
+// stays open until the server closes it). push() adds a message to the last feed handed out.
+class OneJobReplay final : public ReplayService {
+ public:
+  explicit OneJobReplay(json message) : message_(std::move(message)) {}
+  Result<json> start(ReplayJobRequest) override {
+    return Status::Unavailable("this test's replay service runs no jobs");
+  }
+  Result<json> job(const std::string& id) const override {
+    if (id != "r1") return Status::NotFound("no replay " + id);
+    return json{{"id", "r1"}, {"state", "running"}, {"result", message_}};
+  }
+  json jobs() const override { return {{"replays", json::array()}}; }
+  Result<std::shared_ptr<ReplayFeed>> watch(const std::string& id) override {
+    if (id != "r1") return Status::NotFound("no replay " + id);
+    auto feed = std::make_shared<ReplayFeed>();
+    feed->push(message_.dump());
+    std::lock_guard lock(mu_);
+    feed_ = feed;
+    return feed;
+  }
+  void push(const json& m) {
+    std::lock_guard lock(mu_);
+    if (feed_) feed_->push(m.dump());
+  }
+
+ private:
+  const json message_;
+  std::mutex mu_;
+  std::shared_ptr<ReplayFeed> feed_;  // GUARDED_BY(mu_)
+};
+
+// A new token of `role` made through the API by the admin: {id, secret}.
+std::pair<std::string, std::string> new_token(AuthServer& s, const std::string& role) {
+  auto made = s.call("POST", "/api/v1/tokens", Role::kAdmin,
+                     json{{"name", role + "-revoked"}, {"role", role}}.dump());
+  REQUIRE(made.status == 201);
+  const json m = json::parse(made.body);
+  return {m["id"], m["token"]};
+}
+
+// Reads `ws` until a message satisfies `want` (true) or the stream ends or 5 s pass (false).
+template <typename Want>
+bool read_until(test::WsClient& ws, Want want) {
+  const auto until = std::chrono::steady_clock::now() + 5s;
+  while (std::chrono::steady_clock::now() < until) {
+    auto m = ws.read(200ms);
+    if (m && want(json::parse(*m))) return true;
+    if (ws.closed()) return false;
+  }
+  return false;
+}
+
+// Everything `ws` receives until it is closed, or nullopt when it is still open after `within`.
+std::optional<std::vector<json>> read_to_close(test::WsClient& ws,
+                                               std::chrono::milliseconds within) {
+  std::vector<json> got;
+  const auto until = std::chrono::steady_clock::now() + within;
+  while (!ws.closed()) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= until) return std::nullopt;
+    auto m = ws.read(std::chrono::duration_cast<std::chrono::milliseconds>(until - now));
+    if (m) got.push_back(json::parse(*m));
+  }
+  return got;
+}
+
+json speech_utterance(const std::vector<std::string>& words) {
+  const Micros at = now_micros();
+  json w = json::array();
+  for (const std::string& t : words)
+    w.push_back({{"text", t}, {"confidence", 0.9}, {"start", at}, {"end", at}});
+  return {{"type", "speech.utterance"},
+          {"session", "s1"},
+          {"occurred_at", at},
+          {"payload", {{"words", w}, {"start", at}, {"end", at}, {"source", "external"}}}};
+}
+
+bool wait_for_type(EventLog& log, const std::string& type) {
+  const auto until = std::chrono::steady_clock::now() + 5s;
+  while (std::chrono::steady_clock::now() < until) {
+    Query q;
+    q.types = {type};
+    auto r = log.read(q);
+    REQUIRE(r.ok());
+    if (!r->empty()) return true;
+    std::this_thread::sleep_for(20ms);
+  }
+  return false;
+}
+
+}  // namespace
+
+TEST_CASE("Revoking a token closes the streams it opened at once, with 1008 token revoked",
+          "[auth][revoke]") {
+  auto replay = std::make_shared<OneJobReplay>(json{{"type", "progress"}, {"applied", 1}});
+  AuthServer s(false, /*dialogue=*/true, replay);
+  const auto [care_id, care] = new_token(s, "caregiver");
+  const auto [nav_id, nav] = new_token(s, "navigation");
+  const auto [audit_id, audit] = new_token(s, "auditor");
+  test::WsClient events("127.0.0.1", s.port(), "/api/v1/stream?after=0&token=" + care);
+  test::WsClient commands("127.0.0.1", s.port(), "/api/v1/commands/stream?token=" + nav);
+  test::WsClient job("127.0.0.1", s.port(), "/api/v1/replays/r1/stream?token=" + audit);
+  // Another caregiver's stream, whose token stays valid: it must keep flowing.
+  test::WsClient other("127.0.0.1", s.port(),
+                       "/api/v1/stream?after=0&token=" + s.secret(Role::kCaregiver));
+
+  // Flowing before: a stop reaches the navigation stream, an event both event streams, the
+  // replay's first message its stream.
+  REQUIRE(s.call("POST", "/api/v1/commands/stop", Role::kCaregiver, "{}").status == 202);
+  REQUIRE(read_until(commands, [](const json& m) { return m["type"] == "command.stop"; }));
+  REQUIRE(s.call("POST", "/api/v1/events", Role::kRobot, sample(1).dump()).status == 201);
+  auto is_sample = [](std::int64_t n) {
+    return [n](const json& m) { return m["type"] == "test.sample" && m["payload"]["n"] == n; };
+  };
+  REQUIRE(read_until(events, is_sample(1)));
+  REQUIRE(read_until(other, is_sample(1)));
+  REQUIRE(read_until(job, [](const json& m) { return m["type"] == "progress"; }));
+
+  const std::int64_t last_before = s.log().last_seq();
+  for (const std::string& id : {care_id, nav_id, audit_id})
+    REQUIRE(s.call("DELETE", "/api/v1/tokens/" + id, Role::kAdmin).status == 200);
+  const auto revoked_at = std::chrono::steady_clock::now();
+  // Posted after the revocation: none of it may reach a revoked token's stream.
+  REQUIRE(s.call("POST", "/api/v1/events", Role::kRobot, sample(2).dump()).status == 201);
+  REQUIRE(s.call("POST", "/api/v1/commands/stop", Role::kCaregiver, "{}").status == 202);
+  replay->push({{"type", "progress"}, {"applied", 2}});
+
+  for (test::WsClient* ws : {&events, &commands, &job}) {
+    auto got = read_to_close(*ws, 1000ms);
+    REQUIRE(got);
+    INFO("closed " << ws->close_code() << " '" << ws->close_reason() << "' " << ws->error());
+    CHECK(std::chrono::steady_clock::now() - revoked_at < 1s);
+    CHECK(ws->close_code() == 1008);
+    CHECK(ws->close_reason() == "token revoked");
+    for (const json& m : *got) {
+      INFO(m.dump());
+      // A stop re-sent (its seq is older) may have been on its way; nothing newer.
+      CHECK(m.value("seq", std::int64_t{0}) <= last_before);
+      CHECK(m.value("applied", 0) != 2);
+    }
+  }
+  CHECK(read_until(other, is_sample(2)));
+  CHECK_FALSE(other.closed());
+  // And a revoked token cannot open a new one.
+  CHECK_THROWS_WITH(test::WsClient("127.0.0.1", s.port(), "/api/v1/commands/stream?token=" + nav),
+                    Catch::Contains("401"));
+}
+
+TEST_CASE("Auditors read no word a person said: events, stream, decisions, projections",
+          "[auth][personal]") {
+  // "rotate write" is turn right to the robot (the generic word map hears "write" as "right");
+  // "please" and "margaret" are no keywords (fusion.result's `ignored`). None of these is the
+  // robot's own wording of the command ("turn right"), which auditors do read.
+  const std::vector<std::string> words = {"rotate", "write", "please", "margaret"};
+  for (bool sees : {false, true}) {
+    INFO("auditor_sees_personal " << sees);
+    AuthServer s(sees, /*dialogue=*/true);
+    test::WsClient stream("127.0.0.1", s.port(),
+                          "/api/v1/stream?after=0&token=" + s.secret(Role::kAuditor));
+    REQUIRE(s.call("POST", "/api/v1/events", Role::kRobot, speech_utterance(words).dump()).status ==
+            201);
+    REQUIRE(wait_for_type(s.log(), "command.issued"));
+
+    // Everything each role reads about it, as raw text.
+    int explained = 0;  // the auditor's fusion.result explanations checked
+    auto bodies = [&](Role role) {
+      std::string all;
+      auto events = s.call("GET", "/api/v1/events?after=0", role);
+      REQUIRE(events.status == 200);
+      all += events.body;
+      const json listed = json::parse(events.body);
+      for (const json& e : listed["events"]) {
+        if (e["type"] != "fusion.result" && e["type"] != "command.issued" &&
+            e["type"] != "dialogue.prompt")
+          continue;
+        auto d = s.call("GET", "/api/v1/decisions/" + std::to_string(e["seq"].get<int>()), role);
+        REQUIRE(d.status == 200);
+        all += d.body;
+        if (role == Role::kAuditor && !sees && e["type"] == "fusion.result") {
+          ++explained;
+          const std::string lines = json::parse(d.body)["explanation"]["lines"].dump();
+          CHECK(lines.find("heard: (hidden)") != std::string::npos);
+          CHECK(lines.find("turn") != std::string::npos);  // the decision itself stays readable
+        }
+      }
+      for (const std::string name : {"dialogue", "word_maps", "commands"}) {
+        auto p = s.call("GET", "/api/v1/projections/" + name, role);
+        const bool kept = role == Role::kAuditor && !sees && name != "commands";
+        CHECK(p.status == (kept ? 403 : 200));
+        if (p.status == 200) all += p.body;
+      }
+      return all;
+    };
+    std::string audited = bodies(Role::kAuditor);
+    REQUIRE(read_until(stream, [&](const json& m) {
+      audited += m.dump();
+      return m["type"] == "command.issued";
+    }));
+    const std::string admin = bodies(Role::kAdmin);
+    CHECK(explained == (sees ? 0 : 1));
+    CHECK(audited.find("turn right") != std::string::npos);
+    for (const std::string& w : words) {
+      INFO(w);
+      CHECK(admin.find(w) != std::string::npos);  // the words are there to be hidden
+      CHECK((audited.find(w) != std::string::npos) == sees);
+    }
+  }
+}
+
+TEST_CASE("A replay's differences reach auditors with personal fields hidden", "[auth][personal]") {
+  const json utterance = speech_utterance({"margaret"});
+  const json result = {
+      {"type", "result"},
+      {"result",
+       {{"differences",
+         {{{"kind", "differ"}, {"seq", 1}, {"recorded", utterance}, {"replayed", utterance}}}}}}};
+  for (bool sees : {false, true}) {
+    AuthServer s(sees, false, std::make_shared<OneJobReplay>(result));
+    test::WsClient ws("127.0.0.1", s.port(),
+                      "/api/v1/replays/r1/stream?token=" + s.secret(Role::kAuditor));
+    auto m = ws.read(5s);
+    REQUIRE(m);
+    auto job = s.call("GET", "/api/v1/replays/r1", Role::kAuditor);
+    REQUIRE(job.status == 200);
+    for (const std::string& body : {*m, job.body}) {
+      INFO(body);
+      CHECK((body.find("margaret") != std::string::npos) == sees);
+    }
+  }
 }

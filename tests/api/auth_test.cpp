@@ -665,3 +665,27 @@ TEST_CASE("A replay's differences reach auditors with personal fields hidden", "
     }
   }
 }
+
+TEST_CASE("A question's decision reads asked: (hidden) to an auditor, the question to an admin",
+          "[auth][personal]") {
+  AuthServer s(false, /*dialogue=*/true);
+  // "grab" with no object: the robot asks for it (a dialogue.prompt, whose text is personal).
+  REQUIRE(
+      s.call("POST", "/api/v1/events", Role::kRobot, speech_utterance({"grab"}).dump()).status ==
+      201);
+  REQUIRE(wait_for_type(s.log(), "dialogue.prompt"));
+  Query q;
+  q.types = {"dialogue.prompt"};
+  auto prompts = s.log().read(q);
+  REQUIRE(prompts.ok());
+  REQUIRE(prompts->size() == 1);
+  const std::string target = "/api/v1/decisions/" + std::to_string(prompts->front().seq);
+  const std::string text = prompts->front().payload["text"];
+  auto audit = s.call("GET", target, Role::kAuditor);
+  auto admin = s.call("GET", target, Role::kAdmin);
+  REQUIRE(audit.status == 200);
+  REQUIRE(admin.status == 200);
+  CHECK(json::parse(audit.body)["explanation"]["summary"] == "asked: (hidden)");
+  CHECK(audit.body.find(text) == std::string::npos);
+  CHECK(json::parse(admin.body)["explanation"]["summary"] == "asked: " + text);
+}

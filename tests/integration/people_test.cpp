@@ -144,6 +144,7 @@ TEST_CASE("ServeErasesAPersonLeavingNoPersonalBytesAndTheLogVerifies", "[integra
   const std::string tmpl = "T3MPLATEbytesOFzorbalinaFACE0123456789";
   const std::string image = "SU1BR0Vfb2ZfWm9yYmFsaW5hX2ZhY2VfcGl4ZWxz";  // base64
   const std::string word = "quixotically";
+  const std::string misheard = "zanzibarish";  // her word map: what the recogniser hears of her
   {
     HriServer s({"--db", db});
     call(
@@ -178,6 +179,10 @@ TEST_CASE("ServeErasesAPersonLeavingNoPersonalBytesAndTheLogVerifies", "[integra
             {"start", kT0 + 1},
             {"end", kT0 + 2},
             {"source", "external"}}}},
+         {{"type", "profile.word_map"},
+          {"occurred_at", kT0 + 2},
+          {"user_id", "u-z"},
+          {"payload", {{"op", "set"}, {"heard", misheard}, {"intended", "cup"}}}},
          {{"type", "user.identified"},
           {"occurred_at", kT0 + 3},
           {"payload",
@@ -204,6 +209,7 @@ TEST_CASE("ServeErasesAPersonLeavingNoPersonalBytesAndTheLogVerifies", "[integra
     CHECK(bytes.find(lower(tmpl)) == std::string::npos);
     CHECK(bytes.find(lower(image)) == std::string::npos);
     CHECK(bytes.find(word) == std::string::npos);
+    CHECK(bytes.find(misheard) == std::string::npos);
     CHECK(bytes.find("are you") == std::string::npos);
     CHECK(bytes.find(lower(name)) != std::string::npos);
   }
@@ -241,6 +247,7 @@ TEST_CASE("ServeErasesAPersonLeavingNoPersonalBytesAndTheLogVerifies", "[integra
   CHECK(bytes.find(lower(tmpl)) == std::string::npos);
   CHECK(bytes.find(lower(image)) == std::string::npos);
   CHECK(bytes.find(word) == std::string::npos);
+  CHECK(bytes.find(misheard) == std::string::npos);
   CHECK(bytes.find("yolanda") == std::string::npos);  // sealed, not erased
   auto verified = run_hri({"verify", "--db", db});
   INFO(verified.out);

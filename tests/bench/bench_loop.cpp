@@ -21,7 +21,7 @@
 //             the server's CPU (utime + stime from /proc) and RSS every 10 s, and the growth of
 //             RSS between the first and the last minute.
 //
-//   build/tests/bench/bench_loop [--runs N] [--soak S] [--quick]
+//   build/tests/bench/bench_loop [--runs N] [--soak S [--only-soak]] [--quick]
 // --quick: one run of each, 300 frames for `frame`, no soak.
 #include <unistd.h>
 
@@ -174,9 +174,12 @@ struct Served {
   std::mutex mu;
   std::vector<NavDelivery> deliveries;
 
-  Served(const std::string& scenario, std::chrono::milliseconds step) {
+  Served(const std::string& scenario, std::chrono::milliseconds step, bool loop = false) {
     dir = std::make_unique<test::TempDir>();
-    std::ofstream(dir->file("cfg.json")) << R"({"sim_navigation": false})";  // ours instead
+    // Our navigation client instead of serve's own.
+    std::ofstream(dir->file("cfg.json"))
+        << (loop ? R"({"sim_navigation": false, "source_loop": true})"
+                 : R"({"sim_navigation": false})");
     server = std::make_unique<test::HriServer>(
         std::vector<std::string>{"--db", dir->file("hri.db"), "--source", "sim:" + scenario,
                                  "--config", dir->file("cfg.json")});
@@ -288,7 +291,7 @@ void stop_case(int runs) {
 }
 
 void soak_case(int seconds) {
-  Served s("demo", std::chrono::milliseconds(400));
+  Served s("demo", std::chrono::milliseconds(400), /*loop=*/true);
   const pid_t pid = s.server->pid();
   std::vector<Proc> samples;
   std::vector<double> at_s;
@@ -321,21 +324,26 @@ void soak_case(int seconds) {
 
 int main(int argc, char** argv) {
   int runs = 3, soak = 0, frames = 900;
+  bool only_soak = false;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) {
       runs = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--soak") && i + 1 < argc) {
       soak = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--only-soak")) {
+      only_soak = true;
     } else if (!std::strcmp(argv[i], "--quick")) {
       runs = 1, soak = 0, frames = 300;
     } else {
-      std::printf("usage: bench_loop [--runs N] [--soak S] [--quick]\n");
+      std::printf("usage: bench_loop [--runs N] [--soak S [--only-soak]] [--quick]\n");
       return std::strcmp(argv[i], "--help") ? 2 : 0;
     }
   }
-  frame_case(frames);
-  decision_case(runs);
-  stop_case(runs);
+  if (!only_soak) {
+    frame_case(frames);
+    decision_case(runs);
+    stop_case(runs);
+  }
   if (soak > 0) soak_case(soak);
   return 0;
 }

@@ -6,14 +6,19 @@ add_library(hri_catch_main STATIC catch_main.cpp)
 target_link_libraries(hri_catch_main PUBLIC Catch2::Catch2)
 
 # hri_add_tests(NAME SOURCES... LIBS ...): a test executable whose Catch2 cases become ctest tests.
+# SERIAL: each case runs alone (real-time scenes whose timing other tests' load would stretch).
 function(hri_add_tests name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "SERIAL" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE hri_catch_main ${T_LIBS})
   target_compile_definitions(${name} PRIVATE
     HRI_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     HRI_BINARY="${PROJECT_BINARY_DIR}/server/hri")
-  catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 300)
+  if(T_SERIAL)
+    catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+  else()
+    catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 300)
+  endif()
 endfunction()
 
 add_subdirectory(support)

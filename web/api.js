@@ -93,8 +93,15 @@ export class EventStream {
       this.onEvent(e);
     };
     ws.onerror = () => {};
-    ws.onclose = () => {
-      if (this.stopped) return;
+    ws.onclose = (ev) => {
+      if (this.stopped || session.closed) return;
+      // 1008 "token revoked": the server closed the stream of a token it no longer accepts; a
+      // reconnection would only be refused (and logged as an error by the browser).
+      if (ev.code === 1008) {
+        this.stopped = true;
+        if (session.onRejected) session.onRejected(new ApiError(401, { error: { message: ev.reason || "token revoked" } }));
+        return;
+      }
       this.onState("reconnecting");
       setTimeout(() => this.connect(), this.delay);
       this.delay = Math.min(this.delay * 2, 8000);

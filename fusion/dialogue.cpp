@@ -542,19 +542,22 @@ void DialogueImpl::on_hand_gesture() {
     s_.last_posture[person] = {name, e_.occurred_at};
     if (repeat) return;  // held: the same gesture again
   }
-  s_.hand.push_back({e_.seq, e_.type, e_.occurred_at, p});
-  if (!meaning && e_.type == kGesturePosture && name == kCancelPosture) {
-    cancel("posture", name);
-    return;
-  }
-  if (!meaning) return;
-  const ActionDef* a = meaning->action.empty() ? nullptr : table_.action(meaning->action);
+  const ActionDef* a =
+      meaning && !meaning->action.empty() ? table_.action(meaning->action) : nullptr;
+  // Stop wins at once (6.2.4), and only there: a stop gesture is not kept as evidence, or a stop
+  // hand still raised when the next words come would make them an ordinary command "stop".
   if (a && a->stop) {
     double conf = 1;
     if (e_.type == kGestureMotion) conf = p.value("prs", 1.0);
     stop(e_.type == kGesturePosture ? "posture" : "motion", name, std::clamp(conf, 0.0, 1.0));
     return;
   }
+  s_.hand.push_back({e_.seq, e_.type, e_.occurred_at, p});
+  if (!meaning && e_.type == kGesturePosture && name == kCancelPosture) {
+    cancel("posture", name);
+    return;
+  }
+  if (!meaning) return;
   if (s_.waiting) return;  // evidence for the utterance that is waiting
   if (!meaning->answer.empty()) {
     if (s_.pending.awaiting != "yes_no") return;
@@ -902,15 +905,6 @@ void DialogueImpl::decide(const Evidence& ev) {
     }
     return;
   }
-  // A stop word or gesture is acted on the moment it arrives (stop wins, 6.2.4); as evidence of
-  // a later decision (a held stop posture beside the next words) it must not become a second,
-  // ordinary command "stop".
-  if (d.action.decided)
-    if (const ActionDef* a = table_.action(d.action.value); a && a->stop) {
-      result(d, ev, "ignored", "stop already acted on",
-             "a stop among the evidence was acted on when it came: nothing more to do");
-      return;
-    }
   const bool new_command = d.action.decided && (!answering || s_.pending.action.empty() ||
                                                 d.action.value != s_.pending.action);
   if (!answering || new_command) {

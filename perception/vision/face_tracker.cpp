@@ -231,12 +231,8 @@ struct FaceTracker::Impl {
       for (const auto& t : tracks) known = known || overlap_small(t.box, c.box) >= 0.3;
       if (known) continue;
       Track t = start_track(*d->frame, c);
-      FaceObservation o;
-      if (d->frame->index == f.index) {
-        o = observe(f, t, true, 0);
-      } else if (!follow(f, t, &o)) {
-        continue;
-      }
+      FaceObservation o;  // the detection's frame is an earlier one: follow it onto this one
+      if (!follow(f, t, &o)) continue;
       tracks.push_back(std::move(t));
       out->push_back(o);
     }

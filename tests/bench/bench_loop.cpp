@@ -40,7 +40,7 @@
 #include "perception/sim/sim_source.h"
 #include "perception/source_kinds.h"
 #include "tests/bench/bench_stats.h"
-#include "tests/integration/hri_process.h"
+#include "tests/integration/sim_session.h"
 #include "tests/support/api_client.h"
 #include "tests/test_util.h"
 
@@ -81,19 +81,6 @@ json get(std::uint16_t port, const std::string& target) {
   auto r = test::http_request("127.0.0.1", port, "GET", target, "");
   if (r.status != 200) return nullptr;
   return json::parse(r.body, nullptr, false);
-}
-
-json events(std::uint16_t port, const std::string& type) {
-  json all = json::array();
-  std::int64_t after = 0;
-  for (;;) {
-    json page = get(port, "/api/v1/events?limit=1000&type=" + type +
-                              "&after=" + std::to_string(after))["events"];
-    for (auto& e : page) all.push_back(e);
-    if (page.size() < 1000) break;
-    after = page.back()["seq"].get<std::int64_t>();
-  }
-  return all;
 }
 
 // The in-process pipeline on the simulator in real time: each frame's cost.
@@ -166,45 +153,8 @@ void frame_case(int frames) {
       bench::percentile(attention, 99), base, base > 0 ? bench::percentile(total, 50) / base : 0.0);
 }
 
-struct Served {
-  std::unique_ptr<test::TempDir> dir;
-  std::unique_ptr<test::HriServer> server;
-  std::unique_ptr<NavClient> nav;
-  std::thread nav_thread;
-  std::mutex mu;
-  std::vector<NavDelivery> deliveries;
-
-  Served(const std::string& scenario, std::chrono::milliseconds step, bool loop = false) {
-    dir = std::make_unique<test::TempDir>();
-    // Our navigation client instead of serve's own.
-    std::ofstream(dir->file("cfg.json"))
-        << (loop ? R"({"sim_navigation": false, "source_loop": true})"
-                 : R"({"sim_navigation": false})");
-    server = std::make_unique<test::HriServer>(
-        std::vector<std::string>{"--db", dir->file("hri.db"), "--source", "sim:" + scenario,
-                                 "--config", dir->file("cfg.json")});
-    NavClientOptions o;
-    o.url = "http://127.0.0.1:" + std::to_string(server->port());
-    o.modes = {"simulated"};
-    o.step = step;
-    o.after = 0;
-    nav = std::make_unique<NavClient>(o);
-    nav->on_delivery = [this](const NavDelivery& d) {
-      std::lock_guard lock(mu);
-      deliveries.push_back(d);
-    };
-    nav_thread = std::thread([this] { (void)nav->run(); });
-  }
-  ~Served() {
-    nav->stop();
-    nav_thread.join();
-    server->stop_with(SIGTERM);
-  }
-  std::uint16_t port() const { return server->port(); }
-};
-
 // Waits until `type` has an event (or the deadline); samples /health's frame costs meanwhile.
-json wait_for(Served& s, const std::string& type, std::chrono::seconds timeout,
+json wait_for(test::SimSession& s, const std::string& type, std::chrono::seconds timeout,
               std::vector<double>* p50s, std::vector<double>* p99s) {
   const auto deadline = Clock::now() + timeout;
   while (Clock::now() < deadline) {
@@ -215,7 +165,7 @@ json wait_for(Served& s, const std::string& type, std::chrono::seconds timeout,
         p99s->push_back(h["sensor"]["frame_p99_ms"]);
       }
     }
-    json e = events(s.port(), type);
+    json e = s.events(type);
     if (!e.empty()) return e;
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
   }
@@ -225,7 +175,7 @@ json wait_for(Served& s, const std::string& type, std::chrono::seconds timeout,
 void decision_case(int runs) {
   std::vector<double> latency, p50s, p99s;
   for (int r = 0; r < runs; ++r) {
-    Served s("demo_which_cup", std::chrono::milliseconds(400));
+    test::SimSession s("demo_which_cup", std::chrono::milliseconds(400));
     json issued = wait_for(s, "command.issued", std::chrono::seconds(60), &p50s, &p99s);
     if (issued.empty()) {
       std::printf("decision: run %d: no command was issued\n", r + 1);
@@ -233,9 +183,9 @@ void decision_case(int runs) {
     }
     // The pointing vectors and the fusion.result caused by one of them.
     std::map<std::int64_t, std::int64_t> output_at;  // vector seq -> output_at
-    for (const auto& v : events(s.port(), "pointing.vector"))
+    for (const auto& v : s.events("pointing.vector"))
       output_at[v["seq"].get<std::int64_t>()] = v["payload"]["output_at"].get<std::int64_t>();
-    for (const auto& f : events(s.port(), "fusion.result")) {
+    for (const auto& f : s.events("fusion.result")) {
       std::int64_t at = 0;
       for (const auto& c : f["caused_by"])
         if (auto it = output_at.find(c.get<std::int64_t>()); it != output_at.end())
@@ -259,7 +209,7 @@ void decision_case(int runs) {
 void stop_case(int runs) {
   std::vector<double> latency, stream;
   for (int r = 0; r < runs; ++r) {
-    Served s("demo_stop", std::chrono::milliseconds(2000));
+    test::SimSession s("demo_stop", std::chrono::milliseconds(2000));
     json stops = wait_for(s, "command.stop", std::chrono::seconds(60), nullptr, nullptr);
     if (stops.empty()) {
       std::printf("stop: run %d: no stop\n", r + 1);
@@ -270,11 +220,9 @@ void stop_case(int runs) {
     const std::string mode = stop["payload"]["mode"];
     const std::int64_t stop_seq = stop["seq"];
     std::int64_t trigger = 0;
-    for (const auto& t :
-         events(s.port(), mode == "speech" ? "speech.utterance" : "gesture.posture"))
+    for (const auto& t : s.events(mode == "speech" ? "speech.utterance" : "gesture.posture"))
       if (t["seq"].get<std::int64_t>() < stop_seq) trigger = t["recorded_at"].get<std::int64_t>();
-    std::lock_guard lock(s.mu);
-    for (const auto& d : s.deliveries)
+    for (const auto& d : s.deliveries())
       if (d.type == "command.stop") {
         latency.push_back((d.received_at_us - trigger) / 1000.0);
         stream.push_back((d.received_at_us - stop["recorded_at"].get<std::int64_t>()) / 1000.0);
@@ -291,8 +239,8 @@ void stop_case(int runs) {
 }
 
 void soak_case(int seconds) {
-  Served s("demo", std::chrono::milliseconds(400), /*loop=*/true);
-  const pid_t pid = s.server->pid();
+  test::SimSession s("demo", std::chrono::milliseconds(400), /*loop=*/true);
+  const pid_t pid = s.server().pid();
   std::vector<Proc> samples;
   std::vector<double> at_s;
   const auto t0 = Clock::now();
@@ -316,7 +264,7 @@ void soak_case(int seconds) {
       "minute %.1f MB, last minute %.1f MB (growth %.1f MB, %.1f%%)\n",
       seconds, cpu * 100, first / 1024, last / 1024, (last - first) / 1024,
       first > 0 ? (last - first) / first * 100 : 0.0);
-  const auto commands = events(s.port(), "command.done").size();
+  const auto commands = s.events("command.done").size();
   std::printf("soak: %zu commands done by the navigation client meanwhile\n", commands);
 }
 

@@ -155,7 +155,7 @@ TEST_CASE("Demo4GoThereToAPointedFloorSpotThenGoToTheKitchen", "[e2e]") {
 
 TEST_CASE("Demo5StopWhileACommandRunsReachesTheNavigationStackFirst", "[e2e]") {
   // Steps of 2 s: the command still runs when the person says "stop" and shows the stop hand.
-  DemoRun run("demo_stop", {}, 2000ms);
+  DemoRun run("demo_stop", 2000ms);
   const json stop = run.first("command.stop", 45s);
   const auto lines = run.robot_said();
   INFO(said(lines));

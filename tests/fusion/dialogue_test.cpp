@@ -4,6 +4,7 @@
 // gesture; a person's own posture; and a snapshot taken mid-dialogue giving the same decisions.
 #include "fusion/dialogue.h"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <functional>
@@ -382,6 +383,22 @@ TEST_CASE("StopFromAPostureWhileACommandRunsAndOnlyAPersonsOwnPostureForThem", "
   out = h.posture(9.0, "stop");
   REQUIRE_FALSE(out.empty());
   CHECK(out.front().type == kCommandStop);
+}
+
+TEST_CASE("AStopHandStillRaisedWhenTheNextWordsComeIsNoOrdinaryCommand", "[dialogue][stop]") {
+  Harness h;
+  h.say(1.0, {{"turn", 0.9}, {"left", 0.9}});
+  REQUIRE(find(h.log(), kCommandIssued));
+  auto out = h.posture(3.0, "stop");
+  REQUIRE_FALSE(out.empty());
+  CHECK(out.front().type == kCommandStop);
+  // The hand stays up while the person speaks (misheard, as in end-to-end demo 5): the stop was
+  // acted on when it came, and is no evidence for these words.
+  const size_t before = h.log().size();
+  h.say(3.4, {{"the", 0.6}, {"white", 0.6}, {"phone", 0.6}});
+  h.tick(6.0);
+  CHECK(std::none_of(h.log().begin() + static_cast<std::ptrdiff_t>(before), h.log().end(),
+                     [](const Event& e) { return e.type == kCommandIssued; }));
 }
 
 TEST_CASE("APersonsOwnFusionWeightsReplaceTheTablesForThemAlone", "[dialogue]") {

@@ -152,9 +152,9 @@ void Router::post_audio(Request request, const Target& t, Respond respond) const
   bool append = true;
   for (const auto& [name, value] : t.query) {
     if (name == "mode") {
-      if (value != "domain" && value != "general" && value != "word")
-        return respond(
-            error_reply(bad_query(name, "must be domain, general or word, got '" + value + "'")));
+      if (value != "domain" && value != "general" && value != "word" && value != "name")
+        return respond(error_reply(
+            bad_query(name, "must be domain, general, word or name, got '" + value + "'")));
       rr.mode = value;
     } else if (name == "user") {
       if (Status s = check_user(value, "/query/user"); !s.ok()) return respond(error_reply(s));

@@ -4,6 +4,7 @@
 #include "api/routes.h"
 #include "api/teaching.h"
 #include "storage/events/hands_events.h"
+#include "storage/events/speech_events.h"
 
 namespace hri::api {
 namespace {
@@ -145,6 +146,20 @@ void Router::users(Request request, const Target& t, Respond respond) const {
   // Making a template or definition may read frames or wait for the camera: off the I/O thread.
   run_blocking_([this, p, body = std::move(body), name, variant, postures, event, append,
                  respond = std::move(respond)]() mutable {
+    // A live demonstration: the robot asks the person for it as the capture starts (a failed
+    // append of this sentence does not stop the teaching).
+    if (body.contains("live") && body["live"] != false) {
+      Event say;
+      say.type = kRobotSay;
+      say.source = "teaching";
+      say.session = "teaching";
+      say.user_id = p.user;
+      say.occurred_at = now_micros();
+      say.payload = RobotSay{postures ? "Please show me your " + name + " posture now, and hold it."
+                                      : "Please show me your " + name + " gesture now.",
+                             "status", "", 0};
+      (void)log_.append({std::move(say)});
+    }
     auto taught = postures ? options_.teacher->posture(p.user, body)
                            : options_.teacher->gesture(p.user, body);
     if (!taught.ok()) return respond(error_reply(taught.status()));

@@ -21,7 +21,8 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(Person, user_id, name, height_m,
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(Presence, user_id, status, method, score, height_m,
                                                 at)
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(IdentityQuestion, kind, person_id, asking,
-                                                candidates, face_id, height_m, turn, deadline)
+                                                candidates, face_id, height_m, name, attempts, turn,
+                                                deadline)
 
 namespace {
 
@@ -287,6 +288,7 @@ void People::identity_reported(const Event& e, std::vector<Event>* out, bool fir
     question_ = IdentityQuestion{};
     question_->kind = "ask_consent";
     question_->person_id = p.value("person_id", "");
+    question_->height_m = p.value("height_m", 0.0);  // kept with the name: the height cue
     ask("ask_consent", "yes_no",
         "Hello. I do not know you yet. May I learn your name and face, so that I recognise you "
         "next time? Please say yes or no.",
@@ -317,9 +319,11 @@ void People::ask_next_candidate(const Event& cause, std::vector<Event>* out) {
     settle("", "denied", "confirmed", cause, out);
     if (options_.offer_learning) {
       const std::string person = q.person_id;
+      const double height = q.height_m;
       question_ = IdentityQuestion{};
       question_->kind = "ask_consent";
       question_->person_id = person;
+      question_->height_m = height;
       ask("ask_consent", "yes_no",
           "I do not know you yet. May I learn your name and face, so that I recognise you? "
           "Please say yes or no.",
@@ -365,10 +369,32 @@ void People::heard(const Event& e, std::vector<Event>* out) {
       return;
     }
     if (q.kind == "ask_name") {
+      // The recogniser may mishear a name: it is confirmed before anything is kept.
       const std::string name = name_from_answer(words);
-      const std::string person = q.person_id;
-      question_.reset();
       if (name.empty()) return;
+      q.kind = "confirm_name";
+      q.name = name;
+      ++q.attempts;
+      ask("confirm_name", "yes_no", "Is your name " + name + "?", "", e, out);
+      return;
+    }
+    if (q.kind == "confirm_name") {
+      if (says_no(words)) {
+        if (q.attempts >= options_.name_attempts) {
+          say("Sorry, I did not understand your name. A caregiver can add you.", "status", "", e,
+              out);
+          question_.reset();
+          return;
+        }
+        q.kind = "ask_name";
+        ask("ask_name", "name", "Sorry. What is your name?", "", e, out);
+        return;
+      }
+      if (!says_yes(words)) return;
+      const std::string name = q.name;
+      const std::string person = q.person_id;
+      const double height = q.height_m;
+      question_.reset();
       if (const Person* same = find_by_name(name)) {
         say("I already know someone called " + name + ". A caregiver can add you instead.",
             "status", same->user_id, e, out);
@@ -378,6 +404,7 @@ void People::heard(const Event& e, std::vector<Event>* out) {
       UserEnrolled en;
       en.user_id = uid;
       en.name = name;
+      en.height_m = height;  // as measured when they were asked (0: not measured)
       en.source = "dialogue";
       en.consent.given_by = "self";
       en.consent.given_at = e.occurred_at;
@@ -422,6 +449,7 @@ void People::heard(const Event& e, std::vector<Event>* out) {
   question_ = IdentityQuestion{};
   question_->kind = "ask_consent";
   question_->person_id = person;
+  question_->height_m = pr.height_m;
   ask("ask_consent", "yes_no",
       "May I keep your name and pictures of your face, so that I recognise you? Please say yes "
       "or no.",

@@ -88,7 +88,8 @@ struct PeopleOptions {
   double answer_timeout_s = 12.0;       // a question unanswered this long (event time) is dropped
   bool offer_learning = true;           // after "no" to every candidate, offer to learn the person
   bool offer_learning_on_sight = true;  // ... and to a stranger when they come into view
-  bool greet = true;                    // greet a known person by name when they come into view
+  int name_attempts = 3;          // names heard and denied ("Is your name X?") before giving up
+  bool greet = true;              // greet a known person by name when they come into view
   double dialogue_wait_s = 20.0;  // after the dialogue's own question, ask nothing for this long
                                   // (unless a command settles it first)
   int face_image_days = 30;       // the default retention of raw face images (consent may say)
@@ -96,12 +97,14 @@ struct PeopleOptions {
 
 // The question the identity dialogue waits on.
 struct IdentityQuestion {
-  std::string kind;  // confirm_identity | ask_consent | ask_name
+  std::string kind;  // confirm_identity | ask_consent | ask_name | confirm_name
   std::string person_id;
   std::string asking;                   // confirm_identity: the user it named
   std::vector<std::string> candidates;  // confirm_identity: who to ask about next
   std::string face_id;
   double height_m = 0;
+  std::string name;  // confirm_name: the name heard
+  int attempts = 0;  // ask_name / confirm_name: names heard so far
   std::string turn;
   Micros deadline = 0;
 };

@@ -250,16 +250,20 @@ void SpeechInput::recognise_job(Job job) {
       ++failed_;
       return;
     }
-    // The answer to "What is your name?" (a clip starting within kNameAnswerS of the question)
-    // in general mode, once; everything else in the domain mode.
+    // The answer to "What is your name?" (a clip starting within kNameAnswer of the question)
+    // in name mode, once (general mode when the vocabulary has no names); everything else in
+    // the domain mode.
     speech::RecognitionMode mode = speech::RecognitionMode::kDomain;
     const Micros asked = name_asked_at_.load();
     if (asked > 0 && clip.start_us >= asked - kSecond && clip.start_us <= asked + kNameAnswer) {
-      mode = speech::RecognitionMode::kGeneral;
+      mode = speech::RecognitionMode::kName;
       name_asked_at_ = 0;
     }
     const auto t0 = std::chrono::steady_clock::now();
     auto r = rec->recognise(clip.samples, mode);
+    if (!r.ok() && r.status().code() == Status::Code::kNotSupported &&
+        mode == speech::RecognitionMode::kName)
+      r = rec->recognise(clip.samples, speech::RecognitionMode::kGeneral);
     const double secs =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!r.ok()) {
@@ -282,14 +286,16 @@ void SpeechInput::recognise_job(Job job) {
   e.user_id = job.origin.user_id;
   e.occurred_at = u.start;
   e.payload = u;
-  log_.append_async({std::move(e)}, [this](Result<AppendResult> r) {
-    if (!r.ok()) {
-      std::lock_guard lock(mutex_);
-      if (++failed_ <= 10)
-        std::fprintf(stderr, "hri: speech.utterance not stored: %s\n",
-                     r.status().to_string().c_str());
-    }
+  auto not_stored = [this](const Status& s) {
+    std::lock_guard lock(mutex_);
+    if (++failed_ <= 10)
+      std::fprintf(stderr, "hri: speech.utterance not stored: %s\n", s.to_string().c_str());
+  };
+  // Refused at once (an event the catalogue rejects) or failed later: counted and said.
+  Status queued = log_.append_async({std::move(e)}, [not_stored](Result<AppendResult> r) {
+    if (!r.ok()) not_stored(r.status());
   });
+  if (!queued.ok()) not_stored(queued);
   std::lock_guard lock(mutex_);
   ++recognised_;
 }

@@ -31,9 +31,11 @@ Result<SpeechUtterance> ServerSpeechService::recognise_wav(std::string_view wav,
   if (request.mode == "general")
     mode = speech::RecognitionMode::kGeneral;
   else if (request.mode == "word")
-    mode = speech::RecognitionMode::kWord;  // one word of the vocabulary: an answer, a name
+    mode = speech::RecognitionMode::kWord;  // one word of the vocabulary: "yes", a digit
+  else if (request.mode == "name")
+    mode = speech::RecognitionMode::kName;  // "my name is …", among the vocabulary's names
   else if (request.mode != "domain" && !request.mode.empty())
-    return Status::InvalidArgument("mode must be domain, general or word", "/query/mode");
+    return Status::InvalidArgument("mode must be domain, general, word or name", "/query/mode");
   // An upload is an utterance that has just ended, unless the client says when it began.
   const Micros start = request.start != 0
                            ? request.start

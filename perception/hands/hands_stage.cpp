@@ -187,9 +187,19 @@ void HandsStage::feed_captures(const FramePtr& frame, const std::string& person_
           if (hands[side].tracked)
             c.result.trajectories[side].push_back(
                 {frame->time_us, camera_to_gesture_frame(hands[side].camera_m)});
-        // The more raised hand's frame.
+        // The more raised hand's frame, at the point the recogniser looks (posture_hand): a
+        // template taught from the tracker's own estimate, which may sit on the wrist, was cut
+        // from another region than the one matched against it (demo 6: a taught fist scored
+        // 24 against its own hand, the generic fist 13).
         const int side = raised[1] ? 1 : (raised[0] ? 0 : -1);
-        if (side >= 0) c.shots.offer({frame, hands[side]});
+        if (side >= 0) {
+          HandState at = hands[side];
+          const HandObservation obs = posture_hand(*frame, at, options_);
+          at.u_px = obs.u_px;
+          at.v_px = obs.v_px;
+          at.depth_m = obs.depth_m;
+          c.shots.offer({frame, at});
+        }
       }
     }
     if (frame->time_us - c.start_us >= static_cast<std::int64_t>(c.duration_s * 1e6)) {
@@ -314,7 +324,9 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
 
       raised[side] = h.tracked && state.position.z - h.room_m.z <= options_.raised_below_face_m &&
                      std::hypot(h.room_m.x - state.position.x, h.room_m.y - state.position.y) <=
-                         options_.posture_reach_m;
+                         options_.posture_reach_m &&
+                     std::hypot(h.room_m.x - state.position.x, h.room_m.y - state.position.y,
+                                h.room_m.z - state.position.z) >= options_.posture_face_clear_m;
       if (!raised[side]) {
         p.posture[side]->reset();
         p.posture_key[side].clear();

@@ -57,6 +57,12 @@ struct HandsOptions {
   // pointing at a cup on a table puts the hand 0.6-0.75 m out, where the pointing finger seen
   // from the side matched turn_right (end-to-end demo 2: the person pointed, the robot turned).
   double posture_reach_m = 0.5;
+  // ... and a "hand" this close to the face centre (3D) is the tracker sitting on the face, or a
+  // hand touching it: no posture either. Served live (demo 6's scene, async face detection), a
+  // person standing with their hands down gave ~40 `fist` in 40 s before this and none after;
+  // offline (hands_stage_test's pipeline, synchronous faces) the same scene still gives ~13
+  // postures of hands elsewhere, so this is not the whole story (issue 4).
+  double posture_face_clear_m = 0.18;
   double posture_window_m = 0.3;  // the depth detector's window around the tracked hand
   std::uint64_t seed = 1;         // the trackers' particles (person k gets seed + k)
 };

@@ -801,6 +801,9 @@ Result<PostureResult> PostureRecognizer::recognize_shape(const PostureShape& sha
       for (const Features& f : q) s = std::min(s, score(f, p.f, true));
     }
   }
+  if (!person_.empty())
+    for (PostureScore& s : r.scores)
+      if (s.owner == person_) s.score *= options_.own_preference;
   std::sort(r.scores.begin(), r.scores.end(),
             [](const PostureScore& a, const PostureScore& b) { return a.score < b.score; });
   const double best = r.scores.front().score;

@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <sstream>
 
 #include "perception/speech/pronounce.h"
 
@@ -21,6 +22,9 @@ constexpr const char* kDomain = "domain";
 constexpr const char* kGeneral = "general";
 constexpr const char* kPhones = "phones";
 constexpr const char* kWord = "word";
+constexpr const char* kName = "name";
+// What people say before their name. fusion/people.cpp name_from_answer() strips the same.
+constexpr const char* kNameLeadIns = "my name is | i am | i'm | it is | it's | call me | this is";
 constexpr int kFramesPerSecond = 100;  // pocketsphinx's default -frate
 // Acoustic scores in a search are in logmath units shifted right by SENSCR_SHIFT (10 bits).
 constexpr double kSenscrScale = 1 << 10;
@@ -95,6 +99,8 @@ const char* mode_name(RecognitionMode mode) {
       return kGeneral;
     case RecognitionMode::kWord:
       return kWord;
+    case RecognitionMode::kName:
+      return kName;
     case RecognitionMode::kDomain:
       break;
   }
@@ -131,6 +137,7 @@ struct Recognizer::Impl {
   std::vector<std::string> known;  // the vocabulary's words in the dictionary, sorted
   std::map<std::string, std::string> pronounced;  // words added from espeak-ng → their phones
   std::string word_search_id;  // vocabulary_id the `word` search was built for ("" = none)
+  bool has_names = false;      // the `name` search exists
 
   ~Impl() {
     if (ps) ps_free(ps);
@@ -142,6 +149,37 @@ struct Recognizer::Impl {
     if (!pron) return false;
     ckd_free(pron);
     return true;
+  }
+
+  // True when `w` is in the dictionary or could be added with espeak-ng's pronunciation.
+  bool ensure_word(const std::string& w) {
+    if (in_dictionary(w)) return true;
+    // A word cmudict lacks (a name, a new object type): espeak-ng's pronunciation, in CMU phones,
+    // added to the decoder's dictionary (pronounce.h). Only when even that fails is it left out.
+    auto phones = cmu_pronunciation(w);
+    if (!phones.ok() || ps_add_word(ps, w.c_str(), phones->c_str(), FALSE) < 0) return false;
+    pronounced[w] = *phones;
+    return true;
+  }
+
+  // The `name` search over `entries` (phrases allowed); entries with a word that cannot be
+  // pronounced are left out. False when none is left (the search is then dropped).
+  bool build_name_search(const std::vector<std::string>& entries) {
+    std::string alternatives;
+    for (const auto& entry : entries) {
+      std::istringstream words(entry);
+      bool ok = true;
+      for (std::string w; ok && words >> w;) ok = ensure_word(w);
+      if (ok) alternatives += (alternatives.empty() ? "(" : " | (") + entry + ")";
+    }
+    has_names = false;
+    if (alternatives.empty()) return false;
+    const std::string jsgf =
+        std::string("#JSGF V1.0;\ngrammar hri_name;\n") +
+        "public <utterance> = [<lead_in>] <name>;\n<lead_in> = " + kNameLeadIns +
+        ";\n<name> = " + alternatives + ";\n";
+    has_names = ps_set_jsgf_string(ps, kName, jsgf.c_str()) >= 0;
+    return has_names;
   }
 
   // The `word` search (one word of `known`, fillers around it), rebuilt when the vocabulary
@@ -242,21 +280,7 @@ Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& op
 Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
   std::lock_guard lock(mutex_);
   std::vector<std::string> known, missing;
-  for (const auto& w : vocabulary.words()) {
-    if (impl_->in_dictionary(w)) {
-      known.push_back(w);
-      continue;
-    }
-    // A word cmudict lacks (a name, a new object type): espeak-ng's pronunciation, in CMU phones,
-    // added to the decoder's dictionary (pronounce.h). Only when even that fails is it left out.
-    auto phones = cmu_pronunciation(w);
-    if (phones.ok() && ps_add_word(impl_->ps, w.c_str(), phones->c_str(), FALSE) >= 0) {
-      impl_->pronounced[w] = *phones;
-      known.push_back(w);
-    } else {
-      missing.push_back(w);
-    }
-  }
+  for (const auto& w : vocabulary.words()) (impl_->ensure_word(w) ? known : missing).push_back(w);
   std::sort(known.begin(), known.end());
   if (known.empty())
     return Status::InvalidArgument("no word of the vocabulary is in the dictionary '" +
@@ -268,12 +292,15 @@ Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
   // The domain search reads its settings from the config when it is created (5prealpha
   // fsg_search_init and jsgf_build_fsg): the grammar's own decoder settings are set just for
   // that, then the previous values come back (the other searches keep the one-word settings).
+  // The name search, a sentence grammar too, is built with them (`hri eval speech --data
+  // names`: 0.576 of the listed names against 0.523 with the one-word settings).
   std::vector<std::pair<std::string, double>> saved;
   for (const auto& [k, v] : vocabulary.grammar.decoder) {
     saved.emplace_back(k, cmd_ln_float_r(impl_->config, k.c_str()));
     cmd_ln_set_float_r(impl_->config, k.c_str(), std::strtod(v.c_str(), nullptr));
   }
   const int rc = ps_set_jsgf_string(impl_->ps, kDomain, jsgf->c_str());
+  if (rc >= 0) impl_->build_name_search(vocabulary.name_entries());
   for (auto it = saved.rbegin(); it != saved.rend(); ++it)
     cmd_ln_set_float_r(impl_->config, it->first.c_str(), it->second);
   if (rc < 0)
@@ -329,6 +356,8 @@ Result<Recognition> Recognizer::recognise(const std::vector<std::int16_t>& sampl
   std::lock_guard lock(mutex_);
   if (mode == RecognitionMode::kGeneral && !impl_->has_general)
     return Status::NotSupported("general mode needs an LM (RecognizerOptions::lm_path)");
+  if (mode == RecognitionMode::kName && !impl_->has_names)
+    return Status::NotSupported("name mode needs names in the vocabulary (class 'names')");
   if (mode == RecognitionMode::kWord)
     if (Status s = impl_->ensure_word_search(); !s.ok()) return s;
   const auto pcm = dithered(samples);

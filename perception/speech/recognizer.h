@@ -7,6 +7,11 @@
 //            short words on noise cannot happen. Built from the current vocabulary when first
 //            used after set_vocabulary();
 //   general  free speech with the n-gram LM (Debian's en-us.lm.bin);
+//   name     the answer to "What is your name?": "[my name is | i am | …] <name>" over the
+//            Vocabulary's name_entries() (its expected first names and the known people), built
+//            by set_vocabulary(); a name off the list comes out as the nearest listed one or is
+//            rejected by the confidence. (The general LM does not know most names and hears
+//            "anna" as "and a".)
 //   phones   a free phone loop (en-us-phone.lm.bin), the reference of the confidence.
 //
 // Confidence: every clip is decoded with the domain (or general) search and with the phone loop
@@ -37,9 +42,9 @@
 
 namespace hri::speech {
 
-// kWord: one word of the vocabulary (the `word` search above).
-enum class RecognitionMode { kDomain, kGeneral, kWord };
-const char* mode_name(RecognitionMode mode);  // "domain" | "general" | "word"
+// kWord: one word of the vocabulary (the `word` search above); kName: the `name` search.
+enum class RecognitionMode { kDomain, kGeneral, kWord, kName };
+const char* mode_name(RecognitionMode mode);  // "domain" | "general" | "word" | "name"
 
 // confidence = logistic(llr_weight · llr + acoustic_weight · acoustic + offset), both per frame;
 // a word is accepted when confidence >= threshold. Fitted by logistic regression (README
@@ -120,7 +125,8 @@ class Recognizer {
   ConfidenceModel word_confidence_model() const;
 
   // Recognises one clip of 16 kHz mono samples (kWord: at most one word). InvalidArgument for an
-  // empty clip or one shorter than 0.1 s; NotSupported for general mode when no LM was loaded;
+  // empty clip or one shorter than 0.1 s; NotSupported for general mode when no LM was loaded,
+  // and for name mode when the vocabulary has no name the dictionary or espeak-ng can say;
   // Internal errors of pocketsphinx come back as Unavailable.
   Result<Recognition> recognise(const std::vector<std::int16_t>& samples_16k_mono,
                                 RecognitionMode mode);

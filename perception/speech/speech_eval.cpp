@@ -515,8 +515,123 @@ int word_errors(const std::vector<std::string>& ref, const std::vector<std::stri
   return d[ref.size()][hyp.size()];
 }
 
+// ---- names part -----------------------------------------------------------------------------
+
+// Names that are not in the bundled list: what the name search does with a stranger's name.
+const std::vector<std::string> kUnlistedNames = {
+    "zoe",   "igor",  "priya", "kwame",  "yuki",   "fatima",  "lars",     "mehmet",
+    "aisha", "bjorn", "tariq", "ingrid", "rafael", "hiroshi", "svetlana", "ngozi"};
+const std::vector<std::string> kNameFrames = {"my name is %s", "i am %s", "%s", "call me %s"};
+
+struct NamesResult {
+  int listed = 0, listed_right = 0, general_right = 0;  // listed names: name mode, general mode
+  int hypothesised_right = 0, general_hypothesised_right = 0;  // the same, threshold off
+  int unlisted = 0, unlisted_rejected = 0;                     // no listed name accepted
+};
+
+// Whether the accepted words of `r` (with `all`: every hypothesised word) contain the words of
+// `name` in order.
+bool heard_name(const Recognition& r, const std::string& name, bool all = false) {
+  const auto want = split_words(name);
+  std::vector<std::string> got = r.accepted_text();
+  if (all) {
+    got.clear();
+    for (const auto& w : hypothesis(r)) got.push_back(w.text);
+  }
+  return aligned_matches(want, got) == static_cast<int>(want.size());
+}
+
+// Every listed name once (voices, rates and phrasings cycled), white noise at 20 dB SNR (a quiet
+// room), decoded in name mode and, for comparison, in general mode; then the unlisted names in
+// name mode.
+Result<NamesResult> run_names(Recognizer& rec, const Vocabulary& vocab, std::uint64_t seed,
+                              std::string* report, nlohmann::json* details) {
+  NamesResult n;
+  nlohmann::json rows = nlohmann::json::array();
+  std::set<std::string> listed_words;
+  for (const auto& e : vocab.name_entries())
+    for (const auto& w : split_words(e)) listed_words.insert(w);
+  std::vector<std::pair<std::string, bool>> names;  // (name, listed)
+  for (const auto& e : vocab.name_entries()) names.emplace_back(e, true);
+  for (const auto& e : kUnlistedNames)
+    if (!listed_words.count(e)) names.emplace_back(e, false);
+  std::string problems;
+  for (size_t i = 0; i < names.size(); ++i) {
+    const auto& [name, listed] = names[i];
+    const std::string& frame = kNameFrames[i % kNameFrames.size()];
+    const std::string text = fmt(frame.c_str(), name.c_str());
+    const std::string& voice = kVoices[i % kVoices.size()];
+    const int rate = kRates[(i / kVoices.size()) % kRates.size()];
+    auto speech = hri::sim::synthesize_speech(text, voice, rate);
+    if (!speech.ok()) {
+      problems += "  " + text + " (" + voice + "): " + speech.status().to_string() + "\n";
+      continue;
+    }
+    double actual = 0;
+    const auto noisy = hri::sim::mix_noise(speech->samples, 20, "white", seed * 7919 + i, &actual);
+    auto r = rec.recognise(noisy, RecognitionMode::kName);
+    if (!r.ok()) return r.status();
+    nlohmann::json row = {{"text", text},
+                          {"voice", voice},
+                          {"rate_wpm", rate},
+                          {"listed", listed},
+                          {"name_mode", r->accepted_text()}};
+    if (listed) {
+      ++n.listed;
+      const bool right = heard_name(*r, name);
+      n.listed_right += right;
+      n.hypothesised_right += heard_name(*r, name, true);
+      auto g = rec.recognise(noisy, RecognitionMode::kGeneral);
+      if (!g.ok()) return g.status();
+      const bool general = heard_name(*g, name);
+      n.general_right += general;
+      n.general_hypothesised_right += heard_name(*g, name, true);
+      row["general_mode"] = g->accepted_text();
+      row["right"] = right;
+      row["general_right"] = general;
+    } else {
+      ++n.unlisted;
+      bool any = false;
+      for (const auto& w : r->accepted_text()) any |= listed_words.count(w) > 0;
+      n.unlisted_rejected += !any;
+      row["rejected"] = !any;
+    }
+    rows.push_back(std::move(row));
+  }
+  if (n.listed == 0) return Status::Unavailable("espeak-ng synthesised no name:\n" + problems);
+  *report += fmt(
+      "== Names: the answer to \"What is your name?\": %d listed names (the bundled vocabulary's "
+      "`names`) and %d unlisted, phrasings cycled over \"my name is X\", \"i am X\", \"X\", "
+      "\"call me X\", 5 voices, white noise at 20 dB SNR\n",
+      n.listed, n.unlisted);
+  if (!problems.empty()) *report += "  espeak-ng problems:\n" + problems;
+  *report +=
+      fmt("  listed names heard, name mode:    %s\n", ratio(n.listed_right, n.listed).c_str());
+  *report +=
+      fmt("  listed names heard, general mode: %s\n", ratio(n.general_right, n.listed).c_str());
+  *report += fmt("  threshold off (every hypothesised word): name mode %s, general mode %s\n",
+                 ratio(n.hypothesised_right, n.listed).c_str(),
+                 ratio(n.general_hypothesised_right, n.listed).c_str());
+  *report += fmt("  unlisted names with no listed name accepted (name mode): %s\n",
+                 ratio(n.unlisted_rejected, n.unlisted).c_str());
+  std::string misheard;
+  int shown = 0;
+  for (const auto& row : rows) {
+    if (!row.value("listed", false) || row.value("right", false) || shown++ >= 12) continue;
+    std::string heard;
+    for (const auto& w : row["name_mode"])
+      heard += (heard.empty() ? "" : " ") + w.get<std::string>();
+    misheard += " \"" + row.value("text", std::string()) + "\" as \"" + heard + "\"";
+  }
+  *report +=
+      "  misheard listed names (first 12):" + (shown ? misheard : std::string(" none")) + "\n";
+  (*details)["names"] = {{"trials", rows}};
+  return n;
+}
+
 Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* mapper) {
   const bool sentences_only = args.data && *args.data == "sentences";
+  const bool names_only = args.data && *args.data == "names";
   const bool default_run = !args.data;
   Vocabulary commands_vocab;
   for (const auto& w : kCommandWords) (void)commands_vocab.add("directions", w);
@@ -531,7 +646,7 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
 
   // Commands.
   CommandsResult commands;
-  if (!sentences_only) {
+  if (!sentences_only && !names_only) {
     const std::string dir = args.data ? *args.data : kDefaultCommands;
     auto r = run_commands(rec, args, dir, &report, &out.details);
     if (!r.ok()) {
@@ -737,6 +852,20 @@ Result<EvalOutcome> eval_speech_with(const EvalArgs& args, const WordMapper* map
       metrics.emplace_back("keywords", rate(raw_by_snr[10]));
       if (mapper) metrics.emplace_back("keywords_mapped", rate(mapped_by_snr[10]));
     }
+  }
+
+  // Names (name mode).
+  if (default_run || names_only) {
+    auto vocab = Vocabulary::builtin();
+    if (!vocab.ok()) return vocab.status();
+    if (Status s = rec.set_vocabulary(*vocab); !s.ok()) return s;
+    auto n = run_names(rec, *vocab, args.seed, &report, &out.details);
+    if (!n.ok()) return n.status();
+    auto rate = [](int a, int b) { return fmt("%.3f", b ? static_cast<double>(a) / b : 0.0); };
+    auto& into = names_only ? metrics : tail;
+    into.emplace_back("names", rate(n->listed_right, n->listed));
+    into.emplace_back("names_general", rate(n->general_right, n->listed));
+    into.emplace_back("names_unlisted_rejected", rate(n->unlisted_rejected, n->unlisted));
   }
 
   if (commands.ran) {

@@ -312,10 +312,10 @@ class JsgfEmitter {
 }  // namespace
 
 const std::vector<std::string>& Vocabulary::class_names() {
-  static const std::vector<std::string> names = {
-      "actions", "objects", "colours", "places",         "directions", "demonstratives",
-      "yes_no",  "digits",  "people",  "function_words", "extra"};
-  return names;
+  static const std::vector<std::string> classes = {
+      "actions", "objects", "colours", "places", "directions",     "demonstratives",
+      "yes_no",  "digits",  "people",  "names",  "function_words", "extra"};
+  return classes;
 }
 
 std::vector<std::string>* Vocabulary::find_class(std::string_view name) {
@@ -323,12 +323,12 @@ std::vector<std::string>* Vocabulary::find_class(std::string_view name) {
 }
 
 const std::vector<std::string>* Vocabulary::find_class(std::string_view name) const {
-  const std::vector<std::string>* members[] = {&actions,    &objects,        &colours, &places,
-                                               &directions, &demonstratives, &yes_no,  &digits,
-                                               &people,     &function_words, &extra};
-  const auto& names = class_names();
-  for (size_t i = 0; i < names.size(); ++i)
-    if (names[i] == name) return members[i];
+  const std::vector<std::string>* members[] = {
+      &actions, &objects, &colours, &places, &directions,     &demonstratives,
+      &yes_no,  &digits,  &people,  &names,  &function_words, &extra};
+  const auto& classes = class_names();
+  for (size_t i = 0; i < classes.size(); ++i)
+    if (classes[i] == name) return members[i];
   return nullptr;
 }
 
@@ -354,7 +354,8 @@ void Vocabulary::merge(const Vocabulary& other) {
 std::vector<std::string> Vocabulary::words() const {
   std::set<std::string> all;
   for (const auto& cls : class_names())
-    for (const auto& e : *find_class(cls)) split_words(e, &all);
+    if (cls != "names")
+      for (const auto& e : *find_class(cls)) split_words(e, &all);
   std::vector<std::string> templates = {grammar.sentence};
   for (const auto& [name, text] : grammar_rules(grammar)) templates.push_back(text);
   for (const auto& t : templates) {
@@ -404,9 +405,15 @@ Result<std::string> Vocabulary::grammar_jsgf(
 std::vector<std::string> Vocabulary::keywords() const {
   std::set<std::string> all;
   for (const auto& cls : class_names()) {
-    if (cls == "function_words" || cls == "extra") continue;
+    if (cls == "function_words" || cls == "extra" || cls == "names") continue;
     for (const auto& e : *find_class(cls)) split_words(e, &all);
   }
+  return {all.begin(), all.end()};
+}
+
+std::vector<std::string> Vocabulary::name_entries() const {
+  std::set<std::string> all(names.begin(), names.end());
+  all.insert(people.begin(), people.end());
   return {all.begin(), all.end()};
 }
 

@@ -57,6 +57,10 @@ struct Vocabulary {
   std::vector<std::string> yes_no;          // "yes", "no"
   std::vector<std::string> digits;          // "zero".."ten" (ids: "cup number one")
   std::vector<std::string> people;          // names of known people
+  // First names the answer to "What is your name?" is heard among (the recogniser's `name`
+  // search, RecognitionMode::kName). Not part of the domain grammar, words() or keywords(): a
+  // stranger's name is no command word.
+  std::vector<std::string> names;
   std::vector<std::string> function_words;  // "me", "the", "please": decoded, never keywords
   std::vector<std::string> extra;  // heard sides of word maps ("cop"), so they can be heard
   CommandGrammar grammar;          // empty: the domain search is the free word loop alone
@@ -91,8 +95,12 @@ struct Vocabulary {
   Result<std::string> grammar_jsgf(
       const std::function<bool(const std::string&)>& known = nullptr) const;
 
-  // Every distinct word of every entry (phrases split) and of the grammar's templates, sorted.
+  // Every distinct word of every entry (phrases split) and of the grammar's templates, sorted;
+  // `names` left out (name_entries()).
   std::vector<std::string> words() const;
+  // The entries of `names` and `people` together (a known person may be enrolled again under
+  // the same name only to be told so), sorted, distinct.
+  std::vector<std::string> name_entries() const;
   // The words that carry meaning for fusion (every class but function_words and extra): the
   // keywords of the sentence evaluation.
   std::vector<std::string> keywords() const;

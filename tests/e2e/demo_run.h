@@ -64,6 +64,9 @@ class DemoRun {
 
   std::vector<NavDelivery> deliveries() const { return session_.deliveries(); }
 
+  // The server's port, for the test's own API calls (a caregiver teaching a posture).
+  std::uint16_t port() const { return session_.port(); }
+
   // Stops the navigation client and the server, then checks that `hri replay` reproduces every
   // decision of the log and `hri verify` accepts it. Returns the number of decisions replayed.
   int finish() {

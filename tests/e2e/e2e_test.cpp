@@ -193,6 +193,67 @@ TEST_CASE("Demo5StopWhileACommandRunsReachesTheNavigationStackFirst", "[e2e]") {
   CHECK(run.finish() >= 4);
 }
 
+TEST_CASE("Demo6AStrangerIsEnrolledByDialogueTaughtAPostureAndGreetedByNameOnReturn", "[e2e]") {
+  // Steps of 2 s: the command still runs when its delivery is checked.
+  DemoRun run("demo_new_person", 2000ms);
+  // Anna is offered enrolment and says yes and her name, heard in name mode; the robot repeats
+  // the name it heard and keeps it only once she confirms (a misheard name is denied and said
+  // again by the script).
+  const json enrolled = run.first("user.enrolled", 60s);
+  INFO(said(run.robot_said()));
+  REQUIRE_FALSE(enrolled.is_null());
+  CHECK(enrolled["payload"]["name"] == "Anna");
+  CHECK(enrolled["payload"]["source"] == "dialogue");
+  CHECK(enrolled["payload"]["height_m"].get<double>() == Approx(1.64).margin(0.1));
+  const std::string anna = enrolled["user_id"];
+  bool heard_in_name_mode = false;
+  for (const auto& u : run.events("speech.utterance"))
+    heard_in_name_mode |= u["payload"].value("mode", "") == "name";
+  CHECK(heard_in_name_mode);
+  bool confirmed = false;
+  for (const auto& line : run.robot_said()) confirmed |= line == "Is your name Anna?";
+  CHECK(confirmed);
+  // Her face is learned while she looks at the robot.
+  auto faces_of = [&](const std::string& user) {
+    int n = 0;
+    for (const auto& f : run.events("profile.face")) n += f.value("user_id", "") == user;
+    return n;
+  };
+  for (int i = 0; i < 100 && faces_of(anna) < 5; ++i) std::this_thread::sleep_for(250ms);
+  REQUIRE(faces_of(anna) >= 5);
+  // A caregiver teaches her own "stop": the robot asks her to show it, she holds a fist.
+  auto taught = http_request("127.0.0.1", run.port(), "POST", "/api/v1/users/" + anna + "/postures",
+                             R"({"name": "stop", "live": {"duration_s": 4}})");
+  INFO(taught.body);
+  REQUIRE(taught.status == 201);
+  CHECK(json::parse(taught.body)["demonstrations"].get<int>() >= 10);
+  const json own = run.first("profile.postures", 5s);
+  REQUIRE_FALSE(own.is_null());
+  CHECK(own.value("user_id", "") == anna);
+  CHECK(own["payload"]["name"] == "stop");
+  // Bob, a stranger, says no and nothing is kept; then Anna comes back and is greeted by name.
+  const json greeting = run.wait_for(
+      "robot.say", [](const json& e) { return e["payload"]["text"] == "Hello, Anna."; }, 70s);
+  REQUIRE_FALSE(greeting.is_null());
+  CHECK(run.events("user.enrolled").size() == 1);
+  bool declined = false;
+  for (const auto& line : run.robot_said())
+    declined |= contains(line, "I will not keep anything about you");
+  CHECK(declined);
+  // Her command is hers and reaches the navigation stack.
+  const json go = run.wait_for(
+      "command.issued", [](const json& e) { return e["payload"]["action"] == "go_to"; }, 30s);
+  REQUIRE_FALSE(go.is_null());
+  CHECK(go.value("user_id", "") == anna);
+  CHECK(go["seq"].get<std::int64_t>() > greeting["seq"].get<std::int64_t>());
+  CHECK_FALSE(run.done_of(go, 20s).is_null());
+  // Her template is matched on her hands only.
+  for (const auto& p : run.events("gesture.posture"))
+    if (p["payload"].value("owner", "") == anna) CHECK(p.value("user_id", "") == anna);
+  CHECK(first_delivery(run.deliveries(), "command.issued") != nullptr);
+  CHECK(run.finish() >= 8);
+}
+
 TEST_CASE("TheLoopServeItselfPerformsTheSimulatedCommandsWithAccessControlOn", "[e2e]") {
   // No navigation client of the test's: serve's own reference client (config sim_navigation,
   // on by default for a sim: source) performs the scene's command under a navigation token.

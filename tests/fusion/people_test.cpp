@@ -178,6 +178,7 @@ TEST_CASE("PeopleAsksWhoAnAmbiguousPersonIsAndTheAnswerSettlesIt", "[fusion][peo
   amb.person_id = "p1";
   amb.status = "ambiguous";
   amb.method = "face";
+  amb.height_m = 1.63;
   amb.candidates = {{"u-anna", 0.8, 1.62}, {"u-beth", 0.78, 1.62}};
   auto out = h.event(kUserIdentified, amb, 1, "", "kinect0");
   auto prompts = of_type(out, "dialogue.prompt");
@@ -219,11 +220,30 @@ TEST_CASE("PeopleAsksWhoAnAmbiguousPersonIsAndTheAnswerSettlesIt", "[fusion][peo
     REQUIRE(prompts.size() == 1);
     CHECK(prompts[0]->payload["kind"] == "ask_name");
     CHECK(prompts[0]->payload["awaits"] == "name");
-    out = h.say({"my", "name", "is", "carol"}, 5);
+    // A misheard name is denied and asked again; the name is confirmed before it is kept.
+    out = h.say({"my", "name", "is", "karen"}, 5);
+    CHECK(of_type(out, kUserEnrolled).empty());
+    prompts = of_type(out, "dialogue.prompt");
+    REQUIRE(prompts.size() == 1);
+    CHECK(prompts[0]->payload["kind"] == "confirm_name");
+    CHECK(prompts[0]->payload["text"] == "Is your name Karen?");
+    CHECK(prompts[0]->payload["awaits"] == "yes_no");
+    out = h.say({"no"}, 6);
+    prompts = of_type(out, "dialogue.prompt");
+    REQUIRE(prompts.size() == 1);
+    CHECK(prompts[0]->payload["kind"] == "ask_name");
+    CHECK(prompts[0]->payload["awaits"] == "name");
+    out = h.say({"carol"}, 7);
+    prompts = of_type(out, "dialogue.prompt");
+    REQUIRE(prompts.size() == 1);
+    CHECK(prompts[0]->payload["text"] == "Is your name Carol?");
+    out = h.say({"yes"}, 8);
     auto enrolled = of_type(out, kUserEnrolled);
     REQUIRE(enrolled.size() == 1);
     const std::string uid = enrolled[0]->payload["user_id"];
     CHECK(enrolled[0]->payload["name"] == "Carol");
+    // Her measured height is kept with her name (the identity stage's height cue).
+    CHECK(enrolled[0]->payload["height_m"] == Approx(1.63));
     CHECK(enrolled[0]->payload["source"] == "dialogue");
     CHECK(enrolled[0]->payload["consent"]["given_by"] == "self");
     ids = of_type(out, kUserIdentified);
@@ -272,14 +292,42 @@ TEST_CASE("PeopleLearnsAFaceWhenAskedAndKnowsWhoItKnows", "[fusion][people]") {
   REQUIRE(offer.size() == 1);
   CHECK(offer[0]->payload["kind"] == "ask_consent");
   h.say({"yes"}, 7);
-  out = h.say({"anna"}, 8);
+  h.say({"anna"}, 8);
+  out = h.say({"yes"}, 9);
   CHECK(of_type(out, kUserEnrolled).empty());
-  CHECK(of_type(out, "robot.say").size() == 1);
+  REQUIRE(of_type(out, "robot.say").size() == 1);
+  CHECK(of_type(out, "robot.say")[0]->payload["text"] ==
+        "I already know someone called Anna. A caregiver can add you instead.");
   // Asked by the stranger themselves once the offer has lapsed: the same questions.
-  h.say({"no"}, 9);
   out = h.say({"remember", "me"}, 30);
   REQUIRE(of_type(out, "dialogue.prompt").size() == 1);
   CHECK(of_type(out, "dialogue.prompt")[0]->payload["kind"] == "ask_consent");
+}
+
+TEST_CASE("PeopleGivesUpOnANameDeniedThreeTimes", "[fusion][people]") {
+  Harness h;
+  auto out =
+      h.event(kUserIdentified, UserIdentified{"p2", "f2", "", "unknown", "face", 0.1, 1.7, {}, 3},
+              1, "", "kinect0");
+  REQUIRE(of_type(out, "dialogue.prompt").size() == 1);
+  h.say({"yes"}, 2);
+  double t = 3;
+  for (int attempt = 1; attempt <= 3; ++attempt) {
+    out = h.say({"i", "am", "bill"}, t++);
+    REQUIRE(of_type(out, "dialogue.prompt").size() == 1);
+    CHECK(of_type(out, "dialogue.prompt")[0]->payload["kind"] == "confirm_name");
+    out = h.say({"no"}, t++);
+    if (attempt < 3) {
+      REQUIRE(of_type(out, "dialogue.prompt").size() == 1);
+      CHECK(of_type(out, "dialogue.prompt")[0]->payload["text"] == "Sorry. What is your name?");
+    }
+  }
+  CHECK(of_type(out, "dialogue.prompt").empty());
+  REQUIRE(of_type(out, "robot.say").size() == 1);
+  CHECK(of_type(out, "robot.say")[0]->payload["text"] ==
+        "Sorry, I did not understand your name. A caregiver can add you.");
+  CHECK_FALSE(h.people.question());
+  CHECK(of_type(h.say({"yes"}, t), kUserEnrolled).empty());
 }
 
 TEST_CASE("PeopleDoesNotGreetOrOfferWhenToldNotTo", "[fusion][people]") {

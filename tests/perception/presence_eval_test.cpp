@@ -33,10 +33,12 @@ TEST_CASE("SimulatedPeopleAreTrackedAndTheirComingAndGoingIsOnTime", "[perceptio
   auto m = metrics_of(*r);
   CHECK(std::stod(m["tracked_20px"]) >= 0.97);
   const auto [appeared_ok, appeared] = ratio(m["appeared_ok"]);
-  CHECK(appeared == 15);  // one per arrival in the 14 bundled scenarios (4 are hands_*)
+  // One per arrival in the 15 bundled scenarios (4 are hands_*). demo_new_person adds two: with
+  // no robot to answer, its scripted waits time out and only Anna and Bob come within its 120 s.
+  CHECK(appeared == 17);
   CHECK(appeared_ok == appeared);
   const auto [left_ok, left] = ratio(m["left_ok"]);
-  CHECK(left == 4);
+  CHECK(left == 6);
   CHECK(left_ok == left);
   const auto [redetected, episodes] = ratio(m["redetected"]);
   CHECK(episodes >= 1);

@@ -2,6 +2,7 @@
 // and the heard side of word maps join the bundled default, and leave with their events.
 #include "server/speech_input.h"
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <thread>
@@ -188,7 +189,7 @@ TEST_CASE("SpeechInput regenerates the grammar when an object type is registered
         s.payload["words"][0]["start"].get<Micros>());
 }
 
-TEST_CASE("SpeechInput hears the answer to 'What is your name?' in general mode, once") {
+TEST_CASE("SpeechInput hears the answer to 'What is your name?' in name mode, once") {
   auto spoken = sim::synthesize_speech("my name is robert", "en-us", 160);
   if (!spoken.ok()) {
     WARN("SKIPPED: espeak-ng unavailable: " << spoken.status().to_string());
@@ -233,10 +234,21 @@ TEST_CASE("SpeechInput hears the answer to 'What is your name?' in general mode,
   answer.start_us = asked + 2'000'000;
   answer.samples = spoken->samples;
   REQUIRE(input.submit(answer, {}).ok());
-  CHECK(modes(1) == std::vector<std::string>{"general"});
+  CHECK(modes(1) == std::vector<std::string>{"name"});
+  {
+    Query q;
+    q.types = {"speech.utterance"};
+    auto got = (*log)->read(q);
+    REQUIRE(got.ok());
+    REQUIRE(!got->empty());
+    std::vector<std::string> heard;
+    const nlohmann::json words = got->front().payload["words"];
+    for (const auto& w : words) heard.push_back(w.value("text", ""));
+    CHECK(std::find(heard.begin(), heard.end(), "robert") != heard.end());
+  }
   // The next clip is a command again.
   answer.start_us = asked + 6'000'000;
   REQUIRE(input.submit(answer, {}).ok());
-  CHECK(modes(2) == std::vector<std::string>{"general", "domain"});
+  CHECK(modes(2) == std::vector<std::string>{"name", "domain"});
   input.stop();
 }

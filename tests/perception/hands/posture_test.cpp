@@ -292,6 +292,34 @@ TEST_CASE("templates: JSON round trip, wrong sizes refused, person overrides gen
   bool has_alice = false;
   for (const PostureScore& sc : al->scores) has_alice |= sc.owner == "alice";
   CHECK(has_alice);
+  // Her own template wins a near tie against a generic one (own_preference): a query a little
+  // closer to the generic "wide" than to her "stop" is hers, and the generic one's with the
+  // preference off.
+  const auto hers = rect_edges(9, 34, 86, 96), query = rect_edges(7, 32, 88, 99);
+  q.edges = query;
+  for (double preference : {1.0, PostureOptions{}.own_preference}) {
+    PostureOptions o;
+    o.own_preference = preference;
+    PostureRecognizer r2(o);
+    REQUIRE(
+        r2.set_templates({{"wide", "", kGenericOwner, wide}, {"stop", "", "alice", hers}}).ok());
+    r2.set_person("alice");
+    Result<PostureResult> got = r2.recognize_shape(q);
+    REQUIRE(got.ok());
+    INFO("preference " << preference << ": " << got->scores[0].name << " " << got->scores[0].score
+                       << ", " << got->scores[1].name << " " << got->scores[1].score);
+    CHECK(got->name == (preference == 1.0 ? "wide" : "stop"));
+  }
+  // A generic template that fits clearly better still wins for her.
+  q.edges = wide;
+  PostureRecognizer r3;
+  REQUIRE(r3.set_templates({{"wide", "", kGenericOwner, wide},
+                            {"stop", "", "alice", rect_edges(20, 45, 60, 70)}})
+              .ok());
+  r3.set_person("alice");
+  Result<PostureResult> clear = r3.recognize_shape(q);
+  REQUIRE(clear.ok());
+  CHECK(clear->name == "wide");
 }
 
 TEST_CASE("stability: a posture is stable after stable_frames equal results", "[postures]") {

@@ -251,7 +251,17 @@ Result<std::vector<std::string>> eval_scenarios(const EvalArgs& args,
 
 Result<EvalOutcome> eval_presence(const EvalArgs& args) {
   if (args.train) return Status::InvalidArgument("eval presence fits nothing: --train is not used");
-  auto listed = eval_scenarios(args, sim::bundled_scenario_names());
+  // The default set: the bundled scenes that need no shared data (play_motion clips are read
+  // from the data root; demo_sad is the end-to-end test's).
+  std::vector<std::string> bundled;
+  for (const std::string& n : sim::bundled_scenario_names()) {
+    auto sc = sim::load_scenario(n);
+    if (sc.ok() && std::none_of(sc->script.begin(), sc->script.end(), [](const sim::Action& a) {
+          return a.kind == sim::ActionKind::kPlayMotion;
+        }))
+      bundled.push_back(n);
+  }
+  auto listed = eval_scenarios(args, std::move(bundled));
   if (!listed.ok()) return listed.status();
   const std::vector<std::string> specs = std::move(*listed);
   EvalOutcome out;

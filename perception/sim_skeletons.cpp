@@ -52,7 +52,9 @@ std::vector<Event> SimSkeletons::process(const Frame& frame,
       joints.push_back({{"name", name}, {"position", position(v)}});
     };
     add("HipCenter", pelvis);
-    add("Spine", {(pelvis.x + neck.x) / 2, (pelvis.y + neck.y) / 2, (pelvis.z + neck.z) / 2});
+    Vec3 spine{(pelvis.x + neck.x) / 2, (pelvis.y + neck.y) / 2, (pelvis.z + neck.z) / 2};
+    (void)point(j, "spine", &spine);  // the truth's own mid-trunk joint when it has one
+    add("Spine", spine);
     add("ShoulderCenter", neck);
     add("Head", head);
     bool complete = true;

@@ -69,6 +69,9 @@ struct SourceOptions {
   bool fast_speech = false;  // simulator: pass scripted words as text, no audio synthesis
   std::uint64_t seed = 1;    // simulator noise and behaviour
   bool loop = false;         // start a finite source again at its end
+  // Simulator: the folder that play_motion clips are named relative to (the shared data sets;
+  // a relative path is taken from the working directory).
+  std::string data_root = "../shared/data";
   // The hri executable, run as the fakenect/kinect capture child (`hri _freenect-capture`);
   // empty: this process's own executable (/proc/self/exe). Tests set it to the built hri.
   std::string helper_binary;

@@ -105,6 +105,7 @@ Result<Config> Config::from_json(const nlohmann::json& j, Config c) {
   if (!(s = take(j, "source_realtime", &c.source_realtime)).ok()) return s;
   if (!(s = take(j, "sim_navigation", &c.sim_navigation)).ok()) return s;
   if (!(s = take(j, "source_loop", &c.source_loop)).ok()) return s;
+  if (!(s = take(j, "data_root", &c.data_root)).ok()) return s;
   if (!(s = take_mount(j, &c.camera_mount)).ok()) return s;
   if (!(s = take(j, "voice", &c.voice)).ok()) return s;
   if (!(s = take(j, "voice_rate_wpm", &c.voice_rate_wpm)).ok()) return s;
@@ -216,6 +217,7 @@ nlohmann::json Config::to_json() const {
           {"source_realtime", source_realtime},
           {"sim_navigation", sim_navigation},
           {"source_loop", source_loop},
+          {"data_root", data_root},
           {"camera_mount", camera_mount ? nlohmann::json{{"x", camera_mount->x},
                                                          {"y", camera_mount->y},
                                                          {"height_m", camera_mount->height_m},

@@ -37,7 +37,10 @@ struct Config {
   // A simulated scene's commands are performed by the reference navigation client, in the
   // server's process, over its own API (issue 12 "The loop"); it takes simulated commands only.
   bool sim_navigation = true;
-  bool source_loop = false;     // start a scenario (or recording) again at its end (soaks, demos)
+  bool source_loop = false;  // start a scenario (or recording) again at its end (soaks, demos)
+  // Where a scenario's play_motion clips are (the shared data sets; relative: from the working
+  // directory, so `../shared/data` from the repository root).
+  std::string data_root = "../shared/data";
   bool source_realtime = true;  // pace recordings, dumps and scenarios at their frame rate;
                                 // false: as fast as perception runs (tests, batch runs)
   // The moving camera (issue "Pointing", World model): where the camera sits on the robot,

@@ -238,6 +238,7 @@ int cmd_serve(const std::vector<std::string>& args) {
   so.seed = static_cast<std::uint64_t>(cfg.sim_seed);
   so.realtime = cfg.source_realtime;
   so.loop = cfg.source_loop;
+  so.data_root = cfg.data_root;
   auto plan = plan_source(cfg.source, so);
   if (!plan.ok()) return fail(plan.status(), "serve");
   if (plan->demo) cfg.db = cfg.demo_db;

@@ -67,6 +67,8 @@ struct BodyPose {
   double facing = 0;   // radians, heading of the body (0 = +x)
   Vec3 forward, left;  // unit body axes (horizontal)
   Vec3 pelvis, neck, head_centre, eye_centre;
+  Vec3 spine;                   // mid-trunk (the pelvis-neck midpoint; a clip's chest joint)
+  Vec3 torso_centre, torso_up;  // the trunk ellipsoid: centre and unit long axis
   Vec3 head_forward, head_left, head_up;  // unit axes of the head
   std::array<ArmPose, 2> arm;             // [0] left, [1] right
   std::array<Vec3, 2> hip, knee, foot;    // foot = ankle

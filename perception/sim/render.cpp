@@ -523,8 +523,11 @@ struct Renderer::Impl {
     prims.push_back(head);
     prims.push_back(capsule(b.neck - 0.05 * d.scale * kUp, b.head_centre - 0.06 * d.scale * kUp,
                             d.neck_radius, ps.skin, skin, id));
-    const Vec3 torso_c = b.root + d.torso_centre_height * kUp;
-    prims.push_back(ellipsoid(torso_c, L, kUp, F,
+    // The trunk along its own axis (upright unless a recorded motion bends it).
+    const bool upright = b.torso_up.x == 0 && b.torso_up.y == 0;
+    const Vec3 tu = upright ? kUp : b.torso_up;
+    const Vec3 tl = upright ? L : normalized(L - dot(L, tu) * tu);
+    prims.push_back(ellipsoid(b.torso_centre, tl, tu, upright ? F : cross(tl, tu),
                               {d.torso_lateral, d.torso_vertical, d.torso_depth}, ps.shirt, shirt,
                               id));
     prims.push_back(capsule(b.arm[0].shoulder - 0.03 * d.scale * kUp,

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -598,6 +599,7 @@ class ScriptParser {
         {"hand_behind_body", ActionKind::kHandBehindBody},
         {"say", ActionKind::kSay},
         {"leave", ActionKind::kLeave},
+        {"play_motion", ActionKind::kPlayMotion},
         {"wait_for", ActionKind::kWait}};
     a.kind = enum_value<ActionKind>(json(kind_name), r.at("action"), kinds);
     if (a.kind == ActionKind::kWait) fail(r.at("action"), "wait_for needs 'on' and 'do'");
@@ -684,6 +686,19 @@ class ScriptParser {
           }
         }
         break;
+      case ActionKind::kPlayMotion: {
+        // A path under the data root, read at open (load_motions): relative, no "..".
+        a.clip = r.need_string("clip");
+        const std::filesystem::path cp(a.clip);
+        if (a.clip.empty() || cp.is_absolute())
+          fail(r.at("clip"), "expected a path relative to the data root, got '" + a.clip + "'");
+        for (const auto& part : cp)
+          if (part == "..") fail(r.at("clip"), "'..' is not allowed in a clip path");
+        if (cp.extension() != ".bvh")
+          fail(r.at("clip"), "expected a BVH file (.bvh), got '" + a.clip + "'");
+        a.in_place = r.boolean("in_place", false);
+        break;
+      }
       case ActionKind::kWait:
         break;
     }
@@ -843,6 +858,8 @@ std::string to_string(ActionKind k) {
       return "say";
     case ActionKind::kLeave:
       return "leave";
+    case ActionKind::kPlayMotion:
+      return "play_motion";
     case ActionKind::kWait:
       return "wait_for";
   }

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -139,7 +140,8 @@ enum class ActionKind {
   kHandBehindBody,  // one hand goes behind the torso (out of view) and comes back
   kSay,
   kLeave,
-  kWait,  // a wait_for entry: {"on": {"robot_say_matches": RE}, "do": [...], "timeout_s": T}
+  kPlayMotion,  // the whole body follows a recorded BVH clip (perception/sim/motion.h), looped
+  kWait,        // a wait_for entry: {"on": {"robot_say_matches": RE}, "do": [...], "timeout_s": T}
 };
 std::string to_string(ActionKind k);
 
@@ -190,10 +192,18 @@ struct Action {
   // say: words of `text` spoken indistinctly (their audio 30 dB down before the noise is mixed),
   // as a person mumbles the verb and a recogniser misses it; lower case, each a word of `text`
   std::vector<std::string> mumble;
+  // play_motion: the clip's path relative to the data root (SourceOptions::data_root); in_place
+  // drops the clip's path over the floor (a walk walks on the spot); `motion` indexes
+  // Scenario::motions once load_motions has read the clip (-1 before).
+  std::string clip;
+  bool in_place = false;
+  int motion = -1;
   // kWait
   std::string pattern;  // ECMAScript regular expression, searched in robot.say text
   double timeout_s = 10;
 };
+
+struct MotionClip;
 
 struct Scenario {
   std::string name;    // bundled name or file stem
@@ -214,6 +224,9 @@ struct Scenario {
   double speech_snr_db = 20;
   std::string speech_noise = "pink";  // "white" or "pink"
   double speech_rate_wpm = 160;       // espeak-ng speaking rate
+  // The clips of the play_motion entries, read by load_motions (perception/sim/motion.h) at
+  // open: parsing does no I/O.
+  std::vector<std::shared_ptr<const MotionClip>> motions;
 
   int find_object(const std::string& id) const;
   int find_person(const std::string& id) const;

@@ -5,6 +5,9 @@
 #include <limits>
 #include <regex>
 #include <sstream>
+#include <stdexcept>
+
+#include "perception/sim/motion.h"
 
 namespace hri::sim {
 namespace {
@@ -161,6 +164,7 @@ ScriptPlayer::ScriptPlayer(const Scenario& scenario, std::uint64_t seed) : s_(sc
   draws_.resize(n);
   prev_.assign(n, -1);
   plans_.resize(n);
+  anchors_.resize(n);
   wait_of_.assign(n, -1);
   segments_.resize(s_.people.size());
   people_.resize(s_.people.size());
@@ -184,6 +188,11 @@ ScriptPlayer::ScriptPlayer(const Scenario& scenario, std::uint64_t seed) : s_(sc
         break;
       }
     }
+    if (a.kind == ActionKind::kPlayMotion &&
+        (a.motion < 0 || a.motion >= static_cast<int>(s_.motions.size()) || !s_.motions[a.motion]))
+      throw std::invalid_argument(a.pointer + ": the clip '" + a.clip +
+                                  "' was not loaded (open the scenario with open_sim, or call "
+                                  "load_motions first)");
     if (a.kind == ActionKind::kWait) {
       wait_of_[i] = static_cast<int>(waits_.size());
       WaitState w;
@@ -228,6 +237,8 @@ double ScriptPlayer::duration_of(int i) const {
       return 2 * kBehindMove + (a.duration_s > 0 ? a.duration_s : kBehindHold);
     case ActionKind::kSay:
       return estimated_speech_s(a.text, s_.speech_rate_wpm);
+    case ActionKind::kPlayMotion:  // default: the clip once
+      return a.duration_s > 0 ? a.duration_s : s_.motions[a.motion]->length_s();
     default:
       if (is_gesture(a.kind))
         return 2 * (kGestureLift + kGesturePause) + gesture_motion_s(a) / d.speed;
@@ -449,6 +460,19 @@ void ScriptPlayer::pose_person(int p) {
   st.speaking_entry = -1;
   st.hand_entry = {-1, -1};
 
+  // A recorded motion drives the whole body while it runs (the latest-started one).
+  int motion_entry = -1;
+  double motion_start = -kInf;
+  for (int i = 0; i < static_cast<int>(s_.script.size()); ++i) {
+    const Action& a = s_.script[i];
+    const Sched& sc = sched_[i];
+    if (a.person != p || a.kind != ActionKind::kPlayMotion || sc.skipped || !sc.start ||
+        *sc.start > t || (sc.end && t >= *sc.end) || *sc.start < motion_start)
+      continue;
+    motion_entry = i;
+    motion_start = *sc.start;
+  }
+
   // Locomotion and heading.
   const int k = latest_segment(p, t);
   const Vec3 pos = position_at(p, t);
@@ -472,6 +496,22 @@ void ScriptPlayer::pose_person(int p) {
     }
   }
   facing_[p] = first_ ? want : approach(facing_[p], want, 4.0 * dt);
+  MotionPose mp;
+  if (motion_entry >= 0) {
+    const Action& a = s_.script[motion_entry];
+    const MotionClip& clip = *s_.motions[a.motion];
+    MotionAnchor& an = anchors_[motion_entry];
+    const double start = *sched_[motion_entry].start;
+    if (!an.made) {
+      an.made = true;
+      an.origin = position_at(p, start);
+      an.yaw = facing_[p];
+      an.scale = d.neck_height / std::max(0.3, clip.frames.front().neck.z);
+    }
+    mp = place_pose(clip.at(t - start), an.origin, an.yaw, an.scale, a.in_place);
+    facing_[p] = pose_facing(mp);
+    st.walking = false;
+  }
   const double facing = facing_[p];
 
   BodyPose& b = st.pose;
@@ -479,8 +519,8 @@ void ScriptPlayer::pose_person(int p) {
   b.forward = {std::cos(facing), std::sin(facing), 0};
   b.left = {-std::sin(facing), std::cos(facing), 0};
   const Vec3 F = b.forward, L = b.left;
-  Vec3 root = pos;
-  if (!st.walking && im.sway_m > 0) {
+  Vec3 root = motion_entry >= 0 ? Vec3{mp.hips.x, mp.hips.y, 0} : pos;
+  if (!st.walking && im.sway_m > 0 && motion_entry < 0) {
     const double w = 2 * kPi * im.sway_hz * t;
     root = root + im.sway_m * std::sin(w + sway_phase_[2 * p]) * F +
            (0.7 * im.sway_m * std::sin(0.77 * w + sway_phase_[2 * p + 1])) * L;
@@ -490,6 +530,22 @@ void ScriptPlayer::pose_person(int p) {
   b.pelvis = up(d.pelvis_centre_height);
   b.neck = up(d.neck_height);
   b.head_centre = up(d.head_centre_height);
+  b.spine = lerp(b.pelvis, b.neck, 0.5);
+  b.torso_centre = up(d.torso_centre_height);
+  b.torso_up = kUp;
+  if (motion_entry >= 0) {
+    // The trunk and the head's position follow the clip; the head's orientation stays the
+    // script's (towards the camera unless a head action directs it), so the face stays in view.
+    b.pelvis = mp.hips;
+    b.neck = mp.neck;
+    b.spine = mp.chest;
+    b.head_centre =
+        mp.neck + (d.head_centre_height - d.neck_height) * normalized(mp.head - mp.neck);
+    b.torso_up = normalized(mp.neck - mp.hips);
+    const double f =
+        (d.torso_centre_height - d.pelvis_centre_height) / (d.neck_height - d.pelvis_centre_height);
+    b.torso_centre = lerp(mp.hips, mp.neck, f);
+  }
 
   // Which entries are active now.
   const int n = static_cast<int>(s_.script.size());
@@ -808,6 +864,31 @@ void ScriptPlayer::pose_person(int p) {
       arm.hand.fingertip = arm.hand.centre + finger_length(pose.posture, d, im) * pose.axis;
     }
     st.posture[side] = pose.posture;
+  }
+
+  // The clip's limbs. The palm centre is the clip's hand joint (what the emotion model was
+  // trained on), the wrist wrist_to_palm behind it along the forearm.
+  if (motion_entry >= 0) {
+    for (int side = 0; side < 2; ++side) {
+      const Vec3 out = (side == 0 ? 1.0 : -1.0) * L;
+      ArmPose& arm = b.arm[side];
+      arm.shoulder = mp.shoulder[side];
+      arm.elbow = mp.elbow[side];
+      HandPose& h = arm.hand;
+      h.axis = normalized(mp.hand[side] - mp.elbow[side]);
+      h.centre = mp.hand[side];
+      arm.wrist = h.centre - d.wrist_to_palm * h.axis;
+      h.normal = perp_to(-1.0 * out, h.axis, F);
+      h.posture = Posture::kRelaxed;
+      h.fingertip = h.centre + finger_length(Posture::kRelaxed, d, im) * h.axis;
+      st.posture[side] = Posture::kRelaxed;
+      st.hand_entry[side] = -1;
+      b.hip[side] = mp.hip[side];
+      b.knee[side] = mp.knee[side];
+      b.foot[side] = mp.ankle[side];
+    }
+    for (ActiveAction& aa : st.actions)
+      if (aa.entry == motion_entry) aa.phase = "move";
   }
 
   // Pointing truth from the posed body.

@@ -118,6 +118,13 @@ class ScriptPlayer {
     PointingState truth;  // target fields; rays are recomputed per frame
   };
 
+  struct MotionAnchor {  // a play_motion's clip frame placed in the room at its start
+    bool made = false;
+    Vec3 origin;       // floor point under the clip's first-frame hips
+    double yaw = 0;    // radians: the clip's +x becomes this heading
+    double scale = 1;  // the person's neck height over the clip's
+  };
+
   void resolve();
   double duration_of(int i) const;
   Vec3 position_at(int person, double t) const;
@@ -131,6 +138,7 @@ class ScriptPlayer {
   std::vector<int> prev_;  // previous sibling of the same person, or -1
   std::vector<std::vector<Segment>> segments_;
   std::vector<ArmPlan> plans_;
+  std::vector<MotionAnchor> anchors_;
   std::vector<PersonState> people_;
   std::vector<double> facing_;                 // smoothed body heading, radians
   std::vector<double> head_yaw_, head_pitch_;  // smoothed, radians, relative to the body

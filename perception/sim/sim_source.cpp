@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "perception/sim/motion.h"
 #include "perception/source_kinds.h"
 
 namespace hri::sim {
@@ -312,6 +313,7 @@ std::string SimSource::truth(std::int64_t index, std::int64_t time_us, double t,
     joints["eyes"] = vec3(b.eye_centre);
     joints["neck"] = vec3(b.neck);
     joints["pelvis"] = vec3(b.pelvis);
+    joints["spine"] = vec3(b.spine);
     const char* sides[2] = {"left", "right"};
     for (int s = 0; s < 2; ++s) {
       const std::string k = std::string("_") + (s == 0 ? "l" : "r");
@@ -415,6 +417,7 @@ Result<std::unique_ptr<SimSource>> open_sim(const std::string& scenario,
                                             const SourceOptions& options) {
   auto s = load_scenario(scenario);
   if (!s.ok()) return s.status();
+  if (Status m = load_motions(*s, options.data_root); !m.ok()) return m;
   return std::make_unique<SimSource>(std::move(s).value(), options, "sim:" + scenario);
 }
 

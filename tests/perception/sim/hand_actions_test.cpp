@@ -13,7 +13,7 @@ using namespace hri;
 
 namespace {
 
-Vec3 vec(const json& a) { return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()}; }
+using simtest::vec;
 
 json with_script(json script, double duration_s) {
   json s = simtest::base_scenario(duration_s);

@@ -21,7 +21,7 @@ using namespace hri::sim;
 
 namespace {
 
-Vec3 vec(const json& a) { return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()}; }
+using simtest::vec;
 
 cv::Mat bgr_of(const Frame& f) {
   return cv::Mat(f.height(), f.width(), CV_8UC3, const_cast<std::uint8_t*>(f.bgr.data()));

@@ -3,6 +3,7 @@
 #include "perception/sim/scenario.h"
 
 #include <catch2/catch.hpp>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -39,6 +40,12 @@ TEST_CASE("Every bundled scenario opens and renders its first frame", "[sim][sce
   for (const auto& name : names) {
     INFO(name);
     auto src = open_sim_source(name, simtest::fast_options());
+    if (!src.ok() && src.status().code() == Status::Code::kNotFound &&
+        !std::filesystem::exists(simtest::fast_options().data_root)) {
+      WARN("skipped " << name << ": " << src.status().to_string()
+                      << " (../shared/data not installed)");
+      continue;
+    }
     REQUIRE(src.ok());
     CHECK((*src)->mode() == Mode::kSimulated);
     CHECK((*src)->name() == "sim:" + name);

@@ -16,7 +16,7 @@ using namespace hri::sim;
 
 namespace {
 
-Vec3 vec(const json& a) { return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()}; }
+using simtest::vec;
 
 Event robot_say(const std::string& text) {
   Event e;

@@ -15,6 +15,7 @@ inline SourceOptions fast_options(std::uint64_t seed = 1) {
   o.realtime = false;
   o.fast_speech = true;
   o.seed = seed;
+  o.data_root = HRI_SOURCE_DIR "/../shared/data";  // play_motion clips
   return o;
 }
 
@@ -37,6 +38,11 @@ inline FramePtr next_frame(FrameSource& s) {
 }
 
 inline nlohmann::json truth_of(const Frame& f) { return nlohmann::json::parse(f.truth_json); }
+
+// A truth point [x, y, z].
+inline Vec3 vec(const nlohmann::json& a) {
+  return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()};
+}
 
 // A person standing `distance_m` in front of the default camera, facing it.
 inline nlohmann::json standing_person(double distance_m, const std::string& skin = "medium") {

@@ -20,10 +20,11 @@ namespace hri::test {
 class DemoRun {
  public:
   // `scenario` is a bundled name (perception/sim/scenarios/NAME.json); `step` is the navigation
-  // client's time per execution step.
+  // client's time per execution step; `config`: more serve options (emotion_model, ...).
   explicit DemoRun(const std::string& scenario,
-                   std::chrono::milliseconds step = std::chrono::milliseconds(400))
-      : session_(scenario, step) {}
+                   std::chrono::milliseconds step = std::chrono::milliseconds(400),
+                   const nlohmann::json& config = nlohmann::json::object())
+      : session_(scenario, step, false, config) {}
 
   // Every event of `type` in the log so far.
   nlohmann::json events(const std::string& type) const { return session_.events(type); }
@@ -64,12 +65,16 @@ class DemoRun {
 
   std::vector<NavDelivery> deliveries() const { return session_.deliveries(); }
 
-  // Stops the navigation client and the server, then checks that `hri replay` reproduces every
-  // decision of the log and `hri verify` accepts it. Returns the number of decisions replayed.
+  // The server's port (for the API routes the helpers above do not cover).
+  std::uint16_t port() const { return session_.port(); }
+
+  // Stops the navigation client and the server, then checks that `hri replay` (with serve's
+  // config: the reducers' options, e.g. emotion_alert_s, decide) reproduces every decision of the
+  // log and `hri verify` accepts it. Returns the number of decisions replayed.
   int finish() {
     session_.stop_navigation();
     REQUIRE(session_.server().stop_with(SIGTERM) == 0);
-    auto replay = run_hri({"replay", "--db", session_.db()});
+    auto replay = run_hri({"replay", "--db", session_.db(), "--config", session_.config_path()});
     INFO(replay.out);
     CHECK(replay.exit_code == 0);
     const std::string last = replay.last_line();

@@ -27,9 +27,11 @@ namespace hri::test {
 class SimSession {
  public:
   // `scenario`: a bundled name or a path; `step`: the navigation client's time per execution
-  // step; `loop`: the scene starts again at its end (config source_loop).
-  SimSession(const std::string& scenario, std::chrono::milliseconds step, bool loop = false)
-      : db_(dir_.file("hri.db")), server_(serve_args(scenario, db_, loop)) {
+  // step; `loop`: the scene starts again at its end (config source_loop); `config`: more options
+  // for serve's config file (config_path(), which replay reads too).
+  SimSession(const std::string& scenario, std::chrono::milliseconds step, bool loop = false,
+             const nlohmann::json& config = nlohmann::json::object())
+      : db_(dir_.file("hri.db")), server_(serve_args(scenario, db_, loop, config)) {
     NavClientOptions o;
     o.url = "http://127.0.0.1:" + std::to_string(server_.port());
     o.modes = {"simulated"};
@@ -52,6 +54,8 @@ class SimSession {
   HriServer& server() { return server_; }
   std::uint16_t port() const { return server_.port(); }
   const std::string& db() const { return db_; }
+  // The config file serve was started with.
+  std::string config_path() const { return db_ + ".config.json"; }
 
   // Every event of `type` in the log so far (payloads decrypted: access control is off). Throws
   // std::runtime_error when the server does not answer 200.
@@ -86,10 +90,12 @@ class SimSession {
 
  private:
   static std::vector<std::string> serve_args(const std::string& scenario, const std::string& db,
-                                             bool loop) {
+                                             bool loop, const nlohmann::json& config) {
     const std::string cfg = db + ".config.json";
-    std::ofstream(cfg) << (loop ? R"({"sim_navigation": false, "source_loop": true})"
-                                : R"({"sim_navigation": false})");
+    nlohmann::json c = config;
+    c["sim_navigation"] = false;
+    if (loop) c["source_loop"] = true;
+    std::ofstream(cfg) << c.dump();
     return {"--db", db, "--source", "sim:" + scenario, "--config", cfg};
   }
 

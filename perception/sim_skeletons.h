@@ -2,7 +2,9 @@
 // joints": Debian packages no Kinect skeleton tracker, so on the simulated scene the truth stands
 // in for one): each frame's truth people with joints become `body.skeleton` events in the Kinect
 // SDK's 20-joint set (room metres, z up), attributed to the presence person whose face is nearest
-// the truth head (within 0.5 m), at most `rate_hz` per person. Frames without truth (a Kinect, a
+// the truth head (within 0.5 m), at most `rate_hz` per person. Spine is the truth's `spine` joint
+// (the pelvis-neck midpoint, or a recorded motion's chest: perception/sim/README.md
+// "play_motion"), that midpoint when the truth has none. Frames without truth (a Kinect, a
 // recording without it) give nothing.
 //
 // Thread: the perception thread only.

@@ -293,7 +293,8 @@ Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
   // fsg_search_init and jsgf_build_fsg): the grammar's own decoder settings are set just for
   // that, then the previous values come back (the other searches keep the one-word settings).
   // The name search, a sentence grammar too, is built with them (`hri eval speech --data
-  // names`: 0.576 of the listed names against 0.523 with the one-word settings).
+  // names` on the list of 132 names it then had: 0.576 of them against 0.523 with the one-word
+  // settings; 0.557 on the 131 of now).
   std::vector<std::pair<std::string, double>> saved;
   for (const auto& [k, v] : vocabulary.grammar.decoder) {
     saved.emplace_back(k, cmd_ln_float_r(impl_->config, k.c_str()));

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <map>
 
+#include "perception/hands/teaching.h"
 #include "perception/source_kinds.h"
 #include "perception/vision/face_tracker.h"
 #include "storage/events/catalogue.h"
@@ -162,6 +163,66 @@ TEST_CASE("APersonsOwnPostureTemplateOverridesTheGenericOneForThem", "[hands][st
   REQUIRE(r.ok());
   CHECK(r->name == "open_hand");
   CHECK(r->owner == "ann");
+}
+
+TEST_CASE("AFistTaughtLiveAsSomeonesStopIsTheirStop", "[hands][stage][teaching]") {
+  // Demo 6's teaching, offline: the person holds a fist 2.3 m away, a live capture of 4 s makes
+  // their own "stop" the way the API's teacher does (every shot, the medoid), and a second pass
+  // with them identified should read their fist as their stop.
+  const nlohmann::json scenario = {{"format", "hri-scenario/1"},
+                                   {"name", "fist"},
+                                   {"duration_s", 6.0},
+                                   {"people",
+                                    {{{"id", "anna"},
+                                      {"height_m", 1.64},
+                                      {"sleeves", "long"},
+                                      {"skin", "light_medium"},
+                                      {"hair", "brown"},
+                                      {"start", {{"x", 2.3}, {"y", -0.3}, {"facing_deg", 180}}}}}},
+                                   {"script",
+                                    {{{"t", 0.5},
+                                      {"action", "hold_posture"},
+                                      {"posture", "fist"},
+                                      {"hand", "right"},
+                                      {"duration_s", 5.0}}}}};
+  test::TempDir dir;
+  const std::string path = dir.file("fist.json");
+  std::ofstream(path) << scenario.dump();
+  auto first = HandsStage::create({});
+  REQUIRE(first.ok());
+  auto shots = (*first)->capture(4.0);
+  Run warm = run_scenario(path, 5, **first);
+  REQUIRE(shots.wait_for(std::chrono::seconds(0)) == std::future_status::ready);
+  auto capture = shots.get();
+  REQUIRE(capture.ok());
+  REQUIRE(capture->shots.size() >= 5);
+  std::vector<FramePtr> frames;
+  std::vector<std::optional<HandObservation>> hands;
+  for (const auto& sh : capture->shots) {
+    frames.push_back(sh.frame);
+    hands.emplace_back(HandObservation{sh.hand.u_px, sh.hand.v_px, sh.hand.depth_m});
+  }
+  auto own = posture_template_from_frames(frames, hands, "stop", "", "anna");
+  REQUIRE(own.ok());
+  auto second = HandsStage::create({});
+  REQUIRE(second.ok());
+  std::vector<PostureTemplate> set = generic_posture_templates();
+  set.push_back(*own);
+  REQUIRE((*second)->set_postures(set).ok());
+  REQUIRE_FALSE(of_type(warm, kHandTracked).empty());
+  (*second)->set_identity(of_type(warm, kHandTracked).front()->payload["person_id"], "anna");
+  Run mine = run_scenario(path, 5, **second);
+  std::map<std::string, int> names;
+  std::string scores;
+  for (const Event* e : of_type(mine, kGesturePosture)) {
+    ++names[e->payload["name"].get<std::string>() + "/" + e->payload["owner"].get<std::string>()];
+    scores += e->payload["scores"].dump().substr(0, 300) + "\n";
+  }
+  std::string seen;
+  for (const auto& [k, v] : names) seen += k + "=" + std::to_string(v) + " ";
+  INFO("shots " << capture->shots.size() << "; postures: " << seen << "\n" << scores);
+  CHECK(names["stop/anna"] > 0);
+  CHECK(names["fist/"] == 0);
 }
 
 TEST_CASE("HandsStageRefusesBadOptionsByName", "[hands][stage]") {

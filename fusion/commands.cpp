@@ -189,12 +189,32 @@ bool CommandBook::apply(const Event& e) {
   Command& c = it->second;
   auto next = next_state(c, kind);
   if (!next) return false;
+  if (!is_final(c.status) && is_final(*next)) ++finals_;
   c.status = *next;
   c.reports.push_back({e.seq, std::string(kind), p.message, p.step, p.fraction, e.occurred_at});
   c.updated_seq = e.seq;
   c.updated_at = e.occurred_at;
   last_seq_ = e.seq;
+  prune();
   return true;
+}
+
+void CommandBook::prune() {
+  if (finals_ <= kept_final_) return;
+  size_t drop = finals_ - kept_final_;
+  std::vector<std::string> kept;
+  kept.reserve(order_.size() - drop);
+  for (std::string& id : order_) {
+    auto it = by_id_.find(id);
+    if (drop > 0 && is_final(it->second.status)) {
+      by_id_.erase(it);
+      --drop;
+      --finals_;
+    } else {
+      kept.push_back(std::move(id));
+    }
+  }
+  order_ = std::move(kept);
 }
 
 const Command* CommandBook::find(std::string_view id) const {
@@ -245,8 +265,8 @@ nlohmann::json CommandBook::to_json() const {
   return {{"commands", std::move(commands)}, {"last_seq", last_seq_}};
 }
 
-Result<CommandBook> CommandBook::from_json(const nlohmann::json& j) {
-  CommandBook book;
+Result<CommandBook> CommandBook::from_json(const nlohmann::json& j, size_t kept_final) {
+  CommandBook book(kept_final);
   try {
     book.last_seq_ = j.at("last_seq").get<std::int64_t>();
     const nlohmann::json& commands = j.at("commands");
@@ -256,9 +276,11 @@ Result<CommandBook> CommandBook::from_json(const nlohmann::json& j) {
       if (!c.ok()) return c.status().with_context("commands/" + std::to_string(i));
       if (book.by_id_.count(c->id))
         return Status::Corruption("command id " + c->id + " appears twice");
+      if (is_final(c->status)) ++book.finals_;
       book.order_.push_back(c->id);
       book.by_id_.emplace(c->id, std::move(c).value());
     }
+    book.prune();  // a snapshot saved with a larger bound
   } catch (const nlohmann::json::exception& e) {
     return Status::Corruption(std::string("command book: ") + e.what());
   }

@@ -80,6 +80,14 @@ Result<Command> command_from_json(const nlohmann::json& j);
 
 class CommandBook {
  public:
+  // Finished commands kept: a book that folds a robot's every command for months would grow
+  // without end (and each reducer checkpoint serialises all of it), so once more than this many
+  // commands are final (done, failed, cancelled), the oldest final ones leave the book. Commands
+  // still running always stay. What left stays in the log (GET /api/v1/events?type=command.
+  // issued). The bound depends only on the events folded, so replay keeps the same ones.
+  static constexpr size_t kDefaultKeptFinal = 1000;
+  explicit CommandBook(size_t kept_final = kDefaultKeptFinal) : kept_final_(kept_final) {}
+
   // Folds one event; true when it changed the book. Events of other types, duplicates (an id
   // issued again) and reports that check_report() refuses change nothing.
   bool apply(const Event& e);
@@ -99,19 +107,25 @@ class CommandBook {
   // accepted or in_progress); null when none. One command runs at a time, except stop.
   const Command* current() const;
 
-  // Commands in the order they were issued.
+  // Commands in the order they were issued (those kept).
   const std::vector<std::string>& order() const { return order_; }
   size_t size() const { return order_.size(); }
+  size_t final_count() const { return finals_; }
   std::int64_t last_seq() const { return last_seq_; }
 
   // Every command, newest first, until `fn` returns false.
   void visit_newest(const std::function<bool(const Command&)>& fn) const;
   nlohmann::json to_json() const;  // {"commands":[…in issue order…], "last_seq"}
-  static Result<CommandBook> from_json(const nlohmann::json& j);
+  static Result<CommandBook> from_json(const nlohmann::json& j,
+                                       size_t kept_final = kDefaultKeptFinal);
 
  private:
+  void prune();  // the oldest final commands beyond kept_final_ leave
+
+  size_t kept_final_ = kDefaultKeptFinal;
   std::map<std::string, Command, std::less<>> by_id_;
   std::vector<std::string> order_;  // ids by issued_seq
+  size_t finals_ = 0;               // commands in by_id_ whose status is final
   std::int64_t last_seq_ = 0;       // last event that changed the book
 };
 

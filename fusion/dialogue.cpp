@@ -366,6 +366,11 @@ void DialogueImpl::run() {
   auto old = [&](const Buffered& b) { return b.at < horizon; };
   s_.deictic.erase(std::remove_if(s_.deictic.begin(), s_.deictic.end(), old), s_.deictic.end());
   s_.hand.erase(std::remove_if(s_.hand.begin(), s_.hand.end(), old), s_.hand.end());
+  // A posture older than the horizon by posture_repeat_s can make no later one a repeat (one
+  // reported up to buffer_s late still compares with it as before); people who left go with it.
+  const Micros posture_horizon = horizon - micros(o_.posture_repeat_s);
+  std::erase_if(s_.last_posture,
+                [&](const auto& kv) { return kv.second.second < posture_horizon; });
 }
 
 void DialogueImpl::check_deadlines() {

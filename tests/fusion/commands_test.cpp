@@ -200,3 +200,58 @@ TEST_CASE("The snapshot round trip gives an equal book and the projection restor
   CHECK(q.restore({{"commands", 3}, {"last_seq", 1}}).code() == Status::Code::kCorruption);
   CHECK(q.restore(nlohmann::json::array()).code() == Status::Code::kCorruption);
 }
+
+TEST_CASE("The book keeps every running command and only the newest final ones") {
+  CommandBook book(3);
+  // cmd-1 never finishes; cmd-2 .. cmd-7 each issued and done.
+  book.apply(issued(1, "cmd-1"));
+  std::int64_t seq = 2;
+  for (int i = 2; i <= 7; ++i) {
+    const std::string id = "cmd-" + std::to_string(i);
+    book.apply(issued(seq++, id));
+    book.apply(report(seq++, "accepted", id));
+    book.apply(report(seq++, "done", id));
+  }
+  CHECK(book.final_count() == 3);
+  CHECK(book.size() == 4);
+  CHECK(book.find("cmd-1") != nullptr);  // still running: never pruned
+  for (const char* gone : {"cmd-2", "cmd-3", "cmd-4"}) CHECK(book.find(gone) == nullptr);
+  CHECK(book.order() == std::vector<std::string>{"cmd-1", "cmd-5", "cmd-6", "cmd-7"});
+  CHECK(book.current()->id == "cmd-1");
+  // A report for a command that left the book is refused as for an unknown one.
+  CHECK(book.check_report("done", "cmd-2").code() == Status::Code::kNotFound);
+  // A snapshot saved with a larger bound is cut to this one's on restore.
+  auto small = CommandBook::from_json(book.to_json(), 1);
+  REQUIRE(small.ok());
+  CHECK(small->order() == std::vector<std::string>{"cmd-1", "cmd-7"});
+}
+
+TEST_CASE("A book folding many commands stays bounded and its snapshot with it") {
+  CommandsProjection p;
+  std::vector<Event> out;
+  std::int64_t seq = 1;
+  const auto run = [&](int n) {
+    for (int i = 0; i < n; ++i) {
+      const std::string id = "cmd-" + std::to_string(seq);
+      p.apply(issued(seq++, id), &out);
+      p.apply(report(seq++, "accepted", id), &out);
+      p.apply(report(seq++, "progress", id, 1, 0.5, "grasping"), &out);
+      p.apply(report(seq++, "done", id), &out);
+    }
+  };
+  run(CommandBook::kDefaultKeptFinal);
+  const size_t full = p.snapshot().dump().size();
+  CHECK(p.book().size() == CommandBook::kDefaultKeptFinal);
+  run(2000);
+  CHECK(p.book().size() == CommandBook::kDefaultKeptFinal);
+  // The newest is the last one issued; the oldest kept is the 1000th from the end.
+  CHECK(p.book().order().back() == "cmd-" + std::to_string(seq - 4));
+  CHECK(p.book().order().front() ==
+        "cmd-" +
+            std::to_string(seq - 4 * static_cast<std::int64_t>(CommandBook::kDefaultKeptFinal)));
+  // Same shape of commands, larger seqs: the snapshot grows by digits, not by commands.
+  CHECK(p.snapshot().dump().size() < full * 11 / 10);
+  CommandsProjection q;
+  REQUIRE(q.restore(p.snapshot()).ok());
+  CHECK(q.snapshot() == p.snapshot());
+}

@@ -115,9 +115,10 @@ class Harness {
   std::vector<Event> report(const std::string& kind, const std::string& id, double t) {
     return event("command." + kind, CommandReport{id, "", 0, 0}, t);
   }
-  std::vector<Event> posture(double t, const std::string& name, const std::string& owner = "") {
+  std::vector<Event> posture(double t, const std::string& name, const std::string& owner = "",
+                             const std::string& person = "p1") {
     GesturePosture g;
-    g.person_id = "p1";
+    g.person_id = person;
     g.hand = "right";
     g.name = name;
     g.owner = owner;
@@ -696,4 +697,15 @@ TEST_CASE("ACommandNotAcceptedOrNotDoneInTimeFailsAndTheRobotSaysSo", "[dialogue
     CHECK_FALSE(find(h.tick(40.0), kCommandFailed));
     CHECK(h.dialogue().wake_at() == std::nullopt);
   }
+}
+
+TEST_CASE("ThePostureRepeatMemoryForgetsPeopleOnceNoPostureCanRepeatTheirs", "[dialogue]") {
+  Harness h;
+  // 200 people, one a second, each showing a posture the table leaves unmapped: the memory of the
+  // last posture per person (for "held: the same gesture again") keeps only those within the
+  // gesture buffer plus the repeat window of event time, not every person ever seen.
+  for (int i = 0; i < 200; ++i) h.posture(2.0 + i, "unmapped_shape", "", "p" + std::to_string(i));
+  const size_t kept = h.dialogue().snapshot()["last_posture"].size();
+  CHECK(kept >= 20);  // buffer_s 20 s: the recent ones stay
+  CHECK(kept <= 25);  // + posture_repeat_s 3 s
 }

@@ -34,6 +34,7 @@
 #include "server/emotion_wiring.h"
 #include "server/eval.h"
 #include "server/hands_wiring.h"
+#include "server/memory_status.h"
 #include "server/people_wiring.h"
 #include "server/reducers.h"
 #include "server/replay.h"
@@ -415,13 +416,14 @@ int cmd_serve(const std::vector<std::string>& args) {
   CommandWebhook* webhook_ptr = webhook.get();
   PeopleWiring* people_ptr = people->get();
   EmotionWiring* emotion_ptr = emotion->get();
-  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr,
-                     emotion_ptr]() -> nlohmann::json {
+  ao.health_extra = [sensing_ptr, speech_ptr, webhook_ptr, people_ptr, emotion_ptr,
+                     log_ptr = log->get()]() -> nlohmann::json {
     return {{"sensor", sensing_ptr ? sensing_ptr->status_json() : nlohmann::json()},
             {"speech", speech_ptr->status_json()},
             {"people", people_ptr->status_json()},
             {"webhook", webhook_ptr ? webhook_ptr->status_json() : nlohmann::json()},
-            {"emotion", emotion_ptr->status_json()}};
+            {"emotion", emotion_ptr->status_json()},
+            {"memory", memory_status_json(*log_ptr)}};
   };
   // /api/v1/health says whether this port speaks TLS.
   ao.health_extra = [inner = std::move(ao.health_extra), tls = !ao.tls_cert.empty()] {

@@ -148,6 +148,7 @@ class EventLog::Impl {
   const Catalogue& cat_;
   std::optional<crypto::SigningKey> key_;
   std::atomic<std::uint64_t> transactions_{0}, events_{0};
+  std::atomic<std::uint64_t> writer_cache_bytes_{0};  // the write connection's page cache
 
   // Writer side.
   sql::Db wdb_;
@@ -173,6 +174,7 @@ class EventLog::Impl {
   // Readers.
   std::mutex rmu_;
   std::vector<std::unique_ptr<sql::Db>> readers_;  // GUARDED_BY(rmu_): idle connections
+  std::atomic<std::uint64_t> readers_open_{0};     // read connections, idle and in use
   std::mutex kmu_;
   std::unordered_map<std::string, std::string> rkeys_;  // GUARDED_BY(kmu_): reader key cache
 
@@ -237,7 +239,8 @@ Status EventLog::Impl::open() {
   if (!opts_.read_only) {
     s = wdb_.exec(
         "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; PRAGMA secure_delete=ON; "
-        "PRAGMA cache_size=-16000; PRAGMA wal_autocheckpoint=4000;");
+        "PRAGMA cache_size=-" +
+        std::to_string(kWriterCacheKiB) + "; PRAGMA wal_autocheckpoint=4000;");
     if (!s.ok()) return s.with_context(opts_.path);
     auto v = migrate(wdb_.get(), builtin_migrations(), opts_.path);
     if (!v.ok()) return v.status();
@@ -387,6 +390,10 @@ void EventLog::Impl::writer_loop() {
       }
       transactions_.fetch_add(1, std::memory_order_relaxed);
       events_.fetch_add(committed.size(), std::memory_order_relaxed);
+      int cache = 0, unused = 0;
+      if (sqlite3_db_status(wdb_.get(), SQLITE_DBSTATUS_CACHE_USED, &cache, &unused, 0) ==
+          SQLITE_OK)
+        writer_cache_bytes_.store(static_cast<std::uint64_t>(cache), std::memory_order_relaxed);
       if (!shredded.empty()) {
         std::lock_guard<std::mutex> l(kmu_);
         for (const auto& subj : shredded) rkeys_.erase(subj);
@@ -740,6 +747,7 @@ void EventLog::Impl::close() {
   }
   {
     std::lock_guard<std::mutex> l(rmu_);
+    readers_open_ -= readers_.size();
     readers_.clear();
   }
   wdb_ = sql::Db();
@@ -764,16 +772,19 @@ Result<sql::Db*> EventLog::Impl::acquire_reader() {
   auto db = sql::Db::open(opts_.path, true, false);
   if (!db.ok()) return db.status();
   auto* p = new sql::Db(std::move(db.value()));
-  p->exec("PRAGMA cache_size=-4000");
+  p->exec("PRAGMA cache_size=-" + std::to_string(kReaderCacheKiB));
+  ++readers_open_;
   return p;
 }
 
 void EventLog::Impl::release_reader(sql::Db* db) {
   std::lock_guard<std::mutex> l(rmu_);
-  if (readers_.size() < 8)
+  if (readers_.size() < 8) {
     readers_.emplace_back(db);
-  else
+  } else {
     delete db;
+    --readers_open_;
+  }
 }
 
 Result<std::string> EventLog::Impl::subject_key(sql::Db* db, const std::string& subject) {
@@ -1304,6 +1315,11 @@ EventLog::Stats EventLog::stats() const {
   Stats s;
   s.transactions = impl_->transactions_.load();
   s.events = impl_->events_.load();
+  s.readers = impl_->readers_open_.load();
+  s.writer_cache_bytes = impl_->writer_cache_bytes_.load(std::memory_order_relaxed);
+  // A read-only log's own connection keeps SQLite's default cache (2000 KiB).
+  s.cache_limit_bytes =
+      ((impl_->opts_.read_only ? 2000 : kWriterCacheKiB) + s.readers * kReaderCacheKiB) * 1024;
   std::lock_guard<std::mutex> l(impl_->qmu_);
   s.queued = impl_->queued_events_;
   return s;

@@ -159,10 +159,19 @@ class EventLog {
   // Unavailable.
   void close();
 
+  // SQLite page cache bounds (PRAGMA cache_size): the write connection's, and each read
+  // connection's (at most 8 idle ones are kept, plus those in use at the moment).
+  static constexpr std::uint64_t kWriterCacheKiB = 16000;
+  static constexpr std::uint64_t kReaderCacheKiB = 4000;
+
   struct Stats {
     std::uint64_t transactions = 0;
     std::uint64_t events = 0;
     std::uint64_t queued = 0;
+    std::uint64_t readers = 0;             // read connections open (idle and in use)
+    std::uint64_t writer_cache_bytes = 0;  // the write connection's page cache, after its last
+                                           // transaction (bound: kWriterCacheKiB)
+    std::uint64_t cache_limit_bytes = 0;   // the page caches' bound over every open connection
   };
   Stats stats() const;
 

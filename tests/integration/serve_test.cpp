@@ -77,6 +77,17 @@ TEST_CASE("ServeRecordsItsLifeAndStopsCleanlyOnSigterm", "[integration]") {
     CHECK(health["status"] == "ok");
     // server.started, and the dialogue's robot.status "waiting" derived from it (any moment).
     CHECK(health["last_seq"].get<std::int64_t>() >= 1);
+    // Where the memory goes (issue 12's soak reads it): the process, glibc's heap, SQLite.
+    const nlohmann::json& m = health["memory"];
+    CHECK(m["rss_kb"].get<std::int64_t>() > 1000);
+    CHECK(m["heap_in_use_bytes"].get<std::int64_t>() > 0);
+    CHECK(m["heap_in_use_bytes"].get<std::int64_t>() < m["rss_kb"].get<std::int64_t>() * 1024 * 4);
+    CHECK(m["sqlite_memory_used_bytes"].get<std::int64_t>() > 0);
+    CHECK(m["sqlite_writer_cache_bytes"].get<std::int64_t>() > 0);  // server.started was written
+    CHECK(m["sqlite_writer_cache_bytes"].get<std::int64_t>() <=
+          m["sqlite_writer_cache_limit_bytes"].get<std::int64_t>());
+    CHECK(m["sqlite_cache_limit_bytes"].get<std::int64_t>() >=
+          m["sqlite_writer_cache_limit_bytes"].get<std::int64_t>());
 
     auto r = http_request("127.0.0.1", server.port(), "POST", "/api/v1/events",
                           "[" + sample_json(1) + "," + sample_json(2) + "]",

@@ -551,3 +551,35 @@ TEST_CASE("InvalidUtf8IsRefusedNotFatal", "[event_log]") {
   CHECK(log->get(1)->payload["text"] == g.payload["text"]);
   CHECK(log->last_seq() == 1);
 }
+
+TEST_CASE("TheWritersPageCacheGrowsWithTheLogToItsBoundAndNoFurther", "[event_log][memory]") {
+  TempDir dir;
+  auto log = open_log(dir.file("log.db"));
+  constexpr std::uint64_t kBound = EventLog::kWriterCacheKiB * 1024;
+  REQUIRE(log->append(samples(0, 10)).ok());
+  const std::uint64_t small = log->stats().writer_cache_bytes;
+  CHECK(small > 0);
+  CHECK(small < kBound / 4);
+  // ~24 MB of payloads: more than the bound, so the cache must stop at it (it keeps the pages
+  // the writer wrote; without cache_size it would hold the whole log).
+  const std::string text(4000, 'x');
+  std::uint64_t most = 0;
+  for (int b = 0; b < 12; ++b) {
+    std::vector<Event> batch;
+    for (int i = 0; i < 500; ++i) {
+      Event e = test::sample(10 + b * 500 + i);
+      e.payload["text"] = text;
+      batch.push_back(std::move(e));
+    }
+    REQUIRE(log->append(std::move(batch)).ok());
+    most = std::max(most, log->stats().writer_cache_bytes);
+  }
+  CHECK(most > kBound / 2);         // it did fill
+  CHECK(most <= kBound * 11 / 10);  // to its bound (pages carry a small header each)
+  // Read connections: opened on demand, pooled, each with its own (smaller) bound.
+  REQUIRE(log->read({}).ok());
+  const EventLog::Stats st = log->stats();
+  CHECK(st.readers >= 1);
+  CHECK(st.cache_limit_bytes ==
+        (EventLog::kWriterCacheKiB + st.readers * EventLog::kReaderCacheKiB) * 1024);
+}

@@ -18,14 +18,21 @@
 //             client. Goal <= 20 ms p99 (bench_stop measures the p99 over many rounds; this is
 //             the figure through the whole live loop, one per run).
 //   soak      with --soak S: `sim:demo` looping for S seconds (600 for the 10 minutes);
-//             the server's CPU (utime + stime from /proc) and RSS every 10 s, and the growth of
-//             RSS between the first and the last minute.
+//             every 10 s the server's CPU (utime + stime from /proc), RSS, and from /health
+//             `memory` glibc's heap in use and free chunks, SQLite's memory and the log's write
+//             connection's page cache with its bound; every minute each reducer's snapshot size.
+//             Then RSS at 60/300/600 s/end (medians of the minute around) and the slopes (MB/min,
+//             Theil-Sen and least squares) over the second half, split into the program's own
+//             heap, SQLite (and SQLite less that cache), glibc's free chunks and what lies outside
+//             the heap, and a verdict: PLATEAU or GROWTH against --soak-limit (0.05 MB/min).
 //
-//   build/tests/bench/bench_loop [--runs N] [--soak S [--only-soak]] [--quick]
+//   build/tests/bench/bench_loop [--runs N] [--soak S [--only-soak] [--soak-limit MB_PER_MIN]]
+//                                [--quick]
 // --quick: one run of each, 300 frames for `frame`, no soak.
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -238,52 +245,216 @@ void stop_case(int runs) {
       bench::median(stream));
 }
 
-void soak_case(int seconds) {
+// One soak sample: the process from /proc, the server's own view from /health `memory`.
+struct SoakSample {
+  double at_s = 0;
+  Proc proc;
+  double heap_mb = 0, heap_free_mb = 0, sqlite_mb = 0;
+  double writer_cache_mb = 0, writer_limit_mb = 0;  // the log's write connection's page cache
+  std::int64_t last_seq = 0;
+  double rss_mb() const { return proc.rss_kb / 1024.0; }
+  // RSS = heap in use (the program's own + SQLite's) + glibc's free chunks + what is outside the
+  // heap (code and files mapped, thread stacks, other mappings).
+  double own_heap_mb() const { return heap_mb - sqlite_mb; }
+  double outside_heap_mb() const { return rss_mb() - heap_mb - heap_free_mb; }
+};
+
+double mb(double bytes) { return bytes / (1024.0 * 1024.0); }
+
+// Median of `value` over the samples within 30 s of `t` (a minute around it); 0 for none.
+template <typename F>
+double median_near(const std::vector<SoakSample>& v, double t, F value) {
+  std::vector<double> xs;
+  for (const auto& s : v)
+    if (std::abs(s.at_s - t) <= 30) xs.push_back(value(s));
+  return bench::median(xs);
+}
+
+struct Slopes {
+  double theil_sen = 0, least_squares = 0;  // MB/min
+};
+
+// Per-minute slopes of `value` over the samples at or after `from_s`.
+template <typename F>
+Slopes slopes_after(const std::vector<SoakSample>& v, double from_s, F value) {
+  std::vector<double> x, y;
+  for (const auto& s : v)
+    if (s.at_s >= from_s) x.push_back(s.at_s / 60), y.push_back(value(s));
+  return {bench::theil_sen_slope(x, y), bench::ls_slope(x, y)};
+}
+
+// --soak: the looping demo for `seconds`; a sample every 10 s, the reducers' state sizes (their
+// snapshots' JSON) every minute. The verdict comes from the second half (the first is warm-up:
+// the scene's objects and people appear, the recogniser loads, buffers reach their working
+// size). SQLite's write connection keeps the pages it wrote in its page cache, which therefore
+// grows with the log up to its bound (cache_size, EventLog::kWriterCacheKiB): that growth is a
+// cache filling, not a leak, so the verdict asks that (1) what is not SQLite's (heap less
+// SQLite's memory, RSS less SQLite's memory) has a slope <= `limit_mb_min`, and (2) SQLite's
+// memory beyond that cache has one too; it says how far the cache is from its bound, i.e. how
+// much RSS may still rise.
+void soak_case(int seconds, double limit_mb_min) {
   test::SimSession s("demo", std::chrono::milliseconds(400), /*loop=*/true);
   const pid_t pid = s.server().pid();
-  std::vector<Proc> samples;
-  std::vector<double> at_s;
+  std::vector<SoakSample> samples;
+  std::map<std::string, std::vector<std::pair<double, double>>> states;  // name -> (min, bytes)
+  std::vector<std::string> names;
+  if (json p = get(s.port(), "/api/v1/projections"); p.is_object())
+    for (const auto& n : p["projections"]) names.push_back(n.get<std::string>());
   const auto t0 = Clock::now();
-  for (;;) {
-    samples.push_back(proc_of(pid));
-    at_s.push_back(bench::ms_since(t0) / 1e3);
-    std::printf("soak: %5.0f s  cpu %.1f s  rss %ld kB\n", at_s.back(), samples.back().cpu_s,
-                samples.back().rss_kb);
+  for (int tick = 0;; ++tick) {
+    SoakSample x;
+    x.proc = proc_of(pid);
+    x.at_s = bench::ms_since(t0) / 1e3;
+    const json h = get(s.port(), "/api/v1/health");
+    if (h.is_object() && h["memory"].is_object()) {
+      const json& m = h["memory"];
+      x.heap_mb = mb(m.value("heap_in_use_bytes", 0.0));
+      x.heap_free_mb = mb(m.value("heap_free_bytes", 0.0));
+      x.sqlite_mb = mb(m.value("sqlite_memory_used_bytes", 0.0));
+      x.writer_cache_mb = mb(m.value("sqlite_writer_cache_bytes", 0.0));
+      x.writer_limit_mb = mb(m.value("sqlite_writer_cache_limit_bytes", 0.0));
+      x.last_seq = h.value("last_seq", std::int64_t{0});
+    }
+    samples.push_back(x);
+    std::printf(
+        "soak: %5.0f s  cpu %6.1f s  rss %6.1f MB  heap in use %6.1f MB (free chunks %5.1f)  "
+        "sqlite %5.1f MB (writer cache %5.1f of %4.1f)  events %lld\n",
+        x.at_s, x.proc.cpu_s, x.rss_mb(), x.heap_mb, x.heap_free_mb, x.sqlite_mb, x.writer_cache_mb,
+        x.writer_limit_mb, static_cast<long long>(x.last_seq));
+    if (tick % 6 == 0) {
+      std::string line = "soak: state bytes:";
+      for (const auto& n : names) {
+        auto r = test::http_request("127.0.0.1", s.port(), "GET", "/api/v1/projections/" + n, "");
+        if (r.status != 200) continue;
+        states[n].emplace_back(x.at_s / 60, static_cast<double>(r.body.size()));
+        line += " " + n + " " + std::to_string(r.body.size());
+      }
+      std::printf("%s\n", line.c_str());
+    }
     std::fflush(stdout);
-    if (at_s.back() >= seconds) break;
+    if (x.at_s >= seconds) break;
     std::this_thread::sleep_for(std::chrono::seconds(10));
   }
-  const std::size_t n = samples.size();
-  const std::size_t minute = std::min<std::size_t>(6, n / 2);  // 6 samples: a minute
-  double first = 0, last = 0;
-  for (std::size_t i = 0; i < minute; ++i) first += samples[i].rss_kb / double(minute);
-  for (std::size_t i = n - minute; i < n; ++i) last += samples[i].rss_kb / double(minute);
-  const double cpu = (samples.back().cpu_s - samples.front().cpu_s) / (at_s.back() - at_s.front());
+  const SoakSample& last = samples.back();
+  const double end_s = last.at_s, from_s = end_s / 2;
+  const double cpu = (last.proc.cpu_s - samples.front().proc.cpu_s) / (end_s - samples[0].at_s);
+  const auto rss = [](const SoakSample& x) { return x.rss_mb(); };
+  const auto heap = [](const SoakSample& x) { return x.heap_mb; };
+  const auto sqlite = [](const SoakSample& x) { return x.sqlite_mb; };
+  const auto own = [](const SoakSample& x) { return x.own_heap_mb(); };
+  const auto outside = [](const SoakSample& x) { return x.outside_heap_mb(); };
+  const auto free_chunks = [](const SoakSample& x) { return x.heap_free_mb; };
+  const auto sqlite_rest = [](const SoakSample& x) { return x.sqlite_mb - x.writer_cache_mb; };
+  const Slopes s_rss = slopes_after(samples, from_s, rss),
+               s_heap = slopes_after(samples, from_s, heap),
+               s_sqlite = slopes_after(samples, from_s, sqlite),
+               s_own = slopes_after(samples, from_s, own),
+               s_outside = slopes_after(samples, from_s, outside),
+               s_free = slopes_after(samples, from_s, free_chunks),
+               s_rest = slopes_after(samples, from_s, sqlite_rest);
+  // Whether the writer's cache was at its bound over the whole window (5% short counts: pages
+  // come and go as transactions need them).
+  bool cache_full = true;
+  for (const auto& x : samples)
+    if (x.at_s >= from_s &&
+        (x.writer_limit_mb <= 0 || x.writer_cache_mb < 0.95 * x.writer_limit_mb))
+      cache_full = false;
+  std::printf("soak: %d s of sim:demo looping, %lld events; server CPU %.0f%% of one core\n",
+              seconds, static_cast<long long>(last.last_seq), cpu * 100);
   std::printf(
-      "soak: %d s of sim:demo looping: server CPU %.0f%% of one core on average; RSS first "
-      "minute %.1f MB, last minute %.1f MB (growth %.1f MB, %.1f%%)\n",
-      seconds, cpu * 100, first / 1024, last / 1024, (last - first) / 1024,
-      first > 0 ? (last - first) / first * 100 : 0.0);
+      "soak: RSS (median of the minute around): 60 s %.1f MB, 300 s %.1f MB, 600 s %.1f MB, end "
+      "(%.0f s) %.1f MB\n",
+      median_near(samples, 60, rss), median_near(samples, 300, rss), median_near(samples, 600, rss),
+      end_s, median_near(samples, end_s, rss));
+  std::printf(
+      "soak: heap in use 60 s %.1f MB, end %.1f MB (glibc's free chunks at the end %.1f MB); "
+      "sqlite 60 s %.1f MB, end %.1f MB, of which the write connection's page cache %.1f MB "
+      "(bound %.1f MB)\n",
+      median_near(samples, 60, heap), median_near(samples, end_s, heap), last.heap_free_mb,
+      median_near(samples, 60, sqlite), median_near(samples, end_s, sqlite), last.writer_cache_mb,
+      last.writer_limit_mb);
+  const auto row = [](const char* what, const Slopes& sl) {
+    std::printf("soak:   %-34s %+7.3f  [%+7.3f]\n", what, sl.theil_sen, sl.least_squares);
+  };
+  std::printf("soak: slopes after warm-up (%.0f..%.0f s), MB/min, Theil-Sen [least squares]:\n",
+              from_s, end_s);
+  row("RSS", s_rss);
+  row("  heap in use", s_heap);
+  row("    the program's own (less sqlite)", s_own);
+  row("    sqlite", s_sqlite);
+  row("      less the writer's page cache", s_rest);
+  row("  glibc's free chunks", s_free);
+  row("  outside the heap", s_outside);
+  std::string grown;
+  for (const auto& [n, v] : states) {
+    std::vector<double> x, y;
+    for (const auto& [m, b] : v)
+      if (m * 60 >= from_s) x.push_back(m), y.push_back(b);
+    const double slope = bench::theil_sen_slope(x, y);
+    std::printf("soak: state %-18s %8.0f bytes at the end, %+8.0f bytes/min after warm-up\n",
+                n.c_str(), v.back().second, slope);
+    if (slope > 16) grown += (grown.empty() ? "" : ", ") + n;  // 16 B/min: a counter's digits
+  }
+  // With the cache at its bound, RSS itself must be flat. While it fills, the rest must be: the
+  // program's own heap, SQLite beyond that cache, and what lies outside the heap (glibc's free
+  // chunks and per-allocation overhead ride along with the cache, ~6% of it here).
+  const bool rest_flat = s_own.theil_sen <= limit_mb_min && s_rest.theil_sen <= limit_mb_min &&
+                         s_outside.theil_sen <= limit_mb_min;
+  const bool flat = rest_flat && (!cache_full || s_rss.theil_sen <= limit_mb_min);
+  const double headroom = std::max(0.0, last.writer_limit_mb - last.writer_cache_mb);
+  if (cache_full) {
+    std::printf(
+        "soak: verdict: %s: the writer's page cache was at its bound (%.1f MB) all through "
+        "%.0f..%.0f s, and RSS grew %+.3f MB/min then (limit %.2f)%s\n",
+        flat ? "PLATEAU" : "GROWTH", last.writer_limit_mb, from_s, end_s, s_rss.theil_sen,
+        limit_mb_min,
+        rest_flat ? ""
+                  : "; the program's own heap, SQLite beyond the cache or "
+                    "what lies outside the heap grew");
+  } else {
+    std::printf(
+        "soak: verdict: %s (cache still filling): the program's own heap, SQLite beyond the "
+        "writer's page cache and what lies outside the heap grow %s %.2f MB/min; the cache "
+        "holds %.1f of its %.1f MB bound, so RSS may rise about %.1f MB more (the cache plus "
+        "glibc's overhead) and then stay\n",
+        flat ? "PLATEAU" : "GROWTH", flat ? "at most" : "more than", limit_mb_min,
+        last.writer_cache_mb, last.writer_limit_mb, headroom * 1.1);
+  }
+  if (!grown.empty()) std::printf("soak: reducer states still growing: %s\n", grown.c_str());
   const auto commands = s.events("command.done").size();
   std::printf("soak: %zu commands done by the navigation client meanwhile\n", commands);
+  std::printf(
+      "bench_loop: soak seconds=%d cpu_pct=%.0f rss_mb_60s=%.1f rss_mb_end=%.1f "
+      "rss_mb_per_min=%.3f own_heap_mb_per_min=%.3f outside_heap_mb_per_min=%.3f "
+      "heap_mb_end=%.1f sqlite_mb_end=%.1f writer_cache_mb=%.1f writer_cache_limit_mb=%.1f "
+      "cache_full=%d verdict=%s\n",
+      seconds, cpu * 100, median_near(samples, 60, rss), median_near(samples, end_s, rss),
+      s_rss.theil_sen, s_own.theil_sen, s_outside.theil_sen, median_near(samples, end_s, heap),
+      median_near(samples, end_s, sqlite), last.writer_cache_mb, last.writer_limit_mb,
+      cache_full ? 1 : 0, flat ? "plateau" : "growth");
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   int runs = 3, soak = 0, frames = 900;
+  double limit = 0.05;  // MB/min: 72 MB a day
   bool only_soak = false;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) {
       runs = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--soak") && i + 1 < argc) {
       soak = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--soak-limit") && i + 1 < argc) {
+      limit = std::atof(argv[++i]);
     } else if (!std::strcmp(argv[i], "--only-soak")) {
       only_soak = true;
     } else if (!std::strcmp(argv[i], "--quick")) {
       runs = 1, soak = 0, frames = 300;
     } else {
-      std::printf("usage: bench_loop [--runs N] [--soak S [--only-soak]] [--quick]\n");
+      std::printf(
+          "usage: bench_loop [--runs N] [--soak S [--only-soak] [--soak-limit MB_PER_MIN]] "
+          "[--quick]\n");
       return std::strcmp(argv[i], "--help") ? 2 : 0;
     }
   }
@@ -292,6 +463,6 @@ int main(int argc, char** argv) {
     decision_case(runs);
     stop_case(runs);
   }
-  if (soak > 0) soak_case(soak);
+  if (soak > 0) soak_case(soak, limit);
   return 0;
 }

@@ -25,6 +25,31 @@ inline double percentile(std::vector<double> v, double p) {
 }
 inline double median(std::vector<double> v) { return percentile(std::move(v), 50); }
 
+// Slope of y over x by least squares; 0 for fewer than two points or no spread in x.
+inline double ls_slope(const std::vector<double>& x, const std::vector<double>& y) {
+  const size_t n = std::min(x.size(), y.size());
+  if (n < 2) return 0;
+  double mx = 0, my = 0;
+  for (size_t i = 0; i < n; ++i) mx += x[i] / n, my += y[i] / n;
+  double sxy = 0, sxx = 0;
+  for (size_t i = 0; i < n; ++i) sxy += (x[i] - mx) * (y[i] - my), sxx += (x[i] - mx) * (x[i] - mx);
+  return sxx > 0 ? sxy / sxx : 0;
+}
+
+// Theil-Sen slope: the median of the slopes between every pair of points (robust to a few
+// outliers, such as one sample taken while a burst was in flight); 0 for fewer than two points.
+inline double theil_sen_slope(const std::vector<double>& x, const std::vector<double>& y) {
+  const size_t n = std::min(x.size(), y.size());
+  std::vector<double> slopes;
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j)
+      if (x[j] != x[i]) slopes.push_back((y[j] - y[i]) / (x[j] - x[i]));
+  if (slopes.empty()) return 0;
+  std::sort(slopes.begin(), slopes.end());
+  const size_t m = slopes.size();
+  return m % 2 ? slopes[m / 2] : (slopes[m / 2 - 1] + slopes[m / 2]) / 2;
+}
+
 inline double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }

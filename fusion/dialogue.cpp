@@ -9,6 +9,7 @@
 #include "storage/events/dialogue_events.h"
 #include "storage/events/foundation_events.h"
 #include "storage/events/hands_events.h"
+#include "storage/events/sensing_events.h"
 #include "storage/events/speech_events.h"
 
 namespace hri {
@@ -229,6 +230,9 @@ class DialogueImpl {
   void on_hand_gesture();
   void on_deictic_answer();
   void on_lifecycle();
+  void on_person_left();
+  // The question is dropped; robot.status says before + what it awaited + after.
+  void drop_question(const std::string& before, const std::string& after);
   void check_deadlines();
 
   // Deciding.
@@ -275,6 +279,7 @@ class DialogueImpl {
   Dialogue::State& s_;
   std::vector<Event>* out_;
   const Event& e_;
+  std::string departed_;  // on person.left: who left (asked nothing more)
 };
 
 }  // namespace
@@ -352,6 +357,8 @@ void DialogueImpl::run() {
   if (deictic && p.is_object()) s_.deictic.push_back({e_.seq, e_.type, e_.occurred_at, p});
   const bool hand = e_.type == kGesturePosture || e_.type == kGestureMotion;
 
+  // Before the deadlines: a gesture of someone who has gone is no command to ask them about.
+  if (e_.type == kPersonLeft && p.is_object()) on_person_left();
   check_deadlines();
 
   if (e_.type == kSpeechUtterance) on_utterance();
@@ -371,6 +378,35 @@ void DialogueImpl::run() {
   const Micros posture_horizon = horizon - micros(o_.posture_repeat_s);
   std::erase_if(s_.last_posture,
                 [&](const auto& kv) { return kv.second.second < posture_horizon; });
+}
+
+void DialogueImpl::on_person_left() {
+  departed_ = e_.payload.value("person_id", "");
+  if (departed_.empty()) return;
+  // A question put to them is dropped at once, not after answer_timeout_s.
+  if (s_.pending.active() && s_.pending.person == departed_)
+    drop_question("the person asked about ", " left");
+  // What of theirs waits for more evidence: none can come now. A hand gesture alone would be
+  // confirmed ("Do you want me to turn right?" to an empty room), so it goes; their words are
+  // decided now, as a command of theirs, but they are asked nothing (prompt()).
+  if (s_.waiting && s_.waiting->person == departed_) {
+    Waiting w = std::move(*s_.waiting);
+    s_.waiting.reset();
+    if (!w.words.empty()) decide(evidence_from(w));
+  }
+}
+
+void DialogueImpl::drop_question(const std::string& before, const std::string& after) {
+  std::vector<std::int64_t> causes = s_.pending.causes;
+  if (e_.seq > 0 && std::find(causes.begin(), causes.end(), e_.seq) == causes.end())
+    causes.push_back(e_.seq);
+  const std::string awaited = s_.pending.awaiting.empty() ? "the command" : s_.pending.awaiting;
+  s_.pending = Pending{};
+  emit(kRobotStatus,
+       RobotStatus{running() ? "working" : "waiting", s_.running.id, s_.holding,
+                   before + awaited + after + "; " +
+                       (running() ? "working on the task" : "waiting for a command")},
+       causes);
 }
 
 void DialogueImpl::check_deadlines() {
@@ -1142,6 +1178,8 @@ void DialogueImpl::prompt(const std::string& kind, const std::string& awaits,
                           const std::string& text, const std::string& reason) {
   Pending& pd = s_.pending;
   pd.awaiting = awaits;
+  if (!departed_.empty() && pd.person == departed_)
+    return drop_question("the person left before I could ask about ", "");
   pd.candidates = candidates;
   pd.asked_at = e_.occurred_at;
   pd.deadline = e_.occurred_at + micros(o_.answer_timeout_s);

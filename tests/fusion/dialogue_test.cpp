@@ -14,6 +14,7 @@
 #include "storage/events/foundation_events.h"
 #include "storage/events/hands_events.h"
 #include "storage/events/pointing_events.h"
+#include "storage/events/sensing_events.h"
 #include "storage/events/speech_events.h"
 
 using namespace hri;
@@ -708,4 +709,51 @@ TEST_CASE("ThePostureRepeatMemoryForgetsPeopleOnceNoPostureCanRepeatTheirs", "[d
   const size_t kept = h.dialogue().snapshot()["last_posture"].size();
   CHECK(kept >= 20);  // buffer_s 20 s: the recent ones stay
   CHECK(kept <= 25);  // + posture_repeat_s 3 s
+}
+
+TEST_CASE("APersonWhoLeftIsAskedNothingAndTheirQuestionIsDropped", "[dialogue]") {
+  Harness h;
+  auto left = [&](double t, const std::string& person) {
+    PersonLeft l;
+    l.person_id = person;
+    l.reason = "not_seen";
+    l.last_seen_at = at(t - 1.0);
+    return h.event(kPersonLeft, l, t);
+  };
+  // A posture alone waits 4 s for words, then would be confirmed; its person leaves before that.
+  CHECK(h.posture(2.0, "turn_right", "", "p2").empty());
+  CHECK(left(3.0, "p2").empty());
+  auto out = h.tick(7.0);
+  CHECK_FALSE(find(out, kFusionResult));
+  CHECK(text_of(out).empty());
+  // Someone else leaving changes nothing: p1's posture is still confirmed.
+  CHECK(h.posture(10.0, "turn_left").empty());
+  CHECK(left(11.0, "p2").empty());
+  out = h.tick(15.0);
+  CHECK(text_of(out) == "Do you want me to turn left?");
+  // The person asked leaves: the question is dropped at once, not after the answer timeout.
+  REQUIRE(h.dialogue().wake_at());
+  out = left(16.0, "p1");
+  const Event* s = find(out, kRobotStatus);
+  REQUIRE(s);
+  CHECK(s->payload["state"] == "waiting");
+  CHECK(text_of(out).empty());
+  CHECK_FALSE(h.dialogue().wake_at());
+  out = h.say(17.0, {{"yes", 0.95}});
+  CHECK_FALSE(find(out, kCommandIssued));
+  // Words waiting for a late pointing are decided when their speaker leaves (no gesture can come
+  // now), and nothing is asked of them: "bring that cup" between two cups would ask which.
+  h.two_red_cups();
+  CHECK(h.say(20.0, {{"bring", 0.9}, {"that", 0.8}, {"cup", 0.9}}).empty());
+  out = left(21.5, "p1");
+  const Event* r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["outcome"] == "ask_which");
+  CHECK_FALSE(find(out, kDialoguePrompt));
+  CHECK(text_of(out).empty());
+  s = find(out, kRobotStatus);
+  REQUIRE(s);
+  CHECK(s->payload["text"] ==
+        "the person left before I could ask about object; waiting for a command");
+  CHECK_FALSE(h.dialogue().wake_at());
 }

@@ -1,5 +1,6 @@
 #include "server/hands_wiring.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -38,7 +39,8 @@ Result<double> number(const nlohmann::json& j, const char* key, const std::strin
 PerceptionTeacher::PerceptionTeacher(HandsStage* live, TeachingOptions options)
     : live_(live), options_(std::move(options)) {}
 
-Result<HandCapture> PerceptionTeacher::capture(const nlohmann::json& live, double default_s) {
+Result<HandCapture> PerceptionTeacher::capture(const nlohmann::json& live, double default_s,
+                                               double wait_raised_s, double settle_s) {
   if (!live_)
     return Status::Unavailable("a live demonstration needs the camera, and this server has none");
   double duration = default_s;
@@ -53,9 +55,12 @@ Result<HandCapture> PerceptionTeacher::capture(const nlohmann::json& live, doubl
       duration = *d;
     }
   }
-  auto f = live_->capture(duration, options_.max_frames);
+  // The reply must come within the API's 30 s: a long capture waits less for the raise.
+  wait_raised_s = std::min(wait_raised_s, std::max(0.0, 25.0 - duration));
+  auto f = live_->capture(duration, options_.max_frames, wait_raised_s, settle_s);
   // Frames arrive in the camera's time; allow for a slow pipeline, not for a dead one.
-  if (f.wait_for(std::chrono::duration<double>(duration + 5.0)) != std::future_status::ready)
+  if (f.wait_for(std::chrono::duration<double>(wait_raised_s + duration + 5.0)) !=
+      std::future_status::ready)
     return Status::Unavailable("no frames arrived from the camera during the live capture");
   return f.get();
 }
@@ -106,7 +111,7 @@ Result<Taught> PerceptionTeacher::posture(const std::string& user_id, const nloh
     if (!read.ok()) return read.status();
     frames = std::move(*read);
   } else {
-    auto c = capture(r["live"], 2.0);
+    auto c = capture(r["live"], 2.0, options_.live_raise_wait_s, options_.live_settle_s);
     if (!c.ok()) return c.status();
     for (const auto& s : c->shots) {
       frames.push_back(s.frame);

@@ -24,7 +24,9 @@ class PerceptionTeacher final : public HandTeacher {
   Result<Taught> gesture(const std::string& user_id, const nlohmann::json& request) override;
 
  private:
-  Result<HandCapture> capture(const nlohmann::json& live, double default_s);
+  // A live capture of `live`'s duration (default_s); wait_raised_s/settle_s as HandsStage's.
+  Result<HandCapture> capture(const nlohmann::json& live, double default_s,
+                              double wait_raised_s = 0, double settle_s = 0);
   HandsStage* live_;
   TeachingOptions options_;
 };

@@ -107,6 +107,7 @@ struct Filter {
   Vec3 estimate;
   Vec3 still_anchor;
   int still_count = 0;
+  int head_count = 0;      // consecutive frames within on_head_m of the head centre
   int same_arm_count = 0;  // frames on the other hand's arm (see same_arm_m in the header)
   Vec3 velocity;           // smoothed estimate displacement, metres per frame, while holding
   bool had_estimate = false;
@@ -377,6 +378,7 @@ struct HandTracker::Impl {
     fl.holding = false;
     fl.confidence = 0;
     fl.still_count = 0;
+    fl.head_count = 0;
   }
 
   Result<std::array<HandState, 2>> update(const Frame& fr, const HandTrackerInput& in);
@@ -801,6 +803,16 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
       } else {
         fl.still_anchor = e;
         fl.still_count = 0;
+      }
+      // Sitting on the head?
+      if (o.on_head_frames > 0 && hd.has_camera && norm(e - hd.camera) <= o.on_head_m) {
+        if (++fl.head_count >= o.on_head_frames) {
+          ++stats.resamples_head;
+          fl.head_count = 0;
+          lost = true;
+        }
+      } else {
+        fl.head_count = 0;
       }
       if (fl.had_estimate && fl.holding)
         fl.velocity =

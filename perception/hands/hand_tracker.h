@@ -120,6 +120,12 @@ struct HandTrackerOptions {
   double min_neff_fraction = 0.01;  // N_eff below this * N while holding the hand: scatter
   int still_frames = 120;           // 4 s at 30 fps within still_radius_m: scatter
   double still_radius_m = 0.02;
+  // On the head (ours): an estimate within on_head_m of the head centre for on_head_frames frames
+  // scatters (0: off). A filter that walked in with the person could settle on the forehead, just
+  // above the face box that the colour cue ignores, sway with the head (so never "still") and
+  // stay there while the hand was raised in front of the chest (demo 6's teaching).
+  double on_head_m = 0.15;
+  int on_head_frames = 45;
   // Both filters on one arm (ours): both tracked, their estimates within same_arm_m, one of them
   // more than same_arm_cross_m on the far side of the head from its own shoulder while the other
   // is on its own side: after same_arm_frames such frames the misplaced one scatters. With short
@@ -243,6 +249,7 @@ class HandTracker {
     int resamples_low_colour = 0;  // scatters because no particle was on skin
     int resamples_low_neff = 0;    // scatters because N_eff was too small
     int resamples_still = 0;       // scatters because the estimate sat still too long
+    int resamples_head = 0;        // scatters because the estimate sat on the head too long
     int resamples_same_arm = 0;    // scatters because both filters were on one arm
     int frames = 0;                // frames processed since create/reset
     int no_motion_frames = 0;      // frames with no motion (particles kept)

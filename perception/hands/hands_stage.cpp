@@ -75,7 +75,9 @@ struct HandsStage::Person {
 struct HandsStage::Capture {
   explicit Capture(int max_frames) : shots(max_frames) {}
   double duration_s = 0;
-  std::int64_t start_us = -1;           // first frame time seen
+  double wait_raised_s = 0, settle_s = 0;
+  std::int64_t created_us = -1;         // first frame time seen
+  std::int64_t start_us = -1;           // the capture's start (first frame, or first raised hand)
   EvenSample<HandCapture::Shot> shots;  // spread over the whole capture
   HandCapture result;
   std::promise<Result<HandCapture>> promise;
@@ -163,9 +165,12 @@ void HandsStage::refresh_sets(Person& p) {
   }
 }
 
-std::future<Result<HandCapture>> HandsStage::capture(double duration_s, int max_frames) {
+std::future<Result<HandCapture>> HandsStage::capture(double duration_s, int max_frames,
+                                                     double wait_raised_s, double settle_s) {
   auto c = std::make_unique<Capture>(max_frames);
   c->duration_s = std::max(0.1, duration_s);
+  c->wait_raised_s = std::max(0.0, wait_raised_s);
+  c->settle_s = std::clamp(settle_s, 0.0, c->duration_s);
   auto f = c->promise.get_future();
   std::lock_guard lock(mu_);
   captures_.push_back(std::move(c));
@@ -178,21 +183,35 @@ void HandsStage::feed_captures(const FramePtr& frame, const std::string& person_
   std::lock_guard lock(mu_);
   for (auto it = captures_.begin(); it != captures_.end();) {
     Capture& c = **it;
-    if (c.start_us < 0) c.start_us = frame->time_us;
+    const std::int64_t t = frame->time_us;
+    if (c.created_us < 0) c.created_us = t;
+    // The more raised hand (the right one first), if the nearest person has one.
+    const int side = person_id.empty() ? -1 : (raised[1] ? 1 : (raised[0] ? 0 : -1));
+    if (c.start_us < 0) {
+      if (c.wait_raised_s <= 0 || side >= 0) {
+        c.start_us = t;
+      } else if (t - c.created_us >= static_cast<std::int64_t>(c.wait_raised_s * 1e6)) {
+        c.promise.set_value(Status::InvalidArgument(
+            "no raised hand was seen within " + std::to_string(int(c.wait_raised_s)) +
+            " s: hold the posture in front of the chest, facing the robot"));
+        it = captures_.erase(it);
+        continue;
+      } else {
+        ++it;
+        continue;
+      }
+    }
     ++c.result.frames;
     if (!person_id.empty()) {
       if (c.result.person_id.empty()) c.result.person_id = person_id;
       if (c.result.person_id == person_id) {
-        for (int side = 0; side < 2; ++side)
-          if (hands[side].tracked)
-            c.result.trajectories[side].push_back(
-                {frame->time_us, camera_to_gesture_frame(hands[side].camera_m)});
+        for (int s = 0; s < 2; ++s)
+          if (hands[s].tracked)
+            c.result.trajectories[s].push_back({t, camera_to_gesture_frame(hands[s].camera_m)});
         // The more raised hand's frame, at the point the recogniser looks (posture_hand): a
-        // template taught from the tracker's own estimate, which may sit on the wrist, was cut
-        // from another region than the one matched against it (demo 6: a taught fist scored
-        // 24 against its own hand, the generic fist 13).
-        const int side = raised[1] ? 1 : (raised[0] ? 0 : -1);
-        if (side >= 0) {
+        // template taught from the tracker's own estimate, which may sit on the wrist, would be
+        // cut from another region than the one matched against it.
+        if (side >= 0 && t - c.start_us >= static_cast<std::int64_t>(c.settle_s * 1e6)) {
           HandState at = hands[side];
           const HandObservation obs = posture_hand(*frame, at, options_);
           at.u_px = obs.u_px;
@@ -326,7 +345,9 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
                      std::hypot(h.room_m.x - state.position.x, h.room_m.y - state.position.y) <=
                          options_.posture_reach_m &&
                      std::hypot(h.room_m.x - state.position.x, h.room_m.y - state.position.y,
-                                h.room_m.z - state.position.z) >= options_.posture_face_clear_m;
+                                h.room_m.z - state.position.z) >= options_.posture_face_clear_m &&
+                     (options_.posture_front_m <= 0 || state.camera_position.z <= 0 ||
+                      state.camera_position.z - h.camera_m.z >= options_.posture_front_m);
       if (!raised[side]) {
         p.posture[side]->reset();
         p.posture_key[side].clear();

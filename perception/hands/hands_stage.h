@@ -63,6 +63,12 @@ struct HandsOptions {
   // offline (hands_stage_test's pipeline, synchronous faces) the same scene still gives ~13
   // postures of hands elsewhere, so this is not the whole story (issue 4).
   double posture_face_clear_m = 0.18;
+  // ... and a hand shown to the robot is held in front of the body: at least this much nearer
+  // the camera than the face (camera z). A tracker resting on the chest or belly (hands down,
+  // clothes of skin-like colour) is raised by the rules above but lies in the body's plane: served
+  // live, demo 6's teaching cut twelve torso outlines and made them a person's "stop". The
+  // simulator's holds are 0.30 m in front of the chest (~0.25 m before the face). 0: off.
+  double posture_front_m = 0.12;
   double posture_window_m = 0.3;  // the depth detector's window around the tracked hand
   std::uint64_t seed = 1;         // the trackers' particles (person k gets seed + k)
 };
@@ -104,7 +110,13 @@ class HandsStage {
 
   // Records the nearest person's hands for `duration_s` seconds of frames. Resolves with
   // Unavailable when nobody was in view, or when the stage is destroyed first.
-  std::future<Result<HandCapture>> capture(double duration_s, int max_frames = 12);
+  //
+  // With `wait_raised_s` > 0 the seconds start at the first frame in which the nearest person
+  // has a hand raised (for a posture: the person is asked, listens to the robot, then raises
+  // it), waiting at most that long (then InvalidArgument: no raised hand); shots are taken from
+  // `settle_s` after that frame, once the hand has come up and formed the posture.
+  std::future<Result<HandCapture>> capture(double duration_s, int max_frames = 12,
+                                           double wait_raised_s = 0, double settle_s = 0);
 
   struct Stats {
     std::int64_t frames = 0, hands_tracked = 0, postures = 0, gestures = 0;

@@ -27,6 +27,11 @@ struct TeachingOptions {
   HandTrackerOptions tracker;
   LearnOptions learn;
   int max_frames = 12;  // frames of a recording used for a posture template
+  // A live posture: the capture starts when the person raises a hand, at most this long after
+  // the request (the robot asks first, and saying the request takes ~3 s), and shots are taken
+  // from settle_s after the raise (the hand comes up in ~0.5 s and forms the posture).
+  double live_raise_wait_s = 10;
+  double live_settle_s = 0.5;
 };
 
 // A frame from encoded images: colour PNG or JPEG, and depth as a 16-bit PNG of millimetres

@@ -166,12 +166,15 @@ TEST_CASE("APersonsOwnPostureTemplateOverridesTheGenericOneForThem", "[hands][st
 }
 
 TEST_CASE("AFistTaughtLiveAsSomeonesStopIsTheirStop", "[hands][stage][teaching]") {
-  // Demo 6's teaching, offline: the person holds a fist 2.3 m away, a live capture of 4 s makes
-  // their own "stop" the way the API's teacher does (every shot, the medoid), and a second pass
-  // with them identified should read their fist as their stop.
+  // Demo 6's teaching, offline: asked for their posture, the person listens to the robot and
+  // raises a fist 2.3 m away 4.5 s later; a live capture of 4 s from the raise makes their own
+  // "stop" the way the API's teacher does (every shot, the medoid), and a second pass with them
+  // identified should read their fist as their stop. (Captured from the request, the window held
+  // only the person's torso: twelve torso outlines became their "stop", and their fist read as
+  // the generic one.)
   const nlohmann::json scenario = {{"format", "hri-scenario/1"},
                                    {"name", "fist"},
-                                   {"duration_s", 6.0},
+                                   {"duration_s", 11.0},
                                    {"people",
                                     {{{"id", "anna"},
                                       {"height_m", 1.64},
@@ -180,7 +183,7 @@ TEST_CASE("AFistTaughtLiveAsSomeonesStopIsTheirStop", "[hands][stage][teaching]"
                                       {"hair", "brown"},
                                       {"start", {{"x", 2.3}, {"y", -0.3}, {"facing_deg", 180}}}}}},
                                    {"script",
-                                    {{{"t", 0.5},
+                                    {{{"t", 4.5},
                                       {"action", "hold_posture"},
                                       {"posture", "fist"},
                                       {"hand", "right"},
@@ -190,7 +193,9 @@ TEST_CASE("AFistTaughtLiveAsSomeonesStopIsTheirStop", "[hands][stage][teaching]"
   std::ofstream(path) << scenario.dump();
   auto first = HandsStage::create({});
   REQUIRE(first.ok());
-  auto shots = (*first)->capture(4.0);
+  const TeachingOptions teach;
+  auto shots =
+      (*first)->capture(4.0, teach.max_frames, teach.live_raise_wait_s, teach.live_settle_s);
   Run warm = run_scenario(path, 5, **first);
   REQUIRE(shots.wait_for(std::chrono::seconds(0)) == std::future_status::ready);
   auto capture = shots.get();
@@ -225,6 +230,45 @@ TEST_CASE("AFistTaughtLiveAsSomeonesStopIsTheirStop", "[hands][stage][teaching]"
   CHECK(names["fist/"] == 0);
 }
 
+TEST_CASE("HandsHangingDownShowNoPostureAndALiveCaptureWaitsForARaisedOne", "[hands][stage]") {
+  // A person walks in and stands 2.3 m away with their hands down: no posture is reported, and a
+  // live posture capture waiting 3 s for a raised hand says so instead of cutting shapes from
+  // whatever the trackers rest on. (Served live, with faces found off the frame path, a tracker
+  // did rest on the torso as a raised hand: HandsOptions::posture_front_m; offline this scene
+  // shows none either way.)
+  const nlohmann::json scenario = {
+      {"format", "hri-scenario/1"},
+      {"name", "idle"},
+      {"duration_s", 12.0},
+      {"people",
+       {{{"id", "anna"},
+         {"height_m", 1.64},
+         {"shirt", "red"},
+         {"sleeves", "long"},
+         {"skin", "light_medium"},
+         {"hair", "brown"},
+         {"start", {{"x", 3.4}, {"y", -2.3}, {"facing_deg", 120}}}}}},
+      {"script",
+       {{{"t", 0.5}, {"action", "walk_to"}, {"x", 2.3}, {"y", -0.3}, {"face", "camera"}},
+        {{"action", "stand"}, {"duration_s", 8.0}}}}};
+  test::TempDir dir;
+  const std::string path = dir.file("idle.json");
+  std::ofstream(path) << scenario.dump();
+  auto stage = HandsStage::create({});
+  REQUIRE(stage.ok());
+  auto waiting = (*stage)->capture(2.0, 12, 3.0, 0.5);
+  Run run = run_scenario(path, 7, **stage);
+  REQUIRE_FALSE(of_type(run, kHandTracked).empty());
+  std::string seen;
+  for (const Event* e : of_type(run, kGesturePosture)) seen += e->payload.dump() + "\n";
+  INFO(seen);
+  CHECK(of_type(run, kGesturePosture).empty());
+  REQUIRE(waiting.wait_for(std::chrono::seconds(0)) == std::future_status::ready);
+  auto got = waiting.get();
+  CHECK(got.status().code() == Status::Code::kInvalidArgument);
+  CHECK_THAT(got.status().message(), Catch::Contains("no raised hand"));
+}
+
 TEST_CASE("HandsStageRefusesBadOptionsByName", "[hands][stage]") {
   for (auto set :
        std::vector<void (*)(HandsOptions&)>{[](HandsOptions& o) { o.hand_rate_hz = 0; },
@@ -253,4 +297,45 @@ TEST_CASE("EvenSampleKeepsABoundedEvenSpreadOfAStream", "[hands][stage]") {
     CHECK(kept[i] > kept[i - 1]);
     CHECK(kept[i] - kept[i - 1] <= 2 * 10000 / 12);
   }
+}
+
+TEST_CASE("APersonWhoWalkedInAndRaisesAFistHasItReadNotTheirForehead", "[hands][stage]") {
+  // Demo 6's teaching offline: the person walks in, stands 7 s, then holds a fist. Before the
+  // tracker's face exclusion covered the forehead, the right hand's filter settled on the
+  // forehead during the walk (just above the face box) and stayed there through the hold: the
+  // raised fist was never tracked and no posture was reported.
+  const nlohmann::json scenario = {
+      {"format", "hri-scenario/1"},
+      {"name", "walk_in_fist"},
+      {"duration_s", 18.0},
+      {"people",
+       {{{"id", "anna"},
+         {"height_m", 1.64},
+         {"shirt", "red"},
+         {"trousers", "black"},
+         {"sleeves", "long"},
+         {"skin", "light_medium"},
+         {"hair", "brown"},
+         {"start", {{"x", 3.4}, {"y", -2.3}, {"facing_deg", 120}}}}}},
+      {"script",
+       {{{"t", 0.5}, {"action", "walk_to"}, {"x", 2.3}, {"y", -0.3}, {"face", "camera"}},
+        {{"action", "stand"}, {"duration_s", 7.0}},
+        {{"id", "hold"},
+         {"action", "hold_posture"},
+         {"posture", "fist"},
+         {"hand", "right"},
+         {"duration_s", 5.0}}}}};
+  test::TempDir dir;
+  const std::string path = dir.file("walk_in_fist.json");
+  std::ofstream(path) << scenario.dump();
+  auto stage = HandsStage::create({});
+  REQUIRE(stage.ok());
+  Run run = run_scenario(path, 7, **stage);
+  std::map<std::string, int> names;
+  for (const Event* e : of_type(run, kGesturePosture))
+    ++names[e->payload["name"].get<std::string>()];
+  std::string seen;
+  for (const auto& [k, v] : names) seen += k + "=" + std::to_string(v) + " ";
+  INFO("postures: " << seen);
+  CHECK(names["fist"] >= 3);  // held ~5 s, reported every posture_repeat_s
 }

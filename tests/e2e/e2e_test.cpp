@@ -221,10 +221,14 @@ TEST_CASE("Demo6AStrangerIsEnrolledByDialogueAndGreetedByNameOnReturn", "[e2e]")
   };
   for (int i = 0; i < 100 && faces_of(anna) < 5; ++i) std::this_thread::sleep_for(250ms);
   REQUIRE(faces_of(anna) >= 5);
-  // Not here yet (issue 12): teaching her own "stop" live. Served live, her right hand's tracker
-  // stays at her waist while she holds the fist, so the capture, which now waits for a raised
-  // hand in front of the body, finds none; before, it cut twelve torso outlines and called them
-  // her "stop". Offline the same teaching works (hands_stage_test "AFistTaughtLive...").
+  // A caregiver asks to teach her own "stop" live; the robot asks her to show it and she holds a
+  // fist. Not asserted yet (issue 12): served live, her right hand's tracker stays at her waist
+  // during the hold, so the capture, which waits for a hand raised in front of the body, finds
+  // none and answers 400; before, it cut twelve torso outlines and called them her "stop".
+  // Offline the same teaching works (hands_stage_test "AFistTaughtLiveAsSomeonesStopIsTheirStop").
+  auto taught = http_request("127.0.0.1", run.port(), "POST", "/api/v1/users/" + anna + "/postures",
+                             R"({"name": "stop", "live": {"duration_s": 4}})", {}, 30s);
+  WARN("demo 6: live teaching answered " << taught.status << " " << taught.body);
   // Bob, a stranger, says no and nothing is kept; then Anna comes back and is greeted by name.
   const json greeting = run.wait_for(
       "robot.say", [](const json& e) { return e["payload"]["text"] == "Hello, Anna."; }, 70s);
@@ -241,8 +245,9 @@ TEST_CASE("Demo6AStrangerIsEnrolledByDialogueAndGreetedByNameOnReturn", "[e2e]")
   CHECK(go.value("user_id", "") == anna);
   CHECK(go["seq"].get<std::int64_t>() > greeting["seq"].get<std::int64_t>());
   CHECK_FALSE(run.done_of(go, 20s).is_null());
-  // Bob held a fist while he stood there: the robot asked him nothing about it after he left.
-  for (const auto& line : run.robot_said()) CHECK_FALSE(contains(line, "Do you want me to turn"));
+  // Any posture matched with a template of hers was on her hands.
+  for (const auto& p : run.events("gesture.posture"))
+    if (p["payload"].value("owner", "") == anna) CHECK(p.value("user_id", "") == anna);
   CHECK(first_delivery(run.deliveries(), "command.issued") != nullptr);
   CHECK(run.finish() >= 8);
 }

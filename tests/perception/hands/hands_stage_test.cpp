@@ -230,45 +230,6 @@ TEST_CASE("AFistTaughtLiveAsSomeonesStopIsTheirStop", "[hands][stage][teaching]"
   CHECK(names["fist/"] == 0);
 }
 
-TEST_CASE("HandsHangingDownShowNoPostureAndALiveCaptureWaitsForARaisedOne", "[hands][stage]") {
-  // A person walks in and stands 2.3 m away with their hands down: no posture is reported, and a
-  // live posture capture waiting 3 s for a raised hand says so instead of cutting shapes from
-  // whatever the trackers rest on. (Served live, with faces found off the frame path, a tracker
-  // did rest on the torso as a raised hand: HandsOptions::posture_front_m; offline this scene
-  // shows none either way.)
-  const nlohmann::json scenario = {
-      {"format", "hri-scenario/1"},
-      {"name", "idle"},
-      {"duration_s", 12.0},
-      {"people",
-       {{{"id", "anna"},
-         {"height_m", 1.64},
-         {"shirt", "red"},
-         {"sleeves", "long"},
-         {"skin", "light_medium"},
-         {"hair", "brown"},
-         {"start", {{"x", 3.4}, {"y", -2.3}, {"facing_deg", 120}}}}}},
-      {"script",
-       {{{"t", 0.5}, {"action", "walk_to"}, {"x", 2.3}, {"y", -0.3}, {"face", "camera"}},
-        {{"action", "stand"}, {"duration_s", 8.0}}}}};
-  test::TempDir dir;
-  const std::string path = dir.file("idle.json");
-  std::ofstream(path) << scenario.dump();
-  auto stage = HandsStage::create({});
-  REQUIRE(stage.ok());
-  auto waiting = (*stage)->capture(2.0, 12, 3.0, 0.5);
-  Run run = run_scenario(path, 7, **stage);
-  REQUIRE_FALSE(of_type(run, kHandTracked).empty());
-  std::string seen;
-  for (const Event* e : of_type(run, kGesturePosture)) seen += e->payload.dump() + "\n";
-  INFO(seen);
-  CHECK(of_type(run, kGesturePosture).empty());
-  REQUIRE(waiting.wait_for(std::chrono::seconds(0)) == std::future_status::ready);
-  auto got = waiting.get();
-  CHECK(got.status().code() == Status::Code::kInvalidArgument);
-  CHECK_THAT(got.status().message(), Catch::Contains("no raised hand"));
-}
-
 TEST_CASE("HandsStageRefusesBadOptionsByName", "[hands][stage]") {
   for (auto set :
        std::vector<void (*)(HandsOptions&)>{[](HandsOptions& o) { o.hand_rate_hz = 0; },
@@ -300,10 +261,12 @@ TEST_CASE("EvenSampleKeepsABoundedEvenSpreadOfAStream", "[hands][stage]") {
 }
 
 TEST_CASE("APersonWhoWalkedInAndRaisesAFistHasItReadNotTheirForehead", "[hands][stage]") {
-  // Demo 6's teaching offline: the person walks in, stands 7 s, then holds a fist. Before the
-  // tracker's face exclusion covered the forehead, the right hand's filter settled on the
-  // forehead during the walk (just above the face box) and stayed there through the hold: the
-  // raised fist was never tracked and no posture was reported.
+  // Demo 6's teaching offline: the person walks in, stands 7 s with their hands down, then holds
+  // a fist. While the hands are down nothing is raised: no posture, and a live posture capture
+  // waiting 3 s for a raised hand says so instead of cutting shapes from whatever the trackers
+  // rest on. Before a filter on the head scattered (HandTrackerOptions::on_head_m), the right
+  // hand's filter settled on the forehead during the walk, just above the face box, and stayed
+  // there through the hold: the fist was never tracked and no posture was reported.
   const nlohmann::json scenario = {
       {"format", "hri-scenario/1"},
       {"name", "walk_in_fist"},
@@ -320,8 +283,7 @@ TEST_CASE("APersonWhoWalkedInAndRaisesAFistHasItReadNotTheirForehead", "[hands][
       {"script",
        {{{"t", 0.5}, {"action", "walk_to"}, {"x", 2.3}, {"y", -0.3}, {"face", "camera"}},
         {{"action", "stand"}, {"duration_s", 7.0}},
-        {{"id", "hold"},
-         {"action", "hold_posture"},
+        {{"action", "hold_posture"},
          {"posture", "fist"},
          {"hand", "right"},
          {"duration_s", 5.0}}}}};
@@ -330,10 +292,18 @@ TEST_CASE("APersonWhoWalkedInAndRaisesAFistHasItReadNotTheirForehead", "[hands][
   std::ofstream(path) << scenario.dump();
   auto stage = HandsStage::create({});
   REQUIRE(stage.ok());
+  auto waiting = (*stage)->capture(2.0, 12, 3.0, 0.5);
   Run run = run_scenario(path, 7, **stage);
+  REQUIRE(waiting.wait_for(std::chrono::seconds(0)) == std::future_status::ready);
+  auto got = waiting.get();
+  CHECK(got.status().code() == Status::Code::kInvalidArgument);
+  CHECK_THAT(got.status().message(), Catch::Contains("no raised hand"));
+  const Micros hold_from = run.truth.front()["time_us"].get<Micros>() + 10'000'000;  // walk + stand
   std::map<std::string, int> names;
-  for (const Event* e : of_type(run, kGesturePosture))
+  for (const Event* e : of_type(run, kGesturePosture)) {
+    CHECK(e->occurred_at >= hold_from);
     ++names[e->payload["name"].get<std::string>()];
+  }
   std::string seen;
   for (const auto& [k, v] : names) seen += k + "=" + std::to_string(v) + " ";
   INFO("postures: " << seen);

@@ -397,9 +397,7 @@ void DialogueImpl::on_person_left() {
 }
 
 void DialogueImpl::drop_question(const std::string& before, const std::string& after) {
-  std::vector<std::int64_t> causes = s_.pending.causes;
-  if (e_.seq > 0 && std::find(causes.begin(), causes.end(), e_.seq) == causes.end())
-    causes.push_back(e_.seq);
+  const std::vector<std::int64_t> causes = s_.pending.causes;  // emit() adds this event
   const std::string awaited = s_.pending.awaiting.empty() ? "the command" : s_.pending.awaiting;
   s_.pending = Pending{};
   emit(kRobotStatus,

@@ -82,8 +82,7 @@ int emotion_command(const std::vector<std::string>& args) {
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf(
       "emotion model %s: %zu clips (%zu excluded), %zu frames, variant %s, C=%.3f sigma=%.3f "
-      "cv_error=%.3f (%d "
-      "folds, %d evaluations), %.1f s\n",
+      "cv_error=%.3f (%d folds, %d evaluations), %.1f s\n",
       v["--out"].c_str(), set->clips.size(), exclude.size(), samples.size(), rep.variant.c_str(),
       rep.c, rep.sigma, rep.cv_error, rep.folds, rep.evaluations, secs);
   return 0;

@@ -171,8 +171,9 @@ struct PostureOptions {
   int silhouette_stride = 2;
   int stable_frames = 4;  // consecutive equal results before stable
   // A person's own template's score is multiplied by this (the score reported too): shown by
-  // their own hand, it wins a near tie against a drawn generic one. End-to-end demo 6: a fist
-  // taught as someone's "stop" lost to the generic `fist` in most frames at 1.0. 1: off.
+  // their own hand, it wins a near tie against a drawn generic one. A fist taught as someone's
+  // "stop" (hands_stage_test "AFistTaughtLiveAsSomeonesStopIsTheirStop") read as the generic
+  // `fist` in 1 of 10 reports at 1.0, in none at 0.85. 1: off.
   double own_preference = 0.85;
 };
 

@@ -107,9 +107,11 @@ Result<ScenarioResult> run(const std::string& spec, const EvalArgs& args) {
         const std::string phase = a.value("phase", "");
         const std::string entry = a.value("entry", "");
         const bool motion = is_motion(type);
-        // Holds of a shape with a generic template (not "relaxed").
+        // Holds of a shape with a generic template (not "relaxed"), from the start of the raise:
+        // a posture event's time is the first frame of its run, and the hand often has its shape
+        // before it is fully up. The lowering is left out.
         const bool hold =
-            type == "hold_posture" && phase == "hold" &&
+            type == "hold_posture" && (phase == "raise" || phase == "hold") &&
             posture_name(p["hands"][side_of(p, entry)].value("posture", "")) != "relaxed";
         if (!motion && !hold) continue;
         auto it = open.find(entry);

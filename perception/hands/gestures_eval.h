@@ -11,9 +11,12 @@
 //             whose [start_at, end_at] overlaps it counts for it (correct when the name maps:
 //             wave→wave_hand, beckon→come_here, the others by name). recall = performances with
 //             a correct event / performances; false = events overlapping no performance.
-//   postures  each hold_posture entry's `hold` phase; the stable gesture.posture events of the
-//             holding hand inside it: error = wrong names / events (the thesis's measure: stable
-//             outputs, Table 4-2), and holds_recognised = holds whose first event is right.
+//   postures  each hold_posture entry's `raise` and `hold` phases; the stable gesture.posture
+//             events of the holding hand whose time (the first frame of the run they report)
+//             falls inside: error = wrong names / events (the thesis's measure: stable outputs,
+//             Table 4-2), and holds_recognised = holds whose first event is right. (The raise is
+//             in because a hand has its shape before it is up: a tracker that follows the hand
+//             from the raise on starts the run of a held stop there.)
 //             Names: the truth's posture, with open_palm→open_hand, pointing→one, v→victory.
 // Last line: `gestures: motion_recall=… motion_false=n posture_error=… holds_recognised=n/m`.
 #pragma once

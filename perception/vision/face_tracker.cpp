@@ -22,6 +22,8 @@ struct Track {
   int id = 0;
   FaceBox box;
   double width_at_detection = 0;      // pixels
+  double depth_m = 0;                 // the face's last depth (0: unknown), for depth_band_m
+  double depth_at_detection = 0;      // metres, 0 unknown (rule (e))
   cv::Mat hist;                       // hue histogram, scaled to 0..255
   double initial_response = 1;        // mean weighted back-projection in the box at detection
   double anchor_u = 0, anchor_v = 0;  // (a): where the centre has been staying
@@ -111,6 +113,17 @@ struct FaceTracker::Impl {
           b[x] = static_cast<std::uint8_t>(b[x] * std::min(1.0f, w[x] * scale));
       }
     }
+    if (options.depth_band_m > 0 && t.depth_m > 0 && !f.depth_mm.empty()) {
+      const auto near = static_cast<int>(std::lround((t.depth_m - options.depth_band_m) * 1000));
+      const auto far = static_cast<int>(std::lround((t.depth_m + options.depth_band_m) * 1000));
+      for (int y = 0; y < roi.height; ++y) {
+        std::uint8_t* b = backproject.ptr<std::uint8_t>(y);
+        for (int x = 0; x < roi.width; ++x) {
+          const int d = f.depth_at(roi.x + x, roi.y + y);
+          if (d != 0 && (d < near || d > far)) b[x] = 0;
+        }
+      }
+    }
   }
 
   cv::Rect search_roi(const FaceBox& b) const {
@@ -125,6 +138,7 @@ struct FaceTracker::Impl {
     t.id = next_id++;
     t.box = c.box;
     t.width_at_detection = c.box.w;
+    t.depth_m = t.depth_at_detection = c.depth_m;
     // The histogram comes from the inner 80% of the box, to leave out background at its edges.
     const cv::Rect box = to_rect(c.box) & cv::Rect(0, 0, width, height);
     const cv::Rect inner = vision::inner_rect(box, 0.8);
@@ -194,6 +208,17 @@ struct FaceTracker::Impl {
       return false;
     }
     *out = observe(f, t, false, response);
+    // A reading far from the face's last depth is what lies behind a turning head, not the face:
+    // the track keeps its depth, and (e) waits for a reading of the face.
+    const bool face_depth =
+        out->depth_m > 0 && (t.depth_m <= 0 || options.depth_band_m <= 0 ||
+                             std::abs(out->depth_m - t.depth_m) <= options.depth_band_m);
+    if (face_depth) t.depth_m = out->depth_m;
+    // (e) size for its depth.
+    if (options.depth_growth > 0 && face_depth && t.depth_at_detection > 0) {
+      const double expected = t.width_at_detection * t.depth_at_detection / out->depth_m;
+      if (w > options.depth_growth * expected) return false;
+    }
     // (b) skin, (c) depth.
     if (out->skin_fraction < options.min_skin_fraction) return false;
     const auto& d = options.detector;
@@ -299,6 +324,10 @@ Result<std::unique_ptr<FaceTracker>> FaceTracker::create(const FaceTrackerOption
     return Status::InvalidArgument("face tracker: hue_bins must be 2..180");
   if (options.max_growth <= 1.0)
     return Status::InvalidArgument("face tracker: max_growth must be > 1");
+  if (options.depth_growth != 0 && options.depth_growth <= 1.0)
+    return Status::InvalidArgument("face tracker: depth_growth must be 0 (off) or > 1");
+  if (options.depth_band_m < 0)
+    return Status::InvalidArgument("face tracker: depth_band_m must be >= 0 (0: off)");
   auto d = FaceDetector::create(options.detector);
   if (!d.ok()) return d.status();
   auto impl = std::make_unique<Impl>();

@@ -1,7 +1,8 @@
 // Face tracking (thesis 3.2.2.2): faces found by the FaceDetector are followed by CAMSHIFT on
 // the hue histogram of the detected face (pixels of low saturation or value masked out), with
-// the back-projection weighted by the skin probability p(a, b) (rescaled to 0..1). Each track
-// works on a region around its last box only, so tracking stays cheap.
+// the back-projection weighted by the skin probability p(a, b) (rescaled to 0..1) and (ours)
+// cleared where the depth reading lies more than depth_band_m from the face's. Each track works
+// on a region around its last box only, so tracking stays cheap.
 //
 // A track is lost (and the detector runs again on that frame) when
 //   (a) its centre has stayed within stationary_px of one spot for stationary_seconds of frame
@@ -10,7 +11,11 @@
 //   (c) its depth (median of the inner half of the box) leaves [min_depth_m, max_depth_m] (no
 //       depth reading counts as out of range unless detector.reject_missing_depth is false);
 //   (d) its box grows or shrinks by more than max_growth against its size at detection, or
-//       less than half of it stays inside the image.
+//       less than half of it stays inside the image;
+//   (e) (ours) its box grows by more than depth_growth against its size at detection scaled by
+//       the depth change since (a face twice as near is twice as wide; a window that spread over
+//       an arm at one depth is not a face). Shrinking is left to (d): a head turning away
+//       narrows its skin.
 // The detector also runs every redetect_seconds of frame time (or every redetect_frames frames,
 // whichever comes first), and whenever no face is tracked: a detected face that does not overlap
 // a current track starts a new track. Each new track gets a new local number (1, 2, 3 ... per
@@ -58,6 +63,16 @@ struct FaceTrackerOptions {
   bool weight_by_skin = true;       // multiply the back-projection by p(a, b) / max p
   double search_margin = 0.5;       // CAMSHIFT region: the box grown by this times its size
                                     //   on each side
+  // (e): box width at most g x its width at detection times depth at detection / depth
+  // (0: off). With depth_band_m a false detection on a waving hand (demo, frame 334) was followed
+  // over the forearm from 50 to 93 px at one depth, under max_growth, and became a second person.
+  double depth_growth = 1.5;
+  // Ours: back-projection pixels whose depth reading lies more than this from the face's last
+  // depth are not the face (0: off). A palm held before the chin is skin of the face's hue a
+  // forearm nearer the camera: without the band CAMSHIFT's window spread over it (48 to 104 px in
+  // four frames), the track was lost and found again 64 times in 10 s, and the hand tracker's face
+  // region, which is this box, covered the palm.
+  double depth_band_m = 0.15;
   // Detection on a thread of its own (ours): a due detection takes a copy of the frame to the
   // detector thread and process() returns at once with the tracks; its faces join in the first
   // process() after it finished (their tracks started on the frame they were found in, then

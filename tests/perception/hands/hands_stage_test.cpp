@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 #include <fstream>
 #include <map>
+#include <set>
 
 #include "perception/hands/teaching.h"
 #include "perception/source_kinds.h"
@@ -22,6 +23,8 @@ struct Run {
   std::vector<Event> events;
   std::vector<nlohmann::json> truth;  // per frame
   int frames = 0;
+  std::set<int> face_tracks;  // the face tracker's track numbers
+  double widest_face = 0;     // largest face box width / the truth's, of the first person
 };
 
 Run run_scenario(const std::string& scenario, std::uint64_t seed, HandsStage& stage,
@@ -46,6 +49,13 @@ Run run_scenario(const std::string& scenario, std::uint64_t seed, HandsStage& st
     (void)presence.update(**f, *obs);
     for (Event& e : stage.process(*f, presence.people())) run.events.push_back(std::move(e));
     run.truth.push_back(nlohmann::json::parse((*f)->truth_json));
+    const auto& people = run.truth.back()["people"];
+    for (const FaceObservation& o : *obs) {
+      run.face_tracks.insert(o.track);
+      if (!people.empty() && people[0].contains("face_box") && people[0]["face_box"].size() == 4)
+        run.widest_face =
+            std::max(run.widest_face, o.box.w / people[0]["face_box"][2].get<double>());
+    }
     ++run.frames;
   }
   for (Event& e : stage.flush(run.truth.empty() ? 0 : run.truth.back()["time_us"].get<Micros>()))
@@ -308,4 +318,50 @@ TEST_CASE("APersonWhoWalkedInAndRaisesAFistHasItReadNotTheirForehead", "[hands][
   for (const auto& [k, v] : names) seen += k + "=" + std::to_string(v) + " ";
   INFO("postures: " << seen);
   CHECK(names["fist"] >= 3);  // held ~5 s, reported every posture_repeat_s
+}
+
+TEST_CASE("APalmHeldBeforeTheChinKeepsItsFilterAndTheFaceItsBox", "[hands][stage]") {
+  // The live posture-teaching test's scene: an open palm held before the chin at 1.8 m. Without
+  // FaceTrackerOptions::depth_band_m, CAMSHIFT's window spread over the palm beside the face (48 to
+  // 104 px in four frames), the face track was lost and found again 64 times, and the hand
+  // tracker's face region, which is that box, covered the palm: 4 of 135 right-hand reports were
+  // on it (the CI failure of stop 20: the capture found no raised hand).
+  const nlohmann::json scenario = {
+      {"format", "hri-scenario/1"},
+      {"name", "hold"},
+      {"duration_s", 10.0},
+      {"people", {{{"id", "ann"}, {"start", {{"x", 1.8}, {"y", 0.0}, {"facing_deg", 180}}}}}},
+      {"script",
+       {{{"t", 0.0}, {"action", "hold_posture"}, {"posture", "open_palm"}, {"duration_s", 9.5}}}}};
+  test::TempDir dir;
+  const std::string path = dir.file("hold.json");
+  std::ofstream(path) << scenario.dump();
+  auto stage = HandsStage::create({});
+  REQUIRE(stage.ok());
+  Run run = run_scenario(path, 3, **stage);
+  REQUIRE(run.frames >= 280);
+  INFO("face tracks " << run.face_tracks.size() << ", widest face box " << run.widest_face
+                      << " x the truth's");
+  CHECK(run.face_tracks.size() == 1);
+  CHECK(run.widest_face <= 1.6);
+  // The right hand's reports, after the first second, within 10 cm of the held palm.
+  std::map<int, const nlohmann::json*> truth_at;
+  for (const auto& t : run.truth) truth_at[t["frame"].get<int>()] = &t;
+  int right = 0, near = 0;
+  for (const Event* e : of_type(run, kHandTracked)) {
+    const auto& p = e->payload;
+    if (p["hand"] != "right" || p["frame"].get<int>() < 30) continue;
+    ++right;
+    if (!p["tracked"].get<bool>()) continue;
+    const auto& t = *truth_at.at(p["frame"].get<int>());
+    const auto& h = t["people"][0]["hands"]["right"]["position"];
+    const double d = std::hypot(p["position"]["x"].get<double>() - h[0].get<double>(),
+                                p["position"]["y"].get<double>() - h[1].get<double>(),
+                                p["position"]["z"].get<double>() - h[2].get<double>());
+    near += d <= 0.10;
+  }
+  WARN(near << " of " << right << " right-hand reports within 10 cm of the palm; face tracks "
+            << run.face_tracks.size() << ", widest box " << run.widest_face << " x the truth's");
+  REQUIRE(right >= 100);
+  CHECK(near >= 0.8 * right);
 }

@@ -139,6 +139,23 @@ TEST_CASE("Tracker creation reports a missing cascade file") {
   CHECK(t.status().message().find("/nonexistent/cascade.xml") != std::string::npos);
 }
 
+TEST_CASE("Tracker creation refuses depth rules that cannot hold, by name") {
+  FaceTrackerOptions o;
+  o.depth_growth = 0.9;
+  auto t = FaceTracker::create(o);
+  REQUIRE_FALSE(t.ok());
+  CHECK(t.status().message().find("depth_growth") != std::string::npos);
+  o = FaceTrackerOptions{};
+  o.depth_band_m = -0.1;
+  t = FaceTracker::create(o);
+  REQUIRE_FALSE(t.ok());
+  CHECK(t.status().message().find("depth_band_m") != std::string::npos);
+  o = FaceTrackerOptions{};
+  o.depth_growth = 0;  // off
+  o.depth_band_m = 0;  // off
+  CHECK(FaceTracker::create(o).ok());
+}
+
 TEST_CASE(
     "With no face tracked the detector runs on every frame, so a person who appears is "
     "reported on the first frame they are in view") {

@@ -339,40 +339,55 @@ struct HandTracker::Impl {
     return hd;
   }
 
-  // Scatters filter `side` over the person's region on its own side of the face.
-  void scatter(int side, const Frame& fr, const Head& hd) {
-    Filter& fl = f[side];
+  // The region filter `side` scatters over: the person's on its own side of the face, pixels
+  // (u0, u1, v0, v1) and depths (z0, z1).
+  struct Region {
+    double u0, u1, v0, v1, z0, z1;
+  };
+  Region region_of(int side, const Frame& fr, const Head& hd) const {
     const CameraModel& cam = fr.camera;
     const int w = fr.width(), h = fr.height();
-    double u0, u1, v0, v1, z0, z1;
+    Region r;
     // The person's left hand (side 0) appears on the image's right (larger u).
     const double dir = side == 0 ? 1 : -1;
     if (hd.known) {
       const double ppm = cam.fx / hd.z;  // pixels per metre at the head's depth
       const double a = hd.u - dir * o.region_cross_m * ppm, b = hd.u + dir * o.region_side_m * ppm;
-      u0 = std::min(a, b), u1 = std::max(a, b);
-      v0 = hd.v - o.region_up_m * cam.fy / hd.z;
-      v1 = hd.v + o.region_down_m * cam.fy / hd.z;
-      z0 = std::max(0.3, hd.z - o.region_front_m);
-      z1 = hd.z + o.region_back_m;
+      r.u0 = std::min(a, b), r.u1 = std::max(a, b);
+      r.v0 = hd.v - o.region_up_m * cam.fy / hd.z;
+      r.v1 = hd.v + o.region_down_m * cam.fy / hd.z;
+      r.z0 = std::max(0.3, hd.z - o.region_front_m);
+      r.z1 = hd.z + o.region_back_m;
     } else {
-      u0 = side == 0 ? w / 2.0 : 0, u1 = side == 0 ? w - 1.0 : w / 2.0;
-      v0 = 0, v1 = h - 1.0;
-      z0 = 0.5, z1 = 4.0;
+      r.u0 = side == 0 ? w / 2.0 : 0, r.u1 = side == 0 ? w - 1.0 : w / 2.0;
+      r.v0 = 0, r.v1 = h - 1.0;
+      r.z0 = 0.5, r.z1 = 4.0;
     }
-    u0 = std::clamp(u0, 0.0, w - 1.0), u1 = std::clamp(u1, 0.0, w - 1.0);
-    v0 = std::clamp(v0, 0.0, h - 1.0), v1 = std::clamp(v1, 0.0, h - 1.0);
-    if (u1 <= u0) u1 = std::min(w - 1.0, u0 + 1);
-    if (v1 <= v0) v1 = std::min(h - 1.0, v0 + 1);
-    fl.ps.assign(o.particles, Particle{});
-    for (Particle& p : fl.ps) {
-      const double u = u0 + uniform() * (u1 - u0), v = v0 + uniform() * (v1 - v0);
-      double z = depth_at(fr, static_cast<int>(u), static_cast<int>(v));
-      if (z > 0) z += o.palm_depth_m;
-      if (z < z0 || z > z1) z = z0 + uniform() * (z1 - z0);
-      p.p = cam.unproject(u, v, z);
-      p.u = u, p.v = v;
-    }
+    r.u0 = std::clamp(r.u0, 0.0, w - 1.0), r.u1 = std::clamp(r.u1, 0.0, w - 1.0);
+    r.v0 = std::clamp(r.v0, 0.0, h - 1.0), r.v1 = std::clamp(r.v1, 0.0, h - 1.0);
+    if (r.u1 <= r.u0) r.u1 = std::min(w - 1.0, r.u0 + 1);
+    if (r.v1 <= r.v0) r.v1 = std::min(h - 1.0, r.v0 + 1);
+    return r;
+  }
+
+  // A particle drawn from the region: a uniform pixel at the depth it reads (else a uniform z).
+  Particle draw(const Region& r, const Frame& fr) {
+    Particle p;
+    const double u = r.u0 + uniform() * (r.u1 - r.u0), v = r.v0 + uniform() * (r.v1 - r.v0);
+    double z = depth_at(fr, static_cast<int>(u), static_cast<int>(v));
+    if (z > 0) z += o.palm_depth_m;
+    if (z < r.z0 || z > r.z1) z = r.z0 + uniform() * (r.z1 - r.z0);
+    p.p = fr.camera.unproject(u, v, z);
+    p.u = u, p.v = v;
+    return p;
+  }
+
+  // Scatters filter `side` over the person's region on its own side of the face.
+  void scatter(int side, const Frame& fr, const Head& hd) {
+    Filter& fl = f[side];
+    const Region r = region_of(side, fr, hd);
+    fl.ps.resize(o.particles);
+    for (Particle& p : fl.ps) p = draw(r, fr);
     fl.w.assign(o.particles, 1.0 / o.particles);
     fl.initialised = true;
     fl.holding = false;
@@ -504,6 +519,8 @@ Result<std::unique_ptr<HandTracker>> HandTracker::create(HandTrackerOptions o, s
   if (!(o.palm_near_from_m > o.palm_near_full_m))
     return bad("palm_near_from_m must be > palm_near_full_m");
   if (o.keep_mode_mass < 0 || o.keep_mode_mass > 1) return bad("keep_mode_mass must be in [0, 1]");
+  if (!(o.reseed_fraction >= 0 && o.reseed_fraction <= 0.5) || o.reseed_clear_m < 0)
+    return bad("reseed_fraction must be in [0, 0.5] and reseed_clear_m >= 0");
   auto model = SkinModel::builtin();
   if (!model.ok()) return model.status();
   return std::unique_ptr<HandTracker>(
@@ -852,6 +869,20 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
       for (int i = 0; i < n; ++i) next[i] = fl.ps[idx[i]];
       fl.ps = std::move(next);
       fl.w.assign(n, 1.0 / n);
+    }
+    // A few fresh particles over the filter's region every frame (ours), so a filter resting on
+    // the wrong thing sees the hand when it shows up elsewhere (see reseed_fraction).
+    if (o.reseed_fraction > 0 && fl.holding) {
+      Region r = region_of(s, fr, hd);
+      // Only the filter's own side of the head, and not near the other hand.
+      if (hd.known) (s == 0 ? r.u0 : r.u1) = std::clamp(hd.u, 0.0, W - 1.0);
+      const Filter& other = f[1 - s];
+      const int k = static_cast<int>(std::lround(o.reseed_fraction * n));
+      for (int j = 0; j < k; ++j) {
+        const Particle q = draw(r, fr);
+        if (other.had_estimate && norm(q.p - other.estimate) < o.reseed_clear_m) continue;
+        fl.ps[std::min(n - 1, static_cast<int>(uniform() * n))] = q;
+      }
     }
   }
   (void)depth_hits_total;

@@ -135,6 +135,16 @@ struct HandTrackerOptions {
   // Crossed hands are on each other's sides at once, so they do not count.
   double same_arm_m = 0.25, same_arm_cross_m = 0.08;
   int same_arm_frames = 15;  // 0: off
+  // Ours: while a filter holds a hand, this share of its particles is drawn afresh every frame
+  // from its scatter region on its own side of the head, at least reseed_clear_m from the other
+  // filter's estimate (0: off). Nothing else moves a filter that rests on something skin-like
+  // off it while its hand shows up elsewhere: motion is looked for only around the particles,
+  // and none of the scatter rules fires on a sleeve that jitters. Served live, demo 6's Anna had
+  // her right-hand filter on her left sleeve, 0.29 m from the left filter, through the whole
+  // capture of her fist (the same-arm check needs 0.25 m); with 3% fresh particles it moved to
+  // her right hand and the live teaching took 12 demonstrations (2 of 2 runs).
+  double reseed_fraction = 0.03;
+  double reseed_clear_m = 0.25;
   // Scatter region when a face is given, in metres at the head's depth: from the face centre
   // out to region_side_m on the filter's side (and region_cross_m onto the other side), from
   // region_up_m above to region_down_m below it, and z within [head - region_front_m,

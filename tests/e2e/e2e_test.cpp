@@ -222,13 +222,21 @@ TEST_CASE("Demo6AStrangerIsEnrolledByDialogueAndGreetedByNameOnReturn", "[e2e]")
   for (int i = 0; i < 100 && faces_of(anna) < 5; ++i) std::this_thread::sleep_for(250ms);
   REQUIRE(faces_of(anna) >= 5);
   // A caregiver asks to teach her own "stop" live; the robot asks her to show it and she holds a
-  // fist. Not asserted yet (issue 12): served live, her right hand's tracker stays at her waist
-  // during the hold, so the capture, which waits for a hand raised in front of the body, finds
-  // none and answers 400; before, it cut twelve torso outlines and called them her "stop".
-  // Offline the same teaching works (hands_stage_test "AFistTaughtLiveAsSomeonesStopIsTheirStop").
+  // fist. The capture starts at her raised hand (it waits up to 10 s) and keeps shots of it; her
+  // template reaches perception as a profile.postures event of hers.
   auto taught = http_request("127.0.0.1", run.port(), "POST", "/api/v1/users/" + anna + "/postures",
                              R"({"name": "stop", "live": {"duration_s": 4}})", {}, 30s);
-  WARN("demo 6: live teaching answered " << taught.status << " " << taught.body);
+  INFO(taught.body);
+  REQUIRE(taught.status == 201);
+  const json lesson = json::parse(taught.body);
+  CHECK(lesson["taught_from"] == "live");
+  CHECK(lesson["demonstrations"].get<int>() >= 3);
+  bool her_stop = false;
+  for (const auto& p : run.events("profile.postures"))
+    her_stop |= p["seq"] == lesson["seq"] && p.value("user_id", "") == anna &&
+                p["payload"].value("name", "") == "stop" &&
+                p["payload"].value("taught_from", "") == "live";
+  CHECK(her_stop);
   // Bob, a stranger, says no and nothing is kept; then Anna comes back and is greeted by name.
   const json greeting = run.wait_for(
       "robot.say", [](const json& e) { return e["payload"]["text"] == "Hello, Anna."; }, 70s);

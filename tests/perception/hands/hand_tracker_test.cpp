@@ -157,6 +157,11 @@ TEST_CASE("Options out of range are refused by name", "[hands][tracker]") {
   o = HandTrackerOptions{};
   o.k1 = o.k2 = o.k3 = 0;
   CHECK_FALSE(HandTracker::create(o, 1).ok());
+  o = HandTrackerOptions{};
+  o.reseed_fraction = 0.8;
+  t = HandTracker::create(o, 1);
+  REQUIRE_FALSE(t.ok());
+  CHECK_THAT(t.status().message(), Catch::Contains("reseed_fraction"));
 }
 
 TEST_CASE("Bad frames: wrong sizes are refused, no depth gives tracked=false, border is fine",
@@ -314,7 +319,7 @@ TEST_CASE("A filter that settled on the other hand's bare forearm starts again o
   // The person walks in and stands with both arms hanging (short sleeves): the forearm above the
   // left hand is skin too, and without the same-arm check the right filter settled on it (seen
   // in `hri serve --source sim:demo`, about half the seeds).
-  auto errors = [](int same_arm_frames, std::uint64_t seed) {
+  auto errors = [](int same_arm_frames, double reseed_fraction, std::uint64_t seed) {
     SourceOptions o;
     o.realtime = false;
     o.fast_speech = true;
@@ -323,6 +328,7 @@ TEST_CASE("A filter that settled on the other hand's bare forearm starts again o
     REQUIRE(src.ok());
     HandTrackerOptions opt;
     opt.same_arm_frames = same_arm_frames;
+    opt.reseed_fraction = reseed_fraction;
     auto t = HandTracker::create(opt, seed);
     REQUIRE(t.ok());
     const Run r = run(**src, **t, 320);
@@ -331,9 +337,11 @@ TEST_CASE("A filter that settled on the other hand's bare forearm starts again o
       right.push_back(r.err_cm[i][1] < 0 ? 1e3 : r.err_cm[i][1]);
     return median_of(right);
   };
+  // The control turns fresh particles (reseed_fraction) off too: they also move such a filter.
   int bad_without = 0;
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
-    const double with = errors(15, seed), without = errors(0, seed);
+    const double with = errors(15, HandTrackerOptions{}.reseed_fraction, seed),
+                 without = errors(0, 0.0, seed);
     INFO("seed " << seed << ": right hand median " << with << " cm, without the check " << without
                  << " cm");
     CHECK(with < 8);

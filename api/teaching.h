@@ -14,6 +14,7 @@
 // the camera); implementations must be thread-safe.
 #pragma once
 
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -31,9 +32,13 @@ class HandTeacher {
  public:
   virtual ~HandTeacher() = default;
   // `request` is the POST body. InvalidArgument (naming the field) for a malformed request or a
-  // demonstration with no hand in it; Unavailable when a live capture has no camera.
-  virtual Result<Taught> posture(const std::string& user_id, const nlohmann::json& request) = 0;
-  virtual Result<Taught> gesture(const std::string& user_id, const nlohmann::json& request) = 0;
+  // demonstration with no hand in it; Unavailable when a live capture has no camera. `ask` is
+  // called once, just before a live capture starts (the request checked, a camera there), so
+  // that the robot asks the person for the demonstration only when it will watch for it.
+  virtual Result<Taught> posture(const std::string& user_id, const nlohmann::json& request,
+                                 const std::function<void()>& ask) = 0;
+  virtual Result<Taught> gesture(const std::string& user_id, const nlohmann::json& request,
+                                 const std::function<void()>& ask) = 0;
 };
 
 }  // namespace hri

@@ -148,7 +148,7 @@ void Router::users(Request request, const Target& t, Respond respond) const {
                  respond = std::move(respond)]() mutable {
     // A live demonstration: the robot asks the person for it as the capture starts (a failed
     // append of this sentence does not stop the teaching).
-    if (body.contains("live") && body["live"] != false) {
+    auto ask = [&] {
       Event say;
       say.type = kRobotSay;
       say.source = "teaching";
@@ -159,9 +159,9 @@ void Router::users(Request request, const Target& t, Respond respond) const {
                                       : "Please show me your " + name + " gesture now.",
                              "status", "", 0};
       (void)log_.append({std::move(say)});
-    }
-    auto taught = postures ? options_.teacher->posture(p.user, body)
-                           : options_.teacher->gesture(p.user, body);
+    };
+    auto taught = postures ? options_.teacher->posture(p.user, body, ask)
+                           : options_.teacher->gesture(p.user, body, ask);
     if (!taught.ok()) return respond(error_reply(taught.status()));
     nlohmann::json payload;
     if (postures) {

@@ -40,6 +40,7 @@ PerceptionTeacher::PerceptionTeacher(HandsStage* live, TeachingOptions options)
     : live_(live), options_(std::move(options)) {}
 
 Result<HandCapture> PerceptionTeacher::capture(const nlohmann::json& live, double default_s,
+                                               const std::function<void()>& ask,
                                                double wait_raised_s, double settle_s) {
   if (!live_)
     return Status::Unavailable("a live demonstration needs the camera, and this server has none");
@@ -57,6 +58,7 @@ Result<HandCapture> PerceptionTeacher::capture(const nlohmann::json& live, doubl
   }
   // The reply must come within the API's 30 s: a long capture waits less for the raise.
   wait_raised_s = std::min(wait_raised_s, std::max(0.0, 25.0 - duration));
+  if (ask) ask();
   auto f = live_->capture(duration, options_.max_frames, wait_raised_s, settle_s);
   // Frames arrive in the camera's time; allow for a slow pipeline, not for a dead one.
   if (f.wait_for(std::chrono::duration<double>(wait_raised_s + duration + 5.0)) !=
@@ -65,7 +67,8 @@ Result<HandCapture> PerceptionTeacher::capture(const nlohmann::json& live, doubl
   return f.get();
 }
 
-Result<Taught> PerceptionTeacher::posture(const std::string& user_id, const nlohmann::json& r) {
+Result<Taught> PerceptionTeacher::posture(const std::string& user_id, const nlohmann::json& r,
+                                          const std::function<void()>& ask) {
   auto form = which_form(r, {"frames", "recording", "live"});
   if (!form.ok()) return form.status();
   const std::string name = r.value("name", "");
@@ -111,7 +114,7 @@ Result<Taught> PerceptionTeacher::posture(const std::string& user_id, const nloh
     if (!read.ok()) return read.status();
     frames = std::move(*read);
   } else {
-    auto c = capture(r["live"], 2.0, options_.live_raise_wait_s, options_.live_settle_s);
+    auto c = capture(r["live"], 2.0, ask, options_.live_raise_wait_s, options_.live_settle_s);
     if (!c.ok()) return c.status();
     for (const auto& s : c->shots) {
       frames.push_back(s.frame);
@@ -129,7 +132,8 @@ Result<Taught> PerceptionTeacher::posture(const std::string& user_id, const nloh
   return t;
 }
 
-Result<Taught> PerceptionTeacher::gesture(const std::string& user_id, const nlohmann::json& r) {
+Result<Taught> PerceptionTeacher::gesture(const std::string& user_id, const nlohmann::json& r,
+                                          const std::function<void()>& ask) {
   auto form = which_form(r, {"trajectories", "recording", "live"});
   if (!form.ok()) return form.status();
   const std::string name = r.value("name", "");
@@ -169,7 +173,7 @@ Result<Taught> PerceptionTeacher::gesture(const std::string& user_id, const nloh
     if (!t.ok()) return t.status();
     demos.push_back(std::move(*t));
   } else {
-    auto c = capture(r["live"], 4.0);
+    auto c = capture(r["live"], 4.0, ask);
     if (!c.ok()) return c.status();
     auto t = moving_trajectory(c->trajectories);
     if (t.size() < 2) return Status::InvalidArgument("no hand moved during the live capture");

@@ -4,6 +4,7 @@
 // fusion's HandProfiles, DESIGN "Folders").
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -20,13 +21,16 @@ class HandsStage;
 class PerceptionTeacher final : public HandTeacher {
  public:
   PerceptionTeacher(HandsStage* live, TeachingOptions options = {});
-  Result<Taught> posture(const std::string& user_id, const nlohmann::json& request) override;
-  Result<Taught> gesture(const std::string& user_id, const nlohmann::json& request) override;
+  Result<Taught> posture(const std::string& user_id, const nlohmann::json& request,
+                         const std::function<void()>& ask) override;
+  Result<Taught> gesture(const std::string& user_id, const nlohmann::json& request,
+                         const std::function<void()>& ask) override;
 
  private:
   // A live capture of `live`'s duration (default_s); wait_raised_s/settle_s as HandsStage's.
   Result<HandCapture> capture(const nlohmann::json& live, double default_s,
-                              double wait_raised_s = 0, double settle_s = 0);
+                              const std::function<void()>& ask, double wait_raised_s = 0,
+                              double settle_s = 0);
   HandsStage* live_;
   TeachingOptions options_;
 };

@@ -145,6 +145,8 @@ TEST_CASE("APersonTeachesPosturesAndGesturesThroughTheApi", "[integration][hands
   CHECK(bad.status == 404);
   bad = post(port, "/api/v1/users/ann/postures", {{"name", "stop"}, {"live", true}});
   CHECK(bad.status == 503);  // --source none: no camera
+  // ... and the robot did not ask for a demonstration it could not watch.
+  CHECK(get_json(port, "/api/v1/events?type=robot.say")["events"].empty());
   bad = post(port, "/api/v1/users/ann/gestures",
              {{"name", "still"}, {"trajectories", {{demo[0], demo[0]}}}});
   CHECK(bad.status == 400);  // a demonstration that does not move
@@ -179,8 +181,16 @@ TEST_CASE("APostureIsTaughtLiveFromTheCamera", "[integration][hands]") {
   // The server hands perception the person's new template (generic + ann's).
   for (int i = 0; i < 100 && templates() == generic; ++i) std::this_thread::sleep_for(50ms);
   CHECK(templates() == generic + 1);
+  auto says = [&] {  // the teaching's own sentences
+    const json said = get_json(server.port(), "/api/v1/events?type=robot.say");
+    int n = 0;
+    for (const auto& e : said["events"]) n += e.value("source", "") == "teaching";
+    return n;
+  };
+  CHECK(says() == 1);  // "Please show me your stop posture now, and hold it."
   auto bad = post(server.port(), "/api/v1/users/ann/postures",
                   {{"name", "stop"}, {"live", {{"duration_s", 60}}}});
   CHECK(bad.status == 400);
+  CHECK(says() == 1);  // a refused request asks nothing
   CHECK(server.stop_with(SIGTERM) == 0);
 }

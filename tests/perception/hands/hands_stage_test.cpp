@@ -70,6 +70,21 @@ std::vector<const Event*> of_type(const Run& r, const char* type) {
   return out;
 }
 
+// One person 1.8 m before the camera, facing it, holding `posture` with the right hand from the
+// start until half a second before the scene's end.
+nlohmann::json hold_scenario(const std::string& posture, double seconds) {
+  return {{"format", "hri-scenario/1"},
+          {"name", "hold"},
+          {"duration_s", seconds},
+          {"people", {{{"id", "ann"}, {"start", {{"x", 1.8}, {"y", 0.0}, {"facing_deg", 180}}}}}},
+          {"script",
+           {{{"t", 0.0},
+             {"id", "palm"},
+             {"action", "hold_posture"},
+             {"posture", posture},
+             {"duration_s", seconds - 0.5}}}}};
+}
+
 }  // namespace
 
 TEST_CASE("HandsStageEmitsValidEventsAtTheHandRateOnTheGesturesScenario", "[hands][stage]") {
@@ -103,17 +118,7 @@ TEST_CASE("HandsStageEmitsValidEventsAtTheHandRateOnTheGesturesScenario", "[hand
 
 TEST_CASE("APersonsOwnPostureTemplateOverridesTheGenericOneForThem", "[hands][stage]") {
   // One pass to find the person and take their held open hand as "ann"'s own "open_hand".
-  const nlohmann::json scenario = {
-      {"format", "hri-scenario/1"},
-      {"name", "hold"},
-      {"duration_s", 4.0},
-      {"people", {{{"id", "ann"}, {"start", {{"x", 1.8}, {"y", 0.0}, {"facing_deg", 180}}}}}},
-      {"script",
-       {{{"t", 0.0},
-         {"id", "palm"},
-         {"action", "hold_posture"},
-         {"posture", "open_hand"},
-         {"duration_s", 3.5}}}}};
+  const nlohmann::json scenario = hold_scenario("open_hand", 4.0);
   test::TempDir dir;
   const std::string path = dir.file("hold.json");
   std::ofstream(path) << scenario.dump();
@@ -326,13 +331,7 @@ TEST_CASE("APalmHeldBeforeTheChinKeepsItsFilterAndTheFaceItsBox", "[hands][stage
   // 104 px in four frames), the face track was lost and found again 64 times, and the hand
   // tracker's face region, which is that box, covered the palm: 4 of 135 right-hand reports were
   // on it (the CI failure of stop 20: the capture found no raised hand).
-  const nlohmann::json scenario = {
-      {"format", "hri-scenario/1"},
-      {"name", "hold"},
-      {"duration_s", 10.0},
-      {"people", {{{"id", "ann"}, {"start", {{"x", 1.8}, {"y", 0.0}, {"facing_deg", 180}}}}}},
-      {"script",
-       {{{"t", 0.0}, {"action", "hold_posture"}, {"posture", "open_palm"}, {"duration_s", 9.5}}}}};
+  const nlohmann::json scenario = hold_scenario("open_palm", 10.0);
   test::TempDir dir;
   const std::string path = dir.file("hold.json");
   std::ofstream(path) << scenario.dump();

@@ -398,9 +398,10 @@ struct HandTracker::Impl {
 
   Result<std::array<HandState, 2>> update(const Frame& fr, const HandTrackerInput& in);
 
-  // A filter on the far side of the head from its own shoulder, next to the other filter, which
-  // is on its own side: both are on one arm (a bare forearm above its hand is skin too). After
-  // same_arm_frames such frames the misplaced filter starts again on its own side.
+  // A filter on the far side of the head from its own shoulder, on the arm of the other filter,
+  // which is on its own side: both are on one arm (a bare forearm above its hand is skin too, a
+  // sleeve at the elbow can be skin-like). After same_arm_frames such frames the misplaced
+  // filter starts again on its own side.
   void same_arm_check(std::array<HandState, 2>& out, const Frame& fr, const Head& hd) {
     if (o.same_arm_frames <= 0 || !hd.known) return;
     const double head_x = hd.has_camera ? hd.camera.x : fr.camera.unproject(hd.u, hd.v, hd.z).x;
@@ -409,11 +410,26 @@ struct HandTracker::Impl {
     auto own_side = [&](int s) {
       return s == 0 ? out[0].camera_m.x - head_x : head_x - out[1].camera_m.x;
     };
-    const bool both =
-        out[0].tracked && out[1].tracked && norm(out[0].camera_m - out[1].camera_m) < o.same_arm_m;
+    // On the other arm: near the other hand, or, in the picture's plane, near the line from the
+    // other shoulder to it, at about its depth.
+    auto on_other_arm = [&](int s) {
+      const Vec3 e = out[s].camera_m, hand = out[1 - s].camera_m;
+      if (norm(e - hand) < o.same_arm_m) return true;
+      if (!hd.has_camera || o.same_arm_line_m <= 0) return false;
+      const Vec3 sh = shoulder_of(1 - s, fr.camera, hd.camera), d = hand - sh;
+      const double len2 = d.x * d.x + d.y * d.y;
+      const double t =
+          len2 > 0 ? std::clamp(((e.x - sh.x) * d.x + (e.y - sh.y) * d.y) / len2, 0.0, 1.0) : 0.0;
+      const Vec3 q = sh + t * d;
+      return std::hypot(e.x - q.x, e.y - q.y) < o.same_arm_line_m &&
+             std::abs(e.z - q.z) < o.same_arm_depth_m;
+    };
     for (int s = 0; s < 2; ++s) {
       Filter& fl = f[s];
-      if (!(both && own_side(s) < -o.same_arm_cross_m && own_side(1 - s) > 0)) {
+      // Counted: consecutive frames on the other arm, of any confidence (a filter there mostly
+      // has too little to report, and a frame it does not report must not clear the count).
+      const bool far = fl.had_estimate && own_side(s) < -o.same_arm_cross_m;
+      if (!(far && out[1 - s].tracked && own_side(1 - s) > 0 && on_other_arm(s))) {
         fl.same_arm_count = 0;
         continue;
       }

@@ -126,14 +126,23 @@ struct HandTrackerOptions {
   // stay there while the hand was raised in front of the chest (demo 6's teaching).
   double on_head_m = 0.15;
   int on_head_frames = 45;
-  // Both filters on one arm (ours): both tracked, their estimates within same_arm_m, one of them
-  // more than same_arm_cross_m on the far side of the head from its own shoulder while the other
-  // is on its own side: after same_arm_frames such frames the misplaced one scatters. With short
+  // Both filters on one arm (ours): one filter more than same_arm_cross_m on the far side of the
+  // head from its own shoulder, within same_arm_m of the other, which is tracked on its own
+  // side: after same_arm_frames such frames the misplaced one scatters. With short
   // sleeves the forearm above a resting hand is skin, and a filter that found it (often with a
   // higher confidence than the filter on the hand, so no repulsion) stayed there for good: on
   // the demo scenario the right hand was lost for the whole run in about half the seeds.
   // Crossed hands are on each other's sides at once, so they do not count.
-  double same_arm_m = 0.25, same_arm_cross_m = 0.08;
+  // Also on the other arm: in the picture's plane within same_arm_line_m of the line from the
+  // other hand's shoulder to it, at most same_arm_depth_m before or behind it (0: off); and
+  // frames of any confidence count. A filter on the far elbow of a hanging arm is 0.27-0.29 m
+  // from that hand, and mostly under min_confidence (demo 6's Anna: her right filter on her left
+  // sleeve at the elbow for 5 s after each arrival, so her raised fist was not followed). With
+  // the frames counted only while on the arm (not merely on the far side), crossing hands keep
+  // their figures (hands_crossing seed 3: swapped 48, as before; with a count that waited over
+  // frames off the arm, 156).
+  double same_arm_m = 0.25, same_arm_cross_m = 0.08, same_arm_line_m = 0.10,
+         same_arm_depth_m = 0.25;
   int same_arm_frames = 15;  // 0: off
   // Ours: while a filter holds a hand, this share of its particles is drawn afresh every frame
   // from its scatter region on its own side of the head, at least reseed_clear_m from the other

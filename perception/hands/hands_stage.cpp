@@ -70,6 +70,10 @@ struct HandsStage::Person {
   std::array<std::string, 2> run_key;  // the result of the current run of frames
   std::array<std::int64_t, 2> run_start_us{0, 0};
   std::array<HandState, 2> latest{};  // the last process()'s estimates
+  // A hand still raised from a capture that just ended (a live teaching): its posture is the
+  // demonstration, not a sign to the robot, until the hand comes down. Without this, a person
+  // who taught their own "stop" and was still holding it was read as stopping the robot.
+  std::array<bool, 2> demonstrating{false, false};
 };
 
 struct HandsStage::Capture {
@@ -226,6 +230,11 @@ void HandsStage::feed_captures(const FramePtr& frame, const std::string& person_
         c.promise.set_value(Status::Unavailable("nobody was in view of the camera during the " +
                                                 std::to_string(c.duration_s) + " s capture"));
       } else {
+        if (c.result.person_id == person_id) {
+          auto pit = people_.find(person_id);
+          if (pit != people_.end())
+            for (int s = 0; s < 2; ++s) pit->second->demonstrating[s] = raised[s];
+        }
         c.result.shots = c.shots.take();
         c.promise.set_value(std::move(c.result));
       }
@@ -348,7 +357,8 @@ std::vector<Event> HandsStage::process(const FramePtr& frame_ptr,
                                 h.room_m.z - state.position.z) >= options_.posture_face_clear_m &&
                      (options_.posture_front_m <= 0 || state.camera_position.z <= 0 ||
                       state.camera_position.z - h.camera_m.z >= options_.posture_front_m);
-      if (!raised[side]) {
+      if (!raised[side]) p.demonstrating[side] = false;
+      if (!raised[side] || p.demonstrating[side]) {
         p.posture[side]->reset();
         p.posture_key[side].clear();
         p.run_key[side].clear();

@@ -5,6 +5,7 @@
 
 #include <catch2/catch.hpp>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <set>
 
@@ -27,8 +28,10 @@ struct Run {
   double widest_face = 0;     // largest face box width / the truth's, of the first person
 };
 
+// `after_frame`, when given, runs after the stage has seen each frame (with the frame's time).
 Run run_scenario(const std::string& scenario, std::uint64_t seed, HandsStage& stage,
-                 int max_frames = 1 << 30) {
+                 int max_frames = 1 << 30,
+                 const std::function<void(std::int64_t)>& after_frame = {}) {
   SourceOptions so;
   so.realtime = false;
   so.fast_speech = true;
@@ -48,6 +51,7 @@ Run run_scenario(const std::string& scenario, std::uint64_t seed, HandsStage& st
     REQUIRE(obs.ok());
     (void)presence.update(**f, *obs);
     for (Event& e : stage.process(*f, presence.people())) run.events.push_back(std::move(e));
+    if (after_frame) after_frame((*f)->time_us);
     run.truth.push_back(nlohmann::json::parse((*f)->truth_json));
     const auto& people = run.truth.back()["people"];
     for (const FaceObservation& o : *obs) {
@@ -68,6 +72,86 @@ std::vector<const Event*> of_type(const Run& r, const char* type) {
   for (const Event& e : r.events)
     if (e.type == type) out.push_back(&e);
   return out;
+}
+
+// Anna (demo 6's build and clothes) 2.3 m before the camera, facing it, doing `script`.
+nlohmann::json anna_scene(const std::string& name, double seconds, const nlohmann::json& script) {
+  return {{"format", "hri-scenario/1"},
+          {"name", name},
+          {"duration_s", seconds},
+          {"people",
+           {{{"id", "anna"},
+             {"height_m", 1.64},
+             {"sleeves", "long"},
+             {"skin", "light_medium"},
+             {"hair", "brown"},
+             {"start", {{"x", 2.3}, {"y", -0.3}, {"facing_deg", 180}}}}}},
+          {"script", script}};
+}
+
+nlohmann::json fist_at(double t, double seconds) {
+  return {{"t", t},
+          {"action", "hold_posture"},
+          {"posture", "fist"},
+          {"hand", "right"},
+          {"duration_s", seconds}};
+}
+
+// Demo 6's Anna (red shirt, long sleeves) walks in from the room's far corner to 2.3 m before
+// the camera, facing it, stands `stand_s`, then holds a fist with her right hand for `hold_s`.
+// `room`: the scene's room (null: the default one); `speed_mps` 0: the walk's default speed.
+nlohmann::json walk_in_fist(const std::string& name, double seconds, double stand_s, double hold_s,
+                            const nlohmann::json& room = nullptr, double speed_mps = 0) {
+  nlohmann::json walk = {
+      {"t", 0.5}, {"action", "walk_to"}, {"x", 2.3}, {"y", -0.3}, {"face", "camera"}};
+  if (speed_mps > 0) walk["speed_mps"] = speed_mps;
+  nlohmann::json scene = {
+      {"format", "hri-scenario/1"},
+      {"name", name},
+      {"duration_s", seconds},
+      {"people",
+       {{{"id", "anna"},
+         {"height_m", 1.64},
+         {"shirt", "red"},
+         {"trousers", "black"},
+         {"sleeves", "long"},
+         {"skin", "light_medium"},
+         {"hair", "brown"},
+         {"start", {{"x", 3.4}, {"y", -2.3}, {"facing_deg", 120}}}}}},
+      {"script", {walk, {{"action", "stand"}, {"duration_s", stand_s}}, fist_at(-1, hold_s)}}};
+  scene["script"][2].erase("t");  // after the stand
+  if (!room.is_null()) scene["room"] = room;
+  return scene;
+}
+
+struct Taught {
+  PostureTemplate stop;   // Anna's own "stop", from a live capture of her fist
+  std::string person_id;  // the person presence made of her (the same for the same seed)
+  std::size_t shots = 0;
+};
+
+// A live capture of `capture_s` from the raise, over the scene, made into her own "stop" the
+// way the API's teacher does (every shot, the medoid).
+Taught taught_stop(const std::string& path, std::uint64_t seed, double capture_s) {
+  const TeachingOptions teach;
+  auto stage = HandsStage::create({});
+  REQUIRE(stage.ok());
+  auto shots =
+      (*stage)->capture(capture_s, teach.max_frames, teach.live_raise_wait_s, teach.live_settle_s);
+  Run warm = run_scenario(path, seed, **stage);
+  REQUIRE(shots.wait_for(std::chrono::seconds(0)) == std::future_status::ready);
+  auto capture = shots.get();
+  REQUIRE(capture.ok());
+  std::vector<FramePtr> frames;
+  std::vector<std::optional<HandObservation>> hands;
+  for (const auto& sh : capture->shots) {
+    frames.push_back(sh.frame);
+    hands.emplace_back(HandObservation{sh.hand.u_px, sh.hand.v_px, sh.hand.depth_m});
+  }
+  auto own = posture_template_from_frames(frames, hands, "stop", "", "anna");
+  REQUIRE(own.ok());
+  REQUIRE_FALSE(of_type(warm, kHandTracked).empty());
+  return {*own, of_type(warm, kHandTracked).front()->payload["person_id"], capture->shots.size()};
 }
 
 // One person 1.8 m before the camera, facing it, holding `posture` with the right hand from the
@@ -187,50 +271,18 @@ TEST_CASE("AFistTaughtLiveAsSomeonesStopIsTheirStop", "[hands][stage][teaching]"
   // identified should read their fist as their stop. (Captured from the request, the window held
   // only the person's torso: twelve torso outlines became their "stop", and their fist read as
   // the generic one.)
-  const nlohmann::json scenario = {{"format", "hri-scenario/1"},
-                                   {"name", "fist"},
-                                   {"duration_s", 11.0},
-                                   {"people",
-                                    {{{"id", "anna"},
-                                      {"height_m", 1.64},
-                                      {"sleeves", "long"},
-                                      {"skin", "light_medium"},
-                                      {"hair", "brown"},
-                                      {"start", {{"x", 2.3}, {"y", -0.3}, {"facing_deg", 180}}}}}},
-                                   {"script",
-                                    {{{"t", 4.5},
-                                      {"action", "hold_posture"},
-                                      {"posture", "fist"},
-                                      {"hand", "right"},
-                                      {"duration_s", 5.0}}}}};
   test::TempDir dir;
   const std::string path = dir.file("fist.json");
-  std::ofstream(path) << scenario.dump();
-  auto first = HandsStage::create({});
-  REQUIRE(first.ok());
-  const TeachingOptions teach;
-  auto shots =
-      (*first)->capture(4.0, teach.max_frames, teach.live_raise_wait_s, teach.live_settle_s);
-  Run warm = run_scenario(path, 5, **first);
-  REQUIRE(shots.wait_for(std::chrono::seconds(0)) == std::future_status::ready);
-  auto capture = shots.get();
-  REQUIRE(capture.ok());
-  REQUIRE(capture->shots.size() >= 5);
-  std::vector<FramePtr> frames;
-  std::vector<std::optional<HandObservation>> hands;
-  for (const auto& sh : capture->shots) {
-    frames.push_back(sh.frame);
-    hands.emplace_back(HandObservation{sh.hand.u_px, sh.hand.v_px, sh.hand.depth_m});
-  }
-  auto own = posture_template_from_frames(frames, hands, "stop", "", "anna");
-  REQUIRE(own.ok());
+  std::ofstream(path)
+      << anna_scene("fist", 11.0, nlohmann::json::array({fist_at(4.5, 5.0)})).dump();
+  const Taught taught = taught_stop(path, 5, 4.0);
+  REQUIRE(taught.shots >= 5);
   auto second = HandsStage::create({});
   REQUIRE(second.ok());
   std::vector<PostureTemplate> set = generic_posture_templates();
-  set.push_back(*own);
+  set.push_back(taught.stop);
   REQUIRE((*second)->set_postures(set).ok());
-  REQUIRE_FALSE(of_type(warm, kHandTracked).empty());
-  (*second)->set_identity(of_type(warm, kHandTracked).front()->payload["person_id"], "anna");
+  (*second)->set_identity(taught.person_id, "anna");
   Run mine = run_scenario(path, 5, **second);
   std::map<std::string, int> names;
   std::string scores;
@@ -240,9 +292,52 @@ TEST_CASE("AFistTaughtLiveAsSomeonesStopIsTheirStop", "[hands][stage][teaching]"
   }
   std::string seen;
   for (const auto& [k, v] : names) seen += k + "=" + std::to_string(v) + " ";
-  INFO("shots " << capture->shots.size() << "; postures: " << seen << "\n" << scores);
+  INFO("shots " << taught.shots << "; postures: " << seen << "\n" << scores);
   CHECK(names["stop/anna"] > 0);
   CHECK(names["fist/"] == 0);
+}
+
+TEST_CASE("AFistStillHeldWhenItsTeachingEndsIsNoSign", "[hands][stage][teaching]") {
+  // The live teaching's end: the person's own "stop" arrives while they still hold the fist they
+  // showed. That fist is the demonstration, not a stop to the robot (served live, demo 6 said
+  // "Stopping." right after the lesson); the same fist raised again is their stop.
+  test::TempDir dir;
+  const std::string path = dir.file("fist_twice.json");
+  std::ofstream(path) << anna_scene("fist_twice", 12.0,
+                                    nlohmann::json::array({fist_at(1.0, 5.0), fist_at(8.0, 3.5)}))
+                             .dump();
+  const Taught taught = taught_stop(path, 5, 3.0);
+  // The lesson again, her template applied the moment the capture ends (as the teacher's
+  // profile.postures event does), while her fist is still up for another ~2 s.
+  auto second = HandsStage::create({});
+  REQUIRE(second.ok());
+  (*second)->set_identity(taught.person_id, "anna");
+  const TeachingOptions teach;
+  auto lesson =
+      (*second)->capture(3.0, teach.max_frames, teach.live_raise_wait_s, teach.live_settle_s);
+  std::int64_t taught_at = -1;
+  Run run = run_scenario(path, 5, **second, 1 << 30, [&](std::int64_t t) {
+    if (taught_at >= 0 || lesson.wait_for(std::chrono::seconds(0)) != std::future_status::ready)
+      return;
+    REQUIRE(lesson.get().ok());
+    std::vector<PostureTemplate> set = generic_posture_templates();
+    set.push_back(taught.stop);
+    REQUIRE((*second)->set_postures(set).ok());
+    taught_at = t;
+  });
+  REQUIRE(taught_at > 0);
+  const std::int64_t t0 = run.truth.front()["time_us"].get<std::int64_t>();
+  const double taught_s = (taught_at - t0) / 1e6;
+  int during_first = 0, second_hold = 0;
+  for (const Event* e : of_type(run, kGesturePosture)) {
+    if (e->payload.value("owner", "") != "anna") continue;
+    ((e->occurred_at - t0) / 1e6 < 7.5 ? during_first : second_hold) += 1;
+  }
+  INFO("taught at " << taught_s << " s; her stop in the first hold " << during_first
+                    << ", in the second " << second_hold);
+  CHECK(taught_s < 5.5);  // the fist was still up when the template came
+  CHECK(during_first == 0);
+  CHECK(second_hold > 0);
 }
 
 TEST_CASE("HandsStageRefusesBadOptionsByName", "[hands][stage]") {
@@ -282,26 +377,7 @@ TEST_CASE("APersonWhoWalkedInAndRaisesAFistHasItReadNotTheirForehead", "[hands][
   // rest on. Before a filter on the head scattered (HandTrackerOptions::on_head_m), the right
   // hand's filter settled on the forehead during the walk, just above the face box, and stayed
   // there through the hold: the fist was never tracked and no posture was reported.
-  const nlohmann::json scenario = {
-      {"format", "hri-scenario/1"},
-      {"name", "walk_in_fist"},
-      {"duration_s", 18.0},
-      {"people",
-       {{{"id", "anna"},
-         {"height_m", 1.64},
-         {"shirt", "red"},
-         {"trousers", "black"},
-         {"sleeves", "long"},
-         {"skin", "light_medium"},
-         {"hair", "brown"},
-         {"start", {{"x", 3.4}, {"y", -2.3}, {"facing_deg", 120}}}}}},
-      {"script",
-       {{{"t", 0.5}, {"action", "walk_to"}, {"x", 2.3}, {"y", -0.3}, {"face", "camera"}},
-        {{"action", "stand"}, {"duration_s", 7.0}},
-        {{"action", "hold_posture"},
-         {"posture", "fist"},
-         {"hand", "right"},
-         {"duration_s", 5.0}}}}};
+  const nlohmann::json scenario = walk_in_fist("walk_in_fist", 18.0, 7.0, 5.0);
   test::TempDir dir;
   const std::string path = dir.file("walk_in_fist.json");
   std::ofstream(path) << scenario.dump();
@@ -363,4 +439,52 @@ TEST_CASE("APalmHeldBeforeTheChinKeepsItsFilterAndTheFaceItsBox", "[hands][stage
             << run.face_tracks.size() << ", widest box " << run.widest_face << " x the truth's");
   REQUIRE(right >= 100);
   CHECK(near >= 0.8 * right);
+}
+
+TEST_CASE("AFistRaisedAfterWalkingInIsFollowedNotTheOtherElbow", "[hands][stage]") {
+  // Demo 6's Anna (long red sleeves, a wooden shelf behind her) walks up to the camera, stands,
+  // then raises a fist. On arrival her right hand's filter could settle on her left sleeve at the
+  // elbow, 0.27-0.29 m from her left hand and mostly under the confidence to be reported, and
+  // stay there while the fist was held (same_arm_line_m: the elbow is on the left arm's line).
+  const nlohmann::json shelf = {{"min", {-0.5, -2.5}},
+                                {"max", {4.3, 2.5}},
+                                {"height_m", 2.6},
+                                {"furniture",
+                                 {{{"id", "shelf1"},
+                                   {"kind", "shelf"},
+                                   {"position", {4.05, -1.2}},
+                                   {"size", {0.4, 1.0, 1.6}},
+                                   {"colour", "wood"}}}}};
+  const nlohmann::json scenario = walk_in_fist("arrive_fist", 11.0, 2.5, 3.0, shelf, 0.8);
+  test::TempDir dir;
+  const std::string path = dir.file("arrive_fist.json");
+  std::ofstream(path) << scenario.dump();
+  int seeds_followed = 0;
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    HandsOptions o;
+    o.seed = seed;
+    auto stage = HandsStage::create(o);
+    REQUIRE(stage.ok());
+    Run run = run_scenario(path, seed, **stage);
+    std::map<int, const nlohmann::json*> truth_at;
+    for (const auto& t : run.truth) truth_at[t["frame"].get<int>()] = &t;
+    int raised = 0, near = 0;
+    for (const Event* e : of_type(run, kHandTracked)) {
+      const auto& p = e->payload;
+      if (p["hand"] != "right") continue;
+      const auto& t = *truth_at.at(p["frame"].get<int>());
+      if (t["people"].empty()) continue;
+      const auto& h = t["people"][0]["hands"]["right"]["position"];
+      if (h[2].get<double>() < 1.25) continue;  // the fist held before her chest
+      ++raised;
+      if (!p["tracked"].get<bool>()) continue;
+      near += std::hypot(p["position"]["x"].get<double>() - h[0].get<double>(),
+                         p["position"]["y"].get<double>() - h[1].get<double>(),
+                         p["position"]["z"].get<double>() - h[2].get<double>()) <= 0.10;
+    }
+    WARN("seed " << seed << ": " << near << " of " << raised
+                 << " right-hand reports of the raised fist within 10 cm");
+    seeds_followed += raised > 0 && near >= 0.6 * raised;
+  }
+  CHECK(seeds_followed == 6);
 }

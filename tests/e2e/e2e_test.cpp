@@ -194,8 +194,8 @@ TEST_CASE("Demo5StopWhileACommandRunsReachesTheNavigationStackFirst", "[e2e]") {
 }
 
 TEST_CASE("Demo6AStrangerIsEnrolledByDialogueAndGreetedByNameOnReturn", "[e2e]") {
-  // Steps of 2 s: the command still runs when its delivery is checked.
-  DemoRun run("demo_new_person", 2000ms);
+  // Steps of 5 s: her command still runs when she raises her own "stop".
+  DemoRun run("demo_new_person", 5000ms);
   // Anna is offered enrolment and says yes and her name, heard in name mode; the robot repeats
   // the name it heard and keeps it only once she confirms (a misheard name is denied and said
   // again by the script).
@@ -237,7 +237,8 @@ TEST_CASE("Demo6AStrangerIsEnrolledByDialogueAndGreetedByNameOnReturn", "[e2e]")
                 p["payload"].value("name", "") == "stop" &&
                 p["payload"].value("taught_from", "") == "live";
   CHECK(her_stop);
-  // Bob, a stranger, says no and nothing is kept; then Anna comes back and is greeted by name.
+  // Bob, a stranger, says no and nothing is kept; he holds up a fist, which is no stop of his;
+  // then Anna comes back and is greeted by name.
   const json greeting = run.wait_for(
       "robot.say", [](const json& e) { return e["payload"]["text"] == "Hello, Anna."; }, 70s);
   REQUIRE_FALSE(greeting.is_null());
@@ -250,13 +251,53 @@ TEST_CASE("Demo6AStrangerIsEnrolledByDialogueAndGreetedByNameOnReturn", "[e2e]")
   const json go = run.wait_for(
       "command.issued", [](const json& e) { return e["payload"]["action"] == "go_to"; }, 30s);
   REQUIRE_FALSE(go.is_null());
+  const std::string going = go["payload"]["command_id"];
   CHECK(go.value("user_id", "") == anna);
   CHECK(go["seq"].get<std::int64_t>() > greeting["seq"].get<std::int64_t>());
-  CHECK_FALSE(run.done_of(go, 20s).is_null());
-  // Any posture matched with a template of hers was on her hands.
-  for (const auto& p : run.events("gesture.posture"))
+  // While it runs she raises her fist: her own "stop" stops it, and the stop reaches the
+  // navigation stack, which cancels the command.
+  const json stop = run.wait_for(
+      "command.stop", [&](const json& e) { return e["payload"]["stops"] == json::array({going}); },
+      30s);
+  REQUIRE_FALSE(stop.is_null());
+  CHECK(stop["payload"]["mode"] == "posture");
+  CHECK(stop["payload"]["trigger"] == "stop");
+  const json postures = run.events("gesture.posture");
+  const json* by = nullptr;
+  for (const auto& p : postures)
+    if (p["seq"] == stop["caused_by"][0]) by = &p;
+  REQUIRE(by != nullptr);
+  CHECK((*by)["payload"]["name"] == "stop");
+  CHECK((*by)["payload"]["owner"] == anna);
+  CHECK(by->value("user_id", "") == anna);
+  CHECK_FALSE(run.wait_for(
+                     "command.cancelled",
+                     [&](const json& e) { return e["payload"]["command_id"] == going; }, 15s)
+                  .is_null());
+  const auto ds = run.deliveries();
+  const NavDelivery* stopped = first_delivery(ds, "command.stop");
+  REQUIRE(stopped != nullptr);
+  CHECK(first_delivery(ds, "command.issued") != nullptr);
+  // Any posture matched with a template of hers was on her hands; Bob's fist stopped nothing
+  // (no stop between his arrival and her greeting).
+  for (const auto& p : postures)
     if (p["payload"].value("owner", "") == anna) CHECK(p.value("user_id", "") == anna);
-  CHECK(first_delivery(run.deliveries(), "command.issued") != nullptr);
+  std::int64_t bob_came = 0;
+  for (const auto& a : run.events("person.appeared"))
+    if (a["seq"].get<std::int64_t>() > lesson["seq"].get<std::int64_t>() && bob_came == 0)
+      bob_came = a["seq"].get<std::int64_t>();
+  CHECK(bob_came > 0);
+  bool bob_fist = false;
+  for (const auto& p : postures) {
+    const std::int64_t q = p["seq"];
+    bob_fist |=
+        q > bob_came && q < greeting["seq"].get<std::int64_t>() && p["payload"]["name"] == "fist";
+  }
+  CHECK(bob_fist);
+  for (const auto& e : run.events("command.stop")) {
+    const std::int64_t q = e["seq"];
+    CHECK_FALSE((q > bob_came && q < greeting["seq"].get<std::int64_t>()));
+  }
   CHECK(run.finish() >= 8);
 }
 

@@ -37,8 +37,10 @@ TEST_CASE("SimulatedPeopleAreTrackedAndTheirComingAndGoingIsOnTime", "[perceptio
   // no robot to answer, its scripted waits time out and only Anna and Bob come within its 120 s.
   CHECK(appeared == 17);
   CHECK(appeared_ok == appeared);
+  // Leaving: one each in demo, presence, two_people (two) and demo_new_person (Anna; Bob, whose
+  // stay there holds up a fist for 3 s, is still leaving when its 120 s end).
   const auto [left_ok, left] = ratio(m["left_ok"]);
-  CHECK(left == 6);
+  CHECK(left == 5);
   CHECK(left_ok == left);
   const auto [redetected, episodes] = ratio(m["redetected"]);
   CHECK(episodes >= 1);

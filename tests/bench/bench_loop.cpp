@@ -91,7 +91,8 @@ json get(std::uint16_t port, const std::string& target) {
 }
 
 // The in-process pipeline on the simulator in real time: each frame's cost.
-void frame_case(int frames) {
+// Returns {p50, p99} of the whole frame (ms), or {-1, -1} when it could not run.
+std::pair<double, double> frame_case(int frames) {
   // Baseline: the simulator rendering a frame, unpaced, on this thread.
   std::vector<double> render_ms;
   {
@@ -101,7 +102,7 @@ void frame_case(int frames) {
     auto src = open_sim_source("demo_point_cup", so);
     if (!src.ok()) {
       std::printf("frame: %s\n", src.status().to_string().c_str());
-      return;
+      return {-1, -1};
     }
     for (int i = 0; i < 60; ++i) {
       const double c0 = bench::cpu_ms();
@@ -114,7 +115,7 @@ void frame_case(int frames) {
   so.realtime = true;
   so.fast_speech = true;
   auto src = open_sim_source("demo_point_cup", so);
-  if (!src.ok()) return;
+  if (!src.ok()) return {-1, -1};
   MemorySink sink;
   PerceptionOptions po;
   std::mutex mu;
@@ -126,7 +127,7 @@ void frame_case(int frames) {
   auto p = Perception::create(std::move(*src), sink, po);
   if (!p.ok()) {
     std::printf("frame: %s\n", p.status().to_string().c_str());
-    return;
+    return {-1, -1};
   }
   (*p)->start();
   const auto t0 = Clock::now();
@@ -158,6 +159,7 @@ void frame_case(int frames) {
       bench::median(hands), bench::median(pointing), bench::median(attention),
       bench::percentile(face, 99), bench::percentile(hands, 99), bench::percentile(pointing, 99),
       bench::percentile(attention, 99), base, base > 0 ? bench::percentile(total, 50) / base : 0.0);
+  return {bench::percentile(total, 50), bench::percentile(total, 99)};
 }
 
 // Waits until `type` has an event (or the deadline); samples /health's frame costs meanwhile.
@@ -179,7 +181,8 @@ json wait_for(test::SimSession& s, const std::string& type, std::chrono::seconds
   return json::array();
 }
 
-void decision_case(int runs) {
+// Returns the median latency (ms), -1 when no run decided.
+double decision_case(int runs) {
   std::vector<double> latency, p50s, p99s;
   for (int r = 0; r < runs; ++r) {
     test::SimSession s("demo_which_cup", std::chrono::milliseconds(400));
@@ -211,9 +214,11 @@ void decision_case(int runs) {
       "%.2f ms\n",
       bench::median(latency), bench::percentile(latency, 100), latency.size(), bench::median(p50s),
       bench::percentile(p99s, 100));
+  return latency.empty() ? -1 : bench::median(latency);
 }
 
-void stop_case(int runs) {
+// Returns the worst latency (ms), -1 when no run stopped.
+double stop_case(int runs) {
   std::vector<double> latency, stream;
   for (int r = 0; r < runs; ++r) {
     test::SimSession s("demo_stop", std::chrono::milliseconds(2000));
@@ -243,6 +248,7 @@ void stop_case(int runs) {
       "over %zu runs (of which command.stop logged -> client: median %.1f ms)\n",
       bench::median(latency), bench::percentile(latency, 100), latency.size(),
       bench::median(stream));
+  return latency.empty() ? -1 : bench::percentile(latency, 100);
 }
 
 // One soak sample: the process from /proc, the server's own view from /health `memory`.
@@ -459,9 +465,15 @@ int main(int argc, char** argv) {
     }
   }
   if (!only_soak) {
-    frame_case(frames);
-    decision_case(runs);
-    stop_case(runs);
+    const auto [p50, p99] = frame_case(frames);
+    const double decision = decision_case(runs);
+    const double stop = stop_case(runs);
+    const bool met = p50 >= 0 && p50 <= 10 && p99 <= 33 && decision >= 0 && decision <= 50 &&
+                     stop >= 0 && stop <= 20;
+    std::printf(
+        "bench_loop: frame_p50_ms=%.2f frame_p99_ms=%.2f decision_ms=%.1f stop_max_ms=%.1f "
+        "runs=%d goals=p50<=10,p99<=33,decision<=50,stop<=20 %s\n",
+        p50, p99, decision, stop, runs, met ? "met" : "missed");
   }
   if (soak > 0) soak_case(soak, limit);
   return 0;

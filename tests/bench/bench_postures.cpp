@@ -79,5 +79,10 @@ int main() {
   std::printf("  3-4 DT 96x128 ours                     median %.4f ms\n", median(ours_dt));
   std::printf("  cv::distanceTransform 3x3 (baseline)   median %.4f ms  ratio ours/cv %.2f\n",
               median(cv_dt), median(ours_dt) / std::max(1e-9, median(cv_dt)));
+  std::printf(
+      "bench_postures: posture_ms=%.3f baseline_shape_ms=%.3f dt_ms=%.4f cv_dt_ms=%.4f "
+      "ratio_dt=%.2f\n",
+      median(full), median(shape_only), median(ours_dt), median(cv_dt),
+      median(ours_dt) / std::max(1e-9, median(cv_dt)));
   return 0;
 }

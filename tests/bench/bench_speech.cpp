@@ -110,8 +110,11 @@ int main(int argc, char** argv) {
                   rtf.empty() ? 0.0 : *std::max_element(rtf.begin(), rtf.end()), audio);
     }
   }
-  if (domain_rtf >= 0)
+  if (domain_rtf >= 0) {
     std::printf("goal: domain median RTF on speech-commands <= 0.2: %s (%.3f)\n",
                 domain_rtf <= 0.2 ? "met" : "NOT met", domain_rtf);
+    std::printf("bench_speech: domain_rtf=%.3f goal_rtf=0.2 %s\n", domain_rtf,
+                domain_rtf <= 0.2 ? "met" : "missed");
+  }
   return 0;
 }

@@ -263,6 +263,7 @@ TEST_CASE("Demo6AStrangerIsEnrolledByDialogueAndGreetedByNameOnReturn", "[e2e]")
   CHECK(stop["payload"]["mode"] == "posture");
   CHECK(stop["payload"]["trigger"] == "stop");
   const json postures = run.events("gesture.posture");
+  REQUIRE(stop["caused_by"].size() == 1);
   const json* by = nullptr;
   for (const auto& p : postures)
     if (p["seq"] == stop["caused_by"][0]) by = &p;
@@ -274,10 +275,13 @@ TEST_CASE("Demo6AStrangerIsEnrolledByDialogueAndGreetedByNameOnReturn", "[e2e]")
                      "command.cancelled",
                      [&](const json& e) { return e["payload"]["command_id"] == going; }, 15s)
                   .is_null());
-  const auto ds = run.deliveries();
-  const NavDelivery* stopped = first_delivery(ds, "command.stop");
-  REQUIRE(stopped != nullptr);
-  CHECK(first_delivery(ds, "command.issued") != nullptr);
+  bool stop_delivered = false, go_delivered = false;
+  for (const auto& d : run.deliveries()) {
+    stop_delivered |= d.type == "command.stop" && d.seq == stop["seq"].get<std::int64_t>();
+    go_delivered |= d.type == "command.issued" && d.command_id == going;
+  }
+  CHECK(stop_delivered);
+  CHECK(go_delivered);
   // Any posture matched with a template of hers was on her hands; Bob's fist stopped nothing
   // (no stop between his arrival and her greeting).
   for (const auto& p : postures)

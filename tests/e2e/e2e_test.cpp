@@ -287,9 +287,11 @@ TEST_CASE("Demo6AStrangerIsEnrolledByDialogueAndGreetedByNameOnReturn", "[e2e]")
   for (const auto& p : postures)
     if (p["payload"].value("owner", "") == anna) CHECK(p.value("user_id", "") == anna);
   std::int64_t bob_came = 0;
-  for (const auto& a : run.events("person.appeared"))
-    if (a["seq"].get<std::int64_t>() > lesson["seq"].get<std::int64_t>() && bob_came == 0)
+  for (const auto& a : run.events("person.appeared"))  // the first after her lesson
+    if (a["seq"].get<std::int64_t>() > lesson["seq"].get<std::int64_t>()) {
       bob_came = a["seq"].get<std::int64_t>();
+      break;
+    }
   CHECK(bob_came > 0);
   bool bob_fist = false;
   for (const auto& p : postures) {

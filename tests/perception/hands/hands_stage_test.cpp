@@ -74,7 +74,8 @@ std::vector<const Event*> of_type(const Run& r, const char* type) {
   return out;
 }
 
-// Anna (demo 6's build and clothes) 2.3 m before the camera, facing it, doing `script`.
+// Anna (demo 6's height, skin, hair, long sleeves; the default shirt) 2.3 m before the camera,
+// facing it, doing `script`.
 nlohmann::json anna_scene(const std::string& name, double seconds, const nlohmann::json& script) {
   return {{"format", "hri-scenario/1"},
           {"name", name},
@@ -89,37 +90,31 @@ nlohmann::json anna_scene(const std::string& name, double seconds, const nlohman
           {"script", script}};
 }
 
+// A fist held with the right hand for `seconds`, from scene time `t` (t < 0: after the script's
+// previous entry).
 nlohmann::json fist_at(double t, double seconds) {
-  return {{"t", t},
-          {"action", "hold_posture"},
-          {"posture", "fist"},
-          {"hand", "right"},
-          {"duration_s", seconds}};
+  nlohmann::json hold = {
+      {"action", "hold_posture"}, {"posture", "fist"}, {"hand", "right"}, {"duration_s", seconds}};
+  if (t >= 0) hold["t"] = t;
+  return hold;
 }
 
-// Demo 6's Anna (red shirt, long sleeves) walks in from the room's far corner to 2.3 m before
-// the camera, facing it, stands `stand_s`, then holds a fist with her right hand for `hold_s`.
-// `room`: the scene's room (null: the default one); `speed_mps` 0: the walk's default speed.
+// Anna as above, dressed as in demo 6 (red shirt, black trousers), walks in from the room's far
+// corner to 2.3 m before the camera, facing it, stands `stand_s`, then holds a fist for
+// `hold_s`. `room`: the scene's room (null: the default one); `speed_mps` 0: the walk's default.
 nlohmann::json walk_in_fist(const std::string& name, double seconds, double stand_s, double hold_s,
                             const nlohmann::json& room = nullptr, double speed_mps = 0) {
   nlohmann::json walk = {
       {"t", 0.5}, {"action", "walk_to"}, {"x", 2.3}, {"y", -0.3}, {"face", "camera"}};
   if (speed_mps > 0) walk["speed_mps"] = speed_mps;
-  nlohmann::json scene = {
-      {"format", "hri-scenario/1"},
-      {"name", name},
-      {"duration_s", seconds},
-      {"people",
-       {{{"id", "anna"},
-         {"height_m", 1.64},
-         {"shirt", "red"},
-         {"trousers", "black"},
-         {"sleeves", "long"},
-         {"skin", "light_medium"},
-         {"hair", "brown"},
-         {"start", {{"x", 3.4}, {"y", -2.3}, {"facing_deg", 120}}}}}},
-      {"script", {walk, {{"action", "stand"}, {"duration_s", stand_s}}, fist_at(-1, hold_s)}}};
-  scene["script"][2].erase("t");  // after the stand
+  nlohmann::json scene =
+      anna_scene(name, seconds,
+                 nlohmann::json::array(
+                     {walk, {{"action", "stand"}, {"duration_s", stand_s}}, fist_at(-1, hold_s)}));
+  nlohmann::json& anna = scene["people"][0];
+  anna["shirt"] = "red";
+  anna["trousers"] = "black";
+  anna["start"] = {{"x", 3.4}, {"y", -2.3}, {"facing_deg", 120}};
   if (!room.is_null()) scene["room"] = room;
   return scene;
 }

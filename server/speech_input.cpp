@@ -342,6 +342,8 @@ nlohmann::json SpeechInput::status_json() const {
                       {"dropped", dropped_},
                       {"failed", failed_},
                       {"rtf", rtf_}};
+  // The general LM (free speech) loads on the first clip that asks for it (recognizer.h).
+  if (recogniser_) j["general_mode"] = recogniser_->general_loaded() ? "loaded" : "on first use";
   if (!message_.empty()) j["message"] = message_;
   return j;
 }

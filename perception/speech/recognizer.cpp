@@ -10,8 +10,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <sstream>
+#include <unordered_set>
 
 #include "perception/speech/pronounce.h"
 
@@ -91,6 +93,18 @@ std::vector<std::int16_t> dithered(const std::vector<std::int16_t>& pcm) {
   return out;
 }
 
+// The decoder's configuration: `settings` (flag, value pairs) parsed by pocketsphinx.
+cmd_ln_t* parse_config(const std::vector<std::pair<std::string, std::string>>& settings) {
+  std::vector<std::string> args;
+  for (const auto& [k, v] : settings) {
+    args.push_back(k);
+    args.push_back(v);
+  }
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  return cmd_ln_parse_r(nullptr, ps_args(), static_cast<int32>(argv.size()), argv.data(), TRUE);
+}
+
 }  // namespace
 
 const char* mode_name(RecognitionMode mode) {
@@ -127,11 +141,22 @@ std::vector<std::string> Recognition::accepted_text() const {
   return out;
 }
 
+// Two decoders over the same acoustic model. `ps` holds the domain, word, name and phone-loop
+// searches with a dictionary of just the words they use: it starts empty (/dev/null) and
+// add_from_dictionary() copies each word's pronunciations in from cmudict when a vocabulary
+// needs it (the whole of cmudict in memory is ~22 MB). `general`, the n-gram LM with all of
+// cmudict (~65 + 22 MB more), is loaded on the first general-mode clip (ensure_general), so a
+// server that never hears free speech never pays for it. Its words are scored against the
+// phone loop of `ps`: with -compallsen both normalise each frame over all senones of the one
+// acoustic model, so the two decoders' scores of the same frames compare.
 struct Recognizer::Impl {
   RecognizerOptions options;
+  std::vector<std::pair<std::string, std::string>> settings;  // of ps_init, -dict aside
   cmd_ln_t* config = nullptr;
   ps_decoder_t* ps = nullptr;
-  bool has_general = false;
+  cmd_ln_t* general_config = nullptr;
+  ps_decoder_t* general = nullptr;  // nullptr until the first general-mode clip
+  bool has_general = false;         // options.lm_path names an LM
   std::string vocabulary_id;
   std::vector<std::string> missing;
   std::vector<std::string> known;  // the vocabulary's words in the dictionary, sorted
@@ -140,8 +165,49 @@ struct Recognizer::Impl {
   bool has_names = false;      // the `name` search exists
 
   ~Impl() {
+    if (general) ps_free(general);
+    if (general_config) cmd_ln_free_r(general_config);
     if (ps) ps_free(ps);
     if (config) cmd_ln_free_r(config);
+  }
+
+  // Copies into the decoder's dictionary cmudict's pronunciations (alternates "w(2)" too) of
+  // those of `words` it does not hold yet, in one pass over the file.
+  Status add_from_dictionary(const std::vector<std::string>& words) {
+    std::unordered_set<std::string> wanted;
+    for (const auto& w : words)
+      if (!in_dictionary(w)) wanted.insert(w);
+    if (wanted.empty()) return Status::Ok();
+    std::ifstream in(options.dict_path);
+    if (!in) return Status::Unavailable("cannot read the dictionary '" + options.dict_path + "'");
+    for (std::string line; std::getline(in, line);) {
+      const auto space = line.find(' ');
+      if (space == std::string::npos || space == 0) continue;
+      const std::string entry = line.substr(0, space);
+      if (!wanted.count(base_word(entry.c_str())) || in_dictionary(entry)) continue;
+      // An alternate before its base word is refused by pocketsphinx, and cmudict is sorted.
+      ps_add_word(ps, entry.c_str(), line.c_str() + space + 1, FALSE);
+    }
+    return Status::Ok();
+  }
+
+  // The general decoder (see above), loaded now unless it is.
+  Status ensure_general() {
+    if (general) return Status::Ok();
+    auto all = settings;
+    all.emplace_back("-dict", options.dict_path);
+    general_config = parse_config(all);
+    if (!general_config) return Status::Unavailable("pocketsphinx: bad configuration");
+    general = ps_init(general_config);
+    if (!general)
+      return Status::Unavailable("pocketsphinx could not load the dictionary '" +
+                                 options.dict_path + "' for general mode");
+    if (ps_set_lm_file(general, kGeneral, options.lm_path.c_str()) < 0) {
+      ps_free(general);
+      general = nullptr;
+      return Status::Unavailable("pocketsphinx could not load the LM '" + options.lm_path + "'");
+    }
+    return Status::Ok();
   }
 
   bool in_dictionary(const std::string& w) {
@@ -196,18 +262,19 @@ struct Recognizer::Impl {
   }
 
   // Runs one whole utterance through search `name`; the segments of its best path.
-  Result<std::vector<Segment>> decode(const char* name, const std::vector<std::int16_t>& pcm) {
-    if (ps_set_search(ps, name) < 0)
+  Result<std::vector<Segment>> decode(ps_decoder_t* decoder, const char* name,
+                                      const std::vector<std::int16_t>& pcm) {
+    if (ps_set_search(decoder, name) < 0)
       return Status::Unavailable(std::string("pocketsphinx has no search '") + name + "'");
-    if (ps_start_utt(ps) < 0) return Status::Unavailable("pocketsphinx: ps_start_utt failed");
+    if (ps_start_utt(decoder) < 0) return Status::Unavailable("pocketsphinx: ps_start_utt failed");
     // One call with full_utt: batch CMN over the clip, so the result does not depend on what
     // was decoded before (determinism; the event log is replayed).
-    if (ps_process_raw(ps, pcm.data(), pcm.size(), FALSE, TRUE) < 0) {
-      ps_end_utt(ps);
+    if (ps_process_raw(decoder, pcm.data(), pcm.size(), FALSE, TRUE) < 0) {
+      ps_end_utt(decoder);
       return Status::Unavailable("pocketsphinx: ps_process_raw failed");
     }
-    if (ps_end_utt(ps) < 0) return Status::Unavailable("pocketsphinx: ps_end_utt failed");
-    return segments(ps);
+    if (ps_end_utt(decoder) < 0) return Status::Unavailable("pocketsphinx: ps_end_utt failed");
+    return segments(decoder);
   }
 };
 
@@ -236,12 +303,17 @@ Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& op
   // -compallsen yes: all senones scored each frame, so the word search and the phone loop share
   // one per-frame normalisation and their acoustic scores can be compared.
   std::vector<std::pair<std::string, std::string>> settings = {
-      {"-hmm", options.hmm_dir}, {"-dict", options.dict_path},
-      {"-remove_silence", "no"}, {"-dither", "no"},
-      {"-compallsen", "yes"},    {"-allphone_ci", "yes"},
-      {"-remove_noise", "no"},   {"-fillprob", "0.3"},
-      {"-wip", "1e-4"},          {"-logfn", options.log ? "/dev/stderr" : "/dev/null"}};
+      {"-hmm", options.hmm_dir},
+      {"-remove_silence", "no"},
+      {"-dither", "no"},
+      {"-compallsen", "yes"},
+      {"-allphone_ci", "yes"},
+      {"-remove_noise", "no"},
+      {"-fillprob", "0.3"},
+      {"-wip", "1e-4"},
+      {"-logfn", options.log ? "/dev/stderr" : "/dev/null"}};
   for (const auto& [k, v] : options.extra_args) {
+    if (k == "-dict") continue;  // options.dict_path
     auto it = std::find_if(settings.begin(), settings.end(),
                            [&k](const auto& kv) { return kv.first == k; });
     if (it != settings.end())
@@ -249,28 +321,19 @@ Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& op
     else
       settings.emplace_back(k, v);
   }
-  std::vector<std::string> args;
-  for (const auto& [k, v] : settings) {
-    args.push_back(k);
-    args.push_back(v);
-  }
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  impl->config =
-      cmd_ln_parse_r(nullptr, ps_args(), static_cast<int32>(argv.size()), argv.data(), TRUE);
+  impl->settings = settings;
+  // The domain decoder's dictionary starts empty (pocketsphinx needs a file; Impl above).
+  settings.emplace_back("-dict", "/dev/null");
+  impl->config = parse_config(settings);
   if (!impl->config) return Status::Unavailable("pocketsphinx: bad configuration");
   impl->ps = ps_init(impl->config);
   if (!impl->ps)
     return Status::Unavailable("pocketsphinx could not load the model in '" + options.hmm_dir +
-                               "' with dictionary '" + options.dict_path + "'");
+                               "'");
   if (ps_set_allphone_file(impl->ps, kPhones, options.phone_lm_path.c_str()) < 0)
     return Status::Unavailable("pocketsphinx could not load the phone LM '" +
                                options.phone_lm_path + "'");
-  if (!options.lm_path.empty()) {
-    if (ps_set_lm_file(impl->ps, kGeneral, options.lm_path.c_str()) < 0)
-      return Status::Unavailable("pocketsphinx could not load the LM '" + options.lm_path + "'");
-    impl->has_general = true;
-  }
+  impl->has_general = !options.lm_path.empty();
   std::unique_ptr<Recognizer> r(new Recognizer(std::move(impl)));
   if (Status s = r->set_vocabulary(vocabulary); !s.ok()) return s;
   r->load_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -279,6 +342,18 @@ Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& op
 
 Status Recognizer::set_vocabulary(const Vocabulary& vocabulary) {
   std::lock_guard lock(mutex_);
+  // Every word the grammars below may use: the vocabulary's, its names' and the lead-ins'.
+  std::vector<std::string> used = vocabulary.words();
+  for (const auto& entry : vocabulary.name_entries()) {
+    std::istringstream words(entry);
+    for (std::string w; words >> w;) used.push_back(w);
+  }
+  {
+    std::istringstream lead_ins(kNameLeadIns);
+    for (std::string w; lead_ins >> w;)
+      if (w != "|") used.push_back(w);
+  }
+  if (Status s = impl_->add_from_dictionary(used); !s.ok()) return s;
   std::vector<std::string> known, missing;
   for (const auto& w : vocabulary.words()) (impl_->ensure_word(w) ? known : missing).push_back(w);
   std::sort(known.begin(), known.end());
@@ -361,10 +436,16 @@ Result<Recognition> Recognizer::recognise(const std::vector<std::int16_t>& sampl
     return Status::NotSupported("name mode needs names in the vocabulary (class 'names')");
   if (mode == RecognitionMode::kWord)
     if (Status s = impl_->ensure_word_search(); !s.ok()) return s;
+  ps_decoder_t* decoder = impl_->ps;
+  if (mode == RecognitionMode::kGeneral) {
+    if (Status s = impl_->ensure_general(); !s.ok()) return s;
+    general_loaded_ = true;
+    decoder = impl_->general;
+  }
   const auto pcm = dithered(samples);
-  auto words = impl_->decode(mode_name(mode), pcm);
+  auto words = impl_->decode(decoder, mode_name(mode), pcm);
   if (!words.ok()) return words.status();
-  auto phones = impl_->decode(kPhones, pcm);
+  auto phones = impl_->decode(impl_->ps, kPhones, pcm);
   if (!phones.ok()) return phones.status();
   Recognition r;
   r.mode = mode;

@@ -29,6 +29,7 @@
 // decoder), so concurrent callers wait for each other.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -96,10 +97,11 @@ struct Recognition {
 
 class Recognizer {
  public:
-  // Loads the acoustic model, the dictionary, the phone loop, the general LM (unless
-  // options.lm_path is empty) and the domain grammar of `vocabulary`. Unavailable (naming the
-  // file) when pocketsphinx cannot load them; InvalidArgument when no word of `vocabulary` is in
-  // the dictionary.
+  // Loads the acoustic model, the phone loop and the domain grammar of `vocabulary` (the
+  // dictionary's entries for its words only); the general LM and the whole dictionary wait for
+  // the first general-mode clip (~1.5 s then, and ~90 MB). Unavailable (naming the file) when a
+  // model file is missing or pocketsphinx cannot load it; InvalidArgument when no word of
+  // `vocabulary` is in the dictionary.
   static Result<std::unique_ptr<Recognizer>> open(const RecognizerOptions& options,
                                                   const Vocabulary& vocabulary);
   ~Recognizer();
@@ -133,6 +135,9 @@ class Recognizer {
 
   // Seconds it took open() to load the models.
   double load_seconds() const { return load_seconds_; }
+  // Whether a general-mode clip has loaded the general LM (see open()). Does not wait for a
+  // clip being recognised.
+  bool general_loaded() const { return general_loaded_.load(); }
 
  private:
   struct Impl;
@@ -140,6 +145,7 @@ class Recognizer {
   mutable std::mutex mutex_;
   std::unique_ptr<Impl> impl_;  // GUARDED_BY(mutex_)
   double load_seconds_ = 0;
+  std::atomic<bool> general_loaded_{false};
 };
 
 }  // namespace hri::speech

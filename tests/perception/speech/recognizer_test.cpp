@@ -76,6 +76,34 @@ TEST_CASE("goforward.raw gives go forward ten meters with increasing times in ge
   CHECK(r->mode == RecognitionMode::kGeneral);
 }
 
+TEST_CASE("The general LM is loaded by the first general-mode clip, not before",
+          "[speech][recognizer]") {
+  if (!std::filesystem::exists(kTestData + "/goforward.raw")) {
+    WARN("SKIPPED: " << kTestData << "/goforward.raw missing (pocketsphinx-testdata)");
+    return;
+  }
+  auto pcm = hri::speech::read_audio_file(kTestData + "/goforward.raw");
+  REQUIRE(pcm.ok());
+  auto rec = Recognizer::open({}, command_words());
+  REQUIRE(rec.ok());
+  CHECK_FALSE((*rec)->general_loaded());
+  auto domain = (*rec)->recognise(pcm->samples, RecognitionMode::kDomain);
+  REQUIRE(domain.ok());
+  CHECK_FALSE((*rec)->general_loaded());
+  auto general = (*rec)->recognise(pcm->samples, RecognitionMode::kGeneral);
+  REQUIRE(general.ok());
+  CHECK((*rec)->general_loaded());
+  CHECK(all_words(*general).size() == 4);  // "go forward ten meters", as the test above
+
+  hri::speech::RecognizerOptions no_lm;
+  no_lm.lm_path.clear();
+  auto without = Recognizer::open(no_lm, command_words());
+  REQUIRE(without.ok());
+  auto refused = (*without)->recognise(pcm->samples, RecognitionMode::kGeneral);
+  CHECK(refused.status().code() == hri::Status::Code::kNotSupported);
+  CHECK_FALSE((*without)->general_loaded());
+}
+
 TEST_CASE("A Speech Commands stop is accepted and an out-of-vocabulary bird gives nothing",
           "[speech][recognizer]") {
   // Picked: the seed-1 fitted confidence accepts this "stop" (0.86) and rejects everything in

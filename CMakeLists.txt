@@ -49,6 +49,9 @@ find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS system)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs objdetect video ml)
+# What the program links: imgcodecs only in tests and benchmarks, as a reference decoder
+# (perception/CMakeLists.txt says why).
+set(HRI_OPENCV_LIBS opencv_core opencv_imgproc opencv_objdetect opencv_video opencv_ml)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ESPEAK_NG REQUIRED IMPORTED_TARGET espeak-ng)

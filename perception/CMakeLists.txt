@@ -23,7 +23,12 @@ add_library(hri_perception STATIC ${hri_perception_sources})
 target_include_directories(hri_perception PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(hri_perception
   PUBLIC hri_events Threads::Threads
-  PRIVATE ${OpenCV_LIBS} Eigen3::Eigen PkgConfig::ESPEAK_NG PkgConfig::ALSA hri_pocketsphinx)
+  PRIVATE ${HRI_OPENCV_LIBS} Eigen3::Eigen PkgConfig::ESPEAK_NG PkgConfig::ALSA hri_pocketsphinx)
+# Image files through libpng and libjpeg (vision/image_io.h), not OpenCV's imgcodecs: that
+# module alone loads ~110 shared libraries (~30 MB resident) into `hri serve`.
+find_package(PNG REQUIRED)
+find_package(JPEG REQUIRED)
+target_link_libraries(hri_perception PRIVATE PNG::PNG JPEG::JPEG)
 # zlib reads the gzip-compressed depth text of the NTU dataset (vision/ntu_dataset.cpp).
 find_package(ZLIB REQUIRED)
 target_link_libraries(hri_perception PRIVATE ZLIB::ZLIB)

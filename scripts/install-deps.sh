@@ -13,6 +13,7 @@ packages=(
   libboost1.74-dev libboost-system1.74-dev
   # perception
   libopencv-dev libopencv-contrib-dev opencv-data libeigen3-dev libfreenect-dev zlib1g-dev
+  libpng-dev libjpeg-dev
   libpocketsphinx-dev pocketsphinx-en-us libsphinxbase-dev espeak-ng libespeak-ng-dev sox
   # the live microphone and the robot's speaker (ALSA)
   libasound2-dev

@@ -9,13 +9,13 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
 
 #include "perception/hands/hand_depth.h"
 #include "perception/hands/postures.h"
 #include "perception/sim/sim_source.h"
+#include "perception/vision/image_io.h"
 #include "perception/vision/ntu_dataset.h"
 #include "perception/vision/skin_model.h"
 
@@ -122,7 +122,7 @@ Result<std::vector<Sample>> digit_samples(const std::string& root, const Posture
     }
     std::sort(files.begin(), files.end());
     for (const fs::path& p : files) {
-      cv::Mat img = cv::imread(p.string(), cv::IMREAD_COLOR);
+      cv::Mat img = vision::read_image(p.string(), vision::ImageMode::kColour);
       if (img.empty()) return Status::InvalidArgument("cannot decode image '" + p.string() + "'");
       Sample s;
       s.cls = std::to_string(d);

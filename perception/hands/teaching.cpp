@@ -1,9 +1,8 @@
 #include "perception/hands/teaching.h"
 
-#include <opencv2/imgcodecs.hpp>
-
 #include "perception/source_kinds.h"
 #include "perception/vision/face_tracker.h"
+#include "perception/vision/image_io.h"
 
 namespace hri {
 namespace {
@@ -18,13 +17,9 @@ double path_length(const std::vector<TimedPosition>& t) {
 
 Result<FramePtr> decode_frame(std::string_view colour, std::string_view depth,
                               const CameraModel& camera) {
-  auto decode = [](std::string_view bytes, int flags) {
-    std::vector<std::uint8_t> buf(bytes.begin(), bytes.end());
-    return buf.empty() ? cv::Mat() : cv::imdecode(buf, flags);
-  };
-  const cv::Mat c = decode(colour, cv::IMREAD_COLOR);
+  const cv::Mat c = vision::decode_image(colour, vision::ImageMode::kColour);
   if (c.empty()) return Status::InvalidArgument("the colour image is not a PNG or JPEG", "/colour");
-  const cv::Mat d = decode(depth, cv::IMREAD_UNCHANGED);
+  const cv::Mat d = vision::decode_image(depth, vision::ImageMode::kUnchanged);
   if (d.empty() || d.type() != CV_16UC1)
     return Status::InvalidArgument("the depth image is not a 16-bit single-channel PNG", "/depth");
   if (c.cols != camera.width || c.rows != camera.height || d.cols != camera.width ||

@@ -5,13 +5,13 @@
 #include <cstdint>
 #include <map>
 #include <mutex>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/objdetect.hpp>
 #include <optional>
 #include <tuple>
 
 #include "perception/base64.h"
+#include "perception/vision/image_io.h"
 #ifndef HRI_OPENCV_DATA_DIR
 #define HRI_OPENCV_DATA_DIR "/usr/share/opencv4"
 #endif
@@ -420,13 +420,8 @@ Result<EncodedFace> FaceIdentifier::encode_crop(const cv::Mat& crop) const {
 }
 
 Result<EncodedFace> FaceIdentifier::encode_image(std::string_view bytes) const {
-  cv::Mat img;
-  if (!bytes.empty()) {
-    const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8U,
-                      const_cast<char*>(bytes.data()));  // imdecode only reads
-    img = cv::imdecode(buf, cv::IMREAD_COLOR);
-  }
-  if (img.empty()) return Status::InvalidArgument("not an image");
+  const cv::Mat img = vision::decode_image(bytes, vision::ImageMode::kColour);
+  if (img.empty()) return Status::InvalidArgument("not an image (PNG, JPEG or binary PNM)");
   const cv::Mat grey = to_grey(img);
   if (grey.cols < kMinCropSide || grey.rows < kMinCropSide)
     return Status::NotFound("no face in the image");

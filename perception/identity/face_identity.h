@@ -64,10 +64,10 @@ class FaceIdentifier {
   // aligned (by the face box, or by the eyes: align_by_eyes), light-normalised, encoded.
   // InvalidArgument for an empty or tiny (< 24 px) crop.
   Result<EncodedFace> encode_crop(const cv::Mat& crop) const;
-  // Uploaded image bytes (anything cv::imdecode reads): InvalidArgument "not an image" when they
-  // do not decode; NotFound "no face in the image" when the frontal face cascade finds no face and
-  // the image is not itself a face crop (at most 400 px on a side, aspect 0.6..1.2 width/height,
-  // where both eyes are found). The template of the largest face.
+  // Uploaded image bytes (PNG, JPEG or binary PNM; vision/image_io.h): InvalidArgument "not an
+  // image (…)" when they do not decode; NotFound "no face in the image" when the frontal face
+  // cascade finds no face and the image is not itself a face crop (at most 400 px on a side, aspect
+  // 0.6..1.2 width/height, where both eyes are found). The template of the largest face.
   Result<EncodedFace> encode_image(std::string_view bytes) const;
   // The people to match against (every enrolled person's templates, each tagged with its owner);
   // replaces the previous gallery. Templates of another version or length are left out.

@@ -5,12 +5,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
-#include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <sstream>
 
 #include "perception/identity/face_identity.h"
 #include "perception/identity/identity_sim.h"
+#include "perception/vision/image_io.h"
 
 namespace hri {
 namespace {
@@ -43,7 +43,7 @@ Result<std::vector<Person>> load_people(const std::string& dir, const FaceIdenti
     }
     std::sort(files.begin(), files.end());
     for (const auto& [n, name] : files) {
-      const cv::Mat img = cv::imread((d.path() / name).string(), cv::IMREAD_GRAYSCALE);
+      const cv::Mat img = vision::read_image((d.path() / name).string(), vision::ImageMode::kGrey);
       if (img.empty()) continue;  // README.orig and the like
       auto e = id.encode_crop(img);
       if (!e.ok()) continue;

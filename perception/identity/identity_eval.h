@@ -1,6 +1,6 @@
 // `hri eval identity [--train DIR] --data DIR [--seed N] [--json]`: face identification (issue 8
-// "People", evaluation) on folders in the orl-faces format (`<person>/<image>`, any image
-// cv::imread reads; the person is the folder's name). Every image goes through
+// "People", evaluation) on folders in the orl-faces format (`<person>/<image>`, PNG, JPEG or
+// binary PNM images; the person is the folder's name). Every image goes through
 // FaceIdentifier::encode_crop as a whole face photo.
 //
 // With --train: every image of every person in --train is enrolled, every image in --data is

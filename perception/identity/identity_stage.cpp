@@ -3,10 +3,10 @@
 #include <algorithm>
 #include <chrono>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <set>
 
 #include "perception/identity/face_identity.h"
+#include "perception/vision/image_io.h"
 #include "storage/events/people_events.h"
 
 namespace hri {
@@ -49,7 +49,7 @@ StorableFace storable(const EncodedFace& face) {
   out.template_text = encode_template(face.face);
   out.template_version = face.face.version;
   std::vector<std::uint8_t> png;
-  if (!face.aligned.empty() && cv::imencode(".png", face.aligned, png))
+  if (!face.aligned.empty() && vision::encode_png(face.aligned, png))
     out.png.assign(png.begin(), png.end());
   // ORL-sized crops (92 px wide) and larger are full quality; a face far away is less.
   out.quality = std::clamp(face.box.width / 92.0, 0.0, 1.0);

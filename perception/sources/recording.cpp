@@ -6,11 +6,11 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <thread>
 
 #include "perception/source_kinds.h"
+#include "perception/vision/image_io.h"
 
 namespace hri {
 namespace {
@@ -128,20 +128,13 @@ Status RecordingWriter::add(const Frame& frame) {
   std::snprintf(name, sizeof name, "%06lld.png", static_cast<long long>(frames_));
   const std::string color_rel = std::string("color/") + name,
                     depth_rel = std::string("depth/") + name;
-  const std::vector<int> png = {cv::IMWRITE_PNG_COMPRESSION, 1};
-  // imwrite takes a const Mat; the buffers are only read.
+  // The Mats wrap the frame's buffers, which are only read.
   const cv::Mat bgr(c.height, c.width, CV_8UC3, const_cast<std::uint8_t*>(frame.bgr.data()));
   const cv::Mat depth(c.height, c.width, CV_16UC1,
                       const_cast<std::uint16_t*>(frame.depth_mm.data()));
   for (const auto& [rel, mat] : {std::pair{color_rel, &bgr}, std::pair{depth_rel, &depth}}) {
     const std::string path = (fs::path(dir_) / rel).string();
-    bool ok = false;
-    try {
-      ok = cv::imwrite(path, *mat, png);
-    } catch (const cv::Exception& e) {
-      return Status::IoError("cannot write " + path + ": " + e.what());
-    }
-    if (!ok) return Status::IoError("cannot write " + path);
+    if (!vision::write_png(path, *mat, 1)) return Status::IoError("cannot write " + path);
   }
   if (!frame.truth_json.empty()) {
     // The simulator's ground truth, beside the frame, for evaluations of recorded scenes.
@@ -272,12 +265,7 @@ Result<FramePtr> RecordedSource::load(const Entry& e, std::int64_t pass) const {
     if (!fs::is_regular_file(path, ec))
       return Status::Corruption("recording " + dir_ + ": frame " + std::to_string(e.index) + ": " +
                                 path + " is missing");
-    cv::Mat m;
-    try {
-      m = cv::imread(path, cv::IMREAD_UNCHANGED);
-    } catch (const cv::Exception& ex) {
-      m.release();
-    }
+    cv::Mat m = vision::read_image(path, vision::ImageMode::kUnchanged);
     if (m.empty())
       return Status::Corruption("recording " + dir_ + ": frame " + std::to_string(e.index) + ": " +
                                 path + " does not decode as an image");

@@ -4,9 +4,10 @@
 
 #include <algorithm>
 #include <filesystem>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <tuple>
+
+#include "perception/vision/image_io.h"
 
 namespace hri {
 
@@ -120,7 +121,7 @@ Result<Frame> load_ntu_frame(const NtuCase& c, std::int64_t index, std::int64_t 
   Frame f;
   f.index = index;
   f.time_us = time_us;
-  const cv::Mat img = cv::imread(c.image_path, cv::IMREAD_COLOR);
+  const cv::Mat img = vision::read_image(c.image_path, vision::ImageMode::kColour);
   if (img.empty())
     return Status::InvalidArgument("cannot decode colour image '" + c.image_path + "'");
   if (img.cols != f.camera.width || img.rows != f.camera.height)

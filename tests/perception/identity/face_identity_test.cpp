@@ -73,7 +73,7 @@ TEST_CASE("Bytes that are not an image and images without a face are refused cle
   auto not_image = id->encode_image("this is not an image");
   REQUIRE(!not_image.ok());
   CHECK(not_image.status().code() == Status::Code::kInvalidArgument);
-  CHECK(not_image.status().message() == "not an image");
+  CHECK(not_image.status().message() == "not an image (PNG, JPEG or binary PNM)");
 
   std::vector<unsigned char> png;
   REQUIRE(cv::imencode(".png", cv::Mat(240, 320, CV_8UC3, cv::Scalar(128, 128, 128)), png));

@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <memory>
+#include <optional>
 
 #include "perception/sim/speech.h"
 #include "perception/speech/wav.h"
@@ -45,16 +46,23 @@ std::vector<std::string> all_words(const hri::speech::Recognition& r) {
   return out;
 }
 
+// pocketsphinx-testdata's goforward.raw ("go forward ten meters"); nullopt, said, without it.
+std::optional<hri::speech::Pcm> goforward() {
+  if (!std::filesystem::exists(kTestData + "/goforward.raw")) {
+    WARN("SKIPPED: " << kTestData << "/goforward.raw missing (pocketsphinx-testdata)");
+    return std::nullopt;
+  }
+  auto pcm = hri::speech::read_audio_file(kTestData + "/goforward.raw");
+  REQUIRE(pcm.ok());
+  return *pcm;
+}
+
 }  // namespace
 
 TEST_CASE("goforward.raw gives go forward ten meters with increasing times in general mode",
           "[speech][recognizer]") {
-  if (!std::filesystem::exists(kTestData + "/goforward.raw")) {
-    WARN("SKIPPED: " << kTestData << "/goforward.raw missing (pocketsphinx-testdata)");
-    return;
-  }
-  auto pcm = hri::speech::read_audio_file(kTestData + "/goforward.raw");
-  REQUIRE(pcm.ok());
+  auto pcm = goforward();
+  if (!pcm) return;
   Recognizer* rec = shared_recognizer();
   auto r = rec->recognise(pcm->samples, RecognitionMode::kGeneral);
   REQUIRE(r.ok());
@@ -78,12 +86,8 @@ TEST_CASE("goforward.raw gives go forward ten meters with increasing times in ge
 
 TEST_CASE("The general LM is loaded by the first general-mode clip, not before",
           "[speech][recognizer]") {
-  if (!std::filesystem::exists(kTestData + "/goforward.raw")) {
-    WARN("SKIPPED: " << kTestData << "/goforward.raw missing (pocketsphinx-testdata)");
-    return;
-  }
-  auto pcm = hri::speech::read_audio_file(kTestData + "/goforward.raw");
-  REQUIRE(pcm.ok());
+  auto pcm = goforward();
+  if (!pcm) return;
   auto rec = Recognizer::open({}, command_words());
   REQUIRE(rec.ok());
   CHECK_FALSE((*rec)->general_loaded());

@@ -99,7 +99,7 @@ class Recognizer {
  public:
   // Loads the acoustic model, the phone loop and the domain grammar of `vocabulary` (the
   // dictionary's entries for its words only); the general LM and the whole dictionary wait for
-  // the first general-mode clip (~1.5 s then, and ~90 MB). Unavailable (naming the file) when a
+  // the first general-mode clip (about 1 s then, and ~90 MB). Unavailable (naming the file) when a
   // model file is missing or pocketsphinx cannot load it; InvalidArgument when no word of
   // `vocabulary` is in the dictionary.
   static Result<std::unique_ptr<Recognizer>> open(const RecognizerOptions& options,

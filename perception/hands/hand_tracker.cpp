@@ -127,6 +127,20 @@ struct Box {
   bool contains(double x, double y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
 };
 
+// The face region the colour cues leave out: its box, less what lies in front of the head
+// (HandTrackerOptions::face_front_m).
+struct FaceMask {
+  Box box;
+  double head_mm = 0;   // the head's depth; 0: unknown (the whole box is masked)
+  double front_mm = 0;  // 0: the whole box
+  bool masks(const Frame& fr, int x, int y) const {
+    if (!box.contains(x, y)) return false;
+    if (head_mm <= 0 || front_mm <= 0) return true;
+    const std::uint16_t d = fr.depth_at(x, y);
+    return d == 0 || d > head_mm - front_mm;
+  }
+};
+
 }  // namespace
 
 // Head depth and pixel for the region, from the input or the face box's depth.
@@ -172,14 +186,14 @@ struct HandTracker::Impl {
     return 0;
   }
 
-  double colour_cue(const Frame& fr, const Box& face, int u, int v) const {
+  double colour_cue(const Frame& fr, const FaceMask& face, int u, int v) const {
     const int w = fr.width(), h = fr.height(), r = o.colour_window_px;
     double sum = 0;
     int n = 0;
     for (int y = std::max(0, v - r); y <= std::min(h - 1, v + r); ++y)
       for (int x = std::max(0, u - r); x <= std::min(w - 1, u + r); ++x) {
         ++n;
-        if (face.contains(x, y)) continue;
+        if (face.masks(fr, x, y)) continue;
         const std::uint8_t* px = &fr.bgr[(static_cast<std::size_t>(y) * w + x) * 3];
         sum += skin.probability(px[0], px[1], px[2]);
       }
@@ -209,7 +223,7 @@ struct HandTracker::Impl {
   // Moves an estimate to the end of the skin region it sits on (away from the shoulder).
   // Returns false (e unchanged) when too few skin points are near it.
   // `alone`: the other hand is not near (see palm_alone_m); otherwise the plain rule.
-  bool refine_palm(const Frame& fr, const Box& face, Vec3 shoulder, double reach, bool alone,
+  bool refine_palm(const Frame& fr, const FaceMask& face, Vec3 shoulder, double reach, bool alone,
                    Vec3& e) const {
     if (fr.depth_mm.empty() || e.z < 0.3) return false;
     const CameraModel& cam = fr.camera;
@@ -226,7 +240,7 @@ struct HandTracker::Impl {
     // Skin pixels with a reading, in the window (0 = not skin, 1 = skin, 2 = reached).
     std::vector<std::uint8_t> mark(static_cast<std::size_t>(bw) * bh, 0);
     auto skin_at = [&](int x, int y) {
-      if (face.contains(x, y)) return false;
+      if (face.masks(fr, x, y)) return false;
       const std::uint8_t* px = &fr.bgr[(static_cast<std::size_t>(y) * w + x) * 3];
       return skin.probability(px[0], px[1], px[2]) >= min_p;
     };
@@ -521,6 +535,7 @@ Result<std::unique_ptr<HandTracker>> HandTracker::create(HandTrackerOptions o, s
   if (o.a1 < 0 || o.a2 < 0) return bad("a1, a2 must be >= 0");
   if (!(o.depth_scale_m > 0)) return bad("depth_scale_m must be > 0");
   if (o.repulsion_radius_m < 0) return bad("repulsion_radius_m must be >= 0");
+  if (!(o.face_front_m >= 0)) return bad("face_front_m must be >= 0");
   if (o.max_features < 1 || !(o.feature_quality > 0 && o.feature_quality < 1))
     return bad("max_features must be >= 1 and feature_quality in (0, 1)");
   if (o.lk_window_px < 3 || o.lk_levels < 0) return bad("lk_window_px >= 3, lk_levels >= 0");
@@ -587,12 +602,13 @@ Result<std::array<HandState, 2>> HandTracker::Impl::update(const Frame& fr,
   out[1].side = HandSide::kRight;
 
   // Face region excluded from the colour cue.
-  Box face;
+  FaceMask face;
   if (in.face && in.face->w > 0 && in.face->h > 0) {
-    face.x0 = in.face->x - o.face_margin * in.face->w;
-    face.x1 = in.face->x + in.face->w * (1 + o.face_margin);
-    face.y0 = in.face->y - o.face_margin * in.face->h;
-    face.y1 = in.face->y + in.face->h * (1 + o.neck_extension);
+    face.box.x0 = in.face->x - o.face_margin * in.face->w;
+    face.box.x1 = in.face->x + in.face->w * (1 + o.face_margin);
+    face.box.y0 = in.face->y - o.face_margin * in.face->h;
+    face.box.y1 = in.face->y + in.face->h * (1 + o.neck_extension);
+    if (hd.z > 0) face.head_mm = hd.z * 1000.0, face.front_mm = o.face_front_m * 1000.0;
   }
 
   for (int s = 0; s < 2; ++s)

@@ -18,7 +18,8 @@
 //            share it) over a (2 colour_window_px + 1)^2 window at the particle's pixel, divided
 //            by the model's largest probability (0..1); pixels in the caller's face box
 //            (enlarged, and extended down over the neck) count as 0, so the face cannot capture
-//            a hand. Motion W_m: the particle's flow magnitude, px/frame. Depth W_d (4.9):
+//            a hand, unless their depth is face_front_m in front of the head (a hand before it).
+//            Motion W_m: the particle's flow magnitude, px/frame. Depth W_d (4.9):
 //              a1 exp(-((d_new - z_old) / depth_scale_m)^2) + a2 d_min / d_new
 //            with d_new the depth reading at the particle's pixel plus palm_depth_m (the palm
 //            centre lies behind the skin the camera sees), z_old the particle's z before this
@@ -93,6 +94,15 @@ struct HandTrackerOptions {
   double colour_lost = 0.15;  // largest raw W_c below this: scatter (thesis: "under a threshold")
   double face_margin = 0.15;  // the face box grows by this fraction on each side...
   double neck_extension = 0.45;  // ...and by this fraction of its height downwards
+  // ...but a pixel there whose depth reading is more than this in front of the head is a hand
+  // held before or beside the face, not the face (pixels without a reading stay masked; 0: the
+  // whole box is masked, as before). `hri eval hands --seed 1..4`, truth face box, p90 cm / swapped
+  // frames: 10.6/376, 7.9/127, 20.1/531, 9.5/246 -> 7.1/54, 7.0/25, 7.9/141, 7.2/38; face-tracker
+  // pass 10.6/364, 7.3/101, 7.7/74, 7.7/74 -> 7.1/87, 7.5/228, 10.1/336, 7.2/75 (seeds 2 and 3 each
+  // gained one label swap, in hands_crossing and hands_short_sleeves); `hri eval gestures`
+  // motion recall, seeds 1-4 15/39 -> 17/39, held-out seeds 5-8 11/36 -> 15/36, false reports
+  // 3 -> 3 and 3 -> 3 (ours).
+  double face_front_m = 0.15;
   // Motion (4.8). T and the no-motion threshold are not given in the thesis.
   int max_features = 150;         // goodFeaturesToTrack maxCorners
   double feature_quality = 0.01;  // min eigenvalue as a fraction of the largest

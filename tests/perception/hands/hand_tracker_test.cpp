@@ -221,6 +221,46 @@ TEST_CASE("Bad frames: wrong sizes are refused, no depth gives tracked=false, bo
   }
 }
 
+TEST_CASE("A hand held in front of the face is not masked out with the face", "[hands][tracker]") {
+  // A skin patch inside the face box but 0.5 m nearer the camera than the head: a hand raised
+  // before the face (HandTrackerOptions::face_front_m). With the whole box masked (0) nothing is
+  // left to track.
+  Frame f = blank_frame(CameraModel{});
+  for (int v = 120; v < 160; ++v)
+    for (int u = 190; u < 230; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * f.width() + u;
+      f.bgr[i * 3] = 110, f.bgr[i * 3 + 1] = 140, f.bgr[i * 3 + 2] = 190;
+      f.depth_mm[i] = 1300;
+    }
+  HandTrackerInput in;
+  in.face = PixelBox{180, 100, 100, 100};  // the patch lies in its left half
+  in.head_camera_m = f.camera.unproject(230, 150, 1.8);
+  for (const double front : {0.15, 0.0}) {
+    HandTrackerOptions o;
+    o.face_front_m = front;
+    auto tracker = HandTracker::create(o, 1);
+    REQUIRE(tracker.ok());
+    int tracked = 0, on_patch = 0;
+    for (int i = 0; i < 40; ++i) {
+      auto r = (*tracker)->update(f, in);
+      REQUIRE(r.ok());
+      for (const HandState& h : *r) {
+        if (!h.tracked) continue;
+        ++tracked;
+        on_patch += h.u_px >= 185 && h.u_px <= 235 && h.v_px >= 115 && h.v_px <= 165;
+      }
+    }
+    INFO("face_front_m " << front << ": " << tracked << " tracked, " << on_patch
+                         << " on the patch");
+    if (front > 0) {
+      CHECK(on_patch >= 20);
+      CHECK(on_patch == tracked);
+    } else {
+      CHECK(tracked == 0);
+    }
+  }
+}
+
 TEST_CASE("A held hand in the simulator is tracked within 8 cm", "[hands][tracker][sim]") {
   const std::string sleeves = GENERATE(std::string("long"), std::string("short"));
   INFO("sleeves " << sleeves);

@@ -199,6 +199,7 @@ Status setup_access(const Config& cfg, ApiOptions* ao) {
 }
 
 int cmd_serve(const std::vector<std::string>& args) {
+  limit_malloc_arenas();  // before any thread (memory_status.h says why)
   Flags f = parse_flags(args, {"--db", "--bind", "--port", "--config", "--web-root", "--schema-dir",
                                "--source", "--speaker", "--mic", "--auth"});
   if (!f.error.empty()) {

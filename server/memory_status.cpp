@@ -8,6 +8,17 @@
 #include <string>
 
 namespace hri {
+namespace {
+int arena_max = 0;  // set once by limit_malloc_arenas, before any thread starts
+}  // namespace
+
+void limit_malloc_arenas() {
+  if (const char* env = std::getenv("MALLOC_ARENA_MAX")) {
+    arena_max = std::atoi(env);
+    return;
+  }
+  if (mallopt(M_ARENA_MAX, kMallocArenas) == 1) arena_max = kMallocArenas;
+}
 
 nlohmann::json memory_status_json(const EventLog& log) {
   nlohmann::json j = nlohmann::json::object();
@@ -36,6 +47,7 @@ nlohmann::json memory_status_json(const EventLog& log) {
   j["sqlite_writer_cache_bytes"] = st.writer_cache_bytes;
   j["sqlite_writer_cache_limit_bytes"] = EventLog::kWriterCacheKiB * 1024;
   j["sqlite_cache_limit_bytes"] = st.cache_limit_bytes;
+  j["malloc_arena_max"] = arena_max;
   return j;
 }
 

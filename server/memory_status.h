@@ -22,6 +22,19 @@ namespace hri {
 //                                             every open connection's page cache (cache_size)
 //  "sqlite_writer_cache_bytes",               the write connection's page cache (it keeps the
 //  "sqlite_writer_cache_limit_bytes"}         pages it wrote: it grows with the log to its bound)
+//  "malloc_arena_max"}                      the arena limit in force (limit_malloc_arenas), 0
+//                                             when glibc's default (8 per core) applies
 nlohmann::json memory_status_json(const EventLog& log);
+
+// glibc gives each thread that allocates concurrently its own arena, up to 8 per core, and
+// each arena keeps its own free chunks: with the server's many threads (perception, speech,
+// reducers, HTTP) those chunks grew without bound. `bench_loop --soak 7200 --only-soak`, two
+// runs side by side (2026-12-25): default RSS 228.8 MB at 1191 s, 238.3 at the end, second-half
+// slope +0.122 MB/min (all of it glibc's free chunks, 24.7 MB at the end): GROWTH;
+// MALLOC_ARENA_MAX=2 228.8 -> 229.9 MB, +0.008 MB/min (free chunks 15.6 MB): PLATEAU; CPU 40 %
+// of a core in both. So serve limits the arenas to kMallocArenas, before it starts a thread,
+// unless MALLOC_ARENA_MAX is set in the environment (which glibc then applies itself).
+constexpr int kMallocArenas = 2;
+void limit_malloc_arenas();
 
 }  // namespace hri

@@ -5,11 +5,13 @@
 
 #include <atomic>
 #include <catch2/catch.hpp>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <mutex>
 #include <thread>
 
+#include "server/memory_status.h"
 #include "storage/event_log.h"
 #include "tests/integration/hri_process.h"
 #include "tests/support/api_client.h"
@@ -88,6 +90,10 @@ TEST_CASE("ServeRecordsItsLifeAndStopsCleanlyOnSigterm", "[integration]") {
           m["sqlite_writer_cache_limit_bytes"].get<std::int64_t>());
     CHECK(m["sqlite_cache_limit_bytes"].get<std::int64_t>() >=
           m["sqlite_writer_cache_limit_bytes"].get<std::int64_t>());
+    // glibc's arenas limited before any thread started (memory_status.h), unless the environment
+    // set its own limit.
+    const char* arenas = std::getenv("MALLOC_ARENA_MAX");
+    CHECK(m["malloc_arena_max"].get<int>() == (arenas ? std::atoi(arenas) : kMallocArenas));
 
     auto r = http_request("127.0.0.1", server.port(), "POST", "/api/v1/events",
                           "[" + sample_json(1) + "," + sample_json(2) + "]",

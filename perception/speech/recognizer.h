@@ -69,7 +69,8 @@ struct RecognizerOptions {
   std::string dict_path = "/usr/share/pocketsphinx/model/en-us/cmudict-en-us.dict";
   std::string lm_path = "/usr/share/pocketsphinx/model/en-us/en-us.lm.bin";  // general; "" = none
   std::string phone_lm_path = "/usr/share/pocketsphinx/model/en-us/en-us-phone.lm.bin";
-  // More pocketsphinx options ({"-beam", "1e-40"}), after (and so overriding) the defaults.
+  // More pocketsphinx options ({"-beam", "1e-40"}), after (and so overriding) the defaults;
+  // "-dict" is ignored (dict_path is the dictionary; see open()).
   std::vector<std::pair<std::string, std::string>> extra_args;
   bool log = false;            // pocketsphinx's own log on stderr (default: silenced)
   ConfidenceModel confidence;  // domain and general mode

@@ -79,6 +79,16 @@ Run run(FrameSource& src, HandTracker& tracker, int frames) {
   return r;
 }
 
+// A skin-coloured square of `side` px with its top-left corner at (u0, v0), at depth `mm`.
+void paint_skin(Frame& f, int u0, int v0, int side, std::uint16_t mm) {
+  for (int v = v0; v < v0 + side; ++v)
+    for (int u = u0; u < u0 + side; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * f.width() + u;
+      f.bgr[i * 3] = 110, f.bgr[i * 3 + 1] = 140, f.bgr[i * 3 + 2] = 190;
+      f.depth_mm[i] = mm;
+    }
+}
+
 double median_of(std::vector<double> v) {
   if (v.empty()) return INFINITY;
   std::sort(v.begin(), v.end());
@@ -169,12 +179,7 @@ TEST_CASE("Bad frames: wrong sizes are refused, no depth gives tracked=false, bo
   auto tracker = make_tracker();
   Frame f = blank_frame(CameraModel{});
   // Skin-coloured patch in the image's top-left corner (a hand at the border), at 1.2 m.
-  for (int v = 0; v < 40; ++v)
-    for (int u = 0; u < 40; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * f.width() + u;
-      f.bgr[i * 3] = 110, f.bgr[i * 3 + 1] = 140, f.bgr[i * 3 + 2] = 190;
-      f.depth_mm[i] = 1200;
-    }
+  paint_skin(f, 0, 0, 40, 1200);
   SECTION("wrong colour size") {
     Frame bad = f;
     bad.bgr.resize(100);
@@ -226,12 +231,7 @@ TEST_CASE("A hand held in front of the face is not masked out with the face", "[
   // before the face (HandTrackerOptions::face_front_m). With the whole box masked (0) nothing is
   // left to track.
   Frame f = blank_frame(CameraModel{});
-  for (int v = 120; v < 160; ++v)
-    for (int u = 190; u < 230; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * f.width() + u;
-      f.bgr[i * 3] = 110, f.bgr[i * 3 + 1] = 140, f.bgr[i * 3 + 2] = 190;
-      f.depth_mm[i] = 1300;
-    }
+  paint_skin(f, 190, 120, 40, 1300);
   HandTrackerInput in;
   in.face = PixelBox{180, 100, 100, 100};  // the patch lies in its left half
   in.head_camera_m = f.camera.unproject(230, 150, 1.8);

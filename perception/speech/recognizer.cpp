@@ -156,7 +156,6 @@ struct Recognizer::Impl {
   ps_decoder_t* ps = nullptr;
   cmd_ln_t* general_config = nullptr;
   ps_decoder_t* general = nullptr;  // nullptr until the first general-mode clip
-  bool has_general = false;         // options.lm_path names an LM
   std::string vocabulary_id;
   std::vector<std::string> missing;
   std::vector<std::string> known;  // the vocabulary's words in the dictionary, sorted
@@ -192,6 +191,7 @@ struct Recognizer::Impl {
   }
 
   // The general decoder (see above), loaded now unless it is.
+  // A failure leaves nothing behind, so the next general clip tries again.
   Status ensure_general() {
     if (general) return Status::Ok();
     auto all = settings;
@@ -199,15 +199,18 @@ struct Recognizer::Impl {
     general_config = parse_config(all);
     if (!general_config) return Status::Unavailable("pocketsphinx: bad configuration");
     general = ps_init(general_config);
+    Status failed;
     if (!general)
-      return Status::Unavailable("pocketsphinx could not load the dictionary '" +
-                                 options.dict_path + "' for general mode");
-    if (ps_set_lm_file(general, kGeneral, options.lm_path.c_str()) < 0) {
-      ps_free(general);
-      general = nullptr;
-      return Status::Unavailable("pocketsphinx could not load the LM '" + options.lm_path + "'");
-    }
-    return Status::Ok();
+      failed = Status::Unavailable("pocketsphinx could not load the dictionary '" +
+                                   options.dict_path + "' for general mode");
+    else if (ps_set_lm_file(general, kGeneral, options.lm_path.c_str()) < 0)
+      failed = Status::Unavailable("pocketsphinx could not load the LM '" + options.lm_path + "'");
+    if (failed.ok()) return failed;
+    if (general) ps_free(general);
+    cmd_ln_free_r(general_config);
+    general = nullptr;
+    general_config = nullptr;
+    return failed;
   }
 
   bool in_dictionary(const std::string& w) {
@@ -333,7 +336,6 @@ Result<std::unique_ptr<Recognizer>> Recognizer::open(const RecognizerOptions& op
   if (ps_set_allphone_file(impl->ps, kPhones, options.phone_lm_path.c_str()) < 0)
     return Status::Unavailable("pocketsphinx could not load the phone LM '" +
                                options.phone_lm_path + "'");
-  impl->has_general = !options.lm_path.empty();
   std::unique_ptr<Recognizer> r(new Recognizer(std::move(impl)));
   if (Status s = r->set_vocabulary(vocabulary); !s.ok()) return s;
   r->load_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -430,7 +432,7 @@ Result<Recognition> Recognizer::recognise(const std::vector<std::int16_t>& sampl
     return Status::InvalidArgument("audio of " + std::to_string(samples.size()) +
                                    " samples is shorter than 0.1 s");
   std::lock_guard lock(mutex_);
-  if (mode == RecognitionMode::kGeneral && !impl_->has_general)
+  if (mode == RecognitionMode::kGeneral && impl_->options.lm_path.empty())
     return Status::NotSupported("general mode needs an LM (RecognizerOptions::lm_path)");
   if (mode == RecognitionMode::kName && !impl_->has_names)
     return Status::NotSupported("name mode needs names in the vocabulary (class 'names')");

@@ -92,7 +92,9 @@ cv::Mat decode_jpeg(std::string_view bytes, ImageMode mode) {
                static_cast<unsigned long>(bytes.size()));
   jpeg_save_markers(&info, JPEG_APP0 + 1, 0xffff);  // Exif (its orientation)
   jpeg_read_header(&info, TRUE);
-  if (info.num_components == 4) {  // CMYK (Adobe): not read
+  if (info.num_components == 4 ||  // CMYK (Adobe): not read
+      static_cast<long>(info.image_width) * static_cast<long>(info.image_height) >
+          kMaxImagePixels) {
     jpeg_destroy_decompress(&info);
     return out;
   }
@@ -151,6 +153,10 @@ cv::Mat decode_png(std::string_view bytes, ImageMode mode) {
   }
   png_set_read_fn(png, &reader, png_read_bytes);
   png_read_info(png, info);
+  if (static_cast<long>(png_get_image_width(png, info)) *
+          static_cast<long>(png_get_image_height(png, info)) >
+      kMaxImagePixels)
+    png_error(png, "too large");
   const int bit_depth = png_get_bit_depth(png, info);
   const int type = png_get_color_type(png, info);
   // Samples of 1, 2 or 4 bits and palettes become 8-bit grey or RGB; transparency an alpha.
@@ -214,7 +220,9 @@ cv::Mat decode_pnm(std::string_view bytes, ImageMode mode) {
   };
   const int channels = bytes[1] == '5' ? 1 : 3;
   const long w = number(), h = number(), maxval = number();
-  if (w <= 0 || h <= 0 || maxval <= 0 || maxval > 65535 || w > 1 << 16 || h > 1 << 16) return {};
+  if (w <= 0 || h <= 0 || maxval <= 0 || maxval > 65535 || w > 1 << 16 || h > 1 << 16 ||
+      w * h > kMaxImagePixels)
+    return {};
   ++at;  // the one whitespace character after maxval
   const int sample = maxval > 255 ? 2 : 1;
   const std::size_t need = static_cast<std::size_t>(w) * static_cast<std::size_t>(h) *

@@ -24,7 +24,12 @@ enum class ImageMode {
   kUnchanged,  // as stored: CV_8UC1, CV_8UC3 (BGR), CV_8UC4 (BGRA) or their 16-bit forms
 };
 
-// An empty Mat when `bytes` are not a PNG, JPEG or binary PNM image, or do not decode.
+// Larger images are refused before anything is allocated: a JPEG or PNG header can declare
+// 65535 x 65535 pixels (12 GB) in a few hundred bytes. 2^26 is 67 megapixels, past any camera.
+constexpr long kMaxImagePixels = 1L << 26;
+
+// An empty Mat when `bytes` are not a PNG, JPEG or binary PNM image, do not decode, or have
+// more than kMaxImagePixels pixels.
 cv::Mat decode_image(std::string_view bytes, ImageMode mode);
 // An empty Mat when the file cannot be read or decoded.
 cv::Mat read_image(const std::string& path, ImageMode mode);

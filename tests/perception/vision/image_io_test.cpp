@@ -148,6 +148,18 @@ TEST_CASE("Bytes that are not a whole image give an empty Mat", "[vision][image_
       if (!got.empty()) CHECK(got.type() == CV_8UC3);
     }
   }
+  // A JPEG whose header claims 65000 x 65000 pixels (12 GB of BGR) in 600 bytes.
+  std::vector<std::uint8_t> jpeg;
+  REQUIRE(cv::imencode(".jpg", m, jpeg));
+  bool patched = false;
+  for (std::size_t i = 2; i + 8 < jpeg.size() && !patched; ++i)
+    if (jpeg[i] == 0xff && jpeg[i + 1] == 0xc0) {  // SOF0: length, precision, height, width
+      jpeg[i + 5] = jpeg[i + 7] = 0xfd;
+      jpeg[i + 6] = jpeg[i + 8] = 0xe8;
+      patched = true;
+    }
+  REQUIRE(patched);
+  CHECK(decode_image(bytes_of(jpeg), ImageMode::kColour).empty());
   std::vector<std::uint8_t> out;
   CHECK_FALSE(hri::vision::encode_png(cv::Mat(4, 4, CV_32FC1), out));
   CHECK_FALSE(hri::vision::encode_png(cv::Mat(), out));

@@ -68,8 +68,8 @@ const PlanRow kPlan[] = {
      "sentences: word map and confidence trained on three voices, reported on two others",
      false, true},
     {"identity", "identity", "orl-faces", "ORL faces (40 people)",
-     "seeded split of the people: thresholds fitted on the fit half, rank-1 reported on the "
-     "report half"},
+     "10 seeded splits of the people: thresholds fitted on each fit half, rank-1 reported on "
+     "the report halves pooled"},
     {"identity-sim", "identity", "", "simulated scenes: same face, different heights",
      "nothing fitted; the height cue's decisions against the truth"},
     {"multimodal", "multimodal", "", "the committed trial set tests/data/multimodal",

@@ -1,6 +1,7 @@
 #include "perception/identity/face_identity.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <map>
@@ -60,6 +61,33 @@ struct UniformTable {
 const UniformTable& uniform_table() {
   static const UniformTable t;
   return t;
+}
+
+// The template of the mirrored face, computed from the template: mirroring the image maps
+// neighbour k of LBP(8, r) (at angle 2 pi k / 8) to neighbour (4 - k) mod 8, so each uniform bin
+// to another, and cell column gx to kGrid - 1 - gx. (The cells' pixel borders are not exactly
+// symmetric, 8 or 9 px wide: close enough for a second view of the face.)
+std::vector<float> mirror_values(const std::vector<float>& v) {
+  if (v.size() != static_cast<size_t>(kValues)) return v;
+  static const auto bin_of_mirror = [] {
+    std::array<int, kBins> p{};
+    const auto& t = uniform_table();
+    for (int c = 0; c < 256; ++c) {
+      int m = 0;
+      for (int k = 0; k < 8; ++k) m |= ((c >> k) & 1) << ((12 - k) % 8);
+      p[t.bin[c]] = t.bin[m];
+    }
+    return p;
+  }();
+  std::vector<float> out(v.size());
+  const int per_radius = kGrid * kGrid * kBins;
+  for (int r = 0; r < static_cast<int>(std::size(kRadii)); ++r)
+    for (int gy = 0; gy < kGrid; ++gy)
+      for (int gx = 0; gx < kGrid; ++gx)
+        for (int b = 0; b < kBins; ++b)
+          out[r * per_radius + (gy * kGrid + kGrid - 1 - gx) * kBins + bin_of_mirror[b]] =
+              v[r * per_radius + (gy * kGrid + gx) * kBins + b];
+  return out;
 }
 
 // Tan & Triggs (2010) light normalisation of a grey face, as floats.
@@ -178,6 +206,11 @@ std::string_view to_string(IdentifiedBy how) {
   return "unknown";
 }
 
+FaceTemplate mirror_template(const FaceTemplate& t) {
+  if (t.version != 1) return t;
+  return FaceTemplate{t.version, mirror_values(t.values)};
+}
+
 std::string encode_template(const FaceTemplate& t) {
   std::vector<std::uint8_t> bytes;
   bytes.reserve(t.values.size());
@@ -214,12 +247,9 @@ Result<FaceTemplate> decode_template(std::string_view text) {
   return t;
 }
 
-struct FaceIdentifier::Impl {
-  IdentityOptions options;
-  // CascadeClassifier::detectMultiScale is not const: the const methods share the cascades
-  // behind this mutex (detection is a few milliseconds on a crop).
-  mutable std::mutex cascade_mutex;
-  mutable cv::CascadeClassifier face, eye, eye_glasses;
+// What set_gallery builds and identify reads: every template with its owner, and the learned space.
+// Immutable once built; set_gallery swaps in a new one, so identify never waits for learning.
+struct Gallery {
   struct Stored {
     int user;  // index into users
     std::vector<float> values;
@@ -231,17 +261,17 @@ struct FaceIdentifier::Impl {
   cv::Mat basis;      // kValues x m, CV_32F, the whitening folded in
   cv::Mat projected;  // stored.size() x m, CV_32F, unit rows
 
-  void learn() {
-    mean.release();
-    basis.release();
-    projected.release();
+  void learn(const IdentityOptions& options) {
     const int n = static_cast<int>(stored.size());
     std::vector<int> seen;
     for (const auto& s : stored)
       if (std::find(seen.begin(), seen.end(), s.user) == seen.end()) seen.push_back(s.user);
     // One template per person shows no within-person variation to whiten: Hellinger then.
     const int people = static_cast<int>(seen.size());
-    if (n < options.learn_min_templates || people < options.learn_min_people || n < 2 * people)
+    // Counted without the mirrored views: a mirror shows too little of how a face varies.
+    const int enrolled = options.mirror_gallery ? n / 2 : n;
+    if (enrolled < options.learn_min_templates || people < options.learn_min_people ||
+        enrolled < 2 * people)
       return;
     cv::Mat x(n, kValues, CV_32F);
     for (int i = 0; i < n; ++i)
@@ -263,9 +293,54 @@ struct FaceIdentifier::Impl {
       cv::Mat row = evecs.row(comps[j]) * std::pow(lambda, -(1.0 + options.whiten_power) / 2);
       row.copyTo(u.row(static_cast<int>(j)));
     }
-    basis = x.t() * u.t();  // kValues x m
-    projected = x * basis;
+    // basis = x' u' and the templates' coordinates x basis = (x x') u' = gram u': the products
+    // with the 7552 values (reference BLAS, seconds for 50 people) are the gram and the basis.
+    cv::Mat weights = u.t();  // n x m
+    projected = gram * weights;
+    if (options.within_person_whitening > 0)
+      weights = weights * whiten_within_person(seen, options);
+    basis = x.t() * weights;  // kValues x m
     for (int i = 0; i < n; ++i) cv::normalize(projected.row(i), projected.row(i));
+  }
+
+  // Within-class covariance normalisation: the scatter of each person's templates about their
+  // mean in the whitened PCA, shrunk towards the identity by (1 - a) * S + a * I (S scaled to unit
+  // mean variance), is whitened away, folded into the basis. Directions in which one person's
+  // faces vary (expression, a turn of the head, the mirrored view) then count less than those in
+  // which people differ. Returns the m x m transform (already applied to `projected`).
+  cv::Mat whiten_within_person(const std::vector<int>& people, const IdentityOptions& options) {
+    const int n = projected.rows, m = projected.cols;
+    cv::Mat y;
+    projected.convertTo(y, CV_64F);
+    cv::Mat sw = cv::Mat::zeros(m, m, CV_64F);
+    for (int person : people) {
+      cv::Mat centre = cv::Mat::zeros(1, m, CV_64F);
+      int count = 0;
+      for (int i = 0; i < n; ++i)
+        if (stored[i].user == person) {
+          centre += y.row(i);
+          ++count;
+        }
+      centre /= count;
+      for (int i = 0; i < n; ++i)
+        if (stored[i].user == person) {
+          const cv::Mat d = y.row(i) - centre;
+          sw += d.t() * d;
+        }
+    }
+    const double mean_variance = cv::trace(sw)[0] / m;
+    if (mean_variance <= 0) return cv::Mat::eye(m, m, CV_32F);
+    const double a = std::clamp(options.within_person_whitening, 0.0, 1.0);
+    sw = (1 - a) * sw / mean_variance + a * cv::Mat::eye(m, m, CV_64F);
+    cv::Mat evals, evecs;
+    cv::eigen(sw, evals, evecs);  // rows are the eigenvectors
+    cv::Mat w(m, m, CV_64F);
+    for (int i = 0; i < m; ++i)
+      w.col(i) = evecs.row(i).t() / std::sqrt(std::max(evals.at<double>(i), 1e-9));
+    cv::Mat w32;
+    w.convertTo(w32, CV_32F);
+    projected = projected * w32;
+    return w32;
   }
 
   // A probe's unit vector in the learned space.
@@ -274,6 +349,21 @@ struct FaceIdentifier::Impl {
     cv::Mat y = p * basis;
     cv::normalize(y, y);
     return y;
+  }
+};
+
+struct FaceIdentifier::Impl {
+  IdentityOptions options;
+  // CascadeClassifier::detectMultiScale is not const: the const methods share the cascades
+  // behind this mutex (detection is a few milliseconds on a crop).
+  mutable std::mutex cascade_mutex;
+  mutable cv::CascadeClassifier face, eye, eye_glasses;
+  // The current gallery: replaced whole by set_gallery, read through a copy of the pointer.
+  mutable std::mutex gallery_mutex;
+  std::shared_ptr<const Gallery> gallery = std::make_shared<Gallery>();
+  std::shared_ptr<const Gallery> current() const {
+    std::lock_guard lock(gallery_mutex);
+    return gallery;
   }
 
   Result<EncodedFace> encode(const cv::Mat& crop, bool search_eyes) const;
@@ -454,44 +544,51 @@ Result<EncodedFace> FaceIdentifier::encode_image(std::string_view bytes) const {
 }
 
 void FaceIdentifier::set_gallery(std::vector<GalleryEntry> gallery) {
-  impl_->users.clear();
-  impl_->stored.clear();
+  auto next = std::make_shared<Gallery>();
   for (auto& g : gallery) {
-    const int index = static_cast<int>(impl_->users.size());
+    const int index = static_cast<int>(next->users.size());
     for (auto& t : g.templates)
-      if (t.version == 1 && t.values.size() == static_cast<size_t>(kValues))
-        impl_->stored.push_back({index, std::move(t.values)});
+      if (t.version == 1 && t.values.size() == static_cast<size_t>(kValues)) {
+        if (impl_->options.mirror_gallery) next->stored.push_back({index, mirror_values(t.values)});
+        next->stored.push_back({index, std::move(t.values)});
+      }
     g.templates.clear();
-    impl_->users.push_back(std::move(g));
+    next->users.push_back(std::move(g));
   }
-  impl_->learn();
+  next->learn(impl_->options);
+  std::lock_guard lock(impl_->gallery_mutex);
+  impl_->gallery = std::move(next);
 }
 
-size_t FaceIdentifier::gallery_size() const { return impl_->stored.size(); }
-bool FaceIdentifier::gallery_learned() const { return !impl_->basis.empty(); }
+size_t FaceIdentifier::gallery_size() const {
+  const size_t n = impl_->current()->stored.size();
+  return impl_->options.mirror_gallery ? n / 2 : n;
+}
+bool FaceIdentifier::gallery_learned() const { return !impl_->current()->basis.empty(); }
 
 IdentityDecision FaceIdentifier::identify(const std::vector<FaceTemplate>& probe,
                                           double height_m) const {
   IdentityDecision out;
-  const auto& users = impl_->users;
+  const std::shared_ptr<const Gallery> gallery = impl_->current();
+  const auto& users = gallery->users;
   std::vector<double> best(users.size(), 1e9);
   bool any = false;
-  const bool learned = !impl_->basis.empty();
+  const bool learned = !gallery->basis.empty();
   for (const auto& p : probe) {
     if (p.version != 1 || p.values.size() != static_cast<size_t>(kValues)) continue;
     if (learned) {
       // Cosine distance in the gallery's whitened space, scaled to 0..1.
-      const cv::Mat pr = impl_->project(p.values);
-      const cv::Mat sims = impl_->projected * pr.t();
-      for (size_t i = 0; i < impl_->stored.size(); ++i) {
+      const cv::Mat pr = gallery->project(p.values);
+      const cv::Mat sims = gallery->projected * pr.t();
+      for (size_t i = 0; i < gallery->stored.size(); ++i) {
         const double d = std::clamp((1.0 - sims.at<float>(static_cast<int>(i))) / 2, 0.0, 1.0);
-        auto& b = best[impl_->stored[i].user];
+        auto& b = best[gallery->stored[i].user];
         b = std::min(b, d);
         any = true;
       }
       continue;
     }
-    for (const auto& s : impl_->stored) {
+    for (const auto& s : gallery->stored) {
       best[s.user] = std::min(best[s.user], template_distance(p.values, s.values));
       any = true;
     }

@@ -14,11 +14,13 @@
 //              square-rooted (Hellinger) and quantised to bytes (values 0..255)
 // Distance between two templates: Euclidean distance of the square-rooted histograms (so the
 // Hellinger distance, summed over cells), scaled to 0..1 (kDistanceScale in the .cpp); a person's
-// distance is the smallest over their templates and the probe's. With a large enough gallery
-// (IdentityOptions::learn_min_people ...) set_gallery learns the gallery's whitened PCA instead:
-// the cosine distance there, (1 - cos) / 2, z-normalised over the enrolled people's distances to
-// the probe (0.5 + z / 20, clamped), with the accept_distance / ambiguity_margin thresholds; the
-// Hellinger distance uses the plain_ ones.
+// distance is the smallest over their templates and the probe's. Every enrolled template is
+// matched in its mirrored form as well (mirror_template; IdentityOptions::mirror_gallery). With a
+// large enough gallery (IdentityOptions::learn_min_people ...) set_gallery learns the gallery's
+// whitened PCA instead, then whitens the scatter of each person's templates about their mean
+// (within_person_whitening): the cosine distance there, (1 - cos) / 2, z-normalised over the
+// enrolled people's distances to the probe (0.5 + z / 20, clamped), with the accept_distance /
+// ambiguity_margin thresholds; the Hellinger distance uses the plain_ ones.
 //
 // Decision (identify): d1 / d2 = the best and second-best person's distances.
 //   d1 > accept distance                         -> kUnknown
@@ -50,8 +52,14 @@ struct EncodedFace {
                             // encode_image's tight-crop check, else false
 };
 
-// Thread: create and set_gallery from one thread; the const methods are safe to call
-// concurrently after set_gallery (the cascades are shared behind a mutex).
+// The template the mirrored face would give, computed from the template (no image needed):
+// LBP bins and cell columns permuted. Its own inverse. Another version or length: unchanged.
+FaceTemplate mirror_template(const FaceTemplate& t);
+
+// Thread: call set_gallery from one thread at a time; the const methods are safe to call
+// concurrently, also while set_gallery learns a new gallery (they use the gallery that was current
+// when they started; learning 50 people takes seconds: tests/bench bench_identity). The cascades
+// are shared behind a mutex.
 class FaceIdentifier {
  public:
   // NotFound when the cascades are missing from cascade_dir.
@@ -70,9 +78,10 @@ class FaceIdentifier {
   // 0.6..1.2 width/height, where both eyes are found). The template of the largest face.
   Result<EncodedFace> encode_image(std::string_view bytes) const;
   // The people to match against (every enrolled person's templates, each tagged with its owner);
-  // replaces the previous gallery. Templates of another version or length are left out.
+  // replaces the previous gallery once the new one is learned. Templates of another version or
+  // length are left out.
   void set_gallery(std::vector<GalleryEntry> gallery);
-  size_t gallery_size() const;  // templates
+  size_t gallery_size() const;  // templates enrolled (not counting their mirrored views)
   // Whether the gallery's whitened PCA was learned (distances in its space), or not (Hellinger).
   bool gallery_learned() const;
   // Identify one person from one or more templates of the same face track, with their measured

@@ -149,13 +149,19 @@ std::pair<double, double> fit_thresholds(const std::vector<Probe>& fit) {
   return {best_accept, best_margin};
 }
 
-std::vector<Probe> run_probes(FaceIdentifier& id, const std::vector<GalleryEntry>& gallery,
-                              const std::vector<std::pair<std::string, const FaceTemplate*>>& q) {
-  id.set_gallery(gallery);
+// Identifies q against the gallery already set.
+std::vector<Probe> identify_all(const FaceIdentifier& id,
+                                const std::vector<std::pair<std::string, const FaceTemplate*>>& q) {
   std::vector<Probe> out;
   out.reserve(q.size());
   for (const auto& [truth, face] : q) out.push_back({truth, id.identify({*face}, 0)});
   return out;
+}
+
+std::vector<Probe> run_probes(FaceIdentifier& id, const std::vector<GalleryEntry>& gallery,
+                              const std::vector<std::pair<std::string, const FaceTemplate*>>& q) {
+  id.set_gallery(gallery);
+  return identify_all(id, q);
 }
 
 }  // namespace
@@ -256,92 +262,164 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
     return out;
   }
 
-  // The seeded split of people (see the header).
-  std::vector<size_t> order(data->size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::mt19937_64 rng(args.seed);
-  std::shuffle(order.begin(), order.end(), rng);
-  std::vector<int> half(data->size()), stranger(data->size());
-  const size_t cut = order.size() / 2;
-  for (size_t r = 0; r < order.size(); ++r) {
-    half[order[r]] = r < cut ? 0 : 1;
-    const size_t in_half = r < cut ? r : r - cut;
-    stranger[order[r]] = in_half % 4 == 3;
-  }
-  // Each person's image order for enrolment (the first k of a seeded permutation).
-  std::vector<std::vector<size_t>> perm(data->size());
-  for (size_t i = 0; i < data->size(); ++i) {
-    perm[i].resize((*data)[i].faces.size());
-    for (size_t j = 0; j < perm[i].size(); ++j) perm[i][j] = j;
-    std::shuffle(perm[i].begin(), perm[i].end(), rng);
-  }
-  int fit_people = 0, fit_strangers = 0, report_people = 0, report_strangers = 0;
-  for (size_t i = 0; i < data->size(); ++i) {
-    (half[i] == 0 ? fit_people : report_people) += 1;
-    (half[i] == 0 ? fit_strangers : report_strangers) += stranger[i];
-  }
+  // Seeded splits of the people (see the header): the first is printed in full, all of them are
+  // summed into the summary and the last line.
+  constexpr int kSplits = 10;
+  constexpr int kKs[] = {1, 3, 5};
+  struct SplitResult {
+    Tally fit[3], report[3], defaults[3];
+    double accept[3] = {}, margin[3] = {};
+  };
+  std::vector<SplitResult> splits;
   rep << "identity: " << images << " images of " << data->size() << " people in " << *args.data
       << " (aligned by " << (defaults.align_by_eyes ? "the eyes when found" : "the face box")
-      << "; distances in the gallery's whitened PCA with " << defaults.learn_min_people
-      << "+ people, " << defaults.learn_min_templates
-      << "+ templates and 2+ per person on average, else Hellinger)\n"
-      << "split (seed " << args.seed << "): fit half " << fit_people << " people (" << fit_strangers
-      << " strangers), report half " << report_people << " people (" << report_strangers
-      << " strangers); strangers are never enrolled\n"
-      << "thresholds fitted on the fit half (best rank-1 with false accepts <= 5%), figures below "
-         "are the report half's\n"
-      << "columns: closed-set rank-1, open-set rank-1, enrolled probes, rejected as unknown, "
-         "ambiguous | strangers: false-accept rate, probes, ambiguous\n";
+      << (defaults.mirror_gallery ? ", enrolled templates also matched mirrored" : "")
+      << "; distances in the gallery's whitened PCA"
+      << (defaults.within_person_whitening > 0 ? " with within-person whitening" : "") << " with "
+      << defaults.learn_min_people << "+ people, " << defaults.learn_min_templates
+      << "+ templates and 2+ per person on average, else Hellinger)\n";
   out.details = {{"mode", "split"}, {"seed", args.seed}, {"k", json::object()}};
-  Tally k5;
-  for (int k : {1, 3, 5}) {
-    std::vector<GalleryEntry> gallery;
-    std::vector<std::pair<std::string, const FaceTemplate*>> fit_q, report_q;
-    for (size_t i = 0; i < data->size(); ++i) {
-      const Person& p = (*data)[i];
-      const bool enrol = !stranger[i] && static_cast<int>(p.faces.size()) > k;
-      if (enrol) {
-        GalleryEntry g{p.id, 0, {}};
-        for (int j = 0; j < k; ++j) g.templates.push_back(p.faces[perm[i][j]]);
-        gallery.push_back(std::move(g));
-      }
-      auto& q = half[i] == 0 ? fit_q : report_q;
-      for (size_t j = enrol ? k : 0; j < p.faces.size(); ++j)
-        q.emplace_back(enrol ? p.id : "", &p.faces[perm[i][j]]);
+  for (int split = 0; split < kSplits; ++split) {
+    const std::uint64_t seed = args.seed + split;
+    const bool verbose = split == 0;
+    std::vector<size_t> order(data->size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::mt19937_64 rng(seed);
+    std::shuffle(order.begin(), order.end(), rng);
+    std::vector<int> half(data->size()), stranger(data->size());
+    const size_t cut = order.size() / 2;
+    for (size_t r = 0; r < order.size(); ++r) {
+      half[order[r]] = r < cut ? 0 : 1;
+      const size_t in_half = r < cut ? r : r - cut;
+      stranger[order[r]] = in_half % 4 == 3;
     }
-    const auto fit = run_probes(id, gallery, fit_q);
-    const auto report = run_probes(id, gallery, report_q);
-    const auto [accept, margin] = fit_thresholds(fit);
-    const Tally fitted_fit = score(fit, accept, margin);
-    const Tally fitted = score(report, accept, margin);
-    const auto [default_accept, default_margin] = default_thresholds(id);
-    const Tally with_defaults = score(report, default_accept, default_margin);
-    // The Hellinger distances alone (no learned projection), thresholds fitted the same way.
-    const auto plain_fit = run_probes(plain, gallery, fit_q);
-    const auto [plain_accept, plain_margin] = fit_thresholds(plain_fit);
-    const Tally plain_report =
-        score(run_probes(plain, gallery, report_q), plain_accept, plain_margin);
-    char h[256];
-    std::snprintf(h, sizeof h, kHeader, ("k = " + std::to_string(k)).c_str());
-    rep << "\n" << h;
-    rep << row("fit half, fitted", fitted_fit) << row("report half, fitted", fitted)
-        << row("report half, defaults", with_defaults)
-        << row("report, Hellinger only", plain_report);
-    rep << "  fitted: accept_distance " << fmt("%.4f", accept) << ", ambiguity_margin "
-        << fmt("%.4f", margin) << " (" << (id.gallery_learned() ? "learned space" : "Hellinger")
-        << "; defaults " << default_accept << ", " << default_margin << "); Hellinger only "
-        << fmt("%.4f", plain_accept) << ", " << fmt("%.4f", plain_margin) << "\n";
-    out.details["k"][std::to_string(k)] = {{"learned", id.gallery_learned()},
-                                           {"accept_distance", accept},
-                                           {"ambiguity_margin", margin},
-                                           {"fit", fitted_fit.to_json()},
-                                           {"report", fitted.to_json()},
-                                           {"report_defaults", with_defaults.to_json()},
-                                           {"report_hellinger", plain_report.to_json()}};
-    if (k == 5) k5 = fitted;
-    out.metrics.push_back({"rank1_k" + std::to_string(k), fmt("%.3f", fitted.rank1())});
-    out.metrics.push_back({"false_accept_k" + std::to_string(k), fmt("%.3f", fitted.fa())});
+    // Each person's image order for enrolment (the first k of a seeded permutation).
+    std::vector<std::vector<size_t>> perm(data->size());
+    for (size_t i = 0; i < data->size(); ++i) {
+      perm[i].resize((*data)[i].faces.size());
+      for (size_t j = 0; j < perm[i].size(); ++j) perm[i][j] = j;
+      std::shuffle(perm[i].begin(), perm[i].end(), rng);
+    }
+    if (verbose) {
+      int fit_people = 0, fit_strangers = 0, report_people = 0, report_strangers = 0;
+      for (size_t i = 0; i < data->size(); ++i) {
+        (half[i] == 0 ? fit_people : report_people) += 1;
+        (half[i] == 0 ? fit_strangers : report_strangers) += stranger[i];
+      }
+      rep << "split (seed " << seed << "): fit half " << fit_people << " people (" << fit_strangers
+          << " strangers), report half " << report_people << " people (" << report_strangers
+          << " strangers); strangers are never enrolled\n"
+          << "thresholds fitted on the fit half (best rank-1 with false accepts <= 5%), figures "
+             "below are the report half's\n"
+          << "columns: closed-set rank-1, open-set rank-1, enrolled probes, rejected as unknown, "
+             "ambiguous | strangers: false-accept rate, probes, ambiguous\n";
+    }
+    SplitResult result;
+    for (int ki = 0; ki < 3; ++ki) {
+      const int k = kKs[ki];
+      std::vector<GalleryEntry> gallery;
+      std::vector<std::pair<std::string, const FaceTemplate*>> fit_q, report_q;
+      for (size_t i = 0; i < data->size(); ++i) {
+        const Person& p = (*data)[i];
+        const bool enrol = !stranger[i] && static_cast<int>(p.faces.size()) > k;
+        if (enrol) {
+          GalleryEntry g{p.id, 0, {}};
+          for (int j = 0; j < k; ++j) g.templates.push_back(p.faces[perm[i][j]]);
+          gallery.push_back(std::move(g));
+        }
+        auto& q = half[i] == 0 ? fit_q : report_q;
+        for (size_t j = enrol ? k : 0; j < p.faces.size(); ++j)
+          q.emplace_back(enrol ? p.id : "", &p.faces[perm[i][j]]);
+      }
+      id.set_gallery(gallery);
+      const auto fit = identify_all(id, fit_q);
+      const auto report = identify_all(id, report_q);
+      const auto [accept, margin] = fit_thresholds(fit);
+      result.fit[ki] = score(fit, accept, margin);
+      result.accept[ki] = accept;
+      result.margin[ki] = margin;
+      result.report[ki] = score(report, accept, margin);
+      const auto [default_accept, default_margin] = default_thresholds(id);
+      result.defaults[ki] = score(report, default_accept, default_margin);
+      if (!verbose) continue;
+      const Tally& fitted_fit = result.fit[ki];
+      const Tally& fitted = result.report[ki];
+      const Tally& with_defaults = result.defaults[ki];
+      // The Hellinger distances alone (no learned projection), thresholds fitted the same way.
+      const auto plain_fit = run_probes(plain, gallery, fit_q);
+      const auto [plain_accept, plain_margin] = fit_thresholds(plain_fit);
+      const Tally plain_report = score(identify_all(plain, report_q), plain_accept, plain_margin);
+      char h[256];
+      std::snprintf(h, sizeof h, kHeader, ("k = " + std::to_string(k)).c_str());
+      rep << "\n" << h;
+      rep << row("fit half, fitted", fitted_fit) << row("report half, fitted", fitted)
+          << row("report half, defaults", with_defaults)
+          << row("report, Hellinger only", plain_report);
+      rep << "  fitted: accept_distance " << fmt("%.4f", accept) << ", ambiguity_margin "
+          << fmt("%.4f", margin) << " (" << (id.gallery_learned() ? "learned space" : "Hellinger")
+          << "; defaults " << default_accept << ", " << default_margin << "); Hellinger only "
+          << fmt("%.4f", plain_accept) << ", " << fmt("%.4f", plain_margin) << "\n";
+      out.details["k"][std::to_string(k)] = {{"learned", id.gallery_learned()},
+                                             {"accept_distance", accept},
+                                             {"ambiguity_margin", margin},
+                                             {"fit", fitted_fit.to_json()},
+                                             {"report", fitted.to_json()},
+                                             {"report_defaults", with_defaults.to_json()},
+                                             {"report_hellinger", plain_report.to_json()}};
+    }
+    splits.push_back(result);
   }
+  // Over the splits: the report halves' probes pooled (every split's report half has the same
+  // people count, so this is also the mean), and the spread of the split figures.
+  rep << "\nover " << kSplits << " splits (seeds " << args.seed << ".." << args.seed + kSplits - 1
+      << "), each with its own fitted thresholds: report halves pooled, [lowest, highest] split\n";
+  char h[256];
+  std::snprintf(h, sizeof h, kHeader, "");
+  rep << h;
+  out.details["splits"] = json::array();
+  auto add = [](Tally& t, const Tally& r) {
+    t.enrolled += r.enrolled;
+    t.closed_ok += r.closed_ok;
+    t.open_ok += r.open_ok;
+    t.rejected += r.rejected;
+    t.ambiguous += r.ambiguous;
+    t.strangers += r.strangers;
+    t.false_accepts += r.false_accepts;
+    t.stranger_ambiguous += r.stranger_ambiguous;
+  };
+  Tally pooled[3], pooled_defaults[3];
+  for (int ki = 0; ki < 3; ++ki) {
+    Tally& t = pooled[ki];
+    double lo_rank1 = 1, hi_rank1 = 0, lo_fa = 1, hi_fa = 0;
+    for (const auto& s : splits) {
+      const Tally& r = s.report[ki];
+      add(t, r);
+      add(pooled_defaults[ki], s.defaults[ki]);
+      lo_rank1 = std::min(lo_rank1, r.rank1());
+      hi_rank1 = std::max(hi_rank1, r.rank1());
+      lo_fa = std::min(lo_fa, r.fa());
+      hi_fa = std::max(hi_fa, r.fa());
+    }
+    rep << row("k = " + std::to_string(kKs[ki]) + " report, pooled", t) << "  "
+        << std::string(22, ' ') << "        [" << fmt("%.3f", lo_rank1) << ", "
+        << fmt("%.3f", hi_rank1) << "]" << std::string(19, ' ') << "[" << fmt("%.3f", lo_fa) << ", "
+        << fmt("%.3f", hi_fa) << "]\n";
+    rep << row("  the same, defaults", pooled_defaults[ki]);
+    out.details["pooled"][std::to_string(kKs[ki])] = t.to_json();
+    out.details["pooled_defaults"][std::to_string(kKs[ki])] = pooled_defaults[ki].to_json();
+  }
+  for (size_t i = 0; i < splits.size(); ++i)
+    out.details["splits"].push_back({{"seed", args.seed + i},
+                                     {"k5_accept_distance", splits[i].accept[2]},
+                                     {"k5_ambiguity_margin", splits[i].margin[2]},
+                                     {"k5_fit", splits[i].fit[2].to_json()},
+                                     {"k5_report", splits[i].report[2].to_json()}});
+  for (int ki = 0; ki < 3; ++ki) {
+    const std::string k = std::to_string(kKs[ki]);
+    out.metrics.push_back({"rank1_k" + k, fmt("%.3f", pooled[ki].rank1())});
+    out.metrics.push_back({"false_accept_k" + k, fmt("%.3f", pooled[ki].fa())});
+  }
+  const Tally& k5 = pooled[2];
   // The baseline protocol (OpenCV's LBPH 0.949, Eigenfaces 0.957, Fisherfaces 0.897):
   // the first 5 images of every person with 8 enrolled, the other 3 identified, closed set.
   {

@@ -73,14 +73,14 @@ Result<StorableFace> encode_upload(std::string_view bytes, const IdentityOptions
 
 struct IdentityStage::Impl {
   IdentityStageOptions options;
-  std::unique_ptr<FaceIdentifier> id;  // its const methods are thread-safe after set_gallery
+  std::unique_ptr<FaceIdentifier> id;  // its const methods are thread-safe, set_gallery too
+  std::mutex set_gallery_mu;           // one set_gallery at a time (identify does not wait)
 
   mutable std::mutex mu;
   std::map<std::string, std::string> person_user;  // GUARDED_BY(mu)
   std::set<std::string> in_view;                   // GUARDED_BY(mu)
   std::vector<std::unique_ptr<Capture>> captures;  // GUARDED_BY(mu)
   Stats stats;                                     // GUARDED_BY(mu)
-  std::mutex gallery_mu;                           // serialises set_gallery against identify
   size_t gallery_templates = 0;                    // GUARDED_BY(mu)
 
   // Perception thread only.
@@ -135,8 +135,8 @@ void IdentityStage::set_gallery(std::vector<GalleryEntry> gallery) {
   size_t n = 0;
   for (const auto& g : gallery) n += g.templates.size();
   {
-    std::lock_guard g(impl_->gallery_mu);
-    impl_->id->set_gallery(std::move(gallery));
+    std::lock_guard g(impl_->set_gallery_mu);
+    impl_->id->set_gallery(std::move(gallery));  // frames go on being identified meanwhile
   }
   std::lock_guard l(impl_->mu);
   impl_->gallery_templates = n;
@@ -277,11 +277,7 @@ std::vector<Event> IdentityStage::process(const Frame& frame,
       if (timed_out) g->second.started_us = frame.time_us;  // nothing usable yet: keep trying
       continue;
     }
-    IdentityDecision d;
-    {
-      std::lock_guard gl(m.gallery_mu);
-      d = m.id->identify(g->second.templates, p.height_m);
-    }
+    const IdentityDecision d = m.id->identify(g->second.templates, p.height_m);
     UserIdentified ui;
     ui.person_id = pid;
     ui.face_id = p.face_id;

@@ -43,9 +43,10 @@ struct IdentityDecision {
 struct IdentityOptions {
   // Thresholds: the k = 5 fit of `hri eval identity --data ../shared/data/orl-faces` (seed 1),
   // chosen on the fit half of the people (best rank-1 with false accepts <= 5%), reported on the
-  // other half (perception/README.md "Identification"). accept_distance / ambiguity_margin apply
-  // to distances in the gallery's learned space (see learn_min_people below), the
-  // plain_ ones to Hellinger distances (smaller galleries).
+  // other half (perception/README.md "Identification"); with the mirrored views and the
+  // within-person whitening the median of the 10 splits' fits is 0.3256, so 0.3262 stays.
+  // accept_distance / ambiguity_margin apply to distances in the gallery's learned space (see
+  // learn_min_people below), the plain_ ones to Hellinger distances (smaller galleries).
   double accept_distance = 0.3262;  // open set: a best distance above this -> unknown
   double ambiguity_margin = 0.0;    // best two users closer than this -> height cue, else ambiguous
   double plain_accept_distance = 0.526;  // the same for Hellinger distances
@@ -57,9 +58,15 @@ struct IdentityOptions {
   // (15 ORL people: half the right answers rejected), so smaller galleries stay with Hellinger.
   int learn_min_templates = 20;
   int learn_min_people = 25;
-  double learn_keep = 0.6;           // fraction of the n - 1 components kept (largest first)
-  int learn_skip = 2;                // leading components dropped (lighting, pose)
-  double whiten_power = 1.0;         // components scaled by variance^(-power / 2)
+  double learn_keep = 0.6;    // fraction of the n - 1 components kept (largest first)
+  int learn_skip = 2;         // leading components dropped (lighting, pose)
+  double whiten_power = 1.0;  // components scaled by variance^(-power / 2)
+  // Each enrolled template is matched in its mirrored form too (computed from the template, so
+  // stored templates are unchanged): a second view of the face for the match and for learning.
+  bool mirror_gallery = true;
+  // Within-person whitening of the learned space (face_identity.cpp whiten_within_person): the
+  // shrinkage towards the identity, 0..1; 0 leaves it out.
+  double within_person_whitening = 0.15;
   double height_tolerance_m = 0.06;  // the height cue decides only when one candidate's height is
                                      // within this and the other's is not
   // Warp by the detected eyes (true) or by the frontal face cascade's box in the crop (false).

@@ -55,16 +55,32 @@ int main() {
     }
     gallery.push_back(std::move(g));
   }
-  id.set_gallery(gallery);
+  using clock = std::chrono::steady_clock;
+  auto ms = [](clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); };
+  // Learning the gallery's space (set_gallery, run whenever enrolment changes), against the space
+  // without mirrored views and within-person whitening as the same-run baseline.
+  IdentityOptions plain_space;
+  plain_space.mirror_gallery = false;
+  plain_space.within_person_whitening = 0;
+  auto created_plain = FaceIdentifier::create(plain_space);
+  if (!created_plain.ok()) return 1;
+  std::vector<double> learn, learn_plain;
+  for (int rep = 0; rep < 3; ++rep) {
+    const auto t0 = clock::now();
+    id.set_gallery(gallery);
+    const auto t1 = clock::now();
+    (*created_plain)->set_gallery(gallery);
+    const auto t2 = clock::now();
+    learn.push_back(ms(t1 - t0));
+    learn_plain.push_back(ms(t2 - t1));
+  }
   auto lbph = cv::face::LBPHFaceRecognizer::create(1, 8, 8, 8);
   lbph->train(lbph_images, lbph_labels);
   std::vector<cv::Mat> probes;
   for (const auto& imgs : people)
     for (size_t i = kTemplates; i < imgs.size(); ++i) probes.push_back(imgs[i]);
 
-  using clock = std::chrono::steady_clock;
-  auto ms = [](clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); };
-  std::vector<double> encode, identify, total, base, eyes;
+  std::vector<double> encode, identify, total, base, eyes, identify_plain;
   int sink = 0;
   for (int rep = 0; rep < 3; ++rep) {
     for (const auto& m : probes) {
@@ -79,6 +95,9 @@ int main() {
       const auto t3 = clock::now();
       sink += static_cast<int>((*created_eyes)->encode_crop(m).value().face.values.size());
       const auto t4 = clock::now();
+      sink += static_cast<int>((*created_plain)->identify({e.value().face}, 0).candidates.size());
+      const auto t5 = clock::now();
+      identify_plain.push_back(ms(t5 - t4));
       sink += static_cast<int>(d.candidates.size()) + label;
       eyes.push_back(ms(t4 - t3));
       encode.push_back(ms(t1 - t0));
@@ -95,11 +114,16 @@ int main() {
   std::printf("  %-34s %8.3f ms\n", "encode_crop, align_by_eyes (median)", mey);
   std::printf("  %-34s %8.3f ms (%s)\n", "identify (median)", mi,
               id.gallery_learned() ? "whitened PCA" : "Hellinger");
+  std::printf("  %-34s %8.3f ms\n", "  without mirrors and WCCN", bench::median(identify_plain));
   std::printf("  %-34s %8.3f ms\n", "encode + identify (median)", mt);
+  std::printf("  %-34s %8.1f ms\n", "set_gallery, learning (median)", bench::median(learn));
+  std::printf("  %-34s %8.1f ms\n", "  without mirrors and WCCN", bench::median(learn_plain));
   std::printf("  %-34s %8.3f ms\n", "baseline: OpenCV LBPH predict", mb);
   std::printf(
       "bench_identity: people=%d encode_ms=%.3f identify_ms=%.3f per_crop_ms=%.3f "
-      "encode_by_eyes_ms=%.3f lbph_ms=%.3f ratio=%.2f (sink %d)\n",
-      kPeople, me, mi, mt, mey, mb, mt / mb, sink % 7);
+      "encode_by_eyes_ms=%.3f lbph_ms=%.3f ratio=%.2f learn_ms=%.1f learn_plain_ms=%.1f "
+      "(sink %d)\n",
+      kPeople, me, mi, mt, mey, mb, mt / mb, bench::median(learn), bench::median(learn_plain),
+      sink % 7);
   return 0;
 }

@@ -2,10 +2,13 @@
 // real ORL faces (skipped loudly without ../shared/data), the height cue, gallery replacement.
 #include "perception/identity/face_identity.h"
 
+#include <atomic>
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <random>
+#include <thread>
 
 namespace {
 
@@ -194,8 +197,8 @@ TEST_CASE("On ORL faces an enrolled person is found and a stranger comes out unk
     gallery.push_back(std::move(g));
   }
   id->set_gallery(gallery);
-  CHECK(id->gallery_size() == 25);
-  CHECK(!id->gallery_learned());  // five people: Hellinger distances
+  CHECK(id->gallery_size() == 25);  // the mirrored views are not counted
+  CHECK(!id->gallery_learned());    // five people: Hellinger distances
   int found = 0;
   for (const auto& [who, path] :
        std::vector<std::pair<std::string, std::string>>{{"s3", "/s3/8.pgm"},
@@ -220,6 +223,46 @@ TEST_CASE("On ORL faces an enrolled person is found and a stranger comes out unk
   auto up =
       id->encode_image(std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
   CHECK(up.ok());
+}
+
+TEST_CASE("A template's mirror is the template of the mirrored face", "[identity][data]") {
+  if (!have_orl()) return;
+  auto id = make();
+  // Hellinger distance between templates, as identify uses for small galleries.
+  auto distance = [&](const FaceTemplate& a, const FaceTemplate& b) {
+    IdentityOptions o;
+    o.mirror_gallery = false;
+    auto one = make(o);
+    one->set_gallery({{"a", 0, {a}}});
+    return one->identify({b}, 0).candidates.at(0).distance;
+  };
+  int closer = 0, cases = 0;
+  double ratio_sum = 0;
+  for (const std::string who : {"s3", "s9", "s20", "s31"}) {
+    for (int i : {1, 3, 7}) {  // images each of these four has
+      const cv::Mat img =
+          cv::imread(kOrl + "/" + who + "/" + std::to_string(i) + ".pgm", cv::IMREAD_GRAYSCALE);
+      REQUIRE(!img.empty());
+      cv::Mat flipped;
+      cv::flip(img, flipped, 1);
+      const FaceTemplate t = id->encode_crop(img)->face;
+      const FaceTemplate of_flipped = id->encode_crop(flipped)->face;
+      const FaceTemplate m = mirror_template(t);
+      CHECK(mirror_template(m).values == t.values);  // its own inverse
+      CHECK(m.values != t.values);
+      // The computed mirror is much nearer the flipped image's template than the original is (not
+      // equal to it: the flipped photo's face box differs a little, and the cells' pixel borders
+      // are not exactly symmetric; at about the distance of another photo of the same person).
+      const double to_mirror = distance(m, of_flipped), to_original = distance(t, of_flipped);
+      closer += to_mirror < 0.85 * to_original;
+      ratio_sum += to_mirror / to_original;
+      ++cases;
+    }
+  }
+  CHECK(closer == cases);
+  CHECK(ratio_sum / cases < 0.7);  // measured 0.65 (0.56 .. 0.77)
+  FaceTemplate other{2, {1, 2, 3}};
+  CHECK(mirror_template(other).values == other.values);  // another version: unchanged
 }
 
 TEST_CASE("On ORL faces a gallery of 30 people is identified in its learned space",
@@ -265,6 +308,70 @@ TEST_CASE("On ORL faces a gallery of 30 people is identified in its learned spac
     }
   }
   CHECK(strangers_named <= stranger_probes / 8);
+  // Without the mirrored views and the within-person whitening (the learned space before them)
+  // the best candidate is right less often on the same probes.
+  IdentityOptions before;
+  before.mirror_gallery = false;
+  before.within_person_whitening = 0;
+  auto old_space = make(before);
+  old_space->set_gallery(gallery);
+  REQUIRE(old_space->gallery_learned());
+  int best_right = 0, best_right_before = 0;
+  for (const auto& [who, face] : probes) {
+    best_right += id->identify({face}, 0).candidates.at(0).user_id == who;
+    best_right_before += old_space->identify({face}, 0).candidates.at(0).user_id == who;
+  }
+  WARN("closed-set rank-1 of 90 probes: " << best_right << " (before " << best_right_before
+                                          << "); named right " << named_right << ", wrong "
+                                          << named_wrong << ", strangers named " << strangers_named
+                                          << "/" << stranger_probes);
+  CHECK(best_right > best_right_before);
+}
+
+TEST_CASE("Identification goes on against the old gallery while a new one is learned",
+          "[identity]") {
+  auto id = make();
+  // Templates of synthetic values (the space is learned from any 50 people x 5 templates, which
+  // takes seconds): the old gallery's people are "old*", the new one's "new*".
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> byte(0, 255);
+  auto gallery_of = [&](const std::string& prefix) {
+    std::vector<GalleryEntry> g;
+    for (int p = 0; p < 50; ++p) {
+      GalleryEntry e{prefix + std::to_string(p), 0, {}};
+      for (int t = 0; t < 5; ++t) {
+        FaceTemplate f;
+        for (int i = 0; i < 7552; ++i) f.values.push_back(static_cast<float>(byte(rng)));
+        e.templates.push_back(std::move(f));
+      }
+      g.push_back(std::move(e));
+    }
+    return g;
+  };
+  auto old_gallery = gallery_of("old"), new_gallery = gallery_of("new");
+  const FaceTemplate probe = old_gallery[3].templates[0];
+  id->set_gallery(old_gallery);
+  REQUIRE(id->gallery_learned());
+  REQUIRE(id->identify({probe}, 0).candidates.at(0).user_id == "old3");
+  std::atomic<bool> started{false}, done{false};
+  std::thread learner([&] {
+    started = true;
+    id->set_gallery(new_gallery);
+    done = true;
+  });
+  while (!started) std::this_thread::yield();
+  // Answers from the old gallery arrive while the new one is still being learned.
+  int answered_meanwhile = 0;
+  while (!done) {
+    const auto d = id->identify({probe}, 0);
+    const bool still_learning = !done;
+    if (still_learning && d.candidates.at(0).user_id == "old3") ++answered_meanwhile;
+  }
+  learner.join();
+  CHECK(answered_meanwhile > 0);
+  const auto after = id->identify({probe}, 0);
+  CHECK(after.candidates.at(0).user_id.rfind("new", 0) == 0);
+  CHECK(id->gallery_size() == 250);
 }
 
 }  // namespace

@@ -67,7 +67,7 @@ const PlanRow kPlan[] = {
      "Speech Commands split by speaker (confidence fitted on one half, reported on the other); "
      "sentences: word map and confidence trained on three voices, reported on two others",
      false, true},
-    {"identity", "identity", "orl-faces", "ORL faces (40 people)",
+    {"identity", "identity", "orl-faces", "ORL faces (39 of its 40 people)",
      "10 seeded splits of the people: thresholds fitted on each fit half, rank-1 reported on "
      "the report halves pooled"},
     {"identity-sim", "identity", "", "simulated scenes: same face, different heights",

@@ -110,6 +110,8 @@ Status Sensing::start(std::unique_ptr<FrameSource> source, const PerceptionOptio
     });
   }
   perception_->start();
+  if (perception_->identity())
+    gallery_learner_ = std::jthread([this](std::stop_token st) { learn_galleries(st); });
   forwarder_ = std::jthread([this](std::stop_token st) { forward(st); });
   return Status::Ok();
 }
@@ -118,6 +120,10 @@ void Sensing::stop() {
   if (forwarder_.joinable()) {
     forwarder_.request_stop();
     forwarder_.join();
+  }
+  if (gallery_learner_.joinable()) {
+    gallery_learner_.request_stop();  // wakes the wait; a learning under way finishes first
+    gallery_learner_.join();
   }
   if (perception_) perception_->stop();
 }
@@ -207,6 +213,20 @@ void Sensing::identified(const Event& e) {
   if (HandsStage* hands = perception_->hands()) hands->set_identity(person, user);
 }
 
+void Sensing::learn_galleries(std::stop_token st) {
+  IdentityStage* identity = perception_->identity();
+  while (!st.stop_requested()) {
+    std::vector<GalleryEntry> gallery;
+    {
+      std::unique_lock lock(gallery_mu_);
+      if (!gallery_cv_.wait(lock, st, [this] { return pending_gallery_.has_value(); })) return;
+      gallery = std::move(*pending_gallery_);
+      pending_gallery_.reset();
+    }
+    identity->set_gallery(std::move(gallery));  // identification goes on with the old one
+  }
+}
+
 void Sensing::forward(std::stop_token st) {
   // From the start of the log: the profile events of every person taught so far (a few per
   // person); robot.say only from when perception started.
@@ -247,7 +267,11 @@ void Sensing::forward(std::stop_token st) {
     if (identity && people.gallery_changes() != gallery_applied) {
       gallery_applied = people.gallery_changes();
       int skipped = 0;
-      identity->set_gallery(gallery_of(people, &skipped));
+      {
+        std::lock_guard lock(gallery_mu_);
+        pending_gallery_ = gallery_of(people, &skipped);
+      }
+      gallery_cv_.notify_one();
       if (skipped > 0)
         std::fprintf(stderr, "hri: identification: %d face templates skipped (another version)\n",
                      skipped);

@@ -11,15 +11,18 @@
 #pragma once
 
 #include <atomic>
+#include <condition_variable>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "fusion/world.h"
 #include "perception/event_sink.h"
+#include "perception/identity/identity_types.h"
 #include "perception/source.h"
 #include "storage/events/status.h"
 
@@ -105,6 +108,9 @@ class Sensing {
 
  private:
   void forward(std::stop_token st);
+  // Learns each gallery handed over by forward() (the latest wins): learning 50 people takes
+  // seconds, which the forwarder's gaze samples and robot.say events should not wait for.
+  void learn_galleries(std::stop_token st);
   void observe_gaze(const Event& e);
   void identified(const Event& e);  // user.identified → the stages that attribute events
   EventLog& log_;
@@ -113,6 +119,10 @@ class Sensing {
   std::unique_ptr<RobotPoses> poses_;         // with a camera mount only
   std::atomic<std::int64_t> gaze_errors_{0};  // refused gaze samples reported on stderr
   std::unique_ptr<Perception> perception_;
+  std::mutex gallery_mu_;
+  std::condition_variable_any gallery_cv_;
+  std::optional<std::vector<GalleryEntry>> pending_gallery_;  // GUARDED_BY(gallery_mu_)
+  std::jthread gallery_learner_;
   std::jthread forwarder_;
 };
 

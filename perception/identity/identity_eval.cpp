@@ -387,7 +387,7 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
     t.false_accepts += r.false_accepts;
     t.stranger_ambiguous += r.stranger_ambiguous;
   };
-  Tally pooled[3], pooled_defaults[3];
+  Tally pooled[3], pooled_defaults[3], pooled_fit[3];
   for (int ki = 0; ki < 3; ++ki) {
     Tally& t = pooled[ki];
     double lo_rank1 = 1, hi_rank1 = 0, lo_fa = 1, hi_fa = 0;
@@ -395,6 +395,7 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
       const Tally& r = s.report[ki];
       add(t, r);
       add(pooled_defaults[ki], s.defaults[ki]);
+      add(pooled_fit[ki], s.fit[ki]);
       lo_rank1 = std::min(lo_rank1, r.rank1());
       hi_rank1 = std::max(hi_rank1, r.rank1());
       lo_fa = std::min(lo_fa, r.fa());
@@ -404,9 +405,11 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
         << std::string(22, ' ') << "        [" << fmt("%.3f", lo_rank1) << ", "
         << fmt("%.3f", hi_rank1) << "]" << std::string(19, ' ') << "[" << fmt("%.3f", lo_fa) << ", "
         << fmt("%.3f", hi_fa) << "]\n";
-    rep << row("  the same, defaults", pooled_defaults[ki]);
+    rep << row("  the same, defaults", pooled_defaults[ki])
+        << row("  fit halves (fitting)", pooled_fit[ki]);
     out.details["pooled"][std::to_string(kKs[ki])] = t.to_json();
     out.details["pooled_defaults"][std::to_string(kKs[ki])] = pooled_defaults[ki].to_json();
+    out.details["pooled_fit"][std::to_string(kKs[ki])] = pooled_fit[ki].to_json();
   }
   for (size_t i = 0; i < splits.size(); ++i)
     out.details["splits"].push_back({{"seed", args.seed + i},

@@ -9,9 +9,8 @@
 //   not in --train (they must come out unknown or ambiguous).
 // Without --train (10 seeded splits of --data, seeds N .. N + 9, --seed N default 1; the first
 //   split's tables in full, then every split's report half pooled, with the defaults' figures and
-//   the fit halves pooled beside): in each split the people are
-//   shuffled and cut
-//   into a fit half and a report half; in each half every 4th person (after shuffling) is a
+//   the fit halves pooled beside): in each split the people are shuffled and cut into a fit
+//   half and a report half; in each half every 4th person (after shuffling) is a
 //   stranger, never enrolled. For k = 1, 3, 5 each other person enrols k of their images (chosen
 //   by the same seed) and the rest are identified against the gallery of every enrolled person of
 //   both halves. The thresholds (accept_distance, ambiguity_margin) are chosen on the fit half's

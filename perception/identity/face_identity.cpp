@@ -279,7 +279,7 @@ struct Gallery {
     x /= 255.0;
     cv::reduce(x, mean, 0, cv::REDUCE_AVG);
     for (int i = 0; i < n; ++i) x.row(i) -= mean;
-    cv::Mat gram = x * x.t();
+    const cv::Mat gram = options.mirror_gallery ? mirrored_gram(x) : cv::Mat(x * x.t());
     cv::Mat evals, evecs;
     cv::eigen(gram, evals, evecs);  // descending; rows are the eigenvectors
     const int keep = std::min(n - 1, static_cast<int>(std::lround(options.learn_keep * (n - 1))));
@@ -301,6 +301,28 @@ struct Gallery {
       weights = weights * whiten_within_person(seen, options);
     basis = x.t() * weights;  // kValues x m
     for (int i = 0; i < n; ++i) cv::normalize(projected.row(i), projected.row(i));
+  }
+
+  // x x' for rows stored as (mirror, original) pairs: the mirror P is a permutation of the values
+  // and the centre is symmetric, so <Pa, Pb> = <a, b> and <a, Pb> = <Pa, b>: two products of half
+  // the rows (originals with originals, originals with mirrors) give every entry, half the work
+  // of the full product.
+  static cv::Mat mirrored_gram(const cv::Mat& x) {
+    const int half = x.rows / 2;
+    cv::Mat originals(half, x.cols, CV_32F), mirrors(half, x.cols, CV_32F);
+    for (int i = 0; i < half; ++i) {
+      x.row(2 * i).copyTo(mirrors.row(i));
+      x.row(2 * i + 1).copyTo(originals.row(i));
+    }
+    const cv::Mat same = originals * originals.t(), cross = originals * mirrors.t();
+    cv::Mat gram(x.rows, x.rows, CV_32F);
+    for (int i = 0; i < half; ++i)
+      for (int j = 0; j < half; ++j) {
+        gram.at<float>(2 * i, 2 * j) = gram.at<float>(2 * i + 1, 2 * j + 1) = same.at<float>(i, j);
+        gram.at<float>(2 * i + 1, 2 * j) = cross.at<float>(i, j);  // original i, mirror j
+        gram.at<float>(2 * i, 2 * j + 1) = cross.at<float>(j, i);  // mirror i, original j
+      }
+    return gram;
   }
 
   // Within-class covariance normalisation: the scatter of each person's templates about their

@@ -88,7 +88,9 @@ Sensing::~Sensing() { stop(); }
 
 Status Sensing::start(std::unique_ptr<FrameSource> source, const PerceptionOptions& options,
                       std::optional<CameraMount> mount) {
-  auto p = Perception::create(std::move(source), sink_, options);
+  PerceptionOptions with = options;
+  with.identity.wait_for_gallery = true;  // learn_galleries hands the first gallery over
+  auto p = Perception::create(std::move(source), sink_, with);
   if (!p.ok()) return p.status();
   perception_ = std::move(*p);
   say_after_ = log_.last_seq();

@@ -56,17 +56,19 @@ std::vector<FaceTemplate> templates_of(const std::vector<StorableFace>& faces) {
 Result<SimPlay> play_identity_scene(const std::string& id, double height, const std::string& skin,
                                     double duration_s, std::vector<GalleryEntry> gallery,
                                     int capture, std::uint64_t seed, double leave_at,
-                                    double back_after) {
+                                    double back_after, double late_gallery_s) {
+  const bool late = late_gallery_s >= 0;
   auto scenario =
       sim::parse_scenario(scene(id, height, skin, duration_s, leave_at, back_after).dump(), id);
   if (!scenario.ok()) return scenario.status();
   SourceOptions so;
-  so.realtime = false;
+  so.realtime = late;
   so.fast_speech = true;
   so.seed = seed;
   MemorySink sink;
   PerceptionOptions o;
   o.identity.enabled = true;
+  o.identity.wait_for_gallery = late;
   o.hands.enabled = false;
   o.attention.enabled = false;
   o.presence.id_seed = seed;
@@ -74,10 +76,14 @@ Result<SimPlay> play_identity_scene(const std::string& id, double height, const 
       std::make_unique<sim::SimSource>(std::move(*scenario), so, "sim:" + id), sink, o);
   if (!p.ok()) return p.status();
   IdentityStage* stage = (*p)->identity();
-  stage->set_gallery(std::move(gallery));
+  if (!late) stage->set_gallery(std::move(gallery));
   std::future<Result<std::vector<StorableFace>>> fut;
   if (capture > 0) fut = stage->capture("", capture, std::min(2.5, duration_s - 0.5));
   (*p)->start();
+  if (late) {
+    std::this_thread::sleep_for(std::chrono::duration<double>(late_gallery_s));
+    stage->set_gallery(std::move(gallery));
+  }
   const auto until = std::chrono::steady_clock::now() + std::chrono::minutes(2);
   while (!(*p)->finished() && std::chrono::steady_clock::now() < until)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));

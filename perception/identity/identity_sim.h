@@ -36,7 +36,9 @@ struct SimIdentityResult {
 
 // Plays one person (`id`, `height`, `skin`) standing 2.3 m from the camera for `duration_s`
 // through perception with identification on and `gallery`; `capture` > 0 takes that many crops
-// of them first (learning mode). The events perception emitted and the crops.
+// of them first (learning mode). The events perception emitted and the crops. With
+// `late_gallery_s` >= 0 the scene plays in real time with IdentityStageOptions::wait_for_gallery
+// and `gallery` is handed over only that many seconds after the start (as the server does).
 struct SimPlay {
   std::vector<Event> events;
   std::vector<StorableFace> captured;
@@ -44,7 +46,7 @@ struct SimPlay {
 Result<SimPlay> play_identity_scene(const std::string& id, double height, const std::string& skin,
                                     double duration_s, std::vector<GalleryEntry> gallery,
                                     int capture, std::uint64_t seed, double leave_at = 0,
-                                    double back_after = 0);
+                                    double back_after = 0, double late_gallery_s = -1);
 
 // The protocol over `trials` (default: five pairs of different heights and two of the same).
 Result<SimIdentityResult> eval_identity_sim(std::vector<SimIdentityTrial> trials = {},

@@ -1,6 +1,7 @@
 #include "perception/identity/identity_stage.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <opencv2/core.hpp>
 #include <set>
@@ -73,8 +74,9 @@ Result<StorableFace> encode_upload(std::string_view bytes, const IdentityOptions
 
 struct IdentityStage::Impl {
   IdentityStageOptions options;
-  std::unique_ptr<FaceIdentifier> id;  // its const methods are thread-safe, set_gallery too
-  std::mutex set_gallery_mu;           // one set_gallery at a time (identify does not wait)
+  std::unique_ptr<FaceIdentifier> id;    // its const methods are thread-safe, set_gallery too
+  std::mutex set_gallery_mu;             // one set_gallery at a time (identify does not wait)
+  std::atomic<bool> gallery_set{false};  // set_gallery has returned at least once
 
   mutable std::mutex mu;
   std::map<std::string, std::string> person_user;  // GUARDED_BY(mu)
@@ -138,6 +140,7 @@ void IdentityStage::set_gallery(std::vector<GalleryEntry> gallery) {
     std::lock_guard g(impl_->set_gallery_mu);
     impl_->id->set_gallery(std::move(gallery));  // frames go on being identified meanwhile
   }
+  impl_->gallery_set = true;
   std::lock_guard l(impl_->mu);
   impl_->gallery_templates = n;
 }
@@ -269,7 +272,8 @@ std::vector<Event> IdentityStage::process(const Frame& frame,
       }
       g = m.gathering.emplace(pid, Gathering{p.face_id, frame.time_us, {}}).first;
     }
-    if (auto enc = m.encode(frame, p.box)) g->second.templates.push_back(std::move(enc->face));
+    if (static_cast<int>(g->second.templates.size()) < std::max(1, m.options.crops))
+      if (auto enc = m.encode(frame, p.box)) g->second.templates.push_back(std::move(enc->face));
     const bool enough = static_cast<int>(g->second.templates.size()) >= m.options.crops;
     const bool timed_out =
         frame.time_us - g->second.started_us >= static_cast<std::int64_t>(m.options.window_s * 1e6);
@@ -277,6 +281,8 @@ std::vector<Event> IdentityStage::process(const Frame& frame,
       if (timed_out) g->second.started_us = frame.time_us;  // nothing usable yet: keep trying
       continue;
     }
+    // Not against the empty gallery of a server that has not handed its gallery over yet.
+    if (m.options.wait_for_gallery && !m.gallery_set.load()) continue;
     const IdentityDecision d = m.id->identify(g->second.templates, p.height_m);
     UserIdentified ui;
     ui.person_id = pid;

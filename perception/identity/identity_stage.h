@@ -36,6 +36,10 @@ struct IdentityStageOptions {
   double min_face_px = 24;      // smaller face boxes are not used
   double reappear_gap_s = 1.5;  // a new face track after the face was unseen this long is
                                 // identified again (a track that flickers is not)
+  // No decision until set_gallery has been called once (the server hands its enrolled people
+  // over on a thread of its own after start: a person already in view is not called unknown
+  // against the empty gallery meanwhile). The crops gathered wait with them.
+  bool wait_for_gallery = false;
   IdentityOptions recogniser;
 };
 

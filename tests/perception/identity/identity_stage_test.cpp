@@ -83,6 +83,33 @@ TEST_CASE("IdentityStageReidentifiesAPersonWhoLeftAndCameBack", "[identity][sim]
   CHECK(ids.back().face_id != ids.front().face_id);
 }
 
+TEST_CASE("WithWaitForGalleryAPersonInViewIsIdentifiedOnceTheGalleryArrives", "[identity][sim]") {
+  Run learn = play("anna", 1.60, 3, {}, 3);
+  // In real time, the gallery handed over 1.5 s after the start (her face is in view from the
+  // first frames): one decision, after it, naming her, rather than "unknown" at once.
+  auto r = play_identity_scene("anna", 1.60, "medium", 3.5,
+                               {{"u-anna", 1.60, templates_of(learn.captured)}}, 0, 4, 0, 0, 1.5);
+  INFO(r.status().to_string());
+  REQUIRE(r.ok());
+  auto ids = identified(r->events);
+  REQUIRE(ids.size() == 1);
+  CHECK(ids[0].status == "identified");
+  CHECK(ids[0].user_id == "u-anna");
+  std::int64_t first_face = 0;
+  for (const auto& e : r->events)
+    if (e.type == "face.tracked") {
+      first_face = e.occurred_at;
+      break;
+    }
+  const std::int64_t decided = [&] {
+    for (const auto& e : r->events)
+      if (e.type == kUserIdentified) return e.occurred_at;
+    return std::int64_t{0};
+  }();
+  CHECK(first_face > 0);
+  CHECK(decided - first_face > 1000000);  // waited for the gallery (about 1.5 s of scene time)
+}
+
 TEST_CASE("TheHeightCueTellsTwoPeopleWithAlikeFacesApart", "[identity][sim]") {
   // hri eval identity's simulated protocol (perception/identity/identity_sim.h) on one pair of
   // different heights and one of the same height.

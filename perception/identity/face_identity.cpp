@@ -255,6 +255,8 @@ struct Gallery {
     std::vector<float> values;
   };
   std::vector<GalleryEntry> users;  // templates moved into `stored`
+  // With IdentityOptions::mirror_gallery, each enrolled template as a (mirror, original) pair of
+  // adjacent entries in that order (mirrored_gram and gallery_size rely on it).
   std::vector<Stored> stored;
   // The gallery's whitened PCA (set_gallery; empty basis: plain Hellinger distances).
   cv::Mat mean;       // 1 x kValues, CV_32F (values / 255)

@@ -4,6 +4,7 @@
 #include <climits>
 #include <cstdio>
 #include <filesystem>
+#include <iterator>
 #include <map>
 #include <random>
 #include <sstream>
@@ -67,6 +68,17 @@ struct Probe {
 struct Tally {
   int enrolled = 0, closed_ok = 0, open_ok = 0, rejected = 0, ambiguous = 0;
   int strangers = 0, false_accepts = 0, stranger_ambiguous = 0;
+  Tally& operator+=(const Tally& r) {
+    enrolled += r.enrolled;
+    closed_ok += r.closed_ok;
+    open_ok += r.open_ok;
+    rejected += r.rejected;
+    ambiguous += r.ambiguous;
+    strangers += r.strangers;
+    false_accepts += r.false_accepts;
+    stranger_ambiguous += r.stranger_ambiguous;
+    return *this;
+  }
   double rank1() const { return enrolled ? double(open_ok) / enrolled : 0; }
   double closed() const { return enrolled ? double(closed_ok) / enrolled : 0; }
   double fa() const { return strangers ? double(false_accepts) / strangers : 0; }
@@ -266,9 +278,11 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
   // summed into the summary and the last line.
   constexpr int kSplits = 10;
   constexpr int kKs[] = {1, 3, 5};
+  constexpr int kNk = static_cast<int>(std::size(kKs));
+  constexpr int kK5 = kNk - 1;  // the goal's k = 5
   struct SplitResult {
-    Tally fit[3], report[3], defaults[3];
-    double accept[3] = {}, margin[3] = {};
+    Tally fit[kNk], report[kNk], defaults[kNk];
+    double accept[kNk] = {}, margin[kNk] = {};
   };
   std::vector<SplitResult> splits;
   rep << "identity: " << images << " images of " << data->size() << " people in " << *args.data
@@ -315,7 +329,7 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
              "ambiguous | strangers: false-accept rate, probes, ambiguous\n";
     }
     SplitResult result;
-    for (int ki = 0; ki < 3; ++ki) {
+    for (int ki = 0; ki < kNk; ++ki) {
       const int k = kKs[ki];
       std::vector<GalleryEntry> gallery;
       std::vector<std::pair<std::string, const FaceTemplate*>> fit_q, report_q;
@@ -377,25 +391,15 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
   std::snprintf(h, sizeof h, kHeader, "");
   rep << h;
   out.details["splits"] = json::array();
-  auto add = [](Tally& t, const Tally& r) {
-    t.enrolled += r.enrolled;
-    t.closed_ok += r.closed_ok;
-    t.open_ok += r.open_ok;
-    t.rejected += r.rejected;
-    t.ambiguous += r.ambiguous;
-    t.strangers += r.strangers;
-    t.false_accepts += r.false_accepts;
-    t.stranger_ambiguous += r.stranger_ambiguous;
-  };
-  Tally pooled[3], pooled_defaults[3], pooled_fit[3];
-  for (int ki = 0; ki < 3; ++ki) {
+  Tally pooled[kNk], pooled_defaults[kNk], pooled_fit[kNk];
+  for (int ki = 0; ki < kNk; ++ki) {
     Tally& t = pooled[ki];
     double lo_rank1 = 1, hi_rank1 = 0, lo_fa = 1, hi_fa = 0;
     for (const auto& s : splits) {
       const Tally& r = s.report[ki];
-      add(t, r);
-      add(pooled_defaults[ki], s.defaults[ki]);
-      add(pooled_fit[ki], s.fit[ki]);
+      t += r;
+      pooled_defaults[ki] += s.defaults[ki];
+      pooled_fit[ki] += s.fit[ki];
       lo_rank1 = std::min(lo_rank1, r.rank1());
       hi_rank1 = std::max(hi_rank1, r.rank1());
       lo_fa = std::min(lo_fa, r.fa());
@@ -413,16 +417,16 @@ Result<EvalOutcome> eval_identity(const EvalArgs& args) {
   }
   for (size_t i = 0; i < splits.size(); ++i)
     out.details["splits"].push_back({{"seed", args.seed + i},
-                                     {"k5_accept_distance", splits[i].accept[2]},
-                                     {"k5_ambiguity_margin", splits[i].margin[2]},
-                                     {"k5_fit", splits[i].fit[2].to_json()},
-                                     {"k5_report", splits[i].report[2].to_json()}});
-  for (int ki = 0; ki < 3; ++ki) {
+                                     {"k5_accept_distance", splits[i].accept[kK5]},
+                                     {"k5_ambiguity_margin", splits[i].margin[kK5]},
+                                     {"k5_fit", splits[i].fit[kK5].to_json()},
+                                     {"k5_report", splits[i].report[kK5].to_json()}});
+  for (int ki = 0; ki < kNk; ++ki) {
     const std::string k = std::to_string(kKs[ki]);
     out.metrics.push_back({"rank1_k" + k, fmt("%.3f", pooled[ki].rank1())});
     out.metrics.push_back({"false_accept_k" + k, fmt("%.3f", pooled[ki].fa())});
   }
-  const Tally& k5 = pooled[2];
+  const Tally& k5 = pooled[kK5];
   // The baseline protocol (OpenCV's LBPH 0.949, Eigenfaces 0.957, Fisherfaces 0.897):
   // the first 5 images of every person with 8 enrolled, the other 3 identified, closed set.
   {

@@ -1,6 +1,7 @@
 #include "server/speech_input.h"
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 
@@ -59,7 +60,15 @@ bool VocabularyFold::apply(const Event& e) {
   const nlohmann::json& p = e.payload;
   if (e.type == "object.registered") {
     const std::string id = first_field(p, {"id", "object_id"});
-    Object o{first_field(p, {"type"}), first_field(p, {"colour", "color"})};
+    Object o{first_field(p, {"type"}), first_field(p, {"colour", "color"}), {}};
+    // The surface it stands on, as a region word names it: "table1" → "table"; none and at
+    // floor height → "floor" (fusion's region words, fusion/prs.cpp).
+    std::string place = first_field(p, {"place"});
+    while (!place.empty() && std::isdigit(static_cast<unsigned char>(place.back())))
+      place.pop_back();
+    const auto& pos = p.contains("position") ? p["position"] : nlohmann::json();
+    const bool low = pos.is_object() && pos.value("z", 1.0) < 0.05;
+    o.surface = !place.empty() ? place : (low ? "floor" : "");
     if (id.empty() && o.type.empty()) return false;
     objects_[id.empty() ? std::to_string(e.seq) : id] = o;
     return true;
@@ -92,9 +101,15 @@ bool VocabularyFold::apply(const Event& e) {
 
 speech::Vocabulary VocabularyFold::compose(const speech::Vocabulary& base) const {
   speech::Vocabulary v = base;
+  // Once the world model names objects (or places), they are the ones the robot can act on, and
+  // every other type, colour or place in the grammar is only one more thing a noisy clip can be
+  // heard as ("that cup" heard as "my phone"): the base's lists give way to the world's.
+  if (!objects_.empty()) v.objects.clear(), v.colours.clear();
+  if (!objects_.empty() || !places_.empty()) v.places.clear();
   for (const auto& [id, o] : objects_) {
     add_quietly(&v, "objects", o.type);
     add_quietly(&v, "colours", o.colour);
+    add_quietly(&v, "places", o.surface);
   }
   for (const std::string& p : places_) add_quietly(&v, "places", p);
   for (const auto& [user, name] : people_) add_quietly(&v, "people", name);

@@ -1,9 +1,9 @@
 // Speech into the log (issue "Speech"): audio clips from the simulator's scripted speech, the
 // live microphone or files are recognised on a worker thread into speech.utterance events, and
-// the recogniser's domain vocabulary follows the log: the bundled default plus the object types
-// and colours of registered objects, the places, the names of enrolled people and the heard side
-// of every word map (so "cop" can be heard and fusion can map it), regenerated when any of them
-// changes.
+// the recogniser's domain vocabulary follows the log: the bundled default, whose object types,
+// colours and places give way to those of the registered objects and places once there are any
+// (VocabularyFold), plus the names of enrolled people and the heard side of every word map (so
+// "cop" can be heard and fusion can map it), regenerated when any of them changes.
 //
 // The recogniser loads on the worker thread (a few seconds), so the server starts at once; until
 // it is ready, clips wait in the queue and recognise_now() answers Unavailable ("loading").
@@ -37,9 +37,13 @@ namespace hri {
 class EventLog;
 
 // The vocabulary the log implies. Reads the payload fields the owning issues define
-// (object.registered {id, type, colour}, object.removed {id}, place.defined / place.removed
-// {name}, user.enrolled {name}) leniently: an event without the field adds nothing. Word maps
-// (profile.word_map, user.erased) are folded by fusion's WordMaps.
+// (object.registered {id, type, colour, place, position}, object.removed {id}, place.defined /
+// place.removed {name}, user.enrolled {name}) leniently: an event without the field adds
+// nothing. Word maps (profile.word_map, user.erased) are folded by fusion's WordMaps.
+// compose(): the base vocabulary with the names people and word maps add; once any object is
+// registered, the object types and colours are the registered objects' alone, and once objects
+// or places are, the places are the defined places and the surfaces objects stand on ("table"
+// for table1, "floor"), not the base's lists.
 class VocabularyFold {
  public:
   static const std::vector<std::string>& types();  // the event types it reads
@@ -50,6 +54,7 @@ class VocabularyFold {
  private:
   struct Object {
     std::string type, colour;
+    std::string surface;  // the region word of where it stands ("table", "floor"), or ""
   };
   std::map<std::string, Object> objects_;      // object id → type and colour
   std::set<std::string> places_;               // place names

@@ -46,6 +46,27 @@ TEST_CASE("VocabularyFold adds and removes what the world model and profiles nam
   CHECK(has(v.objects, "kettle"));
   CHECK(has(v.colours, "teal"));
   CHECK(v.id() != id0);
+  // The registered objects are the ones the robot can act on: the base's types, colours and
+  // places give way to the world's (a "phone" nobody registered is not heard), and the surface
+  // an object stands on is a place ("table" for table1; "floor" at floor height).
+  CHECK(v.objects == std::vector<std::string>{"kettle"});
+  CHECK(v.colours == std::vector<std::string>{"teal"});
+  CHECK(v.places.empty());
+  CHECK(fold.apply(event("object.registered", {{"id", "c1"},
+                                               {"type", "cup"},
+                                               {"colour", "red"},
+                                               {"place", "table1"},
+                                               {"position", {{"x", 1}, {"y", 0}, {"z", 0.72}}}})));
+  CHECK(fold.apply(
+      event("object.registered",
+            {{"id", "b1"}, {"type", "ball"}, {"position", {{"x", 1}, {"y", 1}, {"z", 0.0}}}})));
+  v = fold.compose(*base);
+  CHECK(has(v.objects, "cup"));
+  CHECK(has(v.places, "table"));
+  CHECK(has(v.places, "floor"));
+  CHECK_FALSE(has(v.places, "kitchen"));
+  CHECK(fold.apply(event("object.removed", {{"id", "c1"}})));
+  CHECK(fold.apply(event("object.removed", {{"id", "b1"}})));
 
   CHECK(fold.apply(event("place.defined", {{"name", "living room"}})));
   CHECK(fold.apply(event("user.enrolled", {{"name", "Anna"}}, "u-anna")));
@@ -53,6 +74,7 @@ TEST_CASE("VocabularyFold adds and removes what the world model and profiles nam
       event(kProfileWordMap, {{"op", "set"}, {"heard", "cop"}, {"intended", "cup"}}, "u-anna")));
   v = fold.compose(*base);
   CHECK(has(v.places, "living room"));
+  CHECK_FALSE(has(v.places, "bathroom"));
   CHECK(has(v.people, "anna"));
   CHECK(has(v.extra, "cop"));
 
@@ -68,6 +90,9 @@ TEST_CASE("VocabularyFold adds and removes what the world model and profiles nam
   CHECK_FALSE(has(v.extra, "cop"));
   CHECK_FALSE(has(v.objects, "kettle"));
   CHECK(has(v.places, "living room"));
+  // No objects left: the base's types and colours are back; the defined place still rules.
+  CHECK(v.objects == base->objects);
+  CHECK(v.places == std::vector<std::string>{"living room"});
 }
 
 TEST_CASE("to_utterance puts word times on the world clock") {

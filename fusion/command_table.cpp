@@ -117,11 +117,12 @@ Result<CommandTable> CommandTable::parse(std::string_view text, std::string_view
   if (doc.contains("speech_weights")) {
     const json& w = doc.at("speech_weights");
     if (!w.is_object()) return p.error("/speech_weights", "must be an object");
-    if (!known_key(w, {"colour", "type", "region"}, &bad))
-      return p.error("/speech_weights/" + bad, "unknown attribute (colour, type, region)");
+    if (!known_key(w, {"colour", "type", "region", "side"}, &bad))
+      return p.error("/speech_weights/" + bad, "unknown attribute (colour, type, region, side)");
     for (auto [k, out] : {std::pair{"colour", &t.speech_weights_.colour},
                           std::pair{"type", &t.speech_weights_.type},
-                          std::pair{"region", &t.speech_weights_.region}})
+                          std::pair{"region", &t.speech_weights_.region},
+                          std::pair{"side", &t.speech_weights_.side}})
       if (Status s = p.weight(w, k, "/speech_weights", out); !s.ok()) return s;
   }
   if (Status s = p.weight(doc, "tie_margin", "", &t.tie_margin_); !s.ok()) return s;

@@ -54,8 +54,8 @@ struct FusionWeights {
   double posture = 0.35, motion = 0.35;               // 6.7 for actions and directions
 };
 
-struct SpeechWeights {  // 6.4
-  double colour = 0.3, type = 0.5, region = 0.2;
+struct SpeechWeights {  // 6.4, and `side` for "on the left/right" (fusion/prs.h)
+  double colour = 0.3, type = 0.5, region = 0.2, side = 0.2;
 };
 
 enum class ConfirmPolicy { kAlways, kRisky, kNever };

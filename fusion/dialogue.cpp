@@ -145,7 +145,10 @@ struct Dialogue::State {
   WorldState world;
   PointingProfiles prefs;
   WordMaps word_maps;
-  std::map<std::string, std::string> person_user;    // tracked person → user id
+  std::map<std::string, std::string> person_user;  // tracked person → user id
+  // Tracked person → where their face was last seen (face.tracked, person.appeared; room
+  // metres) and when: the speaker's viewpoint for "the cup on the left".
+  std::map<std::string, std::pair<Point3, Micros>> seen_at;
   std::map<std::string, AlignmentPattern> patterns;  // user → alignment pattern
   // user → their own modality weights (profile.person fusion_weights, set by hand), over the
   // command table's for speech, pointing and gaze.
@@ -238,6 +241,7 @@ class DialogueImpl {
   // Deciding.
   std::set<std::string> keywords() const;
   Evidence evidence_from(const Waiting& w);
+  std::optional<Point3> speaker_at(const Evidence& ev) const;
   Decision fuse(const Evidence& ev, const Pending* answering);
   FusionWeights weights_for(const std::string& user) const;  // the person's own, or the table's
   void decide(const Evidence& ev);
@@ -307,6 +311,11 @@ void DialogueImpl::run() {
       else
         s_.person_user[person] = user;
     }
+  }
+  if ((e_.type == kFaceTracked || e_.type == kPersonAppeared) && p.is_object() &&
+      p.contains("position")) {
+    const std::string person = p.value("person_id", "");
+    if (!person.empty()) s_.seen_at[person] = {p.at("position").get<Point3>(), e_.occurred_at};
   }
   if (e_.type == kProfilePerson && p.is_object()) {
     const std::string user = event_user_id(e_);
@@ -383,6 +392,7 @@ void DialogueImpl::run() {
 void DialogueImpl::on_person_left() {
   departed_ = e_.payload.value("person_id", "");
   if (departed_.empty()) return;
+  s_.seen_at.erase(departed_);
   // A question put to them is dropped at once, not after answer_timeout_s.
   if (s_.pending.active() && s_.pending.person == departed_)
     drop_question("the person asked about ", " left");
@@ -549,6 +559,30 @@ void DialogueImpl::on_utterance() {
     }
   }
   decide(evidence_from(w));
+}
+
+// Where the speaker stands: their own face's last sighting; an utterance that names nobody (a
+// recogniser that cannot tell who spoke) is the one person's seen in the last kSpeakerRecentS,
+// none when several were; else the eye of their pointing in the evidence's window.
+std::optional<Point3> DialogueImpl::speaker_at(const Evidence& ev) const {
+  constexpr double kSpeakerRecentS = 10;
+  if (!ev.person.empty())
+    if (auto it = s_.seen_at.find(ev.person); it != s_.seen_at.end()) return it->second.first;
+  if (ev.person.empty()) {
+    const Micros since = s_.now - micros(kSpeakerRecentS);
+    const std::pair<Point3, Micros>* only = nullptr;
+    int n = 0;
+    for (const auto& [person, at] : s_.seen_at)
+      if (at.second >= since) only = &at, ++n;
+    if (n == 1) return only->first;
+  }
+  for (auto it = s_.deictic.rbegin(); it != s_.deictic.rend(); ++it)
+    if (it->type == kPointingVector && it->payload.value("person_id", "") == ev.person &&
+        it->payload.contains("eye")) {
+      const Point3 eye = it->payload.at("eye").get<Point3>();
+      if (eye.x != 0 || eye.y != 0 || eye.z != 0) return eye;  // unset for some methods
+    }
+  return std::nullopt;
 }
 
 Evidence DialogueImpl::evidence_from(const Waiting& w) {
@@ -792,7 +826,9 @@ Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
     for (const auto& word : ev.words) object_anchors.push_back(word.start);
   if (wants_place && place_anchors.empty() && speech_place_prs(ev.words, s_.world).empty())
     for (const auto& word : ev.words) place_anchors.push_back(word.start);
-  const Scores speech_objects = speech_object_prs(ev.words, s_.world, table_);
+  const std::optional<Point3> speaker = speaker_at(ev);
+  const Scores speech_objects =
+      speech_object_prs(ev.words, s_.world, table_, speaker ? &*speaker : nullptr);
   d.object_mentioned = !speech_objects.empty() || !demonstratives.empty();
   d.place_mentioned = !place_anchors.empty();
 
@@ -1011,7 +1047,11 @@ void DialogueImpl::advance(Decision& d, const Evidence& ev, const std::string& r
     std::set<CommandClass> given;
     if (!pd.object.empty() || d.object.ambiguous()) given.insert(CommandClass::kObject);
     if (!pd.place.kind.empty() || d.place.ambiguous()) given.insert(CommandClass::kPlace);
-    if (!pd.direction.empty()) given.insert(CommandClass::kDirection);
+    // "left" or "right" with an object is the side it stands on (speech_object_prs), not a
+    // direction to turn: "... the cup on the left" with its verb lost is still an object request.
+    const bool side_word = pd.direction == "left" || pd.direction == "right";
+    if (!pd.direction.empty() && !(side_word && given.count(CommandClass::kObject)))
+      given.insert(CommandClass::kDirection);
     std::vector<const ActionDef*> fits;
     for (const auto& a : table_.actions()) {
       if (a.stop || a.needs.empty()) continue;
@@ -1437,6 +1477,7 @@ nlohmann::json Dialogue::snapshot() const {
             {"prefs", s_->prefs.to_json()},
             {"word_maps", s_->word_maps.snapshot()},
             {"person_user", s_->person_user},
+            {"seen_at", s_->seen_at},
             {"deictic", s_->deictic},
             {"hand", s_->hand},
             {"pending", s_->pending},
@@ -1471,6 +1512,8 @@ Status Dialogue::restore(const nlohmann::json& j) {
     if (Status st = s->prefs.from_json(j.at("prefs")); !st.ok()) return st;
     if (Status st = s->word_maps.restore(j.at("word_maps")); !st.ok()) return st;
     s->person_user = j.at("person_user").get<std::map<std::string, std::string>>();
+    if (j.contains("seen_at"))  // snapshots before the speaker's viewpoint have none
+      s->seen_at = j["seen_at"].get<decltype(s->seen_at)>();
     s->deictic = j.at("deictic").get<std::vector<Buffered>>();
     s->hand = j.at("hand").get<std::vector<Buffered>>();
     s->pending = j.at("pending").get<Pending>();

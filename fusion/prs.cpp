@@ -102,7 +102,7 @@ bool is_object_word(std::string_view w, const WorldState& world) {
 }
 
 Scores speech_object_prs(const std::vector<InterpretedWord>& words, const WorldState& world,
-                         const CommandTable& table) {
+                         const CommandTable& table, const Point3* speaker) {
   const SpeechWeights& sw = table.speech_weights();
   Scores out;
   for (const auto& [id, o] : world.objects()) {
@@ -116,6 +116,39 @@ Scores speech_object_prs(const std::vector<InterpretedWord>& words, const WorldS
         words, [&](const std::string& t) { return table.is_region(t) && region_matches(t, o); });
     const double p = sw.colour * colour + sw.type * type + sw.region * region;
     if (p > 0) out[id] = p;
+  }
+  const double left = best_confidence(words, [](const std::string& t) { return t == "left"; });
+  const double right = best_confidence(words, [](const std::string& t) { return t == "right"; });
+  if (!speaker || (left <= 0 && right <= 0) || sw.side <= 0 || out.size() < 2) return out;
+
+  // The group the other words describe best, and its centre as the speaker sees it.
+  double best = 0;
+  for (const auto& [id, p] : out) best = std::max(best, p);
+  std::vector<std::pair<std::string, const WorldObject*>> group;
+  double cx = 0, cy = 0;
+  for (const auto& [id, p] : out)
+    if (p >= best - 1e-9) {
+      const WorldObject* o = world.object(id);
+      group.emplace_back(id, o);
+      cx += o->position.x;
+      cy += o->position.y;
+    }
+  if (group.size() < 2) return out;
+  cx /= group.size();
+  cy /= group.size();
+  const double fx = cx - speaker->x, fy = cy - speaker->y;
+  if (std::hypot(fx, fy) < 0.2) return out;  // standing in the group: no left or right
+  // Bearing from the line of sight, counter-clockwise (z up): larger is further left.
+  std::vector<std::pair<double, std::string>> bearing;
+  for (const auto& [id, o] : group) {
+    const double ox = o->position.x - speaker->x, oy = o->position.y - speaker->y;
+    bearing.emplace_back(std::atan2(fx * oy - fy * ox, fx * ox + fy * oy), id);
+  }
+  std::sort(bearing.begin(), bearing.end());  // rightmost first
+  const double n = static_cast<double>(bearing.size() - 1);
+  for (size_t i = 0; i < bearing.size(); ++i) {
+    const double leftness = static_cast<double>(i) / n;
+    out[bearing[i].second] += sw.side * (left * leftness + right * (1 - leftness));
   }
   return out;
 }

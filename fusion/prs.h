@@ -55,8 +55,16 @@ ClassDecision combine(const std::vector<ModeScores>& modes, double tie_margin,
 // confidence of a spoken colour word equal to o's colour (0 otherwise), type(o) of a spoken type
 // word equal to o's type (or its plural), region(o) of a spoken region word naming o's place or
 // the surface it is on ("floor" for an object on the floor). Objects no word matches get 0.
+//
+// Beyond 6.4, the spatial words the thesis's speech-only subjects used for identical objects
+// ("the cup at the right of the table", 6.3.2.1): with `speaker` (the person's position, room
+// metres) known, + w_s · side(o), where side(o) ranks o among the objects the other words
+// describe equally well (the best-scoring group) by its bearing as the speaker sees the group:
+// "left" gives the leftmost 1, the rightmost 0 and those between in proportion, times the word's
+// confidence; "right" the reverse. Without a speaker, or with a group of one, the side words
+// count for nothing: a robot does not know whose left is meant.
 Scores speech_object_prs(const std::vector<InterpretedWord>& words, const WorldState& world,
-                         const CommandTable& table);
+                         const CommandTable& table, const Point3* speaker = nullptr);
 
 // Whether a word names an object attribute in this world (a type, its plural, or a colour).
 bool is_object_word(std::string_view w, const WorldState& world);

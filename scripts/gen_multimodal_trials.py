@@ -11,8 +11,8 @@ Sizes and mixes follow thesis 6.3: speech only 100 trials, natural 151 (140 obje
 11 navigation commands), deliberate 148 (137 and 11). Five subjects (p1..p5); three of them
 (p1, p2, p3) have their gaze tracked (look_at entries), as the thesis's three faceLAB volunteers.
 Each scene is one room layout with one subject in it; layouts hold identical objects (a pair on
-one surface, which only a gesture tells apart, and a pair split between two surfaces, which a
-region word tells apart) and distinct ones, on tables, a chair and the floor.
+one surface, which a gesture or the side it stands on tells apart, and a pair split between two
+surfaces, which a region word tells apart) and distinct ones, on tables, a chair and the floor.
 """
 
 import argparse
@@ -119,7 +119,7 @@ def scene_of(layout, subject):
         "places": PLACES,
         "people": [{"id": subject, "height_m": s["height_m"], "shirt": s["shirt"],
                     "skin": s["skin"], "trousers": "navy",
-                    "start": {"x": 2.6, "y": 0.0, "facing_deg": 180}}],
+                    "start": {"x": PERSON_AT[0], "y": PERSON_AT[1], "facing_deg": 180}}],
     }
 
 
@@ -134,6 +134,24 @@ def region_word(o):
 def twins(layout, o):
     return [p for p in layout["objects"]
             if p["id"] != o["id"] and p["type"] == o["type"] and p["colour"] == o["colour"]]
+
+
+PERSON_AT = (2.6, 0.0)  # where every scene's person stands (scene_of)
+
+
+def side_of(layout, o):
+    """"left" or "right": where o is beside its twin on the same surface, as the person sees the
+    pair (the bearing from the line of sight to the pair's centre; fusion/prs.h's side words);
+    None when o has no twin on its surface."""
+    same = [t for t in twins(layout, o) if surface_of(t) == surface_of(o)]
+    if not same:
+        return None
+    group = [o] + same
+    cx = sum(g["position"][0] for g in group) / len(group)
+    cy = sum(g["position"][1] for g in group) / len(group)
+    fx, fy = cx - PERSON_AT[0], cy - PERSON_AT[1]
+    ox, oy = o["position"][0] - PERSON_AT[0], o["position"][1] - PERSON_AT[1]
+    return "left" if fx * oy - fy * ox > 0 else "right"
 
 
 def same_type(layout, o):
@@ -302,11 +320,18 @@ def object_request(rng, condition, layout, subject, o):
         where = ""
         if tw or (st and rng.random() < 0.5) or rng.random() < 0.3:
             where = " on the " + region
+        # Identical objects on one surface: only where they stand tells them apart, so the
+        # person says which side (6.3.1: "could only be distinguished by their spatial
+        # locations"; 6.3.2.1: "that red ... cup at the right corner of the table").
+        side = side_of(layout, o)
+        if side:
+            where = " on the %s of the %s" % (side, region)
         req["words"] = "%s%s the %s%s%s%s" % (pre, verb, colour, o["type"], where, post)
         # Asked which, the person can only say more about it.
-        req["clarify"] = [("^Which", {"words": "the %s one on the %s" % (o["colour"], region)}),
+        at = "on the %s of the %s" % (side, region) if side else "on the " + region
+        req["clarify"] = [("^Which", {"words": "the %s one %s" % (o["colour"], at)}),
                           ("^What do you want me to (?!do)",
-                           {"words": "the %s %s on the %s" % (o["colour"], o["type"], region)})]
+                           {"words": "the %s %s %s" % (o["colour"], o["type"], at)})]
         return req
     if condition == "natural":
         if not st and rng.random() < 0.75:

@@ -71,6 +71,7 @@ const std::map<std::string, std::vector<std::string>>& confusable() {
 constexpr double kMaxDurationS = 2.0;      // MAX_D of 5.5
 constexpr double kMinVarianceRad2 = 3e-4;  // MIN_v of 5.5 (about (1°)²)
 constexpr double kGazeStableS = 1.0;  // an attention vector once a look has been stable this long
+constexpr double kFaceGapS = 0.1;     // face.tracked at 10 Hz (PresenceOptions::face_rate_hz)
 
 double sigma_from_mean_deg(double mean_deg) { return mean_deg / std::sqrt(kPi / 2) * kPi / 180; }
 
@@ -105,6 +106,7 @@ FastErrorModel FastErrorModel::perfect() {
   m.eye_hand_error_deg = m.forearm_error_deg = m.gaze_error_deg = 0;
   m.eye_hand_missed = m.forearm_missed = m.gaze_missed = 0;
   m.posture_recognised = 1;
+  m.face_error_m = 0;
   return m;
 }
 
@@ -347,6 +349,7 @@ class TrialRunner {
         host_(host),
         reducers_(std::move(reducers)),
         rng_(seed),
+        face_rng_(seed ^ 0x9e3779b97f4a7c15ULL),
         player_(sc, seed),
         keywords_(scene_keywords(sc)) {}
 
@@ -614,6 +617,7 @@ class TrialRunner {
     for (const auto& u : player_.take_started_utterances()) utterance(u);
     for (size_t p = 0; p < player_.people().size(); ++p) {
       const sim::PersonState& ps = player_.people()[p];
+      face(p, ps, t);
       pointing(p, ps, t);
       for (const auto& a : ps.actions) {
         const sim::Action& act = sc_.script[a.entry];
@@ -726,6 +730,24 @@ class TrialRunner {
     }
   }
 
+  // Face tracking: a face.tracked of each person every kFaceGapS, at their eyes' centre.
+  void face(size_t p, const sim::PersonState& ps, double t) {
+    if (face_at_.size() <= p) face_at_.resize(p + 1, -1e9);
+    if (t - face_at_[p] < kFaceGapS) return;
+    face_at_[p] = t;
+    const double e = e_.face_error_m;
+    std::normal_distribution<double> n(0.0, e > 0 ? e : 1.0);
+    auto noisy = [&](double v) { return e > 0 ? v + n(face_rng_) : v; };
+    FaceTracked f;
+    f.person_id = sc_.people.at(p).id;
+    f.face_id = "face-" + f.person_id;
+    f.state = "tracking";
+    const Vec3 eye = ps.pose.eye_centre;
+    f.position = {noisy(eye.x), noisy(eye.y), noisy(eye.z)};
+    f.confidence = 0.9;
+    schedule(t, make(kFaceTracked, f, t));
+  }
+
   // A look_at: an attention.vector once the look has been stable for kGazeStableS.
   void look(size_t p, const sim::PersonState& ps, int entry, const sim::Action& act, double t) {
     auto [it, fresh] = looks_.try_emplace(entry, t);
@@ -819,6 +841,7 @@ class TrialRunner {
   ReducerHost& host_;
   std::vector<const Reducer*> reducers_;
   std::mt19937_64 rng_;
+  std::mt19937_64 face_rng_;  // its own stream: the other recognisers' draws do not depend on it
   sim::ScriptPlayer player_;
   std::set<std::string> keywords_;
   std::vector<Scheduled> queue_;
@@ -828,6 +851,7 @@ class TrialRunner {
   std::string last_prompt_kind_;
   std::map<size_t, Hold> holds_;
   std::map<int, double> looks_;  // look_at entry → first frame seen (−1 once reported)
+  std::vector<double> face_at_;  // person → when their last face.tracked was reported
   std::set<int> postures_;
   int keywords_spoken_ = 0, keywords_right_ = 0;
   int answers_ = 0, answers_right_ = 0;

@@ -83,13 +83,16 @@ struct FastErrorModel {
   double gaze_error_deg = 8;         // attention vector: mean angular error
   double gaze_missed = 0.10;         // a look that gives no attention vector
   double posture_recognised = 0.85;  // a held turn_left / turn_right posture is recognised
+  double face_error_m = 0.03;        // face.tracked position: per-axis standard deviation
   static FastErrorModel perfect();   // every error zero, every recognition made
 };
 
 // The full mode's noise level: the SNR at which pocketsphinx got about 74% of the keywords of
 // the fitting trials right after word mapping (`hri eval multimodal --fit-snr`: the even-index
-// trials of every file; server/README.md "hri eval multimodal" has the table).
-inline constexpr double kFullModeSnrDb = 15.0;
+// trials of every file; server/README.md "hri eval multimodal" has the table). 10 dB: 624/851 =
+// 0.733 with the grammar and world-model vocabulary of 2026-12-25 (15 dB, the earlier value,
+// now gives 0.799, beyond the thesis's 0.736).
+inline constexpr double kFullModeSnrDb = 10.0;
 
 struct MultimodalOptions {
   bool fast = true;        // event-level error injection; false: the full mode

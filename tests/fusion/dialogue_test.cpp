@@ -757,3 +757,60 @@ TEST_CASE("APersonWhoLeftIsAskedNothingAndTheirQuestionIsDropped", "[dialogue]")
         "the person left before I could ask about object; waiting for a command");
   CHECK_FALSE(h.dialogue().wake_at());
 }
+
+TEST_CASE("SpeechAloneTellsIdenticalCupsApartByTheSideTheSpeakerSeesThemOn", "[dialogue]") {
+  // p1 stands at kEye looking along −x at the cups: their left is −y, cup2 (1, −0.5).
+  auto seen = [](Harness& h, double t, Point3 where) {
+    h.event(kFaceTracked,
+            nlohmann::json{{"person_id", "p1"},
+                           {"face_id", "f1"},
+                           {"state", "tracking"},
+                           {"position", where},
+                           {"confidence", 0.9}},
+            t);
+  };
+  Harness h;
+  h.two_red_cups();
+  seen(h, 9.0, kEye);
+  const std::vector<std::pair<std::string, double>> bring_left = {
+      {"bring", 0.8}, {"the", 0.5}, {"red", 0.8}, {"cup", 0.9},
+      {"on", 0.6},    {"the", 0.5}, {"left", 0.7}};
+  h.say(10.0, bring_left);
+  auto out = h.tick(14.0);
+  CHECK(text_of(out) == "Do you want me to bring the red cup number 2 to you?");
+  // A restored reducer remembers where the speaker stood.
+  Dialogue copy;
+  REQUIRE(copy.restore(h.dialogue().snapshot()).ok());
+  CHECK(copy.snapshot() == h.dialogue().snapshot());
+  out = h.say(16.0, {{"no", 0.9}});
+  // With the verb lost, "left" / "right" beside an object is its side, not a turn: the request
+  // is still inferred as bring (asked to confirm), not "What do you want me to do?".
+  h.say(20.0,
+        {{"the", 0.5}, {"red", 0.8}, {"cup", 0.9}, {"on", 0.6}, {"the", 0.5}, {"right", 0.7}});
+  out = h.tick(24.0);
+  const Event* r = find(out, kFusionResult);
+  REQUIRE(r);
+  CHECK(r->payload["action"]["how"] == "preferred");
+  CHECK(text_of(out) == "Do you want me to bring the red cup number 1 to you?");
+  h.say(26.0, {{"no", 0.9}});
+
+  // From the other side of the table, the same words mean the other cup.
+  seen(h, 29.0, {0.0, 0.0, 1.6});
+  h.say(30.0, bring_left);
+  out = h.tick(34.0);
+  CHECK(text_of(out) == "Do you want me to bring the red cup number 1 to you?");
+  h.say(36.0, {{"no", 0.9}});
+
+  // Nobody knows where the speaker is: no side, so the robot asks which, and an answer by side
+  // settles it once the face is seen again.
+  Harness blind;
+  blind.two_red_cups();
+  blind.say(10.0, bring_left);
+  out = blind.tick(14.0);
+  CHECK(text_of(out) == "Which cup do you want me to bring to you?");
+  seen(blind, 15.0, kEye);
+  blind.say(16.0,
+            {{"the", 0.5}, {"red", 0.7}, {"one", 0.6}, {"on", 0.6}, {"the", 0.5}, {"right", 0.8}});
+  out = blind.tick(20.0);
+  CHECK(text_of(out) == "Do you want me to bring the red cup number 1 to you?");
+}

@@ -90,6 +90,44 @@ TEST_CASE("Equation64ScoresObjectsByColourTypeAndRegion", "[prs]") {
   CHECK(tb.count("bottle1") == 0);
 }
 
+TEST_CASE("SideWordsPickAmongIdenticalObjectsAsTheSpeakerSeesThem", "[prs]") {
+  WorldState world;
+  world.apply(object_event(1, "cup1", "cup", "red", {1, 0.3, 0.72}, "table1"));
+  world.apply(object_event(2, "cup2", "cup", "red", {1, -0.3, 0.72}, "table1"));
+  world.apply(object_event(3, "cup3", "cup", "blue", {1, 0.0, 0.72}, "table1"));
+  const CommandTable& t = CommandTable::builtin();  // w_s 0.2
+  const std::vector<InterpretedWord> left = {word("red", 0.9), word("cup", 0.8), word("left", 0.5)};
+  // Base: the twins 0.3·0.9 + 0.5·0.8 = 0.67, the blue cup 0.40 (outside the best group).
+  // A speaker at (3, 0) looks along −x: their left is −y, so cup2 gets + 0.2·0.5 = 0.10.
+  const Point3 east{3, 0, 1.6};
+  Scores s = speech_object_prs(left, world, t, &east);
+  CHECK(s.at("cup2") == Approx(0.77));
+  CHECK(s.at("cup1") == Approx(0.67));
+  CHECK(s.at("cup3") == Approx(0.40));
+  // From the other side of the table the same words mean the other cup.
+  const Point3 west{-1, 0, 1.6};
+  s = speech_object_prs(left, world, t, &west);
+  CHECK(s.at("cup1") == Approx(0.77));
+  CHECK(s.at("cup2") == Approx(0.67));
+  // "right" the reverse; both words: each by its confidence.
+  s = speech_object_prs({word("red", 0.9), word("cup", 0.8), word("right", 0.6)}, world, t, &east);
+  CHECK(s.at("cup1") == Approx(0.67 + 0.12));
+  CHECK(s.at("cup2") == Approx(0.67));
+  // No speaker: nobody's left is known, the twins tie.
+  s = speech_object_prs(left, world, t);
+  CHECK(s.at("cup1") == s.at("cup2"));
+  // Three equally described ("the cup on the left"): leftmost 1, middle 1/2, rightmost 0.
+  s = speech_object_prs({word("cup", 0.8), word("left", 1.0)}, world, t, &east);
+  CHECK(s.at("cup2") == Approx(0.40 + 0.2));
+  CHECK(s.at("cup3") == Approx(0.40 + 0.1));
+  CHECK(s.at("cup1") == Approx(0.40));
+  // A side word alone names no object, and a group of one is not ranked.
+  CHECK(speech_object_prs({word("left", 0.9)}, world, t, &east).empty());
+  s = speech_object_prs({word("blue", 0.9), word("left", 0.9)}, world, t, &east);
+  CHECK(s.size() == 1);
+  CHECK(s.at("cup3") == Approx(0.27));
+}
+
 TEST_CASE("Equation67NormalisesEachModeAndWeighsThem", "[prs]") {
   // Speech raw {cup1 .67, cup2 .40, bottle1 .27} → normalised over 1.34: .5, .29851, .20149.
   // Pointing raw {cup1 .1, cup2 .3} → .25, .75.

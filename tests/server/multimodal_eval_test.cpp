@@ -181,6 +181,32 @@ TEST_CASE("TheSameCupsBySpeechAloneNeedAClarifyingQuestion", "[multimodal]") {
   CHECK_FALSE(r->succeeded);
 }
 
+// Speech only, cup2 named by its side: from where p1 stands (2.6, 0), cup2 (1.4, 1.0) is right
+// of cup1 (1.2, 0.6).
+json bring_cup2_by_side_trial(const std::string& side) {
+  json t = bring_cup2_trial("t1", "speech", false);
+  t["script"][0]["text"] = "give me the red cup on the " + side + " of the table";
+  return t;
+}
+
+TEST_CASE("TheSameCupsNamedByTheirSideAreToldApartFromWhereThePersonStands", "[multimodal]") {
+  // The fast mode's face tracking gives the dialogue the speaker's place; "right" is cup2.
+  TrialSet set = parse(trial_file("speech", json::array({bring_cup2_by_side_trial("right")})));
+  auto r = run_multimodal_trial(set, 0, Config{}, perfect());
+  REQUIRE(r.ok());
+  INFO(r->to_json().dump(1));
+  CHECK(r->first_cycle);
+  CHECK(r->issued == "bring cup2");
+  // "left" is the other cup: its confirmation is refused.
+  set = parse(trial_file("speech", json::array({bring_cup2_by_side_trial("left")})));
+  r = run_multimodal_trial(set, 0, Config{}, perfect());
+  REQUIRE(r.ok());
+  INFO(r->to_json().dump(1));
+  CHECK_FALSE(r->first_cycle);
+  REQUIRE_FALSE(r->robot_said.empty());
+  CHECK(r->robot_said[0] == "Do you want me to bring the red cup number 1 to you?");
+}
+
 TEST_CASE("FastRunsAreDeterministicPerSeedAndTheErrorsMatter", "[multimodal]") {
   auto sets = load_trial_sets(kData);
   REQUIRE(sets.ok());
@@ -239,23 +265,42 @@ TEST_CASE("TheFullModeIssuesThePointedCupThroughTheRealPipeline", "[multimodal][
   CHECK(r->answers == 1);
 }
 
+// A speech-only trial in the full mode at 30 dB, cut to 12 s: the first question comes within a
+// few seconds, the rest is not needed.
+static Result<TrialOutcome> run_full_briefly(json trial) {
+  trial["duration_s"] = 12;
+  const TrialSet set = parse(trial_file("speech", json::array({trial})));
+  MultimodalOptions o;
+  o.fast = false;
+  o.snr_db = 30;
+  return run_multimodal_trial(set, 0, Config{}, o);
+}
+
 TEST_CASE("TheFullModeWithoutAGestureCannotTellTheCupsApart", "[multimodal][full]") {
   if (const std::string why = full_mode_missing(); !why.empty()) {
     WARN("skipped: " << why);
     return;
   }
-  json trial = bring_cup2_trial("t2", "speech", false);
-  trial["duration_s"] = 12;  // the question comes within a few seconds; the rest is not needed
-  const TrialSet set = parse(trial_file("speech", json::array({trial})));
-  MultimodalOptions o;
-  o.fast = false;
-  o.snr_db = 30;
-  auto r = run_multimodal_trial(set, 0, Config{}, o);
+  auto r = run_full_briefly(bring_cup2_trial("t2", "speech", false));
   REQUIRE(r.ok());
   INFO(r->to_json().dump(1));
   CHECK_FALSE(r->first_cycle);
   REQUIRE_FALSE(r->robot_said.empty());
   CHECK(r->robot_said[0] == "Which cup do you want me to bring to you?");
+}
+
+TEST_CASE("TheFullModeTellsTheCupsApartByTheSideThePersonNames", "[multimodal][full]") {
+  if (const std::string why = full_mode_missing(); !why.empty()) {
+    WARN("skipped: " << why);
+    return;
+  }
+  // The real face tracker places the person; the recogniser names no speaker, so the dialogue
+  // takes the one person in view.
+  auto r = run_full_briefly(bring_cup2_by_side_trial("right"));
+  REQUIRE(r.ok());
+  INFO(r->to_json().dump(1));
+  REQUIRE_FALSE(r->robot_said.empty());
+  CHECK(r->robot_said[0] == "Do you want me to bring the red cup number 2 to you?");
 }
 
 TEST_CASE("PerfectRecognisersOnTheWholeSetBoundWhatTheDialogueCanDo", "[multimodal][.slow]") {

@@ -941,12 +941,25 @@ Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
   d.place_mentioned = d.place_mentioned || !speech_places.empty();
   Scores pointing_places;
   if (place_g >= 0) {
+    // The floor spot: the methods' spots averaged with 5.7's weights p(m) = q · p(m; j, k) (the
+    // floor is low; the distance is the spot's from the person), as the object selection
+    // weighs them, rather than whichever vector came last.
+    const PreferenceCounts& prefs = s_.prefs.counts_for(ev.user);
+    double sw = 0, sx = 0, sy = 0;
     for (const auto& b : gestures[place_g]) {
       auto v = b.payload.get<PointingVector>();
       if (!v.floor) continue;
-      d.spot = {"spot", "", v.floor->x, v.floor->y, 0};
+      const auto m = parse_pointing_method(v.method);
+      const double reach = std::hypot(v.floor->x - v.origin.x, v.floor->y - v.origin.y);
+      const double pm =
+          m ? method_preference(prefs, *m, HeightLevel::kLow, distance_level(reach)) : 0.5;
+      const double w = std::max(v.quality, 1e-3) * std::max(pm, 1e-3);
+      sw += w;
+      sx += w * v.floor->x;
+      sy += w * v.floor->y;
       pointing_places["spot"] = std::max(pointing_places["spot"], v.quality);
     }
+    if (sw > 0) d.spot = {"spot", "", sx / sw, sy / sw, 0};
   }
   if (d.place_mentioned)
     d.place = combine(

@@ -325,6 +325,29 @@ TEST_CASE("GoThereTakesThePointedFloorSpotAndGoToTheKitchenThePlace", "[dialogue
   CHECK(cmd.targets[0].x == 4.0);
   CHECK(cmd.steps[0].op == "go_to");
   CHECK(cmd.steps[0].target == "kitchen");
+  h.report("done", cmd.command_id, 35);
+
+  // One gesture seen by both methods, their floor spots apart: the spot is their mean weighted
+  // by 5.7's p(m) = q · p(m; low, distance), not the vector that came last.
+  h.say(40.0, {{"go", 0.9}, {"there", 0.8}});
+  h.point(40.1, {1.0, 1.0, 0.0}, 0.9, 1.2, "eye_hand");
+  h.point(40.2, {1.4, 0.6, 0.0}, 0.6, 1.2, "forearm");
+  h.tick(42.5);
+  out = h.say(44.0, {{"yes", 0.9}});
+  c = find(out, kCommandIssued);
+  REQUIRE(c);
+  cmd = c->payload.get<CommandIssued>();
+  const PreferenceCounts& generic = generic_preferences();
+  const double reach_eh = std::hypot(1.0 - kHand.x, 1.0 - kHand.y);
+  const double reach_fa = std::hypot(1.4 - kHand.x, 0.6 - kHand.y);
+  const double w_eh = 0.9 * method_preference(generic, PointingMethod::kEyeHand, HeightLevel::kLow,
+                                              distance_level(reach_eh));
+  const double w_fa = 0.6 * method_preference(generic, PointingMethod::kForearm, HeightLevel::kLow,
+                                              distance_level(reach_fa));
+  CHECK(cmd.targets[0].kind == "spot");
+  CHECK(cmd.targets[0].x == Approx((w_eh * 1.0 + w_fa * 1.4) / (w_eh + w_fa)));
+  CHECK(cmd.targets[0].y == Approx((w_eh * 1.0 + w_fa * 0.6) / (w_eh + w_fa)));
+  CHECK(cmd.targets[0].x < 1.2);  // the better-weighted eye-hand line pulls it its way
 }
 
 TEST_CASE("StopFromALowConfidenceWordPreemptsTheRunningCommand", "[dialogue][stop]") {

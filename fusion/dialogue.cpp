@@ -974,8 +974,13 @@ void DialogueImpl::decide(const Evidence& ev) {
   std::vector<std::int64_t> causes = ev.causes;
   for (const auto& b : d.object_gesture) causes.push_back(b.seq);
 
-  // A yes or no answers a confirmation.
-  if (answering && s_.pending.awaiting == "yes_no" && (d.yes || d.no) && !d.action.decided) {
+  // A yes or no answers a confirmation, unless an action was spoken with it ("no, turn left"):
+  // a hand gesture meaning an action in the answer's window does not make it a new command (a
+  // hand read as turn_left while the person says yes would otherwise turn the robot instead of
+  // doing what was confirmed; the full-mode eval saw it).
+  const bool spoken_action =
+      d.action.decided && d.action.candidates.front().modes.count("speech") > 0;
+  if (answering && s_.pending.awaiting == "yes_no" && (d.yes || d.no) && !spoken_action) {
     s_.pending.causes.insert(s_.pending.causes.end(), causes.begin(), causes.end());
     if (d.yes && !d.no) {
       result(d, ev, "yes", "confirmed: issue", "the person confirmed: issuing the command");

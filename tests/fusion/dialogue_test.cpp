@@ -474,6 +474,32 @@ TEST_CASE("APostureMeaningTurnLeftWaitsForWordsAndAloneIsConfirmed", "[dialogue]
   int issued = 0;  // only the confirmed turn of the first part: the second posture issued nothing
   for (const auto& e : h.log()) issued += e.type == kCommandIssued;
   CHECK(issued == 1);
+
+  // The same hand read as turn_left again while the person answers yes: the yes confirms the
+  // pick up; the posture does not turn the answer into a turn command.
+  CHECK(h.posture(25.0, "turn_left").empty());
+  out = h.say(25.5, {{"yes", 0.8}});
+  if (!find(out, kCommandIssued)) out = h.tick(30.0);
+  c = find(out, kCommandIssued);
+  REQUIRE(c);
+  CHECK(c->payload["action"] == "pick_up");
+  CHECK(c->payload["targets"][0]["id"] == "cup1");
+  // "No, turn left" spoken is a new command, whatever the hand does.
+  h.report("done", c->payload["command_id"], 31);
+  h.say(40.0, {{"pick", 0.9}, {"up", 0.9}, {"that", 0.8}, {"cup", 0.9}});
+  h.point(40.2, Harness::centre(Harness::kCup2));
+  out = h.tick(43.0);
+  CHECK(text_of(out) == "Do you want me to pick up the red cup number 2?");
+  CHECK(h.posture(44.0, "turn_left").empty());
+  h.say(44.5, {{"no", 0.8}, {"turn", 0.9}, {"left", 0.9}});
+  out = h.tick(50.0);
+  c = find(h.log(), kCommandIssued);
+  issued = 0;
+  std::string last;
+  for (const auto& e : h.log())
+    if (e.type == kCommandIssued) ++issued, last = e.payload["action"];
+  CHECK(issued == 3);
+  CHECK(last == "turn");
 }
 
 TEST_CASE("AFarPointingIsFilteredOutAndTheQuestionTimesOut", "[dialogue]") {

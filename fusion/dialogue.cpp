@@ -1000,6 +1000,16 @@ void DialogueImpl::decide(const Evidence& ev) {
   }
   const bool new_command = d.action.decided && (!answering || s_.pending.action.empty() ||
                                                 d.action.value != s_.pending.action);
+  // A hand gesture alone does not replace a confirmation the person has not answered yet (stop
+  // has already won above): resting hands misread as come_here or turn_left while the person
+  // was about to say yes replaced the question, and the yes then confirmed the misreading. To
+  // ask for something else, the person says no first (or speaks the new command).
+  if (new_command && answering && s_.pending.awaiting == "yes_no" && ev.words.empty()) {
+    result(d, ev, "ignored", "gesture while a confirmation is pending",
+           "a hand gesture meaning " + d.action.value +
+               " came while the robot waited for a yes or no: the question stands");
+    return;
+  }
   if (!answering || new_command) {
     s_.pending = Pending{};
     s_.pending.turn = "turn-" + std::to_string(ev.causes.empty() ? e_.seq : ev.causes.front());

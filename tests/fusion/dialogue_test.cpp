@@ -475,17 +475,24 @@ TEST_CASE("APostureMeaningTurnLeftWaitsForWordsAndAloneIsConfirmed", "[dialogue]
   for (const auto& e : h.log()) issued += e.type == kCommandIssued;
   CHECK(issued == 1);
 
-  // The same hand read as turn_left again while the person answers yes: the yes confirms the
-  // pick up; the posture does not turn the answer into a turn command.
-  CHECK(h.posture(25.0, "turn_left").empty());
-  out = h.say(25.5, {{"yes", 0.8}});
-  if (!find(out, kCommandIssued)) out = h.tick(30.0);
+  // A gesture alone while the robot waits for the yes does not replace the question ...
+  CHECK(h.posture(24.5, "turn_right").empty());
+  out = h.tick(28.8);
+  const Event* ign = find(out, kFusionResult);
+  REQUIRE(ign);
+  CHECK(ign->payload["outcome"] == "ignored");
+  CHECK(text_of(out).empty());
+  // ... and the same hand read as turn_left again while the person answers yes: the yes
+  // confirms the pick up; the posture does not turn the answer into a turn command.
+  CHECK(h.posture(29.0, "turn_left").empty());
+  out = h.say(29.5, {{"yes", 0.8}});
+  if (!find(out, kCommandIssued)) out = h.tick(33.0);
   c = find(out, kCommandIssued);
   REQUIRE(c);
   CHECK(c->payload["action"] == "pick_up");
   CHECK(c->payload["targets"][0]["id"] == "cup1");
   // "No, turn left" spoken is a new command, whatever the hand does.
-  h.report("done", c->payload["command_id"], 31);
+  h.report("done", c->payload["command_id"], 34);
   h.say(40.0, {{"pick", 0.9}, {"up", 0.9}, {"that", 0.8}, {"cup", 0.9}});
   h.point(40.2, Harness::centre(Harness::kCup2));
   out = h.tick(43.0);

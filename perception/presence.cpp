@@ -47,10 +47,15 @@ bool PresenceTracker::body_present(const Frame& frame, const Person& p) const {
   const int y0 = std::max(0, static_cast<int>(v - size / 2));
   const int y1 = std::min(frame.height() - 1, static_cast<int>(v + 1.5 * size));
   if (x0 > x1 || y0 > y1) return false;
+  return mostly_at_depth(frame, x0, x1, y0, y1, size, c.z);
+}
+
+bool PresenceTracker::mostly_at_depth(const Frame& frame, int x0, int x1, int y0, int y1,
+                                      double face_px, double depth_m) const {
   const double band_mm = options_.body_depth_band_m * 1000.0;
-  const double expect_mm = c.z * 1000.0;
+  const double expect_mm = depth_m * 1000.0;
   int inside = 0, total = 0;
-  const int step = std::max(1, static_cast<int>(size / 12));
+  const int step = std::max(1, static_cast<int>(face_px / 12));
   for (int y = y0; y <= y1; y += step)
     for (int x = x0; x <= x1; x += step) {
       ++total;
@@ -58,6 +63,21 @@ bool PresenceTracker::body_present(const Frame& frame, const Person& p) const {
       if (d != 0 && std::abs(d - expect_mm) <= band_mm) ++inside;
     }
   return total > 0 && inside >= options_.body_min_fraction * total;
+}
+
+bool PresenceTracker::torso_present(const Frame& frame, const Vec3& face_camera) const {
+  const Vec3& c = face_camera;
+  if (c.z <= 0.2) return false;
+  const auto [u, v] = frame.camera.project(c);
+  const double size = kFaceWidthM * frame.camera.fx / c.z;
+  // The chest: from below the chin (1.5 face widths under the face centre) to 4 widths, two
+  // widths across. Off the image (a face at the bottom edge), nothing can be said: pass.
+  const int x0 = std::max(0, static_cast<int>(u - size));
+  const int x1 = std::min(frame.width() - 1, static_cast<int>(u + size));
+  const int y0 = static_cast<int>(v + 1.5 * size);
+  const int y1 = std::min(frame.height() - 1, static_cast<int>(v + 4 * size));
+  if (x0 > x1 || y0 > y1 || y0 >= frame.height()) return true;
+  return mostly_at_depth(frame, x0, x1, y0, y1, size, c.z);
 }
 
 Event PresenceTracker::left_event(const Person& p, const std::string& reason) const {
@@ -149,6 +169,13 @@ std::vector<Event> PresenceTracker::update(const Frame& frame,
     if (!p.confirmed) {
       live[f.track] = t;
       if (p.face_frames < options_.confirm_frames) continue;
+      // A face above a lying person's height needs a body under it: a red ball on a table was
+      // taken for a face (skin-coloured, round), and its neighbours on the table for its hands
+      // (the multimodal eval's phantom turn_left postures). Unconfirmed, it is checked again in
+      // the next frames.
+      if (options_.torso_check_above_m > 0 && room.z >= options_.torso_check_above_m &&
+          f.depth_m > 0 && !torso_present(frame, f.camera_position))
+        continue;
       // Confirmed: the person appeared when their face was first seen.
       p.confirmed = true;
       Event e;

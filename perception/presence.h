@@ -43,7 +43,12 @@ struct PresenceOptions {
   double body_depth_band_m = 0.3;  // depth at the last face position within this of the face's
                                    // depth counts as the person's body (or the back of the head)
   double body_min_fraction = 0.4;  // share of the probed window that must be in that band
-  std::uint64_t id_seed = 0;       // 0: ids from std::random_device; else reproducible ids
+  // A new face whose centre is at least this high above the floor becomes a person only with a
+  // body under it (depth in body_depth_band_m of the face's over body_min_fraction of the chest
+  // window): a round, skin-coloured object on a table is no person. Below it (someone lying on
+  // the floor) no torso is asked for. 0: off.
+  double torso_check_above_m = 0.6;
+  std::uint64_t id_seed = 0;  // 0: ids from std::random_device; else reproducible ids
 };
 
 // What presence knows of one person, for tests and the evaluation.
@@ -93,6 +98,12 @@ class PresenceTracker {
 
   std::string new_id(const char* prefix);
   bool body_present(const Frame& frame, const Person& p) const;
+  // Depth at the face's distance under its chin (the chest), for confirming a new person.
+  bool torso_present(const Frame& frame, const Vec3& face_camera) const;
+  // Whether body_min_fraction of the window's depth samples (a grid of face_px / 12) lie within
+  // body_depth_band_m of depth_m.
+  bool mostly_at_depth(const Frame& frame, int x0, int x1, int y0, int y1, double face_px,
+                       double depth_m) const;
   Event left_event(const Person& p, const std::string& reason) const;
 
   PresenceOptions options_;

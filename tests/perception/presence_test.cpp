@@ -39,13 +39,21 @@ FaceObservation face(const Frame& f, int track, double z = 2.0, double u = 320, 
   return o;
 }
 
-// Feeds frames first..first+n-1 with the faces `make` gives; returns every event.
+// Feeds frames first..first+n-1 with the faces `make` gives, each with a body at its depth
+// under it (people have one: presence asks for it); returns every event.
 template <typename Make>
 std::vector<Event> feed(PresenceTracker& p, std::int64_t first, int n, Make make) {
   std::vector<Event> all;
   for (std::int64_t i = first; i < first + n; ++i) {
     Frame f = scene(i, true);
-    for (auto& e : p.update(f, make(f))) all.push_back(std::move(e));
+    const std::vector<FaceObservation> faces = make(f);
+    for (const auto& o : faces) {
+      const int u = static_cast<int>(o.box.x + o.box.w / 2), v = static_cast<int>(o.box.y);
+      for (int y = std::max(0, v); y < 480; ++y)
+        for (int x = std::max(0, u - 50); x < std::min(640, u + 50); ++x)
+          f.depth_mm[y * 640 + x] = static_cast<std::uint16_t>(o.depth_m * 1000);
+    }
+    for (auto& e : p.update(f, faces)) all.push_back(std::move(e));
   }
   return all;
 }
@@ -201,6 +209,50 @@ TEST_CASE("AFaceAtTheFloorIsNotAPerson", "[perception][presence]") {
   auto out = p.update(f, {face(f, 1, 2.0, 320, 450)});
   CHECK(out.empty());
   CHECK(p.people().empty());
+}
+
+TEST_CASE("AFaceWithNoBodyUnderItIsNotAPersonUnlessItIsLowAsSomeoneLying",
+          "[perception][presence]") {
+  // A round skin-coloured thing on a table: depth at 2 m around the "face" only; under it, the
+  // wall at 4 m (the space under the table top).
+  auto object_scene = [](std::int64_t index) {
+    Frame f = scene(index, false);
+    for (int y = 115; y < 190; ++y)
+      for (int x = 285; x < 355; ++x) f.depth_mm[y * 640 + x] = 2000;
+    return f;
+  };
+  PresenceTracker p(PresenceOptions{.id_seed = 7});
+  std::vector<Event> out;
+  for (int i = 0; i < 10; ++i) {
+    Frame f = object_scene(i);
+    for (auto& e : p.update(f, {face(f, 1)})) out.push_back(std::move(e));
+  }
+  CHECK(of_type(out, kPersonAppeared).empty());
+  CHECK(p.people().empty());
+  // The same face with a body under it is a person (the torso found in a later frame counts).
+  Frame f = scene(10, true);
+  out = p.update(f, {face(f, 1)});
+  CHECK(of_type(out, kPersonAppeared).size() == 1);
+  // Switched off, the object is a person too.
+  PresenceTracker off(PresenceOptions{.torso_check_above_m = 0, .id_seed = 7});
+  out.clear();
+  for (int i = 0; i < 3; ++i) {
+    Frame g = object_scene(i);
+    for (auto& e : off.update(g, {face(g, 1)})) out.push_back(std::move(e));
+  }
+  CHECK(of_type(out, kPersonAppeared).size() == 1);
+  // Someone lying on the floor (face 0.39 m up: row 400 at 2 m, camera at 1 m) needs no torso
+  // under the face: their body is beside it.
+  PresenceTracker lying(PresenceOptions{.id_seed = 7});
+  out.clear();
+  for (int i = 0; i < 3; ++i) {
+    Frame g = scene(i, false);
+    g.camera.height_m = 1.0;
+    for (int y = 370; y < 430; ++y)
+      for (int x = 290; x < 350; ++x) g.depth_mm[y * 640 + x] = 2000;
+    for (auto& e : lying.update(g, {face(g, 1, 2.0, 320, 400)})) out.push_back(std::move(e));
+  }
+  CHECK(of_type(out, kPersonAppeared).size() == 1);
 }
 
 TEST_CASE("ARaisedHandBelowATrackedFaceIsNotASecondPerson", "[perception][presence]") {

@@ -260,7 +260,9 @@ class DialogueImpl {
   void stop(const std::string& mode, const std::string& trigger, double confidence);
   // Cancels the running command (command.cancelled, distinct from stop: the robot abandons the
   // task where it is, no stop manoeuvre), or drops the conversation when none runs.
-  void cancel(const std::string& mode, const std::string& trigger);
+  // keep_waiting: words waiting for a late gesture are not dropped (a cancel posture: a hand
+  // misread as a fist while the person speaks a new command must not swallow the command).
+  void cancel(const std::string& mode, const std::string& trigger, bool keep_waiting = false);
   void issue(bool confirmed);
   void result(const Decision& d, const Evidence& ev, const std::string& outcome,
               const std::string& rule, const std::string& summary);
@@ -627,7 +629,7 @@ void DialogueImpl::on_hand_gesture() {
   }
   s_.hand.push_back({e_.seq, e_.type, e_.occurred_at, p});
   if (!meaning && e_.type == kGesturePosture && name == kCancelPosture) {
-    cancel("posture", name);
+    cancel("posture", name, /*keep_waiting=*/true);
     return;
   }
   if (!meaning) return;
@@ -1292,8 +1294,8 @@ void DialogueImpl::stop(const std::string& mode, const std::string& trigger, dou
   say("Stopping.", "status", {e_.seq});
 }
 
-void DialogueImpl::cancel(const std::string& mode, const std::string& trigger) {
-  s_.waiting.reset();
+void DialogueImpl::cancel(const std::string& mode, const std::string& trigger, bool keep_waiting) {
+  if (!keep_waiting) s_.waiting.reset();
   if (!running()) {
     if (s_.pending.active()) {
       s_.pending = Pending{};

@@ -870,3 +870,16 @@ TEST_CASE("SpeechAloneTellsIdenticalCupsApartByTheSideTheSpeakerSeesThemOn", "[d
   out = blind.tick(20.0);
   CHECK(text_of(out) == "Do you want me to bring the red cup number 1 to you?");
 }
+
+TEST_CASE("AFistWhileACommandIsBeingSpokenDoesNotSwallowIt", "[dialogue]") {
+  // A hand misread as a fist (the cancel posture) while "bring me that cup" waits for its
+  // pointing: nothing runs and nothing is asked yet, so there is nothing to cancel, and the words
+  // still become the command.
+  Harness h;
+  h.two_red_cups();
+  h.say(10.0, {{"bring", 0.9}, {"me", 0.6}, {"that", 0.8}, {"cup", 0.9}});
+  CHECK(h.posture(11.0, "fist").empty());
+  h.point(11.3, Harness::centre(Harness::kCup2));
+  auto out = h.tick(14.0);
+  CHECK(text_of(out) == "Do you want me to bring the red cup number 2 to you?");
+}

@@ -943,25 +943,31 @@ Decision DialogueImpl::fuse(const Evidence& ev, const Pending* answering) {
   d.place_mentioned = d.place_mentioned || !speech_places.empty();
   Scores pointing_places;
   if (place_g >= 0) {
-    // The floor spot: the methods' spots averaged with 5.7's weights p(m) = q · p(m; j, k) (the
-    // floor is low; the distance is the spot's from the person), as the object selection
-    // weighs them, rather than whichever vector came last.
+    // The floor spot: the methods' spots averaged with 5.7's weights p(m) (method_weight: the
+    // floor is low; the distance is the spot's from the hand), as the object selection weighs
+    // them, rather than whichever vector came last. Equal weights when none has one.
     const PreferenceCounts& prefs = s_.prefs.counts_for(ev.user);
-    double sw = 0, sx = 0, sy = 0;
+    std::vector<std::pair<double, FloorSpot>> spots;
+    double sw = 0;
     for (const auto& b : gestures[place_g]) {
       auto v = b.payload.get<PointingVector>();
       if (!v.floor) continue;
-      const auto m = parse_pointing_method(v.method);
       const double reach = std::hypot(v.floor->x - v.origin.x, v.floor->y - v.origin.y);
-      const double pm =
-          m ? method_preference(prefs, *m, HeightLevel::kLow, distance_level(reach)) : 0.5;
-      const double w = std::max(v.quality, 1e-3) * std::max(pm, 1e-3);
+      const double w =
+          method_weight(v, prefs, HeightLevel::kLow, distance_level(reach)).value_or(0);
+      spots.emplace_back(w, *v.floor);
       sw += w;
-      sx += w * v.floor->x;
-      sy += w * v.floor->y;
       pointing_places["spot"] = std::max(pointing_places["spot"], v.quality);
     }
-    if (sw > 0) d.spot = {"spot", "", sx / sw, sy / sw, 0};
+    if (!spots.empty()) {
+      double sx = 0, sy = 0;
+      for (const auto& [w, f] : spots) {
+        const double share = sw > 0 ? w / sw : 1.0 / spots.size();
+        sx += share * f.x;
+        sy += share * f.y;
+      }
+      d.spot = {"spot", "", sx, sy, 0};
+    }
   }
   if (d.place_mentioned)
     d.place = combine(
@@ -1002,11 +1008,12 @@ void DialogueImpl::decide(const Evidence& ev) {
   }
   const bool new_command = d.action.decided && (!answering || s_.pending.action.empty() ||
                                                 d.action.value != s_.pending.action);
-  // A hand gesture alone does not replace a confirmation the person has not answered yet (stop
-  // has already won above): resting hands misread as come_here or turn_left while the person
-  // was about to say yes replaced the question, and the yes then confirmed the misreading. To
-  // ask for something else, the person says no first (or speaks the new command).
-  if (new_command && answering && s_.pending.awaiting == "yes_no" && ev.words.empty()) {
+  // Nor does a hand gesture without a spoken action replace a confirmation the person has not
+  // answered yet (stop has already won above): resting hands misread as come_here or turn_left
+  // while the person was about to say yes replaced the question, and the yes then confirmed the
+  // misreading. To ask for something else, the person says no first or speaks the new command:
+  // while a yes or no is awaited, only a spoken action makes a new command.
+  if (new_command && answering && s_.pending.awaiting == "yes_no" && !spoken_action) {
     result(d, ev, "ignored", "gesture while a confirmation is pending",
            "a hand gesture meaning " + d.action.value +
                " came while the robot waited for a yes or no: the question stands");
@@ -1079,8 +1086,8 @@ void DialogueImpl::advance(Decision& d, const Evidence& ev, const std::string& r
     if (!pd.place.kind.empty() || d.place.ambiguous()) given.insert(CommandClass::kPlace);
     // "left" or "right" with an object is the side it stands on (speech_object_prs), not a
     // direction to turn: "... the cup on the left" with its verb lost is still an object request.
-    const bool side_word = pd.direction == "left" || pd.direction == "right";
-    if (!pd.direction.empty() && !(side_word && given.count(CommandClass::kObject)))
+    if (!pd.direction.empty() &&
+        !(is_side_word(pd.direction) && given.count(CommandClass::kObject)))
       given.insert(CommandClass::kDirection);
     std::vector<const ActionDef*> fits;
     for (const auto& a : table_.actions()) {

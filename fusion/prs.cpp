@@ -101,6 +101,8 @@ bool is_object_word(std::string_view w, const WorldState& world) {
   return false;
 }
 
+bool is_side_word(std::string_view w) { return w == "left" || w == "right"; }
+
 Scores speech_object_prs(const std::vector<InterpretedWord>& words, const WorldState& world,
                          const CommandTable& table, const Point3* speaker) {
   const SpeechWeights& sw = table.speech_weights();

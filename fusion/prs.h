@@ -65,6 +65,8 @@ ClassDecision combine(const std::vector<ModeScores>& modes, double tie_margin,
 // count for nothing: a robot does not know whose left is meant.
 Scores speech_object_prs(const std::vector<InterpretedWord>& words, const WorldState& world,
                          const CommandTable& table, const Point3* speaker = nullptr);
+// The side words of speech_object_prs: "left" and "right".
+bool is_side_word(std::string_view w);
 
 // Whether a word names an object attribute in this world (a type, its plural, or a colour).
 bool is_object_word(std::string_view w, const WorldState& world);

@@ -136,6 +136,13 @@ double method_preference(const PreferenceCounts& person, PointingMethod m, Heigh
   return g.c[mi][ji][ki] / (g.c[0][ji][ki] + g.c[1][ji][ki]);
 }
 
+std::optional<double> method_weight(const PointingVector& v, const PreferenceCounts& person,
+                                    HeightLevel j, DistanceLevel k) {
+  const auto m = parse_pointing_method(v.method);
+  if (!m) return std::nullopt;
+  return v.quality * method_preference(person, *m, j, k);
+}
+
 double angle_to_deg(const Point3& from, const Point3& direction, const Point3& to) {
   const Point3 w{to.x - from.x, to.y - from.y, to.z - from.z};
   if (norm(direction) == 0) return 180;  // no direction points at nothing
@@ -159,11 +166,12 @@ SelectionResult pointing_prs(const std::vector<PointingVector>& gesture, const W
     const DistanceLevel k = distance_level(horizontal_distance(centre, person));
     for (const PointingVector& v : gesture) {
       const auto m = parse_pointing_method(v.method);
-      if (!m) continue;  // a method this model has no preference for
+      const auto pm = method_weight(v, prefs, j, k);
+      if (!m || !pm) continue;  // a method this model has no preference for
       ObjectPrs::Term t;
       t.method = std::string(to_string(*m));
       t.angle_deg = angle_to_deg(v.origin, v.direction, centre);
-      t.p_method = v.quality * method_preference(prefs, *m, j, k);  // 5.7
+      t.p_method = *pm;                                             // 5.7
       t.p_given = normal_pdf(t.angle_deg / scale_deg(*m, params));  // 5.8
       o.prs += t.p_method * t.p_given;                              // 5.6
       o.terms.push_back(std::move(t));

@@ -54,6 +54,10 @@ const PreferenceCounts& generic_preferences();
 // falls back to their overall 5.3, and without any count to the generic table.
 double method_preference(const PreferenceCounts& person, PointingMethod m, HeightLevel j,
                          DistanceLevel k);
+// 5.7: p(m) = q · p_u(m; j, k) of one vector of a gesture, for a target at levels (j, k);
+// nullopt for a method this model has no preference for.
+std::optional<double> method_weight(const PointingVector& v, const PreferenceCounts& person,
+                                    HeightLevel j, DistanceLevel k);
 
 struct SelectionParams {
   double eye_hand_scale_deg = 12;  // angular scale of x in 5.8 (Table 5-2's mean eye-hand error)

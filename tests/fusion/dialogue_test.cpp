@@ -499,8 +499,7 @@ TEST_CASE("APostureMeaningTurnLeftWaitsForWordsAndAloneIsConfirmed", "[dialogue]
   CHECK(text_of(out) == "Do you want me to pick up the red cup number 2?");
   CHECK(h.posture(44.0, "turn_left").empty());
   h.say(44.5, {{"no", 0.8}, {"turn", 0.9}, {"left", 0.9}});
-  out = h.tick(50.0);
-  c = find(h.log(), kCommandIssued);
+  h.tick(50.0);
   issued = 0;
   std::string last;
   for (const auto& e : h.log())
